@@ -1,0 +1,517 @@
+//! The partitioned NN adaptive controller of SPEC §3–§4.
+//!
+//! Per joint i: u_i = (−θ_fiᵀφ_i + q̈_ri + K_i e_i) / (θ_giᵀψ_i)   (8)
+//! with θ̇_fi = −γ1 s_i φ_i and θ̇_gi = −γ2 s_i u_i ψ_i, s_i = (b_iᵀ P_i e_i),
+//! projected onto the weight bounds (10), (11), (13).
+//!
+//! [`ControllerModel`] holds everything fixed for a run; [`ControllerData`]
+//! everything that changes. [`compute`] and [`step`] allocate nothing.
+
+pub mod projection;
+
+use std::ops::Range;
+
+use nalgebra::DMatrix;
+
+use crate::error::{ConfigError, StepStatus};
+use crate::lyap::solve_lyapunov;
+use crate::nn::rbf::{Axis, RbfBank, RbfWorkspace, Signal};
+pub use projection::ProjectionKind;
+
+/// Validated-at-build settings of the controller (units: SI; see docs/scenarios.md).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerSettings {
+    /// K_i = [k_p, k_d] per joint, eq. (8).
+    pub gains: Vec<[f64; 2]>,
+    /// Q_i (2 × 2, symmetric positive definite) per joint, eq. (12).
+    pub q_lyap: Vec<[[f64; 2]; 2]>,
+    /// γ1, γ2: learning rates of (10), (11).
+    pub gamma_f: f64,
+    pub gamma_g: f64,
+    /// f_M, g_m, g_M: weight bounds (Assumption 3, eqs. 10, 11, 13).
+    pub f_max: f64,
+    pub g_min: f64,
+    pub g_max: f64,
+    pub projection: ProjectionKind,
+    /// Initial weights, every element: θ_f(0), θ_g(0).
+    pub theta_f0: f64,
+    pub theta_g0: f64,
+    /// +1: the laws of SPEC §4; −1: both laws with flipped sign (a sanity check).
+    pub law_sign: f64,
+    /// Inputs of each f_i and each g_ii network.
+    pub f_inputs: Vec<Vec<Signal>>,
+    pub g_inputs: Vec<Vec<Signal>>,
+    /// RBF axes for position and velocity inputs, and whether networks are normalised.
+    pub position_axis: Axis,
+    pub velocity_axis: Axis,
+    pub normalized: bool,
+}
+
+/// Everything fixed for a run. Shared by reference across batch elements.
+#[derive(Debug, Clone)]
+pub struct ControllerModel {
+    nq: usize,
+    gains: Vec<[f64; 2]>,
+    /// Second row of P_i: s_i = p21 e1 + p22 e2 (b = [0, 1]ᵀ).
+    s_row: Vec<[f64; 2]>,
+    p_lyap: Vec<[[f64; 2]; 2]>,
+    gamma_f: f64,
+    gamma_g: f64,
+    f_max: f64,
+    g_min: f64,
+    g_max: f64,
+    projection: ProjectionKind,
+    theta_f0: f64,
+    theta_g0: f64,
+    law_sign: f64,
+    /// Networks 0..nq are f_1..f_n, nq..2nq are g_11..g_nn.
+    bank: RbfBank,
+    /// Per joint, where its weights sit in the flat θ_f / θ_g vectors.
+    f_ranges: Vec<Range<usize>>,
+    g_ranges: Vec<Range<usize>>,
+    /// Groups the norm bounds act on (per joint, or one stacked group).
+    f_groups: Vec<Range<usize>>,
+    g_groups: Vec<Range<usize>>,
+}
+
+/// Outputs of [`compute`], one entry per joint unless stated.
+#[derive(Debug, Clone)]
+pub struct ControlOutput {
+    /// (nq) torque u of (8).
+    pub tau: Vec<f64>,
+    /// (nq) f̂_i = θ_fiᵀφ_i.
+    pub f_hat: Vec<f64>,
+    /// (nq) ĝ_i = θ_giᵀψ_i.
+    pub g_hat: Vec<f64>,
+    /// (nq) position error e_i1 = q_ri − q_i.
+    pub e_pos: Vec<f64>,
+    /// (nq) s_i = b_iᵀP_i e_i.
+    pub s: Vec<f64>,
+    /// (nf) projected θ̇_f; (ng) projected θ̇_g.
+    pub dtheta_f: Vec<f64>,
+    pub dtheta_g: Vec<f64>,
+}
+
+/// Everything that changes while running; one per control loop.
+#[derive(Debug, Clone)]
+pub struct ControllerData {
+    /// (nf) all joints' θ_f back to back; adapted by (10).
+    pub theta_f: Vec<f64>,
+    /// (ng) all joints' θ_g back to back; adapted by (11), (13).
+    pub theta_g: Vec<f64>,
+    /// Written by `compute` / `step`.
+    pub out: ControlOutput,
+    pub ws: Workspace,
+}
+
+/// Private scratch buffers, made once.
+#[derive(Debug, Clone)]
+pub struct Workspace {
+    x: Vec<f64>,
+    rbf: RbfWorkspace,
+    phi: Vec<f64>,
+    psi: Vec<f64>,
+}
+
+fn positive(path: &str, v: f64) -> Result<(), ConfigError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(ConfigError::new(path, format!("expected a finite value > 0, got {v}")))
+    }
+}
+
+impl ControllerModel {
+    /// Validates the settings for `nq` joints, solves (12) per joint, builds the networks.
+    pub fn build(nq: usize, s: &ControllerSettings) -> Result<Self, ConfigError> {
+        for (name, len) in [
+            ("gains", s.gains.len()),
+            ("q_lyap", s.q_lyap.len()),
+            ("f_inputs", s.f_inputs.len()),
+            ("g_inputs", s.g_inputs.len()),
+        ] {
+            if len != nq {
+                return Err(ConfigError::size(name, nq, len));
+            }
+        }
+        if !(s.gamma_f.is_finite() && s.gamma_f >= 0.0) {
+            return Err(ConfigError::new("gamma_f", format!("expected a finite value >= 0, got {}", s.gamma_f)));
+        }
+        if !(s.gamma_g.is_finite() && s.gamma_g >= 0.0) {
+            return Err(ConfigError::new("gamma_g", format!("expected a finite value >= 0, got {}", s.gamma_g)));
+        }
+        positive("f_max", s.f_max)?;
+        positive("g_min", s.g_min)?;
+        positive("g_max", s.g_max)?;
+        if s.g_min >= s.g_max {
+            return Err(ConfigError::new(
+                "g_min",
+                format!("expected g_min < g_max, got g_min = {} and g_max = {}", s.g_min, s.g_max),
+            ));
+        }
+        if s.law_sign != 1.0 && s.law_sign != -1.0 {
+            return Err(ConfigError::new("law_sign", format!("expected 1 or -1, got {}", s.law_sign)));
+        }
+        s.position_axis.validate().map_err(|e| e.within("rbf.position"))?;
+        s.velocity_axis.validate().map_err(|e| e.within("rbf.velocity"))?;
+
+        let mut gains = Vec::with_capacity(nq);
+        let mut p_lyap = Vec::with_capacity(nq);
+        let mut s_row = Vec::with_capacity(nq);
+        for i in 0..nq {
+            let [kp, kd] = s.gains[i];
+            if !(kp.is_finite() && kd.is_finite()) {
+                return Err(ConfigError::new(format!("gains[{i}]"), "expected finite gains"));
+            }
+            // A_c = A − bK with A = [[0,1],[0,0]], b = [0,1]ᵀ.
+            let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -kp, -kd]);
+            let qm = s.q_lyap[i];
+            let q = DMatrix::from_row_slice(2, 2, &[qm[0][0], qm[0][1], qm[1][0], qm[1][1]]);
+            let p = solve_lyapunov(&a, &q).map_err(|e| {
+                let path = if e.message.contains("Hurwitz") { format!("gains[{i}]") } else { format!("q_lyap[{i}]") };
+                ConfigError::new(path, format!("{} (K = [{kp}, {kd}])", e.message))
+            })?;
+            gains.push([kp, kd]);
+            p_lyap.push([[p[(0, 0)], p[(0, 1)]], [p[(1, 0)], p[(1, 1)]]]);
+            s_row.push([p[(1, 0)], p[(1, 1)]]);
+        }
+
+        let axis_of = |sig: Signal| match sig {
+            Signal::Q(_) => s.position_axis.clone(),
+            Signal::Qd(_) => s.velocity_axis.clone(),
+        };
+        let mut nets = Vec::with_capacity(2 * nq);
+        for (name, inputs) in [("f_inputs", &s.f_inputs), ("g_inputs", &s.g_inputs)] {
+            for (i, list) in inputs.iter().enumerate() {
+                if list.is_empty() {
+                    return Err(ConfigError::new(format!("{name}[{i}]"), "expected at least one input signal"));
+                }
+                for sig in list {
+                    if sig.index(nq) >= 2 * nq {
+                        return Err(ConfigError::new(format!("{name}[{i}]"), format!("signal {} out of range", sig.name())));
+                    }
+                    if name == "g_inputs" && matches!(sig, Signal::Qd(_)) {
+                        return Err(ConfigError::new(
+                            format!("{name}[{i}]"),
+                            format!("g_ii estimates (M⁻¹)_ii, which depends on q only; got {}", sig.name()),
+                        ));
+                    }
+                }
+                nets.push(list.iter().map(|&sig| (sig.index(nq), axis_of(sig))).collect::<Vec<_>>());
+            }
+        }
+        let bank = RbfBank::build(&nets, s.normalized)?;
+
+        let ranges = |first: usize| {
+            let mut out = Vec::with_capacity(nq);
+            let mut at = 0;
+            for i in 0..nq {
+                let n = bank.size(first + i);
+                out.push(at..at + n);
+                at += n;
+            }
+            out
+        };
+        let f_ranges = ranges(0);
+        let g_ranges = ranges(nq);
+        let nf = f_ranges.last().map_or(0, |r| r.end);
+        let ng = g_ranges.last().map_or(0, |r| r.end);
+        let (f_groups, g_groups) = match s.projection {
+            ProjectionKind::Stacked => (vec![0..nf], vec![0..ng]),
+            _ => (f_ranges.clone(), g_ranges.clone()),
+        };
+
+        // Initial weights must lie in the constraint set, which must have interior.
+        if !s.theta_g0.is_finite() || s.theta_g0 < s.g_min {
+            return Err(ConfigError::new(
+                "theta_g0",
+                format!("expected theta_g0 >= g_min = {} (eq. 13 keeps θ_g ≥ g_m), got {}", s.g_min, s.theta_g0),
+            ));
+        }
+        if !s.theta_f0.is_finite() {
+            return Err(ConfigError::new("theta_f0", format!("expected a finite value, got {}", s.theta_f0)));
+        }
+        match s.projection {
+            ProjectionKind::Box => {
+                if s.theta_g0 > s.g_max {
+                    return Err(ConfigError::new("theta_g0", format!("expected theta_g0 <= g_max = {}, got {}", s.g_max, s.theta_g0)));
+                }
+                if s.theta_f0.abs() > s.f_max {
+                    return Err(ConfigError::new("theta_f0", format!("expected |theta_f0| <= f_max = {}, got {}", s.f_max, s.theta_f0)));
+                }
+            }
+            _ => {
+                for g in &g_groups {
+                    let n = (g.len() as f64).sqrt();
+                    if s.g_min * n >= s.g_max {
+                        return Err(ConfigError::new(
+                            "g_max",
+                            format!(
+                                "the set θ_g ≥ g_min, |θ_g| ≤ g_max is empty or flat for {} weights: need g_max > g_min·√{} = {}, got {}",
+                                g.len(), g.len(), s.g_min * n, s.g_max
+                            ),
+                        ));
+                    }
+                    if s.theta_g0 * n > s.g_max {
+                        return Err(ConfigError::new(
+                            "theta_g0",
+                            format!("|θ_g(0)| = {} exceeds g_max = {}", s.theta_g0 * n, s.g_max),
+                        ));
+                    }
+                }
+                for g in &f_groups {
+                    let n0 = s.theta_f0.abs() * (g.len() as f64).sqrt();
+                    if n0 > s.f_max {
+                        return Err(ConfigError::new("theta_f0", format!("|θ_f(0)| = {n0} exceeds f_max = {}", s.f_max)));
+                    }
+                }
+            }
+        }
+
+        Ok(Self {
+            nq,
+            gains,
+            s_row,
+            p_lyap,
+            gamma_f: s.gamma_f,
+            gamma_g: s.gamma_g,
+            f_max: s.f_max,
+            g_min: s.g_min,
+            g_max: s.g_max,
+            projection: s.projection,
+            theta_f0: s.theta_f0,
+            theta_g0: s.theta_g0,
+            law_sign: s.law_sign,
+            bank,
+            f_ranges,
+            g_ranges,
+            f_groups,
+            g_groups,
+        })
+    }
+
+    pub fn nq(&self) -> usize {
+        self.nq
+    }
+    /// Total number of θ_f weights (all joints).
+    pub fn nf(&self) -> usize {
+        self.f_ranges.last().map_or(0, |r| r.end)
+    }
+    /// Total number of θ_g weights (all joints).
+    pub fn ng(&self) -> usize {
+        self.g_ranges.last().map_or(0, |r| r.end)
+    }
+    pub fn f_range(&self, i: usize) -> Range<usize> {
+        self.f_ranges[i].clone()
+    }
+    pub fn g_range(&self, i: usize) -> Range<usize> {
+        self.g_ranges[i].clone()
+    }
+    /// P_i solving A_cᵢᵀP_i + P_iA_cᵢ = −Q_i (12).
+    pub fn p_lyap(&self, i: usize) -> [[f64; 2]; 2] {
+        self.p_lyap[i]
+    }
+    pub fn bank(&self) -> &RbfBank {
+        &self.bank
+    }
+    pub fn bounds(&self) -> (f64, f64, f64) {
+        (self.f_max, self.g_min, self.g_max)
+    }
+    pub fn projection(&self) -> ProjectionKind {
+        self.projection
+    }
+
+    pub fn make_data(&self) -> ControllerData {
+        let nq = self.nq;
+        let mut d = ControllerData {
+            theta_f: vec![0.0; self.nf()],
+            theta_g: vec![0.0; self.ng()],
+            out: ControlOutput {
+                tau: vec![0.0; nq],
+                f_hat: vec![0.0; nq],
+                g_hat: vec![0.0; nq],
+                e_pos: vec![0.0; nq],
+                s: vec![0.0; nq],
+                dtheta_f: vec![0.0; self.nf()],
+                dtheta_g: vec![0.0; self.ng()],
+            },
+            ws: Workspace {
+                x: vec![0.0; 2 * nq],
+                rbf: self.bank.make_workspace(),
+                phi: vec![0.0; self.nf()],
+                psi: vec![0.0; self.ng()],
+            },
+        };
+        self.reset_data(&mut d);
+        d
+    }
+
+    /// Back to the initial weights; allocates nothing.
+    pub fn reset_data(&self, d: &mut ControllerData) {
+        d.theta_f.fill(self.theta_f0);
+        d.theta_g.fill(self.theta_g0);
+    }
+
+    /// Puts weights back onto the constraint set after an integration step.
+    pub fn put_back(&self, theta_f: &mut [f64], theta_g: &mut [f64]) {
+        use projection::*;
+        match self.projection {
+            ProjectionKind::Box => {
+                box_put_back(theta_f, -self.f_max, self.f_max);
+                box_put_back(theta_g, self.g_min, self.g_max);
+            }
+            _ => {
+                for r in &self.f_groups {
+                    ball_put_back(&mut theta_f[r.clone()], self.f_max);
+                }
+                for r in &self.g_groups {
+                    ball_lower_put_back(&mut theta_g[r.clone()], self.g_min, self.g_max);
+                }
+            }
+        }
+    }
+
+    /// Whether the weights satisfy Theorem 1's bounds for this reading, with
+    /// relative slack `tol` for rounding.
+    pub fn bounds_hold(&self, theta_f: &[f64], theta_g: &[f64], tol: f64) -> bool {
+        use projection::norm;
+        let lo_ok = theta_g.iter().all(|&t| t >= self.g_min * (1.0 - tol));
+        match self.projection {
+            ProjectionKind::Box => {
+                lo_ok
+                    && theta_g.iter().all(|&t| t <= self.g_max * (1.0 + tol))
+                    && theta_f.iter().all(|&t| t.abs() <= self.f_max * (1.0 + tol))
+            }
+            _ => {
+                lo_ok
+                    && self.f_groups.iter().all(|r| norm(&theta_f[r.clone()]) <= self.f_max * (1.0 + tol))
+                    && self.g_groups.iter().all(|r| norm(&theta_g[r.clone()]) <= self.g_max * (1.0 + tol))
+            }
+        }
+    }
+}
+
+/// Evaluates the control law (8) and the projected adaptation laws at
+/// weights (θ_f, θ_g) and measured state (q, q̇), without changing the
+/// weights. Writes `out`. Real-time safe: no allocation, no panics on finite
+/// or non-finite input, O(nq·(nf+ng)).
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub fn compute(
+    m: &ControllerModel,
+    ws: &mut Workspace,
+    theta_f: &[f64],
+    theta_g: &[f64],
+    q: &[f64],
+    qd: &[f64],
+    q_ref: &[f64],
+    qd_ref: &[f64],
+    qdd_ref: &[f64],
+    out: &mut ControlOutput,
+) -> StepStatus {
+    let nq = m.nq;
+    for i in 0..nq {
+        if !(q[i].is_finite() && qd[i].is_finite() && q_ref[i].is_finite() && qd_ref[i].is_finite() && qdd_ref[i].is_finite()) {
+            return StepStatus::NonFiniteInput;
+        }
+        ws.x[i] = q[i];
+        ws.x[nq + i] = qd[i];
+    }
+    m.bank.eval_factors(&ws.x, &mut ws.rbf);
+    for i in 0..nq {
+        let fr = m.f_ranges[i].clone();
+        let gr = m.g_ranges[i].clone();
+        let phi = &mut ws.phi[fr.clone()];
+        let psi = &mut ws.psi[gr.clone()];
+        m.bank.eval_net(i, &ws.rbf, phi);
+        m.bank.eval_net(nq + i, &ws.rbf, psi);
+        let f_hat: f64 = theta_f[fr.clone()].iter().zip(phi.iter()).map(|(a, b)| a * b).sum();
+        let g_hat: f64 = theta_g[gr.clone()].iter().zip(psi.iter()).map(|(a, b)| a * b).sum();
+        out.f_hat[i] = f_hat;
+        out.g_hat[i] = g_hat;
+        if !(g_hat > 0.0) {
+            out.tau[i] = f64::NAN;
+            return StepStatus::GHatNotPositive;
+        }
+        let e1 = q_ref[i] - q[i];
+        let e2 = qd_ref[i] - qd[i];
+        let [kp, kd] = m.gains[i];
+        let u = (-f_hat + qdd_ref[i] + kp * e1 + kd * e2) / g_hat; // (8)
+        if !u.is_finite() {
+            out.tau[i] = u;
+            return StepStatus::NonFiniteTorque;
+        }
+        let s = m.s_row[i][0] * e1 + m.s_row[i][1] * e2; // bᵀPe
+        out.tau[i] = u;
+        out.e_pos[i] = e1;
+        out.s[i] = s;
+        // Unconstrained laws (SPEC §4): θ̇_f = −γ1 s φ, θ̇_g = −γ2 s u ψ.
+        let cf = -m.law_sign * m.gamma_f * s;
+        let cg = -m.law_sign * m.gamma_g * s * u;
+        for (y, p) in out.dtheta_f[fr].iter_mut().zip(phi.iter()) {
+            *y = cf * p;
+        }
+        for (y, p) in out.dtheta_g[gr].iter_mut().zip(psi.iter()) {
+            *y = cg * p;
+        }
+    }
+    project_rates(m, theta_f, theta_g, &mut out.dtheta_f, &mut out.dtheta_g);
+    StepStatus::Ok
+}
+
+/// Projection (10), (11), (13) of the rates for the chosen reading.
+#[inline]
+pub fn project_rates(m: &ControllerModel, theta_f: &[f64], theta_g: &[f64], yf: &mut [f64], yg: &mut [f64]) {
+    use projection::*;
+    match m.projection {
+        ProjectionKind::Box => {
+            box_rate(theta_f, yf, -m.f_max, m.f_max);
+            box_rate(theta_g, yg, m.g_min, m.g_max);
+        }
+        _ => {
+            for r in &m.f_groups {
+                ball_rate(&theta_f[r.clone()], &mut yf[r.clone()], m.f_max);
+            }
+            for r in &m.g_groups {
+                ball_rate(&theta_g[r.clone()], &mut yg[r.clone()], m.g_max);
+            }
+            // The lower bound last: it is what keeps ĝ > 0.
+            lower_rate(theta_g, yg, m.g_min);
+        }
+    }
+}
+
+/// One control period of a digital controller: computes u (in `d.out.tau`)
+/// from the current weights, then advances the weights by one explicit Euler
+/// step of length `dt` and puts them back on the constraint set.
+/// Real-time safe: no allocation, no I/O, no panics.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub fn step(
+    m: &ControllerModel,
+    d: &mut ControllerData,
+    q: &[f64],
+    qd: &[f64],
+    q_ref: &[f64],
+    qd_ref: &[f64],
+    qdd_ref: &[f64],
+    dt: f64,
+) -> StepStatus {
+    let status = compute(m, &mut d.ws, &d.theta_f, &d.theta_g, q, qd, q_ref, qd_ref, qdd_ref, &mut d.out);
+    if status == StepStatus::Ok {
+        advance_weights(m, d, dt);
+    }
+    status
+}
+
+/// θ ← Π(θ + dt·θ̇) with the rates last written by [`compute`] into `d.out`.
+#[inline]
+pub fn advance_weights(m: &ControllerModel, d: &mut ControllerData, dt: f64) {
+    for (t, y) in d.theta_f.iter_mut().zip(&d.out.dtheta_f) {
+        *t += dt * y;
+    }
+    for (t, y) in d.theta_g.iter_mut().zip(&d.out.dtheta_g) {
+        *t += dt * y;
+    }
+    m.put_back(&mut d.theta_f, &mut d.theta_g);
+}

@@ -1,0 +1,105 @@
+//! Projection of the adaptation laws onto the weight constraint sets
+//! (eqs. 10, 11, 13; Sastry & Bodson), and the exact put-back onto the set
+//! after an integration step (SPEC §4).
+//!
+//! Every function works on one group of weights (a slice): one joint's
+//! weights for the per-joint reading, all joints' for the stacked reading.
+
+/// Which reading of |Θ| in eqs. (10), (11) is used (SPEC §4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ProjectionKind {
+    /// |θ_fi| ≤ f_M and |θ_gi| ≤ g_M per joint (Euclidean norm), element-wise θ_g ≥ g_m.
+    PerJoint,
+    /// The Frobenius norm of all joints' weights stacked together, element-wise θ_g ≥ g_m.
+    Stacked,
+    /// Element-wise boxes: |θ_f,k| ≤ f_M and g_m ≤ θ_g,k ≤ g_M.
+    Box,
+}
+
+/// Relative slack with which a weight vector counts as on the sphere
+/// (the put-back rescales onto it up to rounding).
+const ON_SPHERE: f64 = 1e-12;
+
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// Ball |θ| ≤ r: on the sphere, remove the outward radial part of the rate y.
+#[inline]
+pub fn ball_rate(theta: &[f64], y: &mut [f64], r: f64) {
+    let n2 = dot(theta, theta);
+    if n2 >= r * r * (1.0 - ON_SPHERE) {
+        let ty = dot(theta, y);
+        if ty > 0.0 {
+            let c = ty / n2;
+            for (yk, tk) in y.iter_mut().zip(theta) {
+                *yk -= c * tk;
+            }
+        }
+    }
+}
+
+/// Element-wise lower bound θ_k ≥ lo (eq. 13): an element at the bound may only grow.
+#[inline]
+pub fn lower_rate(theta: &[f64], y: &mut [f64], lo: f64) {
+    for (yk, tk) in y.iter_mut().zip(theta) {
+        if *tk <= lo && *yk < 0.0 {
+            *yk = 0.0;
+        }
+    }
+}
+
+/// Element-wise box lo ≤ θ_k ≤ hi: an element at a bound may not move outward.
+#[inline]
+pub fn box_rate(theta: &[f64], y: &mut [f64], lo: f64, hi: f64) {
+    for (yk, tk) in y.iter_mut().zip(theta) {
+        if (*tk <= lo && *yk < 0.0) || (*tk >= hi && *yk > 0.0) {
+            *yk = 0.0;
+        }
+    }
+}
+
+/// Puts θ back into the ball |θ| ≤ r (radial rescale: the Euclidean projection).
+#[inline]
+pub fn ball_put_back(theta: &mut [f64], r: f64) {
+    let n = dot(theta, theta).sqrt();
+    if n > r {
+        let c = r / n;
+        theta.iter_mut().for_each(|t| *t *= c);
+    }
+}
+
+/// Euclidean projection onto {θ : θ_k ≥ lo, |θ| ≤ r}. The KKT conditions give
+/// θ_k = max(lo, c·x_k) for one c ∈ (0, 1], found by bisection; needs
+/// len·lo² < r² (checked at build) so that the set has interior.
+pub fn ball_lower_put_back(theta: &mut [f64], lo: f64, r: f64) {
+    let clipped_norm2: f64 = theta.iter().map(|t| t.max(lo).powi(2)).sum();
+    if clipped_norm2 <= r * r {
+        theta.iter_mut().for_each(|t| *t = t.max(lo));
+        return;
+    }
+    let norm2_at = |c: f64, theta: &[f64]| -> f64 { theta.iter().map(|t| (c * t).max(lo).powi(2)).sum() };
+    let (mut a, mut b) = (0.0_f64, 1.0_f64);
+    for _ in 0..80 {
+        let m = 0.5 * (a + b);
+        if norm2_at(m, theta) > r * r {
+            b = m;
+        } else {
+            a = m;
+        }
+    }
+    theta.iter_mut().for_each(|t| *t = (a * *t).max(lo));
+}
+
+/// Clips θ element-wise onto [lo, hi].
+#[inline]
+pub fn box_put_back(theta: &mut [f64], lo: f64, hi: f64) {
+    theta.iter_mut().for_each(|t| *t = t.clamp(lo, hi));
+}
+
+/// Euclidean norm.
+#[inline]
+pub fn norm(theta: &[f64]) -> f64 {
+    dot(theta, theta).sqrt()
+}

@@ -1,0 +1,89 @@
+//! Error types. Configuration mistakes are caught once, at build time
+//! ([`ConfigError`]); a run that goes wrong stops with a [`SimError`] that
+//! says when and which signal; the real-time step only returns a
+//! [`StepStatus`] code and never formats strings.
+
+use std::fmt;
+
+/// A setting that is invalid. `path` is the scenario key path
+/// (`controller.g_min`), `message` what was expected and what was found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConfigError {
+    pub path: String,
+    pub message: String,
+}
+
+impl ConfigError {
+    pub fn new(path: impl Into<String>, message: impl Into<String>) -> Self {
+        Self { path: path.into(), message: message.into() }
+    }
+
+    /// A wrong number of entries (one per joint, per input, ...).
+    pub fn size(path: impl Into<String>, expected: usize, got: usize) -> Self {
+        Self::new(path, format!("expected {expected} entries, got {got}"))
+    }
+
+    /// The same error seen from one level up (`prefix.path`).
+    pub fn within(mut self, prefix: &str) -> Self {
+        self.path = if self.path.is_empty() { prefix.to_string() } else { format!("{prefix}.{}", self.path) };
+        self
+    }
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.path.is_empty() {
+            write!(f, "{}", self.message)
+        } else {
+            write!(f, "{}: {}", self.path, self.message)
+        }
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+/// Outcome of one controller step, cheap enough for a real-time loop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
+#[must_use]
+pub enum StepStatus {
+    Ok = 0,
+    /// An input (state or reference) is NaN or infinite.
+    NonFiniteInput = 1,
+    /// An estimated g_ii = θ_giᵀψ_i is not positive: the control law (8) is undefined.
+    GHatNotPositive = 2,
+    /// The torque came out NaN or infinite.
+    NonFiniteTorque = 3,
+}
+
+impl StepStatus {
+    pub fn is_ok(self) -> bool {
+        self == StepStatus::Ok
+    }
+}
+
+/// A run that stopped: the simulated time, the signal at fault (`q2`, `u1`,
+/// `g_hat1`), and why.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimError {
+    pub time: f64,
+    pub signal: String,
+    pub reason: String,
+}
+
+impl fmt::Display for SimError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "simulation stopped at t = {:.6} s: {} {}", self.time, self.signal, self.reason)
+    }
+}
+
+impl std::error::Error for SimError {}
+
+/// Either error, for functions that build and then run.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum Error {
+    #[error("{0}")]
+    Config(#[from] ConfigError),
+    #[error("{0}")]
+    Sim(#[from] SimError),
+}

@@ -1,0 +1,251 @@
+//! Tensor grids of Gaussians, evaluated as products of 1-D factors.
+//!
+//! A network over inputs (x_1, ..., x_m) with n_k centres on input k has
+//! Π n_k Gaussians; the Gaussian at grid point (c_1, ..., c_m) is
+//! Π_k exp(−(x_k − c_k)² / (2σ_k²)). So one evaluation needs Σ n_k
+//! exponentials, not Π n_k, and the normaliser of a normalised network is the
+//! product of the per-input sums. A [`RbfBank`] holds several networks over
+//! one state vector; networks that read the same (signal, axis) share its
+//! factor, computed once per evaluation.
+
+use crate::error::ConfigError;
+
+/// A component of the state the controller measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Signal {
+    /// Joint position q_i (0-based joint index).
+    Q(usize),
+    /// Joint velocity q̇_i (0-based joint index).
+    Qd(usize),
+}
+
+impl Signal {
+    /// Index into the measured vector x = [q_1..q_n, q̇_1..q̇_n].
+    pub fn index(self, nq: usize) -> usize {
+        match self {
+            Signal::Q(i) => i,
+            Signal::Qd(i) => nq + i,
+        }
+    }
+
+    /// Parses `q1` / `qd2` (1-based, as in the paper).
+    pub fn parse(s: &str, nq: usize) -> Result<Self, String> {
+        let (ctor, rest): (fn(usize) -> Signal, &str) = if let Some(r) = s.strip_prefix("qd") {
+            (Signal::Qd, r)
+        } else if let Some(r) = s.strip_prefix('q') {
+            (Signal::Q, r)
+        } else {
+            return Err(format!("expected a signal q1..q{nq} or qd1..qd{nq}, got {s:?}"));
+        };
+        match rest.parse::<usize>() {
+            Ok(i) if (1..=nq).contains(&i) => Ok(ctor(i - 1)),
+            _ => Err(format!("expected a signal q1..q{nq} or qd1..qd{nq}, got {s:?}")),
+        }
+    }
+
+    pub fn name(self) -> String {
+        match self {
+            Signal::Q(i) => format!("q{}", i + 1),
+            Signal::Qd(i) => format!("qd{}", i + 1),
+        }
+    }
+}
+
+/// Centres and width along one input: `centres` points at the midpoints of
+/// `centres` equal sub-domains of [min, max], Gaussian standard deviation `width`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Axis {
+    pub min: f64,
+    pub max: f64,
+    pub centres: usize,
+    pub width: f64,
+}
+
+impl Axis {
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if !(self.min.is_finite() && self.max.is_finite() && self.min < self.max) {
+            return Err(ConfigError::new("min", format!("expected finite min < max, got [{}, {}]", self.min, self.max)));
+        }
+        if self.centres == 0 {
+            return Err(ConfigError::new("centres", "expected at least 1 centre, got 0"));
+        }
+        if !(self.width.is_finite() && self.width > 0.0) {
+            return Err(ConfigError::new("width", format!("expected a finite width > 0, got {}", self.width)));
+        }
+        Ok(())
+    }
+
+    /// The sub-domain width (max − min)/centres: the spacing of the centres.
+    pub fn spacing(min: f64, max: f64, centres: usize) -> f64 {
+        (max - min) / centres as f64
+    }
+
+    pub fn centre(&self, j: usize) -> f64 {
+        let h = Self::spacing(self.min, self.max, self.centres);
+        self.min + (j as f64 + 0.5) * h
+    }
+}
+
+#[derive(Debug, Clone)]
+struct Factor {
+    input: usize, // index into x
+    centres: Vec<f64>,
+    inv_two_var: f64, // 1/(2σ²)
+    offset: usize,    // into the factor value buffer
+}
+
+#[derive(Debug, Clone)]
+struct Net {
+    factors: Vec<usize>,
+    size: usize,
+}
+
+/// Several RBF networks over one measured vector, sharing their 1-D factors.
+#[derive(Debug, Clone)]
+pub struct RbfBank {
+    factors: Vec<Factor>,
+    nets: Vec<Net>,
+    normalized: bool,
+    nvalues: usize,
+}
+
+/// Buffers for one bank evaluation; made by [`RbfBank::make_workspace`].
+#[derive(Debug, Clone)]
+pub struct RbfWorkspace {
+    /// 1-D factor values, all factors back to back.
+    values: Vec<f64>,
+    /// Per factor: Σ_j of its values (for the normaliser).
+    sums: Vec<f64>,
+}
+
+impl RbfBank {
+    /// Builds a bank. `nets[k]` lists the inputs of network k as
+    /// (index into x, axis); equal pairs share a factor.
+    pub fn build(nets: &[Vec<(usize, Axis)>], normalized: bool) -> Result<Self, ConfigError> {
+        let mut factors: Vec<Factor> = Vec::new();
+        let mut keys: Vec<(usize, Axis)> = Vec::new();
+        let mut out_nets = Vec::with_capacity(nets.len());
+        let mut nvalues = 0;
+        for (k, inputs) in nets.iter().enumerate() {
+            if inputs.is_empty() {
+                return Err(ConfigError::new(format!("[{k}]"), "a network needs at least one input"));
+            }
+            let mut idx = Vec::with_capacity(inputs.len());
+            let mut size = 1usize;
+            for (input, axis) in inputs {
+                axis.validate()?;
+                let pos = match keys.iter().position(|(i, a)| i == input && a == axis) {
+                    Some(p) => p,
+                    None => {
+                        keys.push((*input, axis.clone()));
+                        factors.push(Factor {
+                            input: *input,
+                            centres: (0..axis.centres).map(|j| axis.centre(j)).collect(),
+                            inv_two_var: 1.0 / (2.0 * axis.width * axis.width),
+                            offset: nvalues,
+                        });
+                        nvalues += axis.centres;
+                        factors.len() - 1
+                    }
+                };
+                idx.push(pos);
+                size *= axis.centres;
+            }
+            out_nets.push(Net { factors: idx, size });
+        }
+        Ok(Self { factors, nets: out_nets, normalized, nvalues })
+    }
+
+    pub fn make_workspace(&self) -> RbfWorkspace {
+        RbfWorkspace { values: vec![0.0; self.nvalues], sums: vec![0.0; self.factors.len()] }
+    }
+
+    pub fn len(&self) -> usize {
+        self.nets.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.nets.is_empty()
+    }
+
+    /// Number of basis functions of network k.
+    pub fn size(&self, k: usize) -> usize {
+        self.nets[k].size
+    }
+
+    /// Number of exponentials per evaluation of the whole bank.
+    pub fn n_exponentials(&self) -> usize {
+        self.nvalues
+    }
+
+    /// Evaluates every factor at x. Call once per x, before [`Self::eval_net`].
+    #[inline]
+    pub fn eval_factors(&self, x: &[f64], ws: &mut RbfWorkspace) {
+        for (f, sum) in self.factors.iter().zip(ws.sums.iter_mut()) {
+            let xi = x[f.input];
+            let vals = &mut ws.values[f.offset..f.offset + f.centres.len()];
+            let mut s = 0.0;
+            for (v, c) in vals.iter_mut().zip(&f.centres) {
+                let d = xi - c;
+                *v = (-d * d * f.inv_two_var).exp();
+                s += *v;
+            }
+            *sum = s;
+        }
+    }
+
+    /// Writes the activations of network k (length `size(k)`, first input
+    /// slowest) as the tensor product of its factors, normalised if set.
+    #[inline]
+    pub fn eval_net(&self, k: usize, ws: &RbfWorkspace, out: &mut [f64]) {
+        let net = &self.nets[k];
+        let mut len = 1;
+        out[0] = 1.0;
+        let mut norm = 1.0;
+        for &fi in &net.factors {
+            let f = &self.factors[fi];
+            let m = f.centres.len();
+            let vals = &ws.values[f.offset..f.offset + m];
+            // Expand in place from the back so nothing is overwritten before it is read.
+            for a in (0..len).rev() {
+                let base = out[a];
+                for b in (0..m).rev() {
+                    out[a * m + b] = base * vals[b];
+                }
+            }
+            len *= m;
+            norm *= ws.sums[fi];
+        }
+        if self.normalized {
+            let inv = 1.0 / norm;
+            for v in &mut out[..len] {
+                *v *= inv;
+            }
+        }
+    }
+
+    /// Reference evaluation of network k: one exponential per basis function,
+    /// summed directly. For tests; allocates.
+    pub fn eval_net_direct(&self, k: usize, x: &[f64]) -> Vec<f64> {
+        let net = &self.nets[k];
+        let mut out = Vec::with_capacity(net.size);
+        for flat in 0..net.size {
+            // Decode the grid index, first input slowest.
+            let mut rem = flat;
+            let mut exponent = 0.0;
+            for &fi in net.factors.iter().rev() {
+                let f = &self.factors[fi];
+                let j = rem % f.centres.len();
+                rem /= f.centres.len();
+                let d = x[f.input] - f.centres[j];
+                exponent += d * d * f.inv_two_var;
+            }
+            out.push((-exponent).exp());
+        }
+        if self.normalized {
+            let s: f64 = out.iter().sum();
+            out.iter_mut().for_each(|v| *v /= s);
+        }
+        out
+    }
+}

@@ -1,0 +1,95 @@
+//! Unmodelled torques τ_c + τ_d of eq. (1), as composable terms. Each term
+//! holds one coefficient per joint; the plant sums them.
+
+use crate::error::ConfigError;
+
+/// One unmodelled torque term, added on the left of eq. (1)
+/// (it opposes the actuator torque when positive).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Term {
+    /// τ_i = coeff_i · q̇_i (viscous friction, part of τ_c) [N·m·s/rad].
+    Viscous { coeff: Vec<f64> },
+    /// τ_i = coeff_i · sign(q̇_i), sign(0) = 0 (Coulomb friction, part of τ_d) [N·m].
+    Coulomb { coeff: Vec<f64> },
+    /// τ_i = amplitude_i · sin(frequency_i · q_i) (the paper's sin terms in τ_c).
+    PositionSine { amplitude: Vec<f64>, frequency: Vec<f64> },
+    /// τ_i = constant_i + amplitude_i · sin(frequency_i · t + phase_i), a
+    /// bounded external disturbance (part of τ_d). Missing vectors are zero.
+    Disturbance {
+        constant: Vec<f64>,
+        amplitude: Vec<f64>,
+        frequency: Vec<f64>,
+        phase: Vec<f64>,
+    },
+}
+
+#[inline]
+fn sign0(x: f64) -> f64 {
+    if x > 0.0 {
+        1.0
+    } else if x < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
+}
+
+impl Term {
+    /// Checks lengths and finiteness; a disturbance's empty vectors are filled with zeros.
+    pub fn validate(&mut self, nq: usize) -> Result<(), ConfigError> {
+        let check = |name: &str, v: &Vec<f64>| -> Result<(), ConfigError> {
+            if v.len() != nq {
+                return Err(ConfigError::size(name, nq, v.len()));
+            }
+            if let Some(x) = v.iter().find(|x| !x.is_finite()) {
+                return Err(ConfigError::new(name, format!("expected finite values, got {x}")));
+            }
+            Ok(())
+        };
+        match self {
+            Term::Viscous { coeff } | Term::Coulomb { coeff } => check("coeff", coeff),
+            Term::PositionSine { amplitude, frequency } => {
+                check("amplitude", amplitude)?;
+                check("frequency", frequency)
+            }
+            Term::Disturbance { constant, amplitude, frequency, phase } => {
+                for (name, v) in
+                    [("constant", constant), ("amplitude", amplitude), ("frequency", frequency), ("phase", phase)]
+                {
+                    if v.is_empty() {
+                        v.resize(nq, 0.0);
+                    }
+                    check(name, v)?;
+                }
+                Ok(())
+            }
+        }
+    }
+
+    /// Adds this term's torques at (t, q, q̇) into `out` (nq).
+    #[inline]
+    pub fn add_into(&self, t: f64, q: &[f64], qd: &[f64], out: &mut [f64]) {
+        match self {
+            Term::Viscous { coeff } => {
+                for i in 0..out.len() {
+                    out[i] += coeff[i] * qd[i];
+                }
+            }
+            Term::Coulomb { coeff } => {
+                for i in 0..out.len() {
+                    out[i] += coeff[i] * sign0(qd[i]);
+                }
+            }
+            Term::PositionSine { amplitude, frequency } => {
+                for i in 0..out.len() {
+                    out[i] += amplitude[i] * (frequency[i] * q[i]).sin();
+                }
+            }
+            Term::Disturbance { constant, amplitude, frequency, phase } => {
+                for i in 0..out.len() {
+                    out[i] += constant[i] + amplitude[i] * (frequency[i] * t + phase[i]).sin();
+                }
+            }
+        }
+    }
+}

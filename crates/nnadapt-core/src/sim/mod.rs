@@ -1,0 +1,341 @@
+//! Closed-loop simulation: the paper's continuous-time loop and a
+//! sampled-data loop, both with fixed-step RK4 (SPEC §4, "Integration").
+//!
+//! The controller never integrates the plant: a loop composes
+//! [`control::compute`] / [`control::step`] with [`forward_dynamics`].
+
+pub mod metrics;
+pub mod trace;
+
+use crate::control::{self, ControllerData, ControllerModel};
+use crate::error::{SimError, StepStatus};
+use crate::plant::{forward_dynamics, PlantData, PlantModel};
+use crate::reference::Reference;
+pub use metrics::Metrics;
+use metrics::Accumulator;
+pub use trace::Trace;
+
+/// How controller and plant are integrated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LoopKind {
+    /// Plant state and weights integrated together by RK4 at step `dt`; u
+    /// evaluated in every RK4 stage (the paper's continuous-time loop).
+    Continuous,
+    /// A digital controller at `control_period` with zero-order hold; the
+    /// plant integrated by RK4 in substeps of `dt`; weights advanced by one
+    /// Euler step per control period.
+    Sampled,
+}
+
+/// Timing of a run. Built (validated) from the scenario's `[sim]` table.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimSettings {
+    pub horizon: f64,
+    pub dt: f64,
+    pub loop_kind: LoopKind,
+    /// Control period; equals `dt` for the continuous loop.
+    pub control_period: f64,
+    /// Record every k-th control sample in the trace (metrics use every sample).
+    pub trace_every: usize,
+    /// Length of the final window for the `*_last5` metrics [s].
+    pub metrics_window: f64,
+}
+
+impl SimSettings {
+    /// Plant substeps per control period.
+    pub fn substeps(&self) -> usize {
+        (self.control_period / self.dt).round() as usize
+    }
+    /// Number of control periods in the horizon.
+    pub fn nperiods(&self) -> usize {
+        (self.horizon / self.control_period - 1e-9).ceil() as usize
+    }
+}
+
+/// A plant parameter step: `param` becomes `value` at the first step boundary at or after `t`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Event {
+    pub t: f64,
+    pub param: String,
+    pub value: f64,
+}
+
+/// Everything a run needs, validated. Shared read-only across batch runs.
+#[derive(Debug, Clone)]
+pub struct Experiment {
+    pub name: String,
+    pub plant: PlantModel,
+    pub controller: ControllerModel,
+    pub reference: Reference,
+    pub q0: Vec<f64>,
+    pub qd0: Vec<f64>,
+    pub sim: SimSettings,
+    /// Sorted by time.
+    pub events: Vec<Event>,
+}
+
+/// What a run returns.
+#[derive(Debug, Clone)]
+pub struct RunResult {
+    pub metrics: Metrics,
+    /// Present when asked for.
+    pub trace: Option<Trace>,
+}
+
+/// Slack for "at or after" an event time, against rounding in k·dt.
+const EVENT_SLACK: f64 = 1e-9;
+
+struct Recorder {
+    acc: Accumulator,
+    trace: Option<Trace>,
+    every: usize,
+    nf: Vec<f64>,
+    ng: Vec<f64>,
+    gmin: Vec<f64>,
+}
+
+impl Recorder {
+    #[allow(clippy::too_many_arguments)]
+    fn sample(&mut self, k: usize, t: f64, ctrl: &ControllerModel, q: &[f64], qd: &[f64], r: &RefBuf, out: &control::ControlOutput, tf: &[f64], tg: &[f64]) {
+        let nq = q.len();
+        for i in 0..nq {
+            let f = &tf[ctrl.f_range(i)];
+            let g = &tg[ctrl.g_range(i)];
+            self.nf[i] = control::projection::norm(f);
+            self.ng[i] = control::projection::norm(g);
+            self.gmin[i] = g.iter().copied().fold(f64::INFINITY, f64::min);
+        }
+        let ok = ctrl.bounds_hold(tf, tg, 1e-9);
+        self.acc.add(t, &out.e_pos, &out.tau, &out.g_hat, &self.nf, &self.ng, &self.gmin, ok);
+        if let Some(tr) = self.trace.as_mut() {
+            if k % self.every == 0 {
+                tr.data.push(t);
+                for v in [q, qd, &r.q, &r.qd, &out.tau, &out.f_hat, &out.g_hat, &self.nf, &self.ng, &self.gmin] {
+                    tr.data.extend_from_slice(v);
+                }
+            }
+        }
+    }
+}
+
+struct RefBuf {
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    qdd: Vec<f64>,
+}
+
+fn status_error(t: f64, status: StepStatus, q: &[f64], qd: &[f64], out: &control::ControlOutput) -> SimError {
+    let idx = |v: &[f64], pred: &dyn Fn(f64) -> bool| v.iter().position(|&x| pred(x)).unwrap_or(0);
+    let (signal, reason) = match status {
+        StepStatus::NonFiniteInput => {
+            if let Some(i) = q.iter().position(|x| !x.is_finite()) {
+                (format!("q{}", i + 1), format!("is not finite ({}): the closed loop diverged", q[i]))
+            } else {
+                let i = idx(qd, &|x| !x.is_finite());
+                (format!("qd{}", i + 1), format!("is not finite ({}): the closed loop diverged", qd[i]))
+            }
+        }
+        StepStatus::GHatNotPositive => {
+            let i = idx(&out.g_hat, &|x| !(x > 0.0));
+            (format!("g_hat{}", i + 1), format!("= {} is not positive: the control law (8) divides by it", out.g_hat[i]))
+        }
+        StepStatus::NonFiniteTorque => {
+            let i = idx(&out.tau, &|x| !x.is_finite());
+            (format!("u{}", i + 1), format!("is not finite ({})", out.tau[i]))
+        }
+        StepStatus::Ok => ("".into(), "ok".into()),
+    };
+    SimError { time: t, signal, reason }
+}
+
+fn check_state(t: f64, q: &[f64], qd: &[f64]) -> Result<(), SimError> {
+    for (name, v) in [("q", q), ("qd", qd)] {
+        if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+            return Err(SimError {
+                time: t,
+                signal: format!("{name}{}", i + 1),
+                reason: format!("is not finite ({}): the closed loop diverged", v[i]),
+            });
+        }
+    }
+    Ok(())
+}
+
+fn mass_error(t: f64) -> SimError {
+    SimError { time: t, signal: "M(q)".into(), reason: "is not positive definite: the plant model is broken".into() }
+}
+
+/// Applies every event due at time t (events sorted; `next` is the first not yet applied).
+fn apply_events(events: &[Event], next: &mut usize, t: f64, plant: &mut PlantModel) {
+    while *next < events.len() && t >= events[*next].t - EVENT_SLACK {
+        let ev = &events[*next];
+        // Parameter names and values were checked when the experiment was built.
+        plant.arm.set_param(&ev.param, ev.value).expect("event validated at build");
+        *next += 1;
+    }
+}
+
+/// One classic RK4 step of x' = f(t, x) with caller buffers `k` (4 × n) and `tmp` (n).
+#[inline]
+fn rk4<F>(x: &mut [f64], t: f64, h: f64, k: &mut [Vec<f64>; 4], tmp: &mut [f64], k1_ready: bool, mut f: F) -> Result<(), SimError>
+where
+    F: FnMut(f64, &[f64], &mut [f64]) -> Result<(), SimError>,
+{
+    let n = x.len();
+    if !k1_ready {
+        f(t, x, &mut k[0])?;
+    }
+    for (stage, (c, tc)) in [(0.5, 0.5), (0.5, 0.5), (1.0, 1.0)].into_iter().enumerate() {
+        for j in 0..n {
+            tmp[j] = x[j] + c * h * k[stage][j];
+        }
+        let (_, rest) = k.split_at_mut(stage + 1);
+        f(t + tc * h, tmp, &mut rest[0])?;
+    }
+    for j in 0..n {
+        x[j] += h / 6.0 * (k[0][j] + 2.0 * k[1][j] + 2.0 * k[2][j] + k[3][j]);
+    }
+    Ok(())
+}
+
+/// Runs one experiment. Stops with a [`SimError`] naming the time and the
+/// signal on a non-finite state or torque, or a non-positive ĝ_i.
+pub fn run(exp: &Experiment, record_trace: bool) -> Result<RunResult, SimError> {
+    match exp.sim.loop_kind {
+        LoopKind::Continuous => run_continuous(exp, record_trace),
+        LoopKind::Sampled => run_sampled(exp, record_trace),
+    }
+}
+
+fn new_recorder(exp: &Experiment, record_trace: bool, nsamples: usize) -> Recorder {
+    let nq = exp.plant.nq();
+    let s = &exp.sim;
+    Recorder {
+        acc: Accumulator::new(nq, s.horizon - s.metrics_window - EVENT_SLACK),
+        trace: record_trace.then(|| Trace::new(nq, nsamples / s.trace_every + 2)),
+        every: s.trace_every,
+        nf: vec![0.0; nq],
+        ng: vec![0.0; nq],
+        gmin: vec![0.0; nq],
+    }
+}
+
+fn run_continuous(exp: &Experiment, record_trace: bool) -> Result<RunResult, SimError> {
+    let nq = exp.plant.nq();
+    let ctrl = &exp.controller;
+    let (nf, ng) = (ctrl.nf(), ctrl.ng());
+    let n = 2 * nq + nf + ng;
+    let mut plant = exp.plant.clone();
+    let mut pdata: PlantData = plant.make_data();
+    let mut cdata: ControllerData = ctrl.make_data();
+    let mut r = RefBuf { q: vec![0.0; nq], qd: vec![0.0; nq], qdd: vec![0.0; nq] };
+    // Augmented state X = [q, q̇, θ_f, θ_g].
+    let mut x = vec![0.0; n];
+    x[..nq].copy_from_slice(&exp.q0);
+    x[nq..2 * nq].copy_from_slice(&exp.qd0);
+    x[2 * nq..2 * nq + nf].copy_from_slice(&cdata.theta_f);
+    x[2 * nq + nf..].copy_from_slice(&cdata.theta_g);
+    let mut k: [Vec<f64>; 4] = std::array::from_fn(|_| vec![0.0; n]);
+    let mut tmp = vec![0.0; n];
+    let nsteps = exp.sim.nperiods();
+    let dt = exp.sim.dt;
+    let mut rec = new_recorder(exp, record_trace, nsteps + 1);
+    let mut next_event = 0;
+
+    for step in 0..=nsteps {
+        let t = step as f64 * dt;
+        apply_events(&exp.events, &mut next_event, t, &mut plant);
+        let mut deriv = |t: f64, x: &[f64], dx: &mut [f64], r: &mut RefBuf, cdata: &mut ControllerData| -> Result<(), SimError> {
+            let (q, rest) = x.split_at(nq);
+            let (qd, rest) = rest.split_at(nq);
+            let (tf, tg) = rest.split_at(nf);
+            exp.reference.eval(t, &mut r.q, &mut r.qd, &mut r.qdd);
+            let status = control::compute(ctrl, &mut cdata.ws, tf, tg, q, qd, &r.q, &r.qd, &r.qdd, &mut cdata.out);
+            if status != StepStatus::Ok {
+                return Err(status_error(t, status, q, qd, &cdata.out));
+            }
+            let (dq, drest) = dx.split_at_mut(nq);
+            let (dqd, drest) = drest.split_at_mut(nq);
+            let (dtf, dtg) = drest.split_at_mut(nf);
+            dq.copy_from_slice(qd);
+            if !forward_dynamics(&plant, &mut pdata, t, q, qd, &cdata.out.tau, dqd) {
+                return Err(mass_error(t));
+            }
+            dtf.copy_from_slice(&cdata.out.dtheta_f);
+            dtg.copy_from_slice(&cdata.out.dtheta_g);
+            Ok(())
+        };
+        // Stage 1 at (t, X): its u and weights are what the sample records.
+        deriv(t, &x, &mut k[0], &mut r, &mut cdata)?;
+        {
+            let (q, rest) = x.split_at(nq);
+            let (qd, rest) = rest.split_at(nq);
+            let (tf, tg) = rest.split_at(nf);
+            rec.sample(step, t, ctrl, q, qd, &r, &cdata.out, tf, tg);
+        }
+        if step == nsteps {
+            break;
+        }
+        rk4(&mut x, t, dt, &mut k, &mut tmp, true, |t, x, dx| deriv(t, x, dx, &mut r, &mut cdata))?;
+        let (qq, rest) = x.split_at_mut(2 * nq);
+        let (tf, tg) = rest.split_at_mut(nf);
+        ctrl.put_back(tf, tg);
+        check_state(t + dt, &qq[..nq], &qq[nq..])?;
+    }
+    Ok(RunResult { metrics: rec.acc.finish(), trace: rec.trace })
+}
+
+fn run_sampled(exp: &Experiment, record_trace: bool) -> Result<RunResult, SimError> {
+    let nq = exp.plant.nq();
+    let ctrl = &exp.controller;
+    let mut plant = exp.plant.clone();
+    let mut pdata: PlantData = plant.make_data();
+    let mut cdata: ControllerData = ctrl.make_data();
+    let mut r = RefBuf { q: vec![0.0; nq], qd: vec![0.0; nq], qdd: vec![0.0; nq] };
+    // Plant state [q, q̇].
+    let mut x = vec![0.0; 2 * nq];
+    x[..nq].copy_from_slice(&exp.q0);
+    x[nq..].copy_from_slice(&exp.qd0);
+    let mut k: [Vec<f64>; 4] = std::array::from_fn(|_| vec![0.0; 2 * nq]);
+    let mut tmp = vec![0.0; 2 * nq];
+    let mut u = vec![0.0; nq];
+    let (h, dt, m) = (exp.sim.control_period, exp.sim.dt, exp.sim.substeps());
+    let nperiods = exp.sim.nperiods();
+    let mut rec = new_recorder(exp, record_trace, nperiods + 1);
+    let mut next_event = 0;
+
+    for period in 0..=nperiods {
+        let t = period as f64 * h;
+        apply_events(&exp.events, &mut next_event, t, &mut plant);
+        exp.reference.eval(t, &mut r.q, &mut r.qd, &mut r.qdd);
+        let (q, qd) = x.split_at(nq);
+        let status = control::compute(ctrl, &mut cdata.ws, &cdata.theta_f, &cdata.theta_g, q, qd, &r.q, &r.qd, &r.qdd, &mut cdata.out);
+        if status != StepStatus::Ok {
+            return Err(status_error(t, status, q, qd, &cdata.out));
+        }
+        rec.sample(period, t, ctrl, q, qd, &r, &cdata.out, &cdata.theta_f, &cdata.theta_g);
+        if period == nperiods {
+            break;
+        }
+        control::advance_weights(ctrl, &mut cdata, h);
+        u.copy_from_slice(&cdata.out.tau);
+        for j in 0..m {
+            let ts = t + j as f64 * dt;
+            if j > 0 {
+                apply_events(&exp.events, &mut next_event, ts, &mut plant);
+            }
+            rk4(&mut x, ts, dt, &mut k, &mut tmp, false, |t, x, dx| {
+                let (q, qd) = x.split_at(nq);
+                let (dq, dqd) = dx.split_at_mut(nq);
+                dq.copy_from_slice(qd);
+                if forward_dynamics(&plant, &mut pdata, t, q, qd, &u, dqd) {
+                    Ok(())
+                } else {
+                    Err(mass_error(t))
+                }
+            })?;
+            check_state(ts + dt, &x[..nq], &x[nq..])?;
+        }
+    }
+    Ok(RunResult { metrics: rec.acc.finish(), trace: rec.trace })
+}
