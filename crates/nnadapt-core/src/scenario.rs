@@ -321,6 +321,21 @@ fn schema_error(path: String, msg: &str) -> ConfigError {
         let valid: Vec<&str> = tail.split('`').skip(1).step_by(2).collect();
         return ConfigError::new(path, format!("unknown value \"{name}\", expected one of: {}", valid.join(", ")));
     }
+    if let Some(rest) = msg.strip_prefix("invalid type: ") {
+        if let Some((got, want)) = rest.split_once(", expected ") {
+            let want = match want {
+                "f64" => "a number",
+                "usize" => "a whole number >= 0",
+                "a boolean" | "a string" => want,
+                w if w.starts_with("a sequence") || w.starts_with("an array") => "a list",
+                w => w,
+            };
+            return ConfigError::new(path, format!("expected {want}, got {got}"));
+        }
+    }
+    if msg.starts_with("invalid length") {
+        return ConfigError::new(path, format!("wrong number of entries ({msg})"));
+    }
     ConfigError::new(path, msg.to_string())
 }
 

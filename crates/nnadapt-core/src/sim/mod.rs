@@ -339,3 +339,8 @@ fn run_sampled(exp: &Experiment, record_trace: bool) -> Result<RunResult, SimErr
     }
     Ok(RunResult { metrics: rec.acc.finish(), trace: rec.trace })
 }
+
+/// Metrics as a JSON object (the format of `metrics.json`).
+pub fn metrics_json(m: &Metrics) -> String {
+    serde_json::to_string(m).expect("metrics always serialise")
+}

@@ -1,0 +1,64 @@
+//! The controller step allocates nothing (STYLE §7), proved with a counting allocator.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+struct Counting;
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        System.alloc(l)
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        System.dealloc(p, l)
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        System.realloc(p, l, n)
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn controller_step_allocates_nothing() {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper/3b.toml")).unwrap();
+    for projection in ["per_joint", "stacked", "box"] {
+        let sc = nnadapt_core::scenario::Scenario::from_toml(&text, &[format!("controller.projection=\"{projection}\"")], "3b").unwrap();
+        let exp = sc.build().unwrap();
+        let m = &exp.controller;
+        let mut d = m.make_data();
+        let (mut q, mut qd) = ([0.5, -0.5], [2.0, 1.0]);
+        let mut step = |k: usize, q: &mut [f64; 2], qd: &mut [f64; 2]| {
+            let t = k as f64 * 1e-3;
+            let r = [t.sin() + (2.0 * t).sin(), t.cos() + (2.0 * t).cos()];
+            let s = nnadapt_core::control::step(m, &mut d, q, qd, &r, &[0.0, 0.0], &[0.0, 0.0], 1e-3);
+            assert!(s.is_ok());
+            // A crude plant stand-in: move towards the reference.
+            for i in 0..2 {
+                qd[i] += 1e-3 * (r[i] - q[i]);
+                q[i] += 1e-3 * qd[i];
+            }
+        };
+        for k in 0..100 {
+            step(k, &mut q, &mut qd);
+        }
+        let before = ALLOCS.load(Ordering::SeqCst);
+        for k in 100..10_100 {
+            step(k, &mut q, &mut qd);
+        }
+        let after = ALLOCS.load(Ordering::SeqCst);
+        assert_eq!(after - before, 0, "{projection}: {} allocations in 10 000 steps", after - before);
+    }
+}
+
+#[test]
+fn models_are_send_and_sync() {
+    fn check<T: Send + Sync>() {}
+    check::<nnadapt_core::control::ControllerModel>();
+    check::<nnadapt_core::control::ControllerData>();
+    check::<nnadapt_core::sim::Experiment>();
+}

@@ -1,0 +1,122 @@
+//! Structural checks of the two-link arm (SPEC §1.1, §6).
+
+use nnadapt_core::plant::{forward_dynamics, Arm, PlantModel, TwoLinkArm};
+use proptest::prelude::*;
+
+fn arm() -> TwoLinkArm {
+    TwoLinkArm::default()
+}
+
+fn mass(a: &TwoLinkArm, q: &[f64]) -> [f64; 4] {
+    let mut m = [0.0; 4];
+    a.mass_matrix(q, &mut m);
+    m
+}
+
+fn kinetic(a: &TwoLinkArm, q: &[f64], qd: &[f64]) -> f64 {
+    let m = mass(a, q);
+    0.5 * (qd[0] * (m[0] * qd[0] + m[1] * qd[1]) + qd[1] * (m[2] * qd[0] + m[3] * qd[1]))
+}
+
+#[test]
+fn mass_matrix_closed_forms() {
+    // Reference: SPEC §1.1 with l1 = l2 = 1 m, m1 = m2 = 1 kg:
+    // M = [[2, cos δ], [cos δ, 1]], δ = q1 − q2. Exact in floating point.
+    assert_eq!(mass(&arm(), &[0.3, 0.3]), [2.0, 1.0, 1.0, 1.0]);
+    let m = mass(&arm(), &[std::f64::consts::FRAC_PI_2, 0.0]);
+    assert_eq!((m[0], m[3]), (2.0, 1.0));
+    assert!(m[1].abs() < 1e-16 && m[2].abs() < 1e-16);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 200, rng_seed: proptest::test_runner::RngSeed::Fixed(7), ..ProptestConfig::default() })]
+
+    #[test]
+    fn mass_matrix_symmetric_positive_definite(q1 in -10.0..10.0f64, q2 in -10.0..10.0f64, m2 in 0.1..5.0f64) {
+        let a = TwoLinkArm { m2, ..arm() };
+        let m = mass(&a, &[q1, q2]);
+        prop_assert_eq!(m[1], m[2]);
+        // 2 × 2 SPD: positive leading minors.
+        prop_assert!(m[0] > 0.0);
+        prop_assert!(m[0] * m[3] - m[1] * m[2] > 0.0);
+    }
+
+    /// c and g from the Lagrangian L = T − V by central differences:
+    /// c = Ṁ(q) q̇ − ∂T/∂q, g = ∂V/∂q (Euler–Lagrange with τ on the right).
+    #[test]
+    fn bias_equals_lagrangian_derivatives(q1 in -4.0..4.0f64, q2 in -4.0..4.0f64, v1 in -5.0..5.0f64, v2 in -5.0..5.0f64) {
+        let a = TwoLinkArm { m1: 1.3, m2: 0.7, l1: 0.9, l2: 1.1, gravity: 9.81 };
+        let (q, qd) = ([q1, q2], [v1, v2]);
+        let h = 1e-6;
+        let mut mdot = [0.0; 4];
+        let mut dt_dq = [0.0; 2];
+        let mut dv_dq = [0.0; 2];
+        for k in 0..2 {
+            let (mut qp, mut qm) = (q, q);
+            qp[k] += h;
+            qm[k] -= h;
+            let (mp, mm) = (mass(&a, &qp), mass(&a, &qm));
+            for j in 0..4 {
+                mdot[j] += (mp[j] - mm[j]) / (2.0 * h) * qd[k];
+            }
+            dt_dq[k] = (kinetic(&a, &qp, &qd) - kinetic(&a, &qm, &qd)) / (2.0 * h);
+            dv_dq[k] = (a.potential_energy(&qp) - a.potential_energy(&qm)) / (2.0 * h);
+        }
+        let mut bias = [0.0; 2];
+        let mut grav = [0.0; 2];
+        a.bias(&q, &qd, &mut bias);
+        a.gravity_torques(&q, &mut grav);
+        for i in 0..2 {
+            let c_fd = mdot[2 * i] * qd[0] + mdot[2 * i + 1] * qd[1] - dt_dq[i];
+            // Central differences: error O(h²)·|third derivative| plus rounding ~1e-10/h.
+            prop_assert!((grav[i] - dv_dq[i]).abs() < 1e-6, "g{} = {} vs dV/dq = {}", i, grav[i], dv_dq[i]);
+            prop_assert!((bias[i] - grav[i] - c_fd).abs() < 1e-6, "c{} = {} vs Lagrangian {}", i, bias[i] - grav[i], c_fd);
+        }
+    }
+}
+
+/// Uncontrolled, frictionless arm: T + V is conserved. RK4 at 1e-4 s over 10 s;
+/// the global error of RK4 is O(h⁴), so the drift must be far below 1e-8.
+#[test]
+fn energy_conserved_without_control_or_friction() {
+    let plant = PlantModel::build(Arm::TwoLink(arm()), vec![]).unwrap();
+    let mut data = plant.make_data();
+    let (mut q, mut qd) = ([0.5, -0.5], [2.0, 1.0]);
+    let e0 = plant.energy(&q, &qd);
+    let h = 1e-4;
+    let u = [0.0; 2];
+    let f = |q: &[f64; 2], qd: &[f64; 2], d: &mut nnadapt_core::plant::PlantData| {
+        let mut a = [0.0; 2];
+        assert!(forward_dynamics(&plant, d, 0.0, q, qd, &u, &mut a));
+        a
+    };
+    let mut max_drift: f64 = 0.0;
+    for _ in 0..100_000 {
+        let k1v = f(&q, &qd, &mut data);
+        let k1q = qd;
+        let q2 = [q[0] + 0.5 * h * k1q[0], q[1] + 0.5 * h * k1q[1]];
+        let v2 = [qd[0] + 0.5 * h * k1v[0], qd[1] + 0.5 * h * k1v[1]];
+        let k2v = f(&q2, &v2, &mut data);
+        let q3 = [q[0] + 0.5 * h * v2[0], q[1] + 0.5 * h * v2[1]];
+        let v3 = [qd[0] + 0.5 * h * k2v[0], qd[1] + 0.5 * h * k2v[1]];
+        let k3v = f(&q3, &v3, &mut data);
+        let q4 = [q[0] + h * v3[0], q[1] + h * v3[1]];
+        let v4 = [qd[0] + h * k3v[0], qd[1] + h * k3v[1]];
+        let k4v = f(&q4, &v4, &mut data);
+        for i in 0..2 {
+            q[i] += h / 6.0 * (k1q[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i]);
+            qd[i] += h / 6.0 * (k1v[i] + 2.0 * k2v[i] + 2.0 * k3v[i] + k4v[i]);
+        }
+        max_drift = max_drift.max(((plant.energy(&q, &qd) - e0) / e0).abs());
+    }
+    assert!(max_drift < 1e-8, "relative energy drift {max_drift:e}");
+}
+
+#[test]
+fn coulomb_sign_of_zero_is_zero() {
+    use nnadapt_core::plant::Term;
+    let t = Term::Coulomb { coeff: vec![0.2, 0.1] };
+    let mut out = [0.0; 2];
+    t.add_into(0.0, &[0.0, 0.0], &[0.0, -3.0], &mut out);
+    assert_eq!(out, [0.0, -0.1]);
+}

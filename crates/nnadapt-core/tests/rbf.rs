@@ -1,0 +1,80 @@
+//! RBF grids: the separable evaluation equals the direct sum.
+
+use nnadapt_core::nn::{Axis, RbfBank};
+use proptest::prelude::*;
+use std::f64::consts::PI;
+
+fn paper_bank(normalized: bool) -> RbfBank {
+    let pos = Axis { min: -PI, max: PI, centres: 3, width: 2.0 * PI / 3.0 };
+    let vel = Axis { min: -2.0 * PI, max: 2.0 * PI, centres: 3, width: 4.0 * PI / 3.0 };
+    // x = [q1, q2, qd1, qd2]; f_i(q1, q2, qd_i), g_ii(q1, q2).
+    let nets = vec![
+        vec![(0, pos.clone()), (1, pos.clone()), (2, vel.clone())],
+        vec![(0, pos.clone()), (1, pos.clone()), (3, vel.clone())],
+        vec![(0, pos.clone()), (1, pos.clone())],
+        vec![(0, pos.clone()), (1, pos.clone())],
+    ];
+    RbfBank::build(&nets, normalized).unwrap()
+}
+
+#[test]
+fn paper_grid_sizes_and_shared_factors() {
+    let b = paper_bank(true);
+    assert_eq!((b.size(0), b.size(1), b.size(2), b.size(3)), (27, 27, 9, 9));
+    // q1, q2 shared by all four networks, plus qd1 and qd2: 4 factors × 3 centres.
+    assert_eq!(b.n_exponentials(), 12);
+}
+
+#[test]
+fn centres_are_subdomain_midpoints() {
+    let a = Axis { min: -PI, max: PI, centres: 3, width: 1.0 };
+    for (j, c) in [-2.0 * PI / 3.0, 0.0, 2.0 * PI / 3.0].iter().enumerate() {
+        assert!((a.centre(j) - c).abs() < 1e-15);
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 300, rng_seed: proptest::test_runner::RngSeed::Fixed(11), ..ProptestConfig::default() })]
+
+    #[test]
+    fn separable_equals_direct(x in prop::array::uniform4(-8.0..8.0f64), normalized: bool) {
+        let b = paper_bank(normalized);
+        let mut ws = b.make_workspace();
+        b.eval_factors(&x, &mut ws);
+        for k in 0..b.len() {
+            let mut out = vec![0.0; b.size(k)];
+            b.eval_net(k, &ws, &mut out);
+            let direct = b.eval_net_direct(k, &x);
+            for (a, d) in out.iter().zip(&direct) {
+                prop_assert!((a - d).abs() <= 1e-13 * d.abs().max(1e-300) + 1e-300, "net {}: {} vs {}", k, a, d);
+            }
+            if normalized {
+                let s: f64 = out.iter().sum();
+                prop_assert!((s - 1.0).abs() < 1e-14);
+            }
+        }
+    }
+
+    #[test]
+    fn irregular_grids_match_too(x in prop::array::uniform3(-3.0..3.0f64), n0 in 1usize..5, n1 in 1usize..5, w in 0.2..3.0f64) {
+        let nets = vec![vec![
+            (2, Axis { min: -1.0, max: 2.0, centres: n0, width: w }),
+            (0, Axis { min: -3.0, max: 3.0, centres: n1, width: 2.0 * w }),
+            (1, Axis { min: 0.0, max: 1.0, centres: 2, width: 0.5 }),
+        ]];
+        let b = RbfBank::build(&nets, false).unwrap();
+        let mut ws = b.make_workspace();
+        b.eval_factors(&x, &mut ws);
+        let mut out = vec![0.0; b.size(0)];
+        b.eval_net(0, &ws, &mut out);
+        for (a, d) in out.iter().zip(b.eval_net_direct(0, &x)) {
+            prop_assert!((a - d).abs() <= 1e-13 * d.abs() + 1e-300);
+        }
+    }
+}
+
+#[test]
+fn invalid_width_rejected() {
+    let nets = vec![vec![(0, Axis { min: 0.0, max: 1.0, centres: 3, width: 0.0 })]];
+    assert_eq!(RbfBank::build(&nets, true).unwrap_err().to_string(), "width: expected a finite width > 0, got 0");
+}

@@ -1,0 +1,70 @@
+//! Scenario parsing and validation errors: the literal messages users see.
+
+use nnadapt_core::scenario::Scenario;
+
+fn parse_err(text: &str) -> String {
+    Scenario::from_toml(text, &[], "t").unwrap_err().to_string()
+}
+
+fn build_err(text: &str) -> String {
+    Scenario::from_toml(text, &[], "t").unwrap().build().unwrap_err().to_string()
+}
+
+#[test]
+fn schema_errors_name_the_key() {
+    assert_eq!(
+        parse_err("[sim]\nhorzon = 3.0"),
+        "sim.horzon: unknown key `horzon`; did you mean `horizon`? (valid keys: horizon, dt, loop, control_period, trace_every, metrics_window)"
+    );
+    assert_eq!(parse_err("[sim]\nhorizon = \"long\""), "sim.horizon: expected a number, got string \"long\"");
+    assert_eq!(parse_err("[sim\n"), "TOML syntax error at line 1, column 5: unclosed table, expected `]`");
+    assert_eq!(parse_err("  \n"), "the scenario is empty (expected TOML tables such as [plant], [controller], [sim])");
+    assert_eq!(
+        parse_err("[sim]\nloop = \"discrete\""),
+        "sim.loop: unknown value \"discrete\", expected one of: continuous, sampled"
+    );
+}
+
+#[test]
+fn invariants_are_checked_at_build() {
+    assert_eq!(
+        build_err("[controller]\ng_min = 3.0"),
+        "controller.g_min: expected g_min < g_max, got g_min = 3 and g_max = 2.5"
+    );
+    assert_eq!(
+        build_err("[controller]\ntheta_g0 = 0.4"),
+        "controller.theta_g0: expected theta_g0 >= g_min = 0.5 (eq. 13 keeps θ_g ≥ g_m), got 0.4"
+    );
+    assert_eq!(build_err("[controller]\ngains = [[16.0, 8.0]]"), "controller.gains: expected 2 entries, got 1");
+    assert!(build_err("[controller]\ngains = [[16.0, 8.0], [-1.0, 8.0]]").starts_with("controller.gains[1]: A_c = A − BK must be Hurwitz"));
+    assert_eq!(
+        build_err("[controller.rbf.velocity]\nmin = -1.0\nmax = 1.0\ncentres = 3\nwidth = 0.0"),
+        "controller.rbf.velocity.width: expected a finite width > 0, got 0"
+    );
+    assert_eq!(build_err("[sim]\ndt = inf"), "sim.dt: expected a finite value > 0, got inf");
+    assert_eq!(
+        build_err("[sim]\nloop = \"sampled\"\ncontrol_period = 0.0025"),
+        "sim.control_period: expected a whole multiple of sim.dt = 0.001, got 0.0025"
+    );
+}
+
+#[test]
+fn overrides_reach_every_level() {
+    let sc = Scenario::from_toml("", &["controller.gamma_f=0.5".into(), "sim.loop=sampled".into()], "t");
+    assert!(sc.is_err(), "an empty text stays an error");
+    let sc = Scenario::from_toml("[sim]\nhorizon = 1.0", &["controller.gamma_f=0.5".into(), "sim.loop=sampled".into()], "t").unwrap();
+    assert_eq!(sc.controller.gamma_f, 0.5);
+    assert_eq!(sc.sim.loop_kind, nnadapt_core::scenario::LoopConfig::Sampled);
+    let e = Scenario::from_toml("[sim]\nhorizon = 1.0", &["sim.horizon.x=1".into()], "t").unwrap_err();
+    assert_eq!(e.to_string(), "--set sim.horizon.x=1: `sim.horizon` is a float, not a table");
+    let sc = sc.with_overrides(&["controller.rbf.position.centres=5".into()]).unwrap();
+    assert_eq!(sc.controller.rbf.position.centres, 5);
+}
+
+#[test]
+fn resolved_toml_round_trips() {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper/3c.toml")).unwrap();
+    let sc = Scenario::from_toml(&text, &[], "3c").unwrap();
+    let again = Scenario::from_toml(&sc.to_toml(), &[], "x").unwrap();
+    assert_eq!(again, sc.resolved());
+}

@@ -1,0 +1,109 @@
+"""Running scenarios: :func:`simulate` for one, :func:`simulate_many` for a batch."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from typing import Iterator, Mapping, Sequence
+
+import numpy as np
+
+from . import _core
+from .exceptions import ConfigError, SimulationDiverged
+from .scenario import Scenario, _with_source
+
+
+class Trace(Mapping[str, np.ndarray]):
+    """The recorded time series: ``trace["q1"]`` is one column, one value
+    per recorded control sample. ``trace.array`` is the whole (nrow × ncol) table."""
+
+    def __init__(self, array: np.ndarray, columns: Sequence[str]) -> None:
+        self.array = array
+        self.columns = list(columns)
+        self._index = {c: j for j, c in enumerate(self.columns)}
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        try:
+            return self.array[:, self._index[name]]
+        except KeyError:
+            raise KeyError(f"no trace column {name!r}; columns are {', '.join(self.columns)}") from None
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.columns)
+
+    def __len__(self) -> int:
+        return len(self.columns)
+
+    @property
+    def nrow(self) -> int:
+        return self.array.shape[0]
+
+
+@dataclass
+class Result:
+    """One run: ``metrics`` (one numpy value per joint for per-joint metrics)
+    and, unless it was switched off, ``trace``."""
+
+    scenario: Scenario
+    metrics: dict[str, object]
+    trace: Trace | None = field(default=None, repr=False)
+
+    def metrics_json(self) -> dict[str, object]:
+        """The metrics as plain JSON values (the content of metrics.json)."""
+        return {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in self.metrics.items()}
+
+
+def _metrics(text: str) -> dict[str, object]:
+    raw = json.loads(text)
+    return {k: (np.asarray(v, dtype=float) if isinstance(v, list) else v) for k, v in raw.items()}
+
+
+def _result(sc: Scenario, out: tuple) -> Result:
+    metrics, array, columns = out
+    return Result(sc, _metrics(metrics), None if array is None else Trace(array, columns))
+
+
+def simulate(scenario: Scenario, *, trace: bool = True) -> Result:
+    """Runs one scenario in the Rust core (the GIL is released meanwhile).
+
+    Raises:
+        ConfigError: an invalid setting (the message names the key path).
+        SimulationDiverged: the run stopped; ``.time`` and ``.signal`` say when and where.
+    """
+    if not isinstance(scenario, Scenario):
+        raise TypeError(f"simulate expects a nnadapt.Scenario, got {type(scenario).__name__}")
+    try:
+        out = _core.simulate(scenario._inner, trace)
+    except (ConfigError, SimulationDiverged) as e:
+        if isinstance(e, ConfigError):
+            raise _with_source(e, scenario.source) from None
+        raise type(e)(f"{scenario.name}: {e}", e.time, e.signal, e.reason) from None
+    return _result(scenario, out)
+
+
+def simulate_many(scenarios: Sequence[Scenario], *, trace: bool = False, threads: int | None = None,
+                  raise_on_failure: bool = True) -> list[Result | SimulationDiverged]:
+    """Runs many scenarios in parallel inside the core (rayon, GIL released).
+    Results are in input order and do not depend on ``threads``.
+
+    Args:
+        trace: also return each run's trace (memory: about 200 bytes per sample).
+        threads: worker threads; all cores by default.
+        raise_on_failure: raise the first failure's :class:`SimulationDiverged`
+            (with ``batch_index``) once all runs are done; if False, failed runs
+            appear in the list as exception objects.
+    """
+    scs = list(scenarios)
+    for i, s in enumerate(scs):
+        if not isinstance(s, Scenario):
+            raise TypeError(f"simulate_many expects nnadapt.Scenario objects; item {i} is {type(s).__name__}")
+    outs = _core.simulate_many([s._inner for s in scs], trace, threads)
+    results: list[Result | SimulationDiverged] = []
+    for s, o in zip(scs, outs):
+        results.append(o if isinstance(o, SimulationDiverged) else _result(s, o))
+    if raise_on_failure:
+        for r in results:
+            if isinstance(r, SimulationDiverged):
+                raise SimulationDiverged(f"run {r.batch_index} ({scs[r.batch_index].name}): {r}", r.time,
+                                         r.signal, r.reason, r.batch_index)
+    return results

@@ -1,0 +1,138 @@
+"""Scenarios: load a TOML file (or build one from a dict), apply overrides,
+print it resolved. The schema lives in the Rust core (one schema for every
+front end); every key is documented in ``docs/scenarios.md``."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+from . import _core
+from .exceptions import ConfigError, ScenarioError
+
+PAPER_DIR = Path(__file__).resolve().parent / "scenarios" / "paper"
+PAPER_IDS = ("2a", "2b", "2c", "3a", "3b", "3c")
+
+
+class Scenario:
+    """A parsed scenario. Its schema was checked when it was made; its
+    invariants (bounds, gains, lengths) are checked by :meth:`check` and by
+    :func:`nnadapt.simulate`."""
+
+    __slots__ = ("_inner", "source")
+
+    def __init__(self, inner: _core.Scenario, source: str | None = None) -> None:
+        self._inner = inner
+        self.source = source
+
+    @classmethod
+    def from_toml(cls, text: str, *, name: str = "scenario", overrides: Iterable[str] = (),
+                  source: str | None = None) -> "Scenario":
+        """Parses TOML text. ``overrides`` are ``key.path=value`` strings."""
+        try:
+            inner = _core.Scenario.from_toml(text, list(overrides), name)
+        except ScenarioError as e:
+            raise _with_source(e, source) from None
+        return cls(inner, source)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], *, name: str | None = None) -> "Scenario":
+        """Builds a scenario from nested dicts with the keys of a scenario file."""
+        d = dict(data)
+        if name is not None:
+            d["name"] = name
+        try:
+            text = json.dumps(d, allow_nan=False)
+        except (TypeError, ValueError) as e:
+            raise ScenarioError(f"scenario dict: {e}", "", str(e)) from None
+        return cls(_core.Scenario.from_json(text))
+
+    @property
+    def name(self) -> str:
+        return self._inner.name
+
+    @property
+    def nq(self) -> int:
+        """Number of joints."""
+        return self._inner.nq
+
+    def with_overrides(self, overrides: Iterable[str]) -> "Scenario":
+        """A copy with ``key.path=value`` overrides applied."""
+        try:
+            return Scenario(self._inner.with_overrides(list(overrides)), self.source)
+        except ScenarioError as e:
+            raise _with_source(e, self.source) from None
+
+    def set(self, **values: Any) -> "Scenario":
+        """A copy with settings changed by key path, ``__`` for the dots:
+        ``sc.set(controller__gamma_f=0.0, sim__horizon=5.0)``."""
+        return self.with_overrides(f"{k.replace('__', '.')}={_toml_literal(v)}" for k, v in values.items())
+
+    def with_name(self, name: str) -> "Scenario":
+        return Scenario(self._inner.with_name(name), self.source)
+
+    def to_toml(self) -> str:
+        """The resolved scenario (every default filled in) as TOML."""
+        return self._inner.to_toml()
+
+    def to_dict(self) -> dict[str, Any]:
+        """The resolved scenario as nested dicts."""
+        return json.loads(self._inner.resolved_json())
+
+    def check(self) -> None:
+        """Checks every invariant without running. Raises :class:`ConfigError`."""
+        try:
+            self._inner.check()
+        except ConfigError as e:
+            raise _with_source(e, self.source) from None
+
+    def __repr__(self) -> str:
+        src = f", source={self.source!r}" if self.source else ""
+        return f"Scenario(name={self.name!r}, nq={self.nq}{src})"
+
+
+def _toml_literal(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_literal(x) for x in v) + "]"
+    return repr(float(v)) if isinstance(v, float) else str(v)
+
+
+def _with_source(e: ConfigError, source: str | None) -> ConfigError:
+    """The same error with the file name in front of its message."""
+    if not source:
+        return e
+    return type(e)(f"{source}: {e}", e.path, e.detail)
+
+
+def load_scenario(path: str | os.PathLike[str], *, overrides: Iterable[str] = ()) -> Scenario:
+    """Reads a scenario file. The scenario is named after the file's stem
+    unless it sets ``name``. A bare paper id (``"3b"``) loads the shipped file.
+
+    Raises:
+        ScenarioError: missing or unreadable file, empty file, TOML syntax
+            error (with line and column), unknown key, wrong type.
+    """
+    p = Path(path)
+    if not p.exists() and str(path) in PAPER_IDS:
+        p = PAPER_DIR / f"{path}.toml"
+    src = str(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ScenarioError(f"{src}: no such file", "", "no such file") from None
+    except IsADirectoryError:
+        raise ScenarioError(f"{src}: is a directory, expected a .toml file", "", "is a directory") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise ScenarioError(f"{src}: cannot read: {e}", "", str(e)) from None
+    return Scenario.from_toml(text, name=p.stem, overrides=overrides, source=src)
+
+
+def paper_scenarios(ids: Iterable[str] = PAPER_IDS) -> list[Scenario]:
+    """The six experiments of the paper (SPEC §5), as shipped."""
+    return [load_scenario(PAPER_DIR / f"{i}.toml") for i in ids]
