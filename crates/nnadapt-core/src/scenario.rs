@@ -673,11 +673,8 @@ impl Scenario {
         if t.trace_every == 0 {
             return Err(ConfigError::new("sim.trace_every", "expected an integer >= 1, got 0"));
         }
-        if !(t.metrics_window.is_finite() && t.metrics_window > 0.0 && t.metrics_window <= t.horizon) {
-            return Err(ConfigError::new(
-                "sim.metrics_window",
-                format!("expected 0 < metrics_window <= horizon = {}, got {}", t.horizon, t.metrics_window),
-            ));
+        if !(t.metrics_window.is_finite() && t.metrics_window > 0.0) {
+            return Err(ConfigError::new("sim.metrics_window", format!("expected a finite value > 0, got {}", t.metrics_window)));
         }
         let sim = SimSettings {
             horizon: t.horizon,
@@ -685,7 +682,8 @@ impl Scenario {
             loop_kind,
             control_period,
             trace_every: t.trace_every,
-            metrics_window: t.metrics_window,
+            // A window longer than the run covers the whole run.
+            metrics_window: t.metrics_window.min(t.horizon),
         };
         Ok(Experiment { name: s.name.clone(), plant, controller, reference, q0, qd0, sim, events })
     }

@@ -1,21 +1,33 @@
 //! The controller step allocates nothing (STYLE §7), proved with a counting allocator.
 
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 struct Counting;
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
 
+thread_local! {
+    // Only the measuring thread counts: the test harness allocates on its own threads.
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+
+fn count() {
+    if COUNTING.with(|c| c.get()) {
+        ALLOCS.fetch_add(1, Ordering::SeqCst);
+    }
+}
+
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        count();
         System.alloc(l)
     }
     unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
         System.dealloc(p, l)
     }
     unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        count();
         System.realloc(p, l, n)
     }
 }
@@ -47,12 +59,25 @@ fn controller_step_allocates_nothing() {
             step(k, &mut q, &mut qd);
         }
         let before = ALLOCS.load(Ordering::SeqCst);
+        COUNTING.with(|c| c.set(true));
         for k in 100..10_100 {
             step(k, &mut q, &mut qd);
         }
+        COUNTING.with(|c| c.set(false));
         let after = ALLOCS.load(Ordering::SeqCst);
         assert_eq!(after - before, 0, "{projection}: {} allocations in 10 000 steps", after - before);
     }
+}
+
+/// The counter itself works: a Vec made while counting is seen.
+#[test]
+fn counter_sees_allocations() {
+    let before = ALLOCS.load(Ordering::SeqCst);
+    COUNTING.with(|c| c.set(true));
+    let v: Vec<f64> = std::hint::black_box(vec![1.0; 16]);
+    COUNTING.with(|c| c.set(false));
+    assert!(ALLOCS.load(Ordering::SeqCst) > before);
+    drop(v);
 }
 
 #[test]

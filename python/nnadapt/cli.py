@@ -1,0 +1,196 @@
+"""The ``nnadapt`` command.
+
+    nnadapt run FILE... --out DIR [--set key.path=value]... [--only a,b] [--force] [--plot]
+    nnadapt reproduce --out DIR [--set ...] [--only 3b,3c] [--force]
+    nnadapt show FILE [--set ...]
+    nnadapt check FILE... [--set ...]
+    nnadapt montecarlo [FILE] --runs N --seed S [--threads T] --out DIR
+
+Exit codes: 0 success, 1 a run failed, 2 bad input (the message names the
+file, the key path and what was expected).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Sequence
+
+from . import __version__
+from .exceptions import NnadaptError, SimulationDiverged
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+
+class BadInput(Exception):
+    """A command-line mistake caught by the CLI itself (exit 2)."""
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="nnadapt", description="Neural-network adaptive control of robot manipulators.")
+    p.add_argument("--version", action="version", version=f"nnadapt {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def common(sp, files: str | None):
+        if files == "+":
+            sp.add_argument("files", nargs="+", metavar="FILE", help="scenario TOML files")
+        elif files == "1":
+            sp.add_argument("file", metavar="FILE", help="a scenario TOML file")
+        sp.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY.PATH=VALUE",
+                        help="override a scenario setting (repeatable), e.g. --set controller.gamma_f=0.05")
+
+    def outputs(sp):
+        sp.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
+        sp.add_argument("--force", action="store_true", help="write into a non-empty output folder")
+        sp.add_argument("--only", metavar="IDS", help="comma-separated subset, e.g. --only 3b,3c")
+
+    sp = sub.add_parser("run", help="run scenarios; write DIR/<name>/trace.csv and metrics.json")
+    common(sp, "+")
+    outputs(sp)
+    sp.add_argument("--plot", action="store_true", help="also write DIR/<name>/figure.png")
+
+    sp = sub.add_parser("reproduce", help="reproduce the paper's six experiments with figures and a report")
+    common(sp, None)
+    outputs(sp)
+
+    sp = sub.add_parser("show", help="print the fully resolved scenario (defaults filled in) as TOML")
+    common(sp, "1")
+
+    sp = sub.add_parser("check", help="validate scenario files without running them")
+    common(sp, "+")
+
+    sp = sub.add_parser("montecarlo", help="Monte Carlo over payload, friction and initial state (parallel)")
+    sp.add_argument("file", nargs="?", default="3c", metavar="FILE", help="base scenario (default: the paper's 3c)")
+    sp.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY.PATH=VALUE")
+    sp.add_argument("--runs", type=int, default=1000, help="number of perturbed runs (default 1000)")
+    sp.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    sp.add_argument("--threads", type=int, default=None, help="worker threads (default: all cores)")
+    sp.add_argument("--out", required=True, type=Path, metavar="DIR")
+    sp.add_argument("--force", action="store_true")
+    return p
+
+
+def _only(arg: str | None, available: Sequence[str]) -> list[str]:
+    if arg is None:
+        return list(available)
+    want = [x.strip() for x in arg.split(",") if x.strip()]
+    unknown = [w for w in want if w not in available]
+    if not want or unknown:
+        raise BadInput(f"--only: unknown {', '.join(repr(u) for u in unknown) or 'empty list'}; "
+                       f"expected a comma-separated subset of {', '.join(available)}")
+    return [a for a in available if a in want]
+
+
+def _check_out(out: Path, force: bool) -> None:
+    if out.exists() and not out.is_dir():
+        raise BadInput(f"--out {out}: exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()) and not force:
+        raise BadInput(f"--out {out}: folder is not empty (use --force to write into it)")
+
+
+def _say(msg: str) -> None:
+    print(msg, flush=True)
+
+
+def cmd_run(a) -> int:
+    from . import plots
+    from .api import simulate
+    from .results import write_bytes, write_run, write_text
+    from .scenario import load_scenario
+
+    scs = [load_scenario(f, overrides=a.sets) for f in a.files]
+    names = [s.name for s in scs]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise BadInput(f"two scenarios share the name {dup[0]!r}; outputs would collide (rename a file or set `name`)")
+    keep = set(_only(a.only, names))
+    scs = [s for s in scs if s.name in keep]
+    for s in scs:
+        s.check()
+    _check_out(a.out, a.force)
+    status = EXIT_OK
+    for s in scs:
+        try:
+            res = simulate(s)
+        except SimulationDiverged as e:
+            print(f"nnadapt: run failed: {s.source}: {e}", file=sys.stderr)
+            write_text(a.out / s.name / "FAILED.txt", f"{e}\n")
+            status = EXIT_FAILED
+            continue
+        write_run(a.out / s.name, res)
+        if a.plot:
+            write_bytes(a.out / s.name / "figure.png", plots.experiment_figure(res))
+        m = res.metrics
+        rms = ", ".join(f"{x:.4g}" for x in m["rms_e_last5"])
+        _say(f"{s.name}: RMS e last {s.to_dict()['sim']['metrics_window']:g} s = [{rms}] rad; "
+             f"bounds held: {'yes' if m['bounds_held'] else 'NO'} -> {a.out / s.name}")
+    return status
+
+
+def cmd_reproduce(a) -> int:
+    from .reproduce import progress_printer, reproduce
+    from .scenario import PAPER_IDS
+
+    ids = _only(a.only, PAPER_IDS)
+    _check_out(a.out, a.force)
+    code = reproduce(a.out, ids=ids, overrides=a.sets, progress=progress_printer())
+    _say(f"report: {a.out / 'report.html'} (and report.md)")
+    if code != EXIT_OK:
+        print("nnadapt: some experiments failed; the report marks them", file=sys.stderr)
+    return code
+
+
+def cmd_show(a) -> int:
+    from .scenario import load_scenario
+
+    sc = load_scenario(a.file, overrides=a.sets)
+    sys.stdout.write(sc.to_toml())
+    return EXIT_OK
+
+
+def cmd_check(a) -> int:
+    from .scenario import load_scenario
+
+    for f in a.files:
+        sc = load_scenario(f, overrides=a.sets)
+        sc.check()
+        _say(f"{f}: ok ({sc.name}, {sc.nq} joints)")
+    return EXIT_OK
+
+
+def cmd_montecarlo(a) -> int:
+    from .montecarlo import run_montecarlo
+    from .scenario import load_scenario
+
+    if a.runs < 1:
+        raise BadInput(f"--runs: expected an integer >= 1, got {a.runs}")
+    if a.threads is not None and a.threads < 1:
+        raise BadInput(f"--threads: expected an integer >= 1, got {a.threads}")
+    base = load_scenario(a.file, overrides=a.sets)
+    base.check()
+    _check_out(a.out, a.force)
+    return run_montecarlo(base, runs=a.runs, seed=a.seed, threads=a.threads, out=a.out)
+
+
+COMMANDS = {"run": cmd_run, "reproduce": cmd_reproduce, "show": cmd_show, "check": cmd_check,
+            "montecarlo": cmd_montecarlo}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return COMMANDS[args.command](args)
+    except (NnadaptError, BadInput) as e:
+        if isinstance(e, SimulationDiverged):
+            print(f"nnadapt: run failed: {e}", file=sys.stderr)
+            return EXIT_FAILED
+        print(f"nnadapt: error: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("nnadapt: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
