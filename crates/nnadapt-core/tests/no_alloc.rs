@@ -2,20 +2,23 @@
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
 
 thread_local! {
-    // Only the measuring thread counts: the test harness allocates on its own threads.
+    // Per thread: tests run in parallel, and the harness allocates on its own threads.
     static COUNTING: Cell<bool> = const { Cell::new(false) };
+    static ALLOCS: Cell<usize> = const { Cell::new(0) };
 }
 
 fn count() {
     if COUNTING.with(|c| c.get()) {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        ALLOCS.with(|a| a.set(a.get() + 1));
     }
+}
+
+fn allocs() -> usize {
+    ALLOCS.with(|a| a.get())
 }
 
 unsafe impl GlobalAlloc for Counting {
@@ -58,13 +61,13 @@ fn controller_step_allocates_nothing() {
         for k in 0..100 {
             step(k, &mut q, &mut qd);
         }
-        let before = ALLOCS.load(Ordering::SeqCst);
+        let before = allocs();
         COUNTING.with(|c| c.set(true));
         for k in 100..10_100 {
             step(k, &mut q, &mut qd);
         }
         COUNTING.with(|c| c.set(false));
-        let after = ALLOCS.load(Ordering::SeqCst);
+        let after = allocs();
         assert_eq!(after - before, 0, "{projection}: {} allocations in 10 000 steps", after - before);
     }
 }
@@ -72,11 +75,11 @@ fn controller_step_allocates_nothing() {
 /// The counter itself works: a Vec made while counting is seen.
 #[test]
 fn counter_sees_allocations() {
-    let before = ALLOCS.load(Ordering::SeqCst);
+    let before = allocs();
     COUNTING.with(|c| c.set(true));
     let v: Vec<f64> = std::hint::black_box(vec![1.0; 16]);
     COUNTING.with(|c| c.set(false));
-    assert!(ALLOCS.load(Ordering::SeqCst) > before);
+    assert!(allocs() > before);
     drop(v);
 }
 

@@ -119,6 +119,8 @@ impl Recorder {
 }
 
 struct RefBuf {
+    /// Time of the values below (NaN: none yet).
+    t: f64,
     q: Vec<f64>,
     qd: Vec<f64>,
     qdd: Vec<f64>,
@@ -201,10 +203,19 @@ where
 /// Runs one experiment. Stops with a [`SimError`] naming the time and the
 /// signal on a non-finite state or torque, or a non-positive ĝ_i.
 pub fn run(exp: &Experiment, record_trace: bool) -> Result<RunResult, SimError> {
-    match exp.sim.loop_kind {
-        LoopKind::Continuous => run_continuous(exp, record_trace),
-        LoopKind::Sampled => run_sampled(exp, record_trace),
+    let mut lp = ClosedLoop::new(exp);
+    let n = exp.sim.nperiods();
+    let mut rec = new_recorder(exp, record_trace, n + 1);
+    for k in 0..=n {
+        lp.sample()?;
+        let (tf, tg) = lp.weights();
+        rec.sample(k, lp.time(), &exp.controller, lp.q(), lp.qd(), &lp.r, &lp.cdata.out, tf, tg);
+        if k == n {
+            break;
+        }
+        lp.advance()?;
     }
+    Ok(RunResult { metrics: rec.acc.finish(), trace: rec.trace })
 }
 
 fn new_recorder(exp: &Experiment, record_trace: bool, nsamples: usize) -> Recorder {
@@ -220,124 +231,196 @@ fn new_recorder(exp: &Experiment, record_trace: bool, nsamples: usize) -> Record
     }
 }
 
-fn run_continuous(exp: &Experiment, record_trace: bool) -> Result<RunResult, SimError> {
-    let nq = exp.plant.nq();
-    let ctrl = &exp.controller;
-    let (nf, ng) = (ctrl.nf(), ctrl.ng());
-    let n = 2 * nq + nf + ng;
-    let mut plant = exp.plant.clone();
-    let mut pdata: PlantData = plant.make_data();
-    let mut cdata: ControllerData = ctrl.make_data();
-    let mut r = RefBuf { q: vec![0.0; nq], qd: vec![0.0; nq], qdd: vec![0.0; nq] };
-    // Augmented state X = [q, q̇, θ_f, θ_g].
-    let mut x = vec![0.0; n];
-    x[..nq].copy_from_slice(&exp.q0);
-    x[nq..2 * nq].copy_from_slice(&exp.qd0);
-    x[2 * nq..2 * nq + nf].copy_from_slice(&cdata.theta_f);
-    x[2 * nq + nf..].copy_from_slice(&cdata.theta_g);
-    let mut k: [Vec<f64>; 4] = std::array::from_fn(|_| vec![0.0; n]);
-    let mut tmp = vec![0.0; n];
-    let nsteps = exp.sim.nperiods();
-    let dt = exp.sim.dt;
-    let mut rec = new_recorder(exp, record_trace, nsteps + 1);
-    let mut next_event = 0;
-
-    for step in 0..=nsteps {
-        let t = step as f64 * dt;
-        apply_events(&exp.events, &mut next_event, t, &mut plant);
-        let mut deriv = |t: f64, x: &[f64], dx: &mut [f64], r: &mut RefBuf, cdata: &mut ControllerData| -> Result<(), SimError> {
-            let (q, rest) = x.split_at(nq);
-            let (qd, rest) = rest.split_at(nq);
-            let (tf, tg) = rest.split_at(nf);
-            exp.reference.eval(t, &mut r.q, &mut r.qd, &mut r.qdd);
-            let status = control::compute(ctrl, &mut cdata.ws, tf, tg, q, qd, &r.q, &r.qd, &r.qdd, &mut cdata.out);
-            if status != StepStatus::Ok {
-                return Err(status_error(t, status, q, qd, &cdata.out));
-            }
-            let (dq, drest) = dx.split_at_mut(nq);
-            let (dqd, drest) = drest.split_at_mut(nq);
-            let (dtf, dtg) = drest.split_at_mut(nf);
-            dq.copy_from_slice(qd);
-            if !forward_dynamics(&plant, &mut pdata, t, q, qd, &cdata.out.tau, dqd) {
-                return Err(mass_error(t));
-            }
-            dtf.copy_from_slice(&cdata.out.dtheta_f);
-            dtg.copy_from_slice(&cdata.out.dtheta_g);
-            Ok(())
-        };
-        // Stage 1 at (t, X): its u and weights are what the sample records.
-        deriv(t, &x, &mut k[0], &mut r, &mut cdata)?;
-        {
-            let (q, rest) = x.split_at(nq);
-            let (qd, rest) = rest.split_at(nq);
-            let (tf, tg) = rest.split_at(nf);
-            rec.sample(step, t, ctrl, q, qd, &r, &cdata.out, tf, tg);
-        }
-        if step == nsteps {
-            break;
-        }
-        rk4(&mut x, t, dt, &mut k, &mut tmp, true, |t, x, dx| deriv(t, x, dx, &mut r, &mut cdata))?;
-        let (qq, rest) = x.split_at_mut(2 * nq);
-        let (tf, tg) = rest.split_at_mut(nf);
-        ctrl.put_back(tf, tg);
-        check_state(t + dt, &qq[..nq], &qq[nq..])?;
-    }
-    Ok(RunResult { metrics: rec.acc.finish(), trace: rec.trace })
+/// A closed loop in progress: everything a run changes. Made once (it
+/// allocates); [`ClosedLoop::sample`] and [`ClosedLoop::advance`] allocate nothing.
+///
+/// Per control sample: `sample()` applies due events and evaluates the
+/// reference and the controller at the current time and state (writing
+/// `cdata.out`); `advance()` then integrates to the next sample: one RK4 step
+/// of the augmented state (continuous loop) or one control period with the
+/// torque held (sampled loop).
+pub struct ClosedLoop<'a> {
+    exp: &'a Experiment,
+    plant: PlantModel,
+    pdata: PlantData,
+    /// Controller buffers; `cdata.out` holds the last sample's u, f̂, ĝ and rates.
+    pub cdata: ControllerData,
+    r: RefBuf,
+    /// Continuous: X = [q, q̇, θ_f, θ_g]; sampled: [q, q̇] (weights in `cdata`).
+    x: Vec<f64>,
+    k: [Vec<f64>; 4],
+    tmp: Vec<f64>,
+    u: Vec<f64>,
+    period: usize,
+    next_event: usize,
 }
 
-fn run_sampled(exp: &Experiment, record_trace: bool) -> Result<RunResult, SimError> {
-    let nq = exp.plant.nq();
-    let ctrl = &exp.controller;
-    let mut plant = exp.plant.clone();
-    let mut pdata: PlantData = plant.make_data();
-    let mut cdata: ControllerData = ctrl.make_data();
-    let mut r = RefBuf { q: vec![0.0; nq], qd: vec![0.0; nq], qdd: vec![0.0; nq] };
-    // Plant state [q, q̇].
-    let mut x = vec![0.0; 2 * nq];
-    x[..nq].copy_from_slice(&exp.q0);
-    x[nq..].copy_from_slice(&exp.qd0);
-    let mut k: [Vec<f64>; 4] = std::array::from_fn(|_| vec![0.0; 2 * nq]);
-    let mut tmp = vec![0.0; 2 * nq];
-    let mut u = vec![0.0; nq];
-    let (h, dt, m) = (exp.sim.control_period, exp.sim.dt, exp.sim.substeps());
-    let nperiods = exp.sim.nperiods();
-    let mut rec = new_recorder(exp, record_trace, nperiods + 1);
-    let mut next_event = 0;
-
-    for period in 0..=nperiods {
-        let t = period as f64 * h;
-        apply_events(&exp.events, &mut next_event, t, &mut plant);
-        exp.reference.eval(t, &mut r.q, &mut r.qd, &mut r.qdd);
-        let (q, qd) = x.split_at(nq);
-        let status = control::compute(ctrl, &mut cdata.ws, &cdata.theta_f, &cdata.theta_g, q, qd, &r.q, &r.qd, &r.qdd, &mut cdata.out);
-        if status != StepStatus::Ok {
-            return Err(status_error(t, status, q, qd, &cdata.out));
+impl<'a> ClosedLoop<'a> {
+    pub fn new(exp: &'a Experiment) -> Self {
+        let nq = exp.plant.nq();
+        let ctrl = &exp.controller;
+        let plant = exp.plant.clone();
+        let pdata = plant.make_data();
+        let cdata = ctrl.make_data();
+        let n = match exp.sim.loop_kind {
+            LoopKind::Continuous => 2 * nq + ctrl.nf() + ctrl.ng(),
+            LoopKind::Sampled => 2 * nq,
+        };
+        let mut x = vec![0.0; n];
+        x[..nq].copy_from_slice(&exp.q0);
+        x[nq..2 * nq].copy_from_slice(&exp.qd0);
+        if exp.sim.loop_kind == LoopKind::Continuous {
+            x[2 * nq..2 * nq + ctrl.nf()].copy_from_slice(&cdata.theta_f);
+            x[2 * nq + ctrl.nf()..].copy_from_slice(&cdata.theta_g);
         }
-        rec.sample(period, t, ctrl, q, qd, &r, &cdata.out, &cdata.theta_f, &cdata.theta_g);
-        if period == nperiods {
-            break;
-        }
-        control::advance_weights(ctrl, &mut cdata, h);
-        u.copy_from_slice(&cdata.out.tau);
-        for j in 0..m {
-            let ts = t + j as f64 * dt;
-            if j > 0 {
-                apply_events(&exp.events, &mut next_event, ts, &mut plant);
-            }
-            rk4(&mut x, ts, dt, &mut k, &mut tmp, false, |t, x, dx| {
-                let (q, qd) = x.split_at(nq);
-                let (dq, dqd) = dx.split_at_mut(nq);
-                dq.copy_from_slice(qd);
-                if forward_dynamics(&plant, &mut pdata, t, q, qd, &u, dqd) {
-                    Ok(())
-                } else {
-                    Err(mass_error(t))
-                }
-            })?;
-            check_state(ts + dt, &x[..nq], &x[nq..])?;
+        Self {
+            exp,
+            plant,
+            pdata,
+            cdata,
+            r: RefBuf { t: f64::NAN, q: vec![0.0; nq], qd: vec![0.0; nq], qdd: vec![0.0; nq] },
+            x,
+            k: std::array::from_fn(|_| vec![0.0; n]),
+            tmp: vec![0.0; n],
+            u: vec![0.0; nq],
+            period: 0,
+            next_event: 0,
         }
     }
-    Ok(RunResult { metrics: rec.acc.finish(), trace: rec.trace })
+
+    /// Time of the current sample [s].
+    pub fn time(&self) -> f64 {
+        self.period as f64 * self.exp.sim.control_period
+    }
+
+    pub fn q(&self) -> &[f64] {
+        &self.x[..self.exp.plant.nq()]
+    }
+
+    pub fn qd(&self) -> &[f64] {
+        let nq = self.exp.plant.nq();
+        &self.x[nq..2 * nq]
+    }
+
+    /// Current (θ_f, θ_g).
+    pub fn weights(&self) -> (&[f64], &[f64]) {
+        match self.exp.sim.loop_kind {
+            LoopKind::Continuous => {
+                let nq = self.exp.plant.nq();
+                self.x[2 * nq..].split_at(self.exp.controller.nf())
+            }
+            LoopKind::Sampled => (&self.cdata.theta_f, &self.cdata.theta_g),
+        }
+    }
+
+    /// Applies due events and evaluates the controller at the current sample.
+    pub fn sample(&mut self) -> Result<(), SimError> {
+        let t = self.time();
+        apply_events(&self.exp.events, &mut self.next_event, t, &mut self.plant);
+        match self.exp.sim.loop_kind {
+            // Stage 1 of the next RK4 step: its u is what the sample records.
+            LoopKind::Continuous => {
+                closed_loop_rate(self.exp, &self.plant, &mut self.pdata, &mut self.cdata, &mut self.r, t, &self.x, &mut self.k[0])
+            }
+            LoopKind::Sampled => {
+                let nq = self.exp.plant.nq();
+                let (q, qd) = self.x.split_at(nq);
+                self.exp.reference.eval(t, &mut self.r.q, &mut self.r.qd, &mut self.r.qdd);
+                self.r.t = t;
+                let c = &mut self.cdata;
+                let status = control::compute(&self.exp.controller, &mut c.ws, &c.theta_f, &c.theta_g, q, qd, &self.r.q, &self.r.qd, &self.r.qdd, &mut c.out);
+                if status == StepStatus::Ok {
+                    Ok(())
+                } else {
+                    Err(status_error(t, status, q, qd, &c.out))
+                }
+            }
+        }
+    }
+
+    /// Integrates from the current sample to the next; call after [`Self::sample`].
+    pub fn advance(&mut self) -> Result<(), SimError> {
+        let exp = self.exp;
+        let nq = exp.plant.nq();
+        let t = self.time();
+        let dt = exp.sim.dt;
+        match exp.sim.loop_kind {
+            LoopKind::Continuous => {
+                let (plant, pdata, cdata, r) = (&self.plant, &mut self.pdata, &mut self.cdata, &mut self.r);
+                rk4(&mut self.x, t, dt, &mut self.k, &mut self.tmp, true, |t, x, dx| {
+                    closed_loop_rate(exp, plant, pdata, cdata, r, t, x, dx)
+                })?;
+                let (qq, rest) = self.x.split_at_mut(2 * nq);
+                let (tf, tg) = rest.split_at_mut(exp.controller.nf());
+                exp.controller.put_back(tf, tg);
+                check_state(t + dt, &qq[..nq], &qq[nq..])?;
+            }
+            LoopKind::Sampled => {
+                control::advance_weights(&exp.controller, &mut self.cdata, exp.sim.control_period);
+                self.u.copy_from_slice(&self.cdata.out.tau);
+                for j in 0..exp.sim.substeps() {
+                    let ts = t + j as f64 * dt;
+                    if j > 0 {
+                        apply_events(&exp.events, &mut self.next_event, ts, &mut self.plant);
+                    }
+                    let (plant, pdata, u) = (&self.plant, &mut self.pdata, &self.u);
+                    rk4(&mut self.x, ts, dt, &mut self.k, &mut self.tmp, false, |t, x, dx| {
+                        let (q, qd) = x.split_at(nq);
+                        let (dq, dqd) = dx.split_at_mut(nq);
+                        dq.copy_from_slice(qd);
+                        if forward_dynamics(plant, pdata, t, q, qd, u, dqd) {
+                            Ok(())
+                        } else {
+                            Err(mass_error(t))
+                        }
+                    })?;
+                    check_state(ts + dt, &self.x[..nq], &self.x[nq..])?;
+                }
+            }
+        }
+        self.period += 1;
+        Ok(())
+    }
+}
+
+/// dX/dt of the continuous loop at (t, X = [q, q̇, θ_f, θ_g]): u from (8)
+/// with the stage's weights, q̈ from the plant, θ̇ from the projected laws.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn closed_loop_rate(
+    exp: &Experiment,
+    plant: &PlantModel,
+    pdata: &mut PlantData,
+    cdata: &mut ControllerData,
+    r: &mut RefBuf,
+    t: f64,
+    x: &[f64],
+    dx: &mut [f64],
+) -> Result<(), SimError> {
+    let nq = plant.nq();
+    let nf = exp.controller.nf();
+    let (q, rest) = x.split_at(nq);
+    let (qd, rest) = rest.split_at(nq);
+    let (tf, tg) = rest.split_at(nf);
+    // RK4 stages 2 and 3 share a time: the reference is evaluated once for both.
+    if r.t != t {
+        exp.reference.eval(t, &mut r.q, &mut r.qd, &mut r.qdd);
+        r.t = t;
+    }
+    let status = control::compute(&exp.controller, &mut cdata.ws, tf, tg, q, qd, &r.q, &r.qd, &r.qdd, &mut cdata.out);
+    if status != StepStatus::Ok {
+        return Err(status_error(t, status, q, qd, &cdata.out));
+    }
+    let (dq, drest) = dx.split_at_mut(nq);
+    let (dqd, drest) = drest.split_at_mut(nq);
+    let (dtf, dtg) = drest.split_at_mut(nf);
+    dq.copy_from_slice(qd);
+    if !forward_dynamics(plant, pdata, t, q, qd, &cdata.out.tau, dqd) {
+        return Err(mass_error(t));
+    }
+    dtf.copy_from_slice(&cdata.out.dtheta_f);
+    dtg.copy_from_slice(&cdata.out.dtheta_g);
+    Ok(())
 }
 
 /// Metrics as a JSON object (the format of `metrics.json`).
