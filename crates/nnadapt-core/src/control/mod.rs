@@ -111,6 +111,11 @@ pub struct Workspace {
     rbf: RbfWorkspace,
     phi: Vec<f64>,
     psi: Vec<f64>,
+    /// Per joint: |θ_fi|², |θ_gi|², θ_fi·θ̇_fi, θ_gi·θ̇_gi (before projection), for (10), (11).
+    nf2: Vec<f64>,
+    ng2: Vec<f64>,
+    tyf: Vec<f64>,
+    tyg: Vec<f64>,
 }
 
 fn positive(path: &str, v: f64) -> Result<(), ConfigError> {
@@ -340,6 +345,10 @@ impl ControllerModel {
                 rbf: self.bank.make_workspace(),
                 phi: vec![0.0; self.nf()],
                 psi: vec![0.0; self.ng()],
+                nf2: vec![0.0; nq],
+                ng2: vec![0.0; nq],
+                tyf: vec![0.0; nq],
+                tyg: vec![0.0; nq],
             },
         };
         self.reset_data(&mut d);
@@ -425,8 +434,8 @@ pub fn compute(
         let psi = &mut ws.psi[gr.clone()];
         m.bank.eval_net(i, &ws.rbf, phi);
         m.bank.eval_net(nq + i, &ws.rbf, psi);
-        let f_hat: f64 = theta_f[fr.clone()].iter().zip(phi.iter()).map(|(a, b)| a * b).sum();
-        let g_hat: f64 = theta_g[gr.clone()].iter().zip(psi.iter()).map(|(a, b)| a * b).sum();
+        let (f_hat, nf2) = dot_and_norm2(&theta_f[fr.clone()], phi);
+        let (g_hat, ng2) = dot_and_norm2(&theta_g[gr.clone()], psi);
         out.f_hat[i] = f_hat;
         out.g_hat[i] = g_hat;
         if !(g_hat > 0.0) {
@@ -454,28 +463,45 @@ pub fn compute(
         for (y, p) in out.dtheta_g[gr].iter_mut().zip(psi.iter()) {
             *y = cg * p;
         }
+        // θ·θ̇ without another pass: θ_f·(cf φ) = cf f̂.
+        ws.nf2[i] = nf2;
+        ws.ng2[i] = ng2;
+        ws.tyf[i] = cf * f_hat;
+        ws.tyg[i] = cg * g_hat;
     }
-    project_rates(m, theta_f, theta_g, &mut out.dtheta_f, &mut out.dtheta_g);
+    project_rates(m, ws, theta_f, theta_g, &mut out.dtheta_f, &mut out.dtheta_g);
     StepStatus::Ok
 }
 
-/// Projection (10), (11), (13) of the rates for the chosen reading.
+/// (Σ a·b, Σ a²).
 #[inline]
-pub fn project_rates(m: &ControllerModel, theta_f: &[f64], theta_g: &[f64], yf: &mut [f64], yg: &mut [f64]) {
+fn dot_and_norm2(a: &[f64], b: &[f64]) -> (f64, f64) {
+    (projection::dot(a, b), projection::dot(a, a))
+}
+
+/// Projection (10), (11), (13) of the rates for the chosen reading, with the
+/// norms and θ·θ̇ that [`compute`] found on its way.
+#[inline]
+fn project_rates(m: &ControllerModel, ws: &Workspace, theta_f: &[f64], theta_g: &[f64], yf: &mut [f64], yg: &mut [f64]) {
     use projection::*;
     match m.projection {
         ProjectionKind::Box => {
             box_rate(theta_f, yf, -m.f_max, m.f_max);
             box_rate(theta_g, yg, m.g_min, m.g_max);
         }
-        _ => {
-            for r in &m.f_groups {
-                ball_rate(&theta_f[r.clone()], &mut yf[r.clone()], m.f_max);
-            }
-            for r in &m.g_groups {
-                ball_rate(&theta_g[r.clone()], &mut yg[r.clone()], m.g_max);
+        ProjectionKind::PerJoint => {
+            for i in 0..m.nq {
+                let (fr, gr) = (m.f_ranges[i].clone(), m.g_ranges[i].clone());
+                ball_rate_with(&theta_f[fr.clone()], &mut yf[fr], ws.nf2[i], ws.tyf[i], m.f_max);
+                ball_rate_with(&theta_g[gr.clone()], &mut yg[gr], ws.ng2[i], ws.tyg[i], m.g_max);
             }
             // The lower bound last: it is what keeps ĝ > 0.
+            lower_rate(theta_g, yg, m.g_min);
+        }
+        ProjectionKind::Stacked => {
+            let sum = |v: &[f64]| v.iter().sum::<f64>();
+            ball_rate_with(theta_f, yf, sum(&ws.nf2), sum(&ws.tyf), m.f_max);
+            ball_rate_with(theta_g, yg, sum(&ws.ng2), sum(&ws.tyg), m.g_max);
             lower_rate(theta_g, yg, m.g_min);
         }
     }

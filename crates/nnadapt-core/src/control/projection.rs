@@ -20,17 +20,37 @@ pub enum ProjectionKind {
 /// (the put-back rescales onto it up to rounding).
 const ON_SPHERE: f64 = 1e-12;
 
+/// Σ a_k b_k with four independent partial sums: a single running sum
+/// serialises on the add latency, and these vectors are short (9, 27).
 #[inline]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+pub fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for k in 0..4 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    let mut tail = 0.0;
+    for (x, y) in ra.iter().zip(rb) {
+        tail += x * y;
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 /// Ball |θ| ≤ r: on the sphere, remove the outward radial part of the rate y.
 #[inline]
 pub fn ball_rate(theta: &[f64], y: &mut [f64], r: f64) {
-    let n2 = dot(theta, theta);
+    ball_rate_with(theta, y, dot(theta, theta), dot(theta, y), r)
+}
+
+/// [`ball_rate`] with |θ|² = `n2` and θ·y = `ty` already known.
+#[inline]
+pub fn ball_rate_with(theta: &[f64], y: &mut [f64], n2: f64, ty: f64, r: f64) {
     if n2 >= r * r * (1.0 - ON_SPHERE) {
-        let ty = dot(theta, y);
         if ty > 0.0 {
             let c = ty / n2;
             for (yk, tk) in y.iter_mut().zip(theta) {
@@ -74,9 +94,8 @@ pub fn ball_put_back(theta: &mut [f64], r: f64) {
 /// θ_k = max(lo, c·x_k) for one c ∈ (0, 1], found by bisection; needs
 /// len·lo² < r² (checked at build) so that the set has interior.
 pub fn ball_lower_put_back(theta: &mut [f64], lo: f64, r: f64) {
-    let clipped_norm2: f64 = theta.iter().map(|t| t.max(lo).powi(2)).sum();
-    if clipped_norm2 <= r * r {
-        theta.iter_mut().for_each(|t| *t = t.max(lo));
+    theta.iter_mut().for_each(|t| *t = t.max(lo));
+    if dot(theta, theta) <= r * r {
         return;
     }
     let norm2_at = |c: f64, theta: &[f64]| -> f64 { theta.iter().map(|t| (c * t).max(lo).powi(2)).sum() };

@@ -112,10 +112,8 @@ pub struct RbfBank {
 /// Buffers for one bank evaluation; made by [`RbfBank::make_workspace`].
 #[derive(Debug, Clone)]
 pub struct RbfWorkspace {
-    /// 1-D factor values, all factors back to back.
+    /// 1-D factor values, all factors back to back (normalised per factor if the bank is).
     values: Vec<f64>,
-    /// Per factor: Σ_j of its values (for the normaliser).
-    sums: Vec<f64>,
 }
 
 impl RbfBank {
@@ -157,7 +155,7 @@ impl RbfBank {
     }
 
     pub fn make_workspace(&self) -> RbfWorkspace {
-        RbfWorkspace { values: vec![0.0; self.nvalues], sums: vec![0.0; self.factors.len()] }
+        RbfWorkspace { values: vec![0.0; self.nvalues] }
     }
 
     pub fn len(&self) -> usize {
@@ -179,9 +177,12 @@ impl RbfBank {
     }
 
     /// Evaluates every factor at x. Call once per x, before [`Self::eval_net`].
+    /// For a normalised bank each factor is divided by its sum: the sum over a
+    /// tensor grid is the product of the per-factor sums, so the products
+    /// formed by `eval_net` come out normalised with no further pass.
     #[inline]
     pub fn eval_factors(&self, x: &[f64], ws: &mut RbfWorkspace) {
-        for (f, sum) in self.factors.iter().zip(ws.sums.iter_mut()) {
+        for f in &self.factors {
             let xi = x[f.input];
             let vals = &mut ws.values[f.offset..f.offset + f.centres.len()];
             let mut s = 0.0;
@@ -190,36 +191,62 @@ impl RbfBank {
                 *v = (-d * d * f.inv_two_var).exp();
                 s += *v;
             }
-            *sum = s;
+            if self.normalized {
+                let inv = 1.0 / s;
+                vals.iter_mut().for_each(|v| *v *= inv);
+            }
         }
     }
 
     /// Writes the activations of network k (length `size(k)`, first input
-    /// slowest) as the tensor product of its factors, normalised if set.
+    /// slowest) as the tensor product of its factors.
     #[inline]
     pub fn eval_net(&self, k: usize, ws: &RbfWorkspace, out: &mut [f64]) {
         let net = &self.nets[k];
-        let mut len = 1;
-        out[0] = 1.0;
-        let mut norm = 1.0;
-        for &fi in &net.factors {
+        let out = &mut out[..net.size];
+        let val = |fi: usize| {
             let f = &self.factors[fi];
-            let m = f.centres.len();
-            let vals = &ws.values[f.offset..f.offset + m];
-            // Expand in place from the back so nothing is overwritten before it is read.
-            for a in (0..len).rev() {
-                let base = out[a];
-                for b in (0..m).rev() {
-                    out[a * m + b] = base * vals[b];
+            &ws.values[f.offset..f.offset + f.centres.len()]
+        };
+        // One, two and three inputs (the paper's networks) as straight loops; more by in-place expansion.
+        match net.factors.as_slice() {
+            [a] => out.copy_from_slice(val(*a)),
+            [a, b] => {
+                let (va, vb) = (val(*a), val(*b));
+                for (row, &x) in out.chunks_exact_mut(vb.len()).zip(va) {
+                    for (o, &y) in row.iter_mut().zip(vb) {
+                        *o = x * y;
+                    }
                 }
             }
-            len *= m;
-            norm *= ws.sums[fi];
-        }
-        if self.normalized {
-            let inv = 1.0 / norm;
-            for v in &mut out[..len] {
-                *v *= inv;
+            [a, b, c] => {
+                let (va, vb, vc) = (val(*a), val(*b), val(*c));
+                let mut rows = out.chunks_exact_mut(vc.len());
+                for &x in va {
+                    for &y in vb {
+                        let xy = x * y;
+                        let row = rows.next().expect("size = product of centre counts");
+                        for (o, &z) in row.iter_mut().zip(vc) {
+                            *o = xy * z;
+                        }
+                    }
+                }
+            }
+            factors => {
+                let mut len = 1;
+                out[0] = 1.0;
+                for &fi in factors {
+                    let vals = val(fi);
+                    let m = vals.len();
+                    // Expand from the back so nothing is overwritten before it is read.
+                    for a in (0..len).rev() {
+                        let base = out[a];
+                        for b in (0..m).rev() {
+                            out[a * m + b] = base * vals[b];
+                        }
+                    }
+                    len *= m;
+                }
             }
         }
     }
