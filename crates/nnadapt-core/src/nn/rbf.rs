@@ -8,6 +8,7 @@
 //! one state vector; networks that read the same (signal, axis) share its
 //! factor, computed once per evaluation.
 
+use super::fastexp;
 use crate::error::ConfigError;
 
 /// A component of the state the controller measures.
@@ -93,6 +94,8 @@ struct Factor {
     inv_two_var: f64, // 1/(2σ²)
     offset: usize,    // into the factor value buffer
 }
+
+
 
 #[derive(Debug, Clone)]
 struct Net {
@@ -182,18 +185,28 @@ impl RbfBank {
     /// formed by `eval_net` come out normalised with no further pass.
     #[inline]
     pub fn eval_factors(&self, x: &[f64], ws: &mut RbfWorkspace) {
+        let v = &mut ws.values;
         for f in &self.factors {
             let xi = x[f.input];
-            let vals = &mut ws.values[f.offset..f.offset + f.centres.len()];
-            let mut s = 0.0;
-            for (v, c) in vals.iter_mut().zip(&f.centres) {
+            let vals = &mut v[f.offset..f.offset + f.centres.len()];
+            for (z, c) in vals.iter_mut().zip(&f.centres) {
                 let d = xi - c;
-                *v = (-d * d * f.inv_two_var).exp();
-                s += *v;
+                *z = -d * d * f.inv_two_var;
             }
             if self.normalized {
-                let inv = 1.0 / s;
-                vals.iter_mut().for_each(|v| *v *= inv);
+                // Shift the exponents so the largest is 0: the same normalised
+                // values, and no 0/0 far from every centre.
+                let top = vals.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                vals.iter_mut().for_each(|z| *z -= top);
+            }
+        }
+        // One flat loop over every value, so the exponentials vectorise.
+        fastexp::exp_in_place(v);
+        if self.normalized {
+            for f in &self.factors {
+                let vals = &mut v[f.offset..f.offset + f.centres.len()];
+                let inv = 1.0 / vals.iter().sum::<f64>();
+                vals.iter_mut().for_each(|z| *z *= inv);
             }
         }
     }
@@ -211,25 +224,12 @@ impl RbfBank {
         // One, two and three inputs (the paper's networks) as straight loops; more by in-place expansion.
         match net.factors.as_slice() {
             [a] => out.copy_from_slice(val(*a)),
-            [a, b] => {
-                let (va, vb) = (val(*a), val(*b));
-                for (row, &x) in out.chunks_exact_mut(vb.len()).zip(va) {
-                    for (o, &y) in row.iter_mut().zip(vb) {
-                        *o = x * y;
-                    }
-                }
-            }
+            [a, b] => outer2(val(*a), val(*b), out),
             [a, b, c] => {
                 let (va, vb, vc) = (val(*a), val(*b), val(*c));
-                let mut rows = out.chunks_exact_mut(vc.len());
-                for &x in va {
-                    for &y in vb {
-                        let xy = x * y;
-                        let row = rows.next().expect("size = product of centre counts");
-                        for (o, &z) in row.iter_mut().zip(vc) {
-                            *o = xy * z;
-                        }
-                    }
+                let n = vb.len() * vc.len();
+                for (block, &x) in out.chunks_exact_mut(n).zip(va) {
+                    outer2_scaled(x, vb, vc, block);
                 }
             }
             factors => {
@@ -274,5 +274,45 @@ impl RbfBank {
             out.iter_mut().for_each(|v| *v /= s);
         }
         out
+    }
+}
+
+/// out = a ⊗ b (row-major). Three centres per input is the common case: unrolled.
+#[inline]
+fn outer2(a: &[f64], b: &[f64], out: &mut [f64]) {
+    if let (Ok(a3), Ok(b3)) = (<&[f64; 3]>::try_from(a), <&[f64; 3]>::try_from(b)) {
+        let o: &mut [f64; 9] = (&mut out[..9]).try_into().expect("3 × 3");
+        for i in 0..3 {
+            for j in 0..3 {
+                o[3 * i + j] = a3[i] * b3[j];
+            }
+        }
+        return;
+    }
+    for (row, &x) in out.chunks_exact_mut(b.len()).zip(a) {
+        for (o, &y) in row.iter_mut().zip(b) {
+            *o = x * y;
+        }
+    }
+}
+
+/// out = s · (a ⊗ b).
+#[inline]
+fn outer2_scaled(s: f64, a: &[f64], b: &[f64], out: &mut [f64]) {
+    if let (Ok(a3), Ok(b3)) = (<&[f64; 3]>::try_from(a), <&[f64; 3]>::try_from(b)) {
+        let o: &mut [f64; 9] = (&mut out[..9]).try_into().expect("3 × 3");
+        for i in 0..3 {
+            let sa = s * a3[i];
+            for j in 0..3 {
+                o[3 * i + j] = sa * b3[j];
+            }
+        }
+        return;
+    }
+    for (row, &x) in out.chunks_exact_mut(b.len()).zip(a) {
+        let sx = s * x;
+        for (o, &y) in row.iter_mut().zip(b) {
+            *o = sx * y;
+        }
     }
 }
