@@ -473,10 +473,26 @@ pub fn compute(
     StepStatus::Ok
 }
 
-/// (Σ a·b, Σ a²).
+/// (Σ a·b, Σ a²) in one pass, two lanes each (a single running sum waits on
+/// the add latency; these vectors are short: 9, 27).
 #[inline]
 fn dot_and_norm2(a: &[f64], b: &[f64]) -> (f64, f64) {
-    (projection::dot(a, b), projection::dot(a, a))
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let (mut d, mut q) = ([0.0; 2], [0.0; 2]);
+    let (ca, cb) = (a.chunks_exact(2), b.chunks_exact(2));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        d[0] += x[0] * y[0];
+        d[1] += x[1] * y[1];
+        q[0] += x[0] * x[0];
+        q[1] += x[1] * x[1];
+    }
+    if let (Some(x), Some(y)) = (ra.first(), rb.first()) {
+        d[0] += x * y;
+        q[0] += x * x;
+    }
+    (d[0] + d[1], q[0] + q[1])
 }
 
 /// Projection (10), (11), (13) of the rates for the chosen reading, with the

@@ -20,25 +20,22 @@ pub enum ProjectionKind {
 /// (the put-back rescales onto it up to rounding).
 const ON_SPHERE: f64 = 1e-12;
 
-/// Σ a_k b_k with four independent partial sums: a single running sum
-/// serialises on the add latency, and these vectors are short (9, 27).
+/// Σ a_k b_k in two lanes (a single running sum waits on the add latency).
 #[inline]
 pub fn dot(a: &[f64], b: &[f64]) -> f64 {
     let n = a.len().min(b.len());
     let (a, b) = (&a[..n], &b[..n]);
-    let mut acc = [0.0; 4];
-    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let mut d = [0.0; 2];
+    let (ca, cb) = (a.chunks_exact(2), b.chunks_exact(2));
     let (ra, rb) = (ca.remainder(), cb.remainder());
     for (x, y) in ca.zip(cb) {
-        for k in 0..4 {
-            acc[k] += x[k] * y[k];
-        }
+        d[0] += x[0] * y[0];
+        d[1] += x[1] * y[1];
     }
-    let mut tail = 0.0;
-    for (x, y) in ra.iter().zip(rb) {
-        tail += x * y;
+    if let (Some(x), Some(y)) = (ra.first(), rb.first()) {
+        d[0] += x * y;
     }
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+    d[0] + d[1]
 }
 
 /// Ball |θ| ≤ r: on the sphere, remove the outward radial part of the rate y.
