@@ -8,17 +8,61 @@ pub enum Reference {
     /// q_r = value (regulation), q̇_r = q̈_r = 0.
     Constant { value: Vec<f64> },
     /// q_ri(t) = offset_i + Σ_k amplitude_ik · sin(frequency_ik · t + phase_ik).
-    Sines { offset: Vec<f64>, amplitude: Vec<Vec<f64>>, frequency: Vec<Vec<f64>>, phase: Vec<Vec<f64>> },
+    Sines(Sines),
+}
+
+/// Sums of sinusoids, grouped by frequency so that each distinct frequency
+/// costs one sin_cos per evaluation (the phases are applied by rotation).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sines {
+    offset: Vec<f64>,
+    /// (ω, [(joint, amplitude, cos φ, sin φ)]) per distinct frequency ω.
+    by_freq: Vec<(f64, Vec<(usize, f64, f64, f64)>)>,
+}
+
+impl Sines {
+    /// Checks the shapes for `nq` joints and finiteness, then groups the terms.
+    pub fn new(nq: usize, offset: Vec<f64>, amplitude: &[Vec<f64>], frequency: &[Vec<f64>], phase: &[Vec<f64>]) -> Result<Self, ConfigError> {
+        if offset.len() != nq {
+            return Err(ConfigError::size("offset", nq, offset.len()));
+        }
+        finite("offset", &offset)?;
+        for (name, m) in [("amplitude", amplitude), ("frequency", frequency), ("phase", phase)] {
+            if m.len() != nq {
+                return Err(ConfigError::size(name, nq, m.len()));
+            }
+            for (i, row) in m.iter().enumerate() {
+                if row.len() != amplitude[i].len() {
+                    return Err(ConfigError::size(format!("{name}[{i}]"), amplitude[i].len(), row.len()));
+                }
+                finite(&format!("{name}[{i}]"), row)?;
+            }
+        }
+        let mut by_freq: Vec<(f64, Vec<(usize, f64, f64, f64)>)> = Vec::new();
+        for i in 0..nq {
+            for k in 0..amplitude[i].len() {
+                let w = frequency[i][k];
+                let (s, c) = phase[i][k].sin_cos();
+                let term = (i, amplitude[i][k], c, s);
+                match by_freq.iter_mut().find(|(f, _)| *f == w) {
+                    Some((_, list)) => list.push(term),
+                    None => by_freq.push((w, vec![term])),
+                }
+            }
+        }
+        Ok(Self { offset, by_freq })
+    }
+}
+
+fn finite(name: &str, v: &[f64]) -> Result<(), ConfigError> {
+    match v.iter().find(|x| !x.is_finite()) {
+        Some(x) => Err(ConfigError::new(name, format!("expected finite values, got {x}"))),
+        None => Ok(()),
+    }
 }
 
 impl Reference {
     pub fn validate(&self, nq: usize) -> Result<(), ConfigError> {
-        let finite = |name: &str, v: &[f64]| -> Result<(), ConfigError> {
-            match v.iter().find(|x| !x.is_finite()) {
-                Some(x) => Err(ConfigError::new(name, format!("expected finite values, got {x}"))),
-                None => Ok(()),
-            }
-        };
         match self {
             Reference::Constant { value } => {
                 if value.len() != nq {
@@ -26,23 +70,12 @@ impl Reference {
                 }
                 finite("value", value)
             }
-            Reference::Sines { offset, amplitude, frequency, phase } => {
-                if offset.len() != nq {
-                    return Err(ConfigError::size("offset", nq, offset.len()));
+            Reference::Sines(s) => {
+                if s.offset.len() == nq {
+                    Ok(())
+                } else {
+                    Err(ConfigError::size("offset", nq, s.offset.len()))
                 }
-                finite("offset", offset)?;
-                for (name, m) in [("amplitude", amplitude), ("frequency", frequency), ("phase", phase)] {
-                    if m.len() != nq {
-                        return Err(ConfigError::size(name, nq, m.len()));
-                    }
-                    for (i, row) in m.iter().enumerate() {
-                        if row.len() != amplitude[i].len() {
-                            return Err(ConfigError::size(format!("{name}[{i}]"), amplitude[i].len(), row.len()));
-                        }
-                        finite(&format!("{name}[{i}]"), row)?;
-                    }
-                }
-                Ok(())
             }
         }
     }
@@ -56,19 +89,19 @@ impl Reference {
                 qd.fill(0.0);
                 qdd.fill(0.0);
             }
-            Reference::Sines { offset, amplitude, frequency, phase } => {
-                for i in 0..q.len() {
-                    let (mut p, mut v, mut a) = (offset[i], 0.0, 0.0);
-                    for k in 0..amplitude[i].len() {
-                        let (amp, w) = (amplitude[i][k], frequency[i][k]);
-                        let (s, c) = (w * t + phase[i][k]).sin_cos();
-                        p += amp * s;
-                        v += amp * w * c;
-                        a -= amp * w * w * s;
+            Reference::Sines(s) => {
+                q.copy_from_slice(&s.offset);
+                qd.fill(0.0);
+                qdd.fill(0.0);
+                for (w, terms) in &s.by_freq {
+                    let (sw, cw) = (w * t).sin_cos();
+                    for &(i, a, cp, sp) in terms {
+                        let sn = sw * cp + cw * sp; // sin(ωt + φ)
+                        let cs = cw * cp - sw * sp; // cos(ωt + φ)
+                        q[i] += a * sn;
+                        qd[i] += a * w * cs;
+                        qdd[i] -= a * w * w * sn;
                     }
-                    q[i] = p;
-                    qd[i] = v;
-                    qdd[i] = a;
                 }
             }
         }

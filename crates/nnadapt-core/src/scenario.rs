@@ -14,7 +14,7 @@ use crate::control::{ControllerModel, ControllerSettings, ProjectionKind};
 use crate::error::ConfigError;
 use crate::nn::rbf::{Axis, Signal};
 use crate::plant::{Arm, PlantModel, Term, TwoLinkArm};
-use crate::reference::Reference;
+use crate::reference::{Reference, Sines};
 use crate::sim::{Event, Experiment, LoopKind, SimSettings};
 
 /// A complete scenario: plant, uncertainty, events, reference, controller, timing.
@@ -585,12 +585,10 @@ impl Scenario {
                     .frequency
                     .clone()
                     .ok_or_else(|| ConfigError::new("reference.frequency", "required for kind = \"sines\""))?;
-                Reference::Sines {
-                    offset: r.offset.clone().unwrap_or_default(),
-                    amplitude,
-                    frequency,
-                    phase: r.phase.clone().unwrap_or_default(),
-                }
+                Reference::Sines(
+                    Sines::new(nq, r.offset.clone().unwrap_or_default(), &amplitude, &frequency, &r.phase.clone().unwrap_or_default())
+                        .map_err(|e| e.within("reference"))?,
+                )
             }
         };
         reference.validate(nq).map_err(|e| e.within("reference"))?;

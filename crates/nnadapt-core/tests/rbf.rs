@@ -78,3 +78,18 @@ fn invalid_width_rejected() {
     let nets = vec![vec![(0, Axis { min: 0.0, max: 1.0, centres: 3, width: 0.0 })]];
     assert_eq!(RbfBank::build(&nets, true).unwrap_err().to_string(), "width: expected a finite width > 0, got 0");
 }
+
+/// Far from every centre all factors underflow; normalised values still come
+/// out finite, summing to one, with the nearest centre dominating.
+#[test]
+fn normalised_far_from_centres_is_finite() {
+    let nets = vec![vec![(0, Axis { min: -1.0, max: 1.0, centres: 3, width: 0.1 })]];
+    let b = RbfBank::build(&nets, true).unwrap();
+    let mut ws = b.make_workspace();
+    b.eval_factors(&[50.0], &mut ws);
+    let mut out = vec![0.0; 3];
+    b.eval_net(0, &ws, &mut out);
+    assert!(out.iter().all(|v| v.is_finite()), "{out:?}");
+    assert!((out.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+    assert!(out[2] > 0.999, "{out:?}");
+}

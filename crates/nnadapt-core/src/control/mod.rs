@@ -381,22 +381,44 @@ impl ControllerModel {
     }
 
     /// Whether the weights satisfy Theorem 1's bounds for this reading, with
-    /// relative slack `tol` for rounding.
+    /// relative slack `tol` for rounding. Allocates; see [`Self::weight_summary`].
     pub fn bounds_hold(&self, theta_f: &[f64], theta_g: &[f64], tol: f64) -> bool {
-        use projection::norm;
-        let lo_ok = theta_g.iter().all(|&t| t >= self.g_min * (1.0 - tol));
-        match self.projection {
-            ProjectionKind::Box => {
-                lo_ok
-                    && theta_g.iter().all(|&t| t <= self.g_max * (1.0 + tol))
-                    && theta_f.iter().all(|&t| t.abs() <= self.f_max * (1.0 + tol))
-            }
-            _ => {
-                lo_ok
-                    && self.f_groups.iter().all(|r| norm(&theta_f[r.clone()]) <= self.f_max * (1.0 + tol))
-                    && self.g_groups.iter().all(|r| norm(&theta_g[r.clone()]) <= self.g_max * (1.0 + tol))
+        let mut buf = vec![0.0; 3 * self.nq];
+        let (nf, rest) = buf.split_at_mut(self.nq);
+        let (ng, gmin) = rest.split_at_mut(self.nq);
+        self.weight_summary(theta_f, theta_g, tol, nf, ng, gmin)
+    }
+
+    /// One pass over the weights: writes |θ_fi|, |θ_gi| and min θ_gi per joint,
+    /// and returns whether Theorem 1's bounds hold for this reading (relative slack `tol`).
+    pub fn weight_summary(&self, theta_f: &[f64], theta_g: &[f64], tol: f64, nf: &mut [f64], ng: &mut [f64], gmin: &mut [f64]) -> bool {
+        use projection::dot;
+        let (fmax, gmax) = (self.f_max * (1.0 + tol), self.g_max * (1.0 + tol));
+        let mut ok = true;
+        let (mut sf, mut sg) = (0.0, 0.0);
+        for i in 0..self.nq {
+            let f = &theta_f[self.f_ranges[i].clone()];
+            let g = &theta_g[self.g_ranges[i].clone()];
+            let (f2, g2) = (dot(f, f), dot(g, g));
+            nf[i] = f2.sqrt();
+            ng[i] = g2.sqrt();
+            gmin[i] = g.iter().copied().fold(f64::INFINITY, f64::min);
+            ok &= gmin[i] >= self.g_min * (1.0 - tol);
+            match self.projection {
+                ProjectionKind::PerJoint => ok &= nf[i] <= fmax && ng[i] <= gmax,
+                ProjectionKind::Box => {
+                    ok &= f.iter().all(|t| t.abs() <= fmax) && g.iter().all(|&t| t <= gmax);
+                }
+                ProjectionKind::Stacked => {
+                    sf += f2;
+                    sg += g2;
+                }
             }
         }
+        if self.projection == ProjectionKind::Stacked {
+            ok &= sf.sqrt() <= fmax && sg.sqrt() <= gmax;
+        }
+        ok
     }
 }
 

@@ -188,16 +188,9 @@ impl RbfBank {
         let v = &mut ws.values;
         for f in &self.factors {
             let xi = x[f.input];
-            let vals = &mut v[f.offset..f.offset + f.centres.len()];
-            for (z, c) in vals.iter_mut().zip(&f.centres) {
+            for (z, c) in v[f.offset..f.offset + f.centres.len()].iter_mut().zip(&f.centres) {
                 let d = xi - c;
                 *z = -d * d * f.inv_two_var;
-            }
-            if self.normalized {
-                // Shift the exponents so the largest is 0: the same normalised
-                // values, and no 0/0 far from every centre.
-                let top = vals.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-                vals.iter_mut().for_each(|z| *z -= top);
             }
         }
         // One flat loop over every value, so the exponentials vectorise.
@@ -205,7 +198,20 @@ impl RbfBank {
         if self.normalized {
             for f in &self.factors {
                 let vals = &mut v[f.offset..f.offset + f.centres.len()];
-                let inv = 1.0 / vals.iter().sum::<f64>();
+                let s: f64 = vals.iter().sum();
+                if !(s > 1e-280) {
+                    // Far from every centre all factors underflow: redo this one with
+                    // the exponents shifted so the largest is 0 (same normalised values).
+                    let xi = x[f.input];
+                    let top = f.centres.iter().map(|c| -(xi - c) * (xi - c) * f.inv_two_var).fold(f64::NEG_INFINITY, f64::max);
+                    for (val, c) in vals.iter_mut().zip(&f.centres) {
+                        *val = fastexp::exp(-(xi - c) * (xi - c) * f.inv_two_var - top);
+                    }
+                    let s: f64 = vals.iter().sum();
+                    vals.iter_mut().for_each(|z| *z /= s);
+                    continue;
+                }
+                let inv = 1.0 / s;
                 vals.iter_mut().for_each(|z| *z *= inv);
             }
         }

@@ -60,6 +60,14 @@ impl Arm {
         }
     }
 
+    /// M(q) and c(q, q̇) + g(q) in one call.
+    #[inline]
+    pub fn mass_and_bias(&self, q: &[f64], qd: &[f64], m: &mut [f64], bias: &mut [f64]) {
+        match self {
+            Arm::TwoLink(a) => a.mass_and_bias(q, qd, m, bias),
+        }
+    }
+
     /// (nq) gravity torques g(q).
     pub fn gravity_torques(&self, q: &[f64], out: &mut [f64]) {
         match self {
@@ -137,8 +145,7 @@ pub fn forward_dynamics(
     qdd: &mut [f64],
 ) -> bool {
     let nq = q.len();
-    model.arm.mass_matrix(q, &mut data.m);
-    model.arm.bias(q, qd, &mut data.rhs);
+    model.arm.mass_and_bias(q, qd, &mut data.m, &mut data.rhs);
     for term in &model.terms {
         term.add_into(t, q, qd, &mut data.rhs);
     }

@@ -75,6 +75,19 @@ impl TwoLinkArm {
         out[1] = -h * qd[0] * qd[0] - self.m2 * self.gravity * self.l2 * q[1].sin();
     }
 
+    /// M(q) and c + g together, sharing sin δ and cos δ (the hot path of forward dynamics).
+    #[inline]
+    pub fn mass_and_bias(&self, q: &[f64], qd: &[f64], m: &mut [f64], bias: &mut [f64]) {
+        let (sd, cd) = (q[0] - q[1]).sin_cos();
+        let k = self.m2 * self.l1 * self.l2;
+        m[0] = (self.m1 + self.m2) * self.l1 * self.l1;
+        m[1] = k * cd;
+        m[2] = k * cd;
+        m[3] = self.m2 * self.l2 * self.l2;
+        bias[0] = k * sd * qd[1] * qd[1] - (self.m1 + self.m2) * self.gravity * self.l1 * q[0].sin();
+        bias[1] = -k * sd * qd[0] * qd[0] - self.m2 * self.gravity * self.l2 * q[1].sin();
+    }
+
     /// (2) Gravity torques g(q) = ∂V/∂q.
     pub fn gravity_torques(&self, q: &[f64], out: &mut [f64]) {
         out[0] = -(self.m1 + self.m2) * self.gravity * self.l1 * q[0].sin();

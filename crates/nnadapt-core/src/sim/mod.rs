@@ -97,15 +97,7 @@ struct Recorder {
 impl Recorder {
     #[allow(clippy::too_many_arguments)]
     fn sample(&mut self, k: usize, t: f64, ctrl: &ControllerModel, q: &[f64], qd: &[f64], r: &RefBuf, out: &control::ControlOutput, tf: &[f64], tg: &[f64]) {
-        let nq = q.len();
-        for i in 0..nq {
-            let f = &tf[ctrl.f_range(i)];
-            let g = &tg[ctrl.g_range(i)];
-            self.nf[i] = control::projection::norm(f);
-            self.ng[i] = control::projection::norm(g);
-            self.gmin[i] = g.iter().copied().fold(f64::INFINITY, f64::min);
-        }
-        let ok = ctrl.bounds_hold(tf, tg, 1e-9);
+        let ok = ctrl.weight_summary(tf, tg, 1e-9, &mut self.nf, &mut self.ng, &mut self.gmin);
         self.acc.add(t, &out.e_pos, &out.tau, &out.g_hat, &self.nf, &self.ng, &self.gmin, ok);
         if let Some(tr) = self.trace.as_mut() {
             if k % self.every == 0 {

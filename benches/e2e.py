@@ -1,0 +1,171 @@
+"""End-to-end benchmark of nnadapt against the baselines a researcher would
+write, on experiment 3a (40 s, 1 ms), in one run on one machine.
+
+    .venv/bin/python benches/e2e.py            # everything (about a minute)
+    .venv/bin/python benches/e2e.py --quick    # 4 s horizon, fewer repeats (a smoke run)
+
+First it checks that every baseline gives the same trajectory as nnadapt
+within a stated tolerance, then prints each time, µs per RK4 step and the
+ratios, then batch throughput (1 vs 2 threads) and a 1,000-run Monte Carlo
+of 3c, and the controller step measured by a Rust example. No number here is
+asserted by a test: speed lives in benchmarks."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "benches"))
+
+import baselines  # noqa: E402
+
+import nnadapt  # noqa: E402
+from nnadapt.montecarlo import perturbed_scenarios  # noqa: E402
+
+RK4_TOL = 1e-9  # same algorithm, same step: only rounding differs
+IVP_TOL = 1e-4  # adaptive RK45 at rtol 1e-8 against RK4 at 1 ms
+
+
+def median_time(fn, reps: int) -> float:
+    ts = []
+    for _ in range(reps):
+        t = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t)
+    return statistics.median(ts)
+
+
+def cpu_name() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
+
+
+def build_c(tmp: Path) -> Path:
+    cc = shutil.which("gcc") or shutil.which("cc")
+    if cc is None:
+        raise SystemExit("e2e: gcc not found; the C baseline needs it")
+    exe = tmp / "baseline_loop"
+    subprocess.run([cc, "-O2", "-o", str(exe), str(ROOT / "benches" / "baseline_loop.c"), "-lm"], check=True)
+    return exe
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="4 s horizon and fewer repeats")
+    ap.add_argument("--json", type=Path, help="also write the figures to this JSON file")
+    ap.add_argument("--mc-runs", type=int, default=1000)
+    args = ap.parse_args()
+    horizon = 4.0 if args.quick else 40.0
+    reps = 3 if args.quick else 7
+    nstep = int(round(horizon / 1e-3))
+    rows, figures = [], {"machine": f"{cpu_name()}, {os.cpu_count()} cores", "horizon_s": horizon}
+
+    print(f"machine: {figures['machine']}; experiment 3a, {horizon:g} s at dt = 1 ms ({nstep} RK4 steps)\n")
+    sc = nnadapt.load_scenario("3a").set(sim__horizon=horizon)
+    ref = nnadapt.simulate(sc)
+    q_ref = np.stack([ref.trace["q1"], ref.trace["q2"]], axis=1)
+    t_nn = median_time(lambda: nnadapt.simulate(sc), reps)
+
+    with tempfile.TemporaryDirectory() as d:
+        exe = build_c(Path(d))
+        if args.quick:
+            src = (ROOT / "benches" / "baseline_loop.c").read_text().replace("#define NSTEP 40000", f"#define NSTEP {nstep}")
+            (Path(d) / "q.c").write_text(src)
+            subprocess.run(["gcc", "-O2", "-o", str(exe), str(Path(d) / "q.c"), "-lm"], check=True)
+        out = subprocess.run([str(exe), str(reps), str(Path(d) / "c.bin")], check=True, capture_output=True, text=True)
+        t_c = float(out.stdout.strip())
+        q_c = np.fromfile(Path(d) / "c.bin").reshape(-1, 2)
+
+    t = time.perf_counter()
+    q_np = baselines.rk4_loop(horizon)
+    t_np = time.perf_counter() - t
+    t = time.perf_counter()
+    q_ivp, nfev = baselines.solve_ivp_run(horizon)
+    t_ivp = time.perf_counter() - t
+
+    print("agreement with nnadapt (max |Δq| over every 1-ms sample, both joints):")
+    ok = True
+    for name, q, tol in (("C loop (RK4)", q_c, RK4_TOL), ("numpy RK4", q_np, RK4_TOL), ("scipy solve_ivp RK45", q_ivp, IVP_TOL)):
+        err = float(np.abs(q - q_ref).max())
+        good = err <= tol
+        ok &= good
+        print(f"  {name:<22} {err:.2e} rad  (tolerance {tol:.0e})  {'ok' if good else 'MISMATCH'}")
+        figures[f"agreement_{name}"] = err
+    if not ok:
+        print("e2e: a baseline disagrees with nnadapt; timings are not comparable", file=sys.stderr)
+        return 1
+
+    print(f"\n{'implementation':<34}{'time [s]':>10}{'µs/step':>10}{'ratio':>11}  target")
+    for name, tt, target in (
+        ("nnadapt.simulate (Python → Rust)", t_nn, ""),
+        ("plain C loop, gcc -O2", t_c, "nnadapt ≤ 0.5× C"),
+        (f"scipy solve_ivp RK45 ({nfev} f-evals)", t_ivp, "≥ 100× faster"),
+        ("plain numpy RK4 loop", t_np, "≥ 1000× faster"),
+    ):
+        ratio = tt / t_nn
+        if name.startswith("plain C"):
+            met = t_nn <= 0.5 * t_c
+            rtxt = f"{t_nn / t_c:.2f}× C"
+        elif target:
+            met = ratio >= (100 if "100" in target else 1000)
+            rtxt = f"{ratio:.0f}×"
+        else:
+            met, rtxt = None, "1"
+        flag = "" if met is None else ("met" if met else "MISSED")
+        print(f"{name:<34}{tt:>10.4f}{tt / nstep * 1e6:>10.2f}{rtxt:>11}  {target} {flag}")
+        rows.append({"name": name, "time_s": tt, "us_per_step": tt / nstep * 1e6, "ratio": ratio})
+    figures["rows"] = rows
+
+    # Batch throughput: the same batch on 1 and 2 threads.
+    batch = [nnadapt.load_scenario("3a").set(sim__horizon=horizon, controller__gamma_f=0.01 * (1 + k / 16)) for k in range(16)]
+    nnadapt.simulate_many(batch[:2])
+    t1 = median_time(lambda: nnadapt.simulate_many(batch, threads=1), 3)
+    t2 = median_time(lambda: nnadapt.simulate_many(batch, threads=2), 3)
+    print(f"\nbatch of {len(batch)} runs of 3a: 1 thread {t1:.3f} s, 2 threads {t2:.3f} s: speed-up {t1 / t2:.2f}× "
+          f"(target ≥ 1.8×) {'met' if t1 / t2 >= 1.8 else 'MISSED'}")
+    figures.update(batch_1_thread_s=t1, batch_2_threads_s=t2, batch_speedup=t1 / t2)
+
+    # Monte Carlo of 3c.
+    n_mc = 50 if args.quick else args.mc_runs
+    base = nnadapt.load_scenario("3c")
+    t = time.perf_counter()
+    scs = perturbed_scenarios(base, runs=n_mc, seed=0)
+    results = nnadapt.simulate_many(scs, raise_on_failure=False)
+    t_mc = time.perf_counter() - t
+    failed = sum(isinstance(r, Exception) for r in results)
+    print(f"Monte Carlo: {n_mc} perturbed runs of 3c (40 s each) in {t_mc:.2f} s ({failed} failed) "
+          f"(target: 1,000 in ≤ 20 s){'' if n_mc != 1000 else (' met' if t_mc <= 20 else ' MISSED')}")
+    figures.update(montecarlo_runs=n_mc, montecarlo_s=t_mc)
+
+    # The controller step, timed in Rust (a Python call would measure the call).
+    p = subprocess.run(["cargo", "run", "-q", "--release", "-p", "nnadapt-core", "--example", "step_timing"],
+                       cwd=ROOT, capture_output=True, text=True)
+    if p.returncode == 0:
+        print(p.stdout.strip())
+        figures["step"] = p.stdout.strip()
+    else:
+        print(f"step timing skipped: {p.stderr.strip()[:200]}")
+    if args.json:
+        args.json.write_text(json.dumps(figures, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
