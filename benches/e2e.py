@@ -113,18 +113,18 @@ def main() -> int:
         return 1
 
     print(f"\n{'implementation':<34}{'time [s]':>10}{'µs/step':>10}{'ratio':>11}  target")
-    for name, tt, target in (
-        ("nnadapt.simulate (Python → Rust)", t_nn, ""),
-        ("plain C loop, gcc -O2", t_c, "nnadapt ≤ 0.5× C"),
-        (f"scipy solve_ivp RK45 ({nfev} f-evals)", t_ivp, "≥ 100× faster"),
-        ("plain numpy RK4 loop", t_np, "≥ 1000× faster"),
+    for name, tt, target, need in (
+        ("nnadapt.simulate (Python → Rust)", t_nn, "", None),
+        ("plain C loop, gcc -O2", t_c, "nnadapt ≤ 0.5× C", None),
+        (f"scipy solve_ivp RK45 ({nfev} f-evals)", t_ivp, "≥ 100× faster", 100),
+        ("plain numpy RK4 loop", t_np, "≥ 1000× faster", 1000),
     ):
         ratio = tt / t_nn
         if name.startswith("plain C"):
             met = t_nn <= 0.5 * t_c
             rtxt = f"{t_nn / t_c:.2f}× C"
-        elif target:
-            met = ratio >= (100 if "100" in target else 1000)
+        elif need is not None:
+            met = ratio >= need
             rtxt = f"{ratio:.0f}×"
         else:
             met, rtxt = None, "1"
