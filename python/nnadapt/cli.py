@@ -49,6 +49,7 @@ def _parser() -> argparse.ArgumentParser:
     common(sp, "+")
     outputs(sp)
     sp.add_argument("--plot", action="store_true", help="also write DIR/<name>/figure.png")
+    sp.add_argument("--threads", type=int, default=None, help="run the scenarios in parallel on this many threads (default: all cores)")
 
     sp = sub.add_parser("reproduce", help="reproduce the paper's six experiments with figures and a report")
     common(sp, None)
@@ -95,10 +96,12 @@ def _say(msg: str) -> None:
 
 def cmd_run(a) -> int:
     from . import plots
-    from .api import simulate
+    from .api import simulate_many
     from .results import write_bytes, write_run, write_text
     from .scenario import load_scenario
 
+    if a.threads is not None and a.threads < 1:
+        raise BadInput(f"--threads: expected an integer >= 1, got {a.threads}")
     scs = [load_scenario(f, overrides=a.sets) for f in a.files]
     names = [s.name for s in scs]
     dup = sorted({n for n in names if names.count(n) > 1})
@@ -109,13 +112,13 @@ def cmd_run(a) -> int:
     for s in scs:
         s.check()
     _check_out(a.out, a.force)
+    # All scenarios at once, in parallel inside the core; a failed run does not stop the others.
+    results = simulate_many(scs, trace=True, threads=a.threads, raise_on_failure=False)
     status = EXIT_OK
-    for s in scs:
-        try:
-            res = simulate(s)
-        except SimulationDiverged as e:
-            print(f"nnadapt: run failed: {s.source}: {e}", file=sys.stderr)
-            write_text(a.out / s.name / "FAILED.txt", f"{e}\n")
+    for s, res in zip(scs, results):
+        if isinstance(res, SimulationDiverged):
+            print(f"nnadapt: run failed: {s.source}: {res}", file=sys.stderr)
+            write_text(a.out / s.name / "FAILED.txt", f"{res}\n")
             status = EXIT_FAILED
             continue
         write_run(a.out / s.name, res)

@@ -6,6 +6,7 @@
 //! and returns a ready [`Experiment`]. Every key, its default, unit and
 //! source equation is listed in `docs/scenarios.md`.
 
+use std::collections::BTreeMap;
 use std::f64::consts::PI;
 
 use serde::{Deserialize, Serialize};
@@ -207,8 +208,13 @@ impl Default for ControllerConfig {
 pub struct RbfConfig {
     /// Normalised Gaussians (Σφ = 1), the default reading of SPEC §2.
     pub normalized: bool,
+    /// The axis of every position input q_k, unless `inputs` names it.
     pub position: AxisConfig,
+    /// The axis of every velocity input q̇_k, unless `inputs` names it.
     pub velocity: AxisConfig,
+    /// Per-input axes by signal name (`q1`, `qd2`, ...), overriding `position`/`velocity`.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub inputs: BTreeMap<String, AxisConfig>,
 }
 
 impl Default for RbfConfig {
@@ -217,6 +223,7 @@ impl Default for RbfConfig {
             normalized: true,
             position: AxisConfig { min: -PI, max: PI, centres: 3, width: None },
             velocity: AxisConfig { min: -2.0 * PI, max: 2.0 * PI, centres: 3, width: None },
+            inputs: BTreeMap::new(),
         }
     }
 }
@@ -487,7 +494,7 @@ impl Scenario {
             (1..=nq).map(|i| positions.iter().cloned().chain([format!("qd{i}")]).collect()).collect()
         });
         c.g_inputs.get_or_insert_with(|| vec![positions.clone(); nq]);
-        for a in [&mut c.rbf.position, &mut c.rbf.velocity] {
+        for a in [&mut c.rbf.position, &mut c.rbf.velocity].into_iter().chain(c.rbf.inputs.values_mut()) {
             if a.width.is_none() {
                 a.width = Some(default_axis_width(a));
             }
@@ -627,6 +634,18 @@ impl Scenario {
             g_inputs: parse_inputs("g_inputs", c.g_inputs.as_ref().expect("resolved"))?,
             position_axis: axis(&c.rbf.position),
             velocity_axis: axis(&c.rbf.velocity),
+            input_axes: c
+                .rbf
+                .inputs
+                .iter()
+                .map(|(name, a)| {
+                    let at = format!("controller.rbf.inputs.{name}");
+                    let sig = Signal::parse(name, nq).map_err(|m| ConfigError::new(&at, m))?;
+                    let ax = axis(a);
+                    ax.validate().map_err(|e| e.within(&at))?;
+                    Ok((sig, ax))
+                })
+                .collect::<Result<Vec<_>, ConfigError>>()?,
             normalized: c.rbf.normalized,
         };
         let controller = ControllerModel::build(nq, &settings).map_err(|e| e.within("controller"))?;

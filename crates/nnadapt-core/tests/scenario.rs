@@ -68,3 +68,21 @@ fn resolved_toml_round_trips() {
     let again = Scenario::from_toml(&sc.to_toml(), &[], "x").unwrap();
     assert_eq!(again, sc.resolved());
 }
+
+/// Per-input RBF axes override the position/velocity defaults, and are checked.
+#[test]
+fn per_input_rbf_axes() {
+    let sc = Scenario::from_toml("[controller.rbf.inputs.qd1]\nmin = -10.0\nmax = 10.0\ncentres = 5\n", &[], "t").unwrap();
+    let exp = sc.build().unwrap();
+    // f_1 reads (q1, q2, qd1): 3 · 3 · 5 basis functions; f_2 keeps 27.
+    assert_eq!((exp.controller.bank().size(0), exp.controller.bank().size(1)), (45, 27));
+    assert!(sc.to_toml().contains("[controller.rbf.inputs.qd1]"));
+    assert_eq!(
+        build_err("[controller.rbf.inputs.qd9]\nmin = -1.0\nmax = 1.0\ncentres = 3"),
+        "controller.rbf.inputs.qd9: expected a signal q1..q2 or qd1..qd2, got \"qd9\""
+    );
+    assert_eq!(
+        build_err("[controller.rbf.inputs.q1]\nmin = 1.0\nmax = -1.0\ncentres = 3\nwidth = 1.0"),
+        "controller.rbf.inputs.q1.min: expected finite min < max, got [1, -1]"
+    );
+}

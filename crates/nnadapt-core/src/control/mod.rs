@@ -44,6 +44,8 @@ pub struct ControllerSettings {
     /// RBF axes for position and velocity inputs, and whether networks are normalised.
     pub position_axis: Axis,
     pub velocity_axis: Axis,
+    /// Axes for particular inputs, overriding the two above.
+    pub input_axes: Vec<(Signal, Axis)>,
     pub normalized: bool,
 }
 
@@ -181,9 +183,10 @@ impl ControllerModel {
             s_row.push([p[(1, 0)], p[(1, 1)]]);
         }
 
-        let axis_of = |sig: Signal| match sig {
-            Signal::Q(_) => s.position_axis.clone(),
-            Signal::Qd(_) => s.velocity_axis.clone(),
+        let axis_of = |sig: Signal| match s.input_axes.iter().find(|(k, _)| *k == sig) {
+            Some((_, a)) => a.clone(),
+            None if matches!(sig, Signal::Q(_)) => s.position_axis.clone(),
+            None => s.velocity_axis.clone(),
         };
         let mut nets = Vec::with_capacity(2 * nq);
         for (name, inputs) in [("f_inputs", &s.f_inputs), ("g_inputs", &s.g_inputs)] {
