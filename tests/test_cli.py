@@ -194,3 +194,11 @@ def test_cli_main_in_process(tmp_path, capsys):
     assert cli.main(["check", str(PAPER_DIR / "2a.toml")]) == 0
     assert cli.main(["check", str(tmp_path / "missing.toml")]) == 2
     assert "missing.toml: no such file" in capsys.readouterr().err
+
+
+def test_missing_matplotlib_is_a_clear_error(tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "matplotlib", None)  # import fails as if not installed
+    assert cli.main(["reproduce", "--out", str(tmp_path / "r"), "--only", "2a"]) == 2
+    err = capsys.readouterr().err
+    assert "figures need matplotlib: pip install 'nnadapt[plot]'" in err and "Traceback" not in err
+    assert not (tmp_path / "r").exists()

@@ -112,6 +112,8 @@ def cmd_run(a) -> int:
     for s in scs:
         s.check()
     _check_out(a.out, a.force)
+    if a.plot:
+        plots._plt()  # fail before running anything if matplotlib is missing
     # All scenarios at once, in parallel inside the core; a failed run does not stop the others.
     results = simulate_many(scs, trace=True, threads=a.threads, raise_on_failure=False)
     status = EXIT_OK
@@ -132,11 +134,13 @@ def cmd_run(a) -> int:
 
 
 def cmd_reproduce(a) -> int:
+    from . import plots
     from .reproduce import progress_printer, reproduce
     from .scenario import PAPER_IDS
 
     ids = _only(a.only, PAPER_IDS)
     _check_out(a.out, a.force)
+    plots._plt()  # fail before running anything if matplotlib is missing
     code = reproduce(a.out, ids=ids, overrides=a.sets, progress=progress_printer())
     _say(f"report: {a.out / 'report.html'} (and report.md)")
     if code != EXIT_OK:

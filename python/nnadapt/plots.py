@@ -12,7 +12,12 @@ from .api import Result
 
 
 def _plt():
-    import matplotlib
+    try:
+        import matplotlib
+    except ImportError:
+        from .exceptions import NnadaptError
+
+        raise NnadaptError("figures need matplotlib: pip install 'nnadapt[plot]' (or matplotlib)") from None
 
     matplotlib.use("Agg", force=True)
     import matplotlib.pyplot as plt
