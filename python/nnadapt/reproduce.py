@@ -172,9 +172,10 @@ def _report(out: Path, main: dict[str, Scenario], runs, results) -> list[Block]:
                 and isinstance(runs[(label, i)], Result) and isinstance(runs[("main", i)], Result)
                 and np.array_equal(runs[(label, i)].trace.array, runs[("main", i)].trace.array)]
         if same:
-            b.append(Para(f"On {i}, the {' and the '.join(same)} reading(s) give a trajectory identical to the default's, "
-                          "bit for bit: no weight reaches a norm bound under these learning rates, so the readings differ "
-                          "only in sets the weights never touch (only the element-wise lower bound g_m is active)."))
+            b.append(Para(f"On {i}, the readings {' and '.join(repr(x) for x in same)} give a trajectory identical "
+                          "to the default's, bit for bit: under these learning rates no weight reaches an upper bound, so "
+                          "the readings differ only in sets the weights never touch (the element-wise lower bound g_m, "
+                          "common to all three, is the only one active)."))
 
     b += [Heading("Settings: every ambiguity of the paper and the reading used"), Bullets(_settings(next(iter(main.values()))))]
     b.append(Para("Files: `<id>/trace.csv` (one row per control sample), `<id>/metrics.json`, `<id>/trace.parquet` "
