@@ -120,3 +120,36 @@ fn coulomb_sign_of_zero_is_zero() {
     t.add_into(0.0, &[0.0, 0.0], &[0.0, -3.0], &mut out);
     assert_eq!(out, [0.0, -0.1]);
 }
+
+/// The linear solve behind forward dynamics, checked against A x = b for
+/// the 2 × 2 closed form and the general Cholesky path (n = 3, 5).
+#[test]
+fn spd_solve_matches_its_definition() {
+    use nnadapt_core::plant::cholesky_solve_in_place;
+    let mut s = 12345u64;
+    let mut rnd = || {
+        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    for n in [2usize, 3, 5] {
+        for _ in 0..50 {
+            let g: Vec<f64> = (0..n * n).map(|_| rnd()).collect();
+            // A = G Gᵀ + I is symmetric positive definite.
+            let mut a = vec![0.0; n * n];
+            for i in 0..n {
+                for j in 0..n {
+                    a[i * n + j] = (0..n).map(|k| g[i * n + k] * g[j * n + k]).sum::<f64>() + if i == j { 1.0 } else { 0.0 };
+                }
+            }
+            let b: Vec<f64> = (0..n).map(|_| rnd()).collect();
+            let (mut fact, mut x) = (a.clone(), b.clone());
+            assert!(cholesky_solve_in_place(&mut fact, n, &mut x));
+            for i in 0..n {
+                let ax: f64 = (0..n).map(|j| a[i * n + j] * x[j]).sum();
+                assert!((ax - b[i]).abs() < 1e-12, "n = {n}: residual {}", ax - b[i]);
+            }
+        }
+    }
+    let mut not_spd = [1.0, 2.0, 2.0, 1.0];
+    assert!(!cholesky_solve_in_place(&mut not_spd, 2, &mut [1.0, 1.0]));
+}

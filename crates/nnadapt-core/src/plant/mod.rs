@@ -156,9 +156,21 @@ pub fn forward_dynamics(
 }
 
 /// Solves A x = b for symmetric positive definite A (n × n, row-major),
-/// overwriting A with its Cholesky factor and b with x. False if A is not SPD.
+/// overwriting b with x (and, for n > 2, A with its Cholesky factor).
+/// False if A is not positive definite.
 #[inline]
 pub fn cholesky_solve_in_place(a: &mut [f64], n: usize, b: &mut [f64]) -> bool {
+    if n == 2 {
+        // Closed form: one division instead of a square root and three divisions.
+        let det = a[0] * a[3] - a[1] * a[2];
+        if !(a[0] > 0.0 && det > 0.0) {
+            return false;
+        }
+        let (b0, b1) = (b[0], b[1]);
+        b[0] = (a[3] * b0 - a[1] * b1) / det;
+        b[1] = (a[0] * b1 - a[2] * b0) / det;
+        return true;
+    }
     for j in 0..n {
         let mut d = a[j * n + j];
         for k in 0..j {
