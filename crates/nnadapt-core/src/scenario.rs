@@ -567,16 +567,14 @@ impl Scenario {
         let r = &s.reference;
         let reference = match r.kind {
             ReferenceKind::Constant => {
-                for key in ["offset", "amplitude", "frequency", "phase"] {
-                    let set = match key {
-                        "offset" => r.offset.is_some(),
-                        "amplitude" => r.amplitude.is_some(),
-                        "frequency" => r.frequency.is_some(),
-                        _ => r.phase.is_some(),
-                    };
-                    if set {
-                        return Err(ConfigError::new(format!("reference.{key}"), "only used with kind = \"sines\""));
-                    }
+                let sines_keys = [
+                    ("offset", r.offset.is_some()),
+                    ("amplitude", r.amplitude.is_some()),
+                    ("frequency", r.frequency.is_some()),
+                    ("phase", r.phase.is_some()),
+                ];
+                if let Some((key, _)) = sines_keys.iter().find(|(_, set)| *set) {
+                    return Err(ConfigError::new(format!("reference.{key}"), "only used with kind = \"sines\""));
                 }
                 Reference::Constant { value: r.value.clone().unwrap_or_default() }
             }

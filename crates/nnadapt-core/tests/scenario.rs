@@ -43,6 +43,11 @@ fn invariants_are_checked_at_build() {
     );
     assert_eq!(build_err("[sim]\ndt = inf"), "sim.dt: expected a finite value > 0, got inf");
     assert_eq!(
+        build_err("[reference]\nkind = \"constant\"\namplitude = [[1.0], [1.0]]"),
+        "reference.amplitude: only used with kind = \"sines\""
+    );
+    assert_eq!(build_err("[reference]\nkind = \"sines\""), "reference.amplitude: required for kind = \"sines\"");
+    assert_eq!(
         build_err("[sim]\nloop = \"sampled\"\ncontrol_period = 0.0025"),
         "sim.control_period: expected a whole multiple of sim.dt = 0.001, got 0.0025"
     );
