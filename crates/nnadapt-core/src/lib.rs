@@ -27,7 +27,7 @@
 //! | Θ_f, Θ_g | `theta_f`, `theta_g` (joints back to back) | (nf), (ng) |
 //! | φ_i(q, q̇), ψ_i(q) | `phi`, `psi` | per joint |
 //! | γ1, γ2 ; f_M, g_m, g_M | `gamma_f`, `gamma_g` ; `f_max`, `g_min`, `g_max` | scalars |
-//! | K_i ; P_i, Q_i | `gains` ; `p_lyap`, `q_lyap` | [2], 2 × 2 per joint |
+//! | K_i ; P_i, Q_i | `gains` ; `p_lyap`, `q_lyap` | \[2\], 2 × 2 per joint |
 //! | u | `tau` | (nq) |
 
 pub mod batch;

@@ -123,7 +123,7 @@ pub struct ReferenceConfig {
     /// constant: q_r (zeros by default).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub value: Option<Vec<f64>>,
-    /// sines: q_ri = offset_i + Σ_k amplitude[i][k] sin(frequency[i][k] t + phase[i][k]).
+    /// sines: q_ri = offset_i + Σ_k amplitude\[i\]\[k\] sin(frequency\[i\]\[k\] t + phase\[i\]\[k\]).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub offset: Option<Vec<f64>>,
     #[serde(skip_serializing_if = "Option::is_none")]

@@ -7,9 +7,9 @@ use crate::error::ConfigError;
 /// (it opposes the actuator torque when positive).
 #[derive(Debug, Clone, PartialEq)]
 pub enum Term {
-    /// τ_i = coeff_i · q̇_i (viscous friction, part of τ_c) [N·m·s/rad].
+    /// τ_i = coeff_i · q̇_i (viscous friction, part of τ_c) \[N·m·s/rad\].
     Viscous { coeff: Vec<f64> },
-    /// τ_i = coeff_i · sign(q̇_i), sign(0) = 0 (Coulomb friction, part of τ_d) [N·m].
+    /// τ_i = coeff_i · sign(q̇_i), sign(0) = 0 (Coulomb friction, part of τ_d) \[N·m\].
     Coulomb { coeff: Vec<f64> },
     /// τ_i = amplitude_i · sin(frequency_i · q_i) (the paper's sin terms in τ_c).
     PositionSine { amplitude: Vec<f64>, frequency: Vec<f64> },

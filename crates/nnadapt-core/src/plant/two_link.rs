@@ -6,15 +6,15 @@ use crate::error::ConfigError;
 /// Parameters of the two-link arm. Defaults are the paper's Sec. 5 values.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TwoLinkArm {
-    /// Length of link 1 [m].
+    /// Length of link 1 \[m\].
     pub l1: f64,
-    /// Length of link 2 [m].
+    /// Length of link 2 \[m\].
     pub l2: f64,
-    /// Point mass at the end of link 1 [kg].
+    /// Point mass at the end of link 1 \[kg\].
     pub m1: f64,
-    /// Point mass at the end of link 2 (the payload) [kg].
+    /// Point mass at the end of link 2 (the payload) \[kg\].
     pub m2: f64,
-    /// Gravitational acceleration [m/s²].
+    /// Gravitational acceleration \[m/s²\].
     pub gravity: f64,
 }
 

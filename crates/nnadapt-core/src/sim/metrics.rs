@@ -5,15 +5,15 @@ use serde::Serialize;
 /// Summary of one run; every vector has one entry per joint.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Metrics {
-    /// RMS of the position error e = q_r − q over the whole run [rad].
+    /// RMS of the position error e = q_r − q over the whole run \[rad\].
     pub rms_e: Vec<f64>,
-    /// max |e| over the whole run [rad].
+    /// max |e| over the whole run \[rad\].
     pub max_abs_e: Vec<f64>,
-    /// RMS of e over the last `metrics_window` seconds (5 s by default) [rad].
+    /// RMS of e over the last `metrics_window` seconds (5 s by default) \[rad\].
     pub rms_e_last5: Vec<f64>,
-    /// max |e| over the last `metrics_window` seconds [rad].
+    /// max |e| over the last `metrics_window` seconds \[rad\].
     pub max_abs_e_last5: Vec<f64>,
-    /// max |u| over the run [N·m].
+    /// max |u| over the run \[N·m\].
     pub max_abs_u: Vec<f64>,
     /// |θ_fi| and |θ_gi| at the end of the run.
     pub final_theta_f_norm: Vec<f64>,

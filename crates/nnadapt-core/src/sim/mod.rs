@@ -37,7 +37,7 @@ pub struct SimSettings {
     pub control_period: f64,
     /// Record every k-th control sample in the trace (metrics use every sample).
     pub trace_every: usize,
-    /// Length of the final window for the `*_last5` metrics [s].
+    /// Length of the final window for the `*_last5` metrics \[s\].
     pub metrics_window: f64,
 }
 
@@ -280,7 +280,7 @@ impl<'a> ClosedLoop<'a> {
         }
     }
 
-    /// Time of the current sample [s].
+    /// Time of the current sample \[s\].
     pub fn time(&self) -> f64 {
         self.period as f64 * self.exp.sim.control_period
     }
