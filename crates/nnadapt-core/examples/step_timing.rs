@@ -1,8 +1,12 @@
 //! The controller step on the paper's configuration: time per step and
-//! allocations (counted by a global allocator). Printed by benches/e2e.py.
+//! allocations (counted by a global allocator), for the fixed-size
+//! controller (`control::fixed::FixedController`, the embedded form) and the
+//! run-time-sized `control::step`. Printed by benches/e2e.py.
 //! `cargo run --release -p nnadapt-core --example step_timing`
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
+
+use nnadapt_core::control::{self, fixed::FixedController};
 
 struct Counting;
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
@@ -18,28 +22,45 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
+/// Inputs of one step: q, q̇, q_r, q̇_r, q̈_r along a 40-s tracking motion (made before timing).
+type Input = [[f64; 2]; 5];
+
+/// ns per step (the best of 5 rounds of n/5 steps, against a shared machine's
+/// noise) and allocations over all `n` steps of `step` cycling through `inputs`.
+fn time(inputs: &[Input], n: usize, mut step: impl FnMut(&Input)) -> (f64, usize) {
+    for x in inputs.iter().take(10_000) {
+        step(x);
+    }
+    let a0 = ALLOCS.load(Ordering::Relaxed);
+    let mut best = f64::INFINITY;
+    for round in 0..5 {
+        let t0 = std::time::Instant::now();
+        for k in round * n / 5..(round + 1) * n / 5 {
+            step(&inputs[k % inputs.len()]);
+        }
+        best = best.min(t0.elapsed().as_secs_f64() / (n / 5) as f64 * 1e9);
+    }
+    (best, ALLOCS.load(Ordering::Relaxed) - a0)
+}
+
 fn main() {
     let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper/3b.toml")).unwrap();
     let exp = nnadapt_core::scenario::Scenario::from_toml(&text, &[], "3b").unwrap().build().unwrap();
     let m = &exp.controller;
-    let mut d = m.make_data();
+    let inputs: Vec<Input> = (0..40_000)
+        .map(|k| {
+            let (s, c) = (k as f64 * 1e-3).sin_cos();
+            [[0.5 * s, -0.5 * c], [0.5 * c, 0.5 * s], [s, c], [c, -s], [-s, -c]]
+        })
+        .collect();
     let n = 2_000_000;
-    let run = |d: &mut nnadapt_core::control::ControllerData, n: usize| {
-        for k in 0..n {
-            let t = (k % 40_000) as f64 * 1e-3;
-            let (s, c) = t.sin_cos();
-            let st = nnadapt_core::control::step(m, d, &[0.5 * s, -0.5 * c], &[0.5 * c, 0.5 * s], &[s, c], &[c, -s], &[-s, -c], 1e-3);
-            assert!(st.is_ok());
-        }
-    };
-    run(&mut d, 10_000);
-    let a0 = ALLOCS.load(Ordering::Relaxed);
-    let t0 = std::time::Instant::now();
-    run(&mut d, n);
-    let ns = t0.elapsed().as_secs_f64() / n as f64 * 1e9;
-    let allocs = ALLOCS.load(Ordering::Relaxed) - a0;
+    let mut fc = FixedController::<2, 27, 9>::new(m).unwrap();
+    let (ns, allocs) = time(&inputs, n, |x| assert!(fc.step(&x[0], &x[1], &x[2], &x[3], &x[4], 1e-3).is_ok()));
+    let mut d = m.make_data();
+    let (ns_dyn, allocs_dyn) = time(&inputs, n, |x| assert!(control::step(m, &mut d, &x[0], &x[1], &x[2], &x[3], &x[4], 1e-3).is_ok()));
     println!(
         "controller step (paper's 2-joint configuration, 72 weights): {ns:.0} ns per step, {allocs} allocations in {n} steps (target ≤ 100 ns, 0 allocations) {}",
         if ns <= 100.0 && allocs == 0 { "met" } else if allocs == 0 { "time MISSED" } else { "MISSED" }
     );
+    println!("  run-time-sized control::step on the same inputs: {ns_dyn:.0} ns per step, {allocs_dyn} allocations");
 }

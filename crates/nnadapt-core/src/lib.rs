@@ -32,7 +32,9 @@
 
 pub mod batch;
 pub mod control;
+pub mod cpu;
 pub mod error;
+pub mod fastmath;
 pub mod lyap;
 pub mod nn;
 pub mod plant;

@@ -81,7 +81,7 @@ impl Reference {
     }
 
     /// Writes q_r, q̇_r, q̈_r at time t.
-    #[inline]
+    #[inline(always)]
     pub fn eval(&self, t: f64, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]) {
         match self {
             Reference::Constant { value } => {
@@ -93,14 +93,22 @@ impl Reference {
                 q.copy_from_slice(&s.offset);
                 qd.fill(0.0);
                 qdd.fill(0.0);
-                for (w, terms) in &s.by_freq {
-                    let (sw, cw) = (w * t).sin_cos();
-                    for &(i, a, cp, sp) in terms {
-                        let sn = sw * cp + cw * sp; // sin(ωt + φ)
-                        let cs = cw * cp - sw * sp; // cos(ωt + φ)
-                        q[i] += a * sn;
-                        qd[i] += a * w * cs;
-                        qdd[i] -= a * w * w * sn;
+                // Four frequencies per vectorised sin_cos.
+                for group in s.by_freq.chunks(4) {
+                    let mut wt = [0.0; 4];
+                    for (x, (w, _)) in wt.iter_mut().zip(group) {
+                        *x = w * t;
+                    }
+                    let (sn, cs) = crate::fastmath::sin_cos4(wt);
+                    for (j, (w, terms)) in group.iter().enumerate() {
+                        let (sw, cw) = (sn[j], cs[j]);
+                        for &(i, a, cp, sp) in terms {
+                            let sn = sw * cp + cw * sp; // sin(ωt + φ)
+                            let cs = cw * cp - sw * sp; // cos(ωt + φ)
+                            q[i] += a * sn;
+                            qd[i] += a * w * cs;
+                            qdd[i] -= a * w * w * sn;
+                        }
                     }
                 }
             }

@@ -221,23 +221,45 @@ impl Default for RbfConfig {
     fn default() -> Self {
         Self {
             normalized: true,
-            position: AxisConfig { min: -PI, max: PI, centres: 3, width: None },
-            velocity: AxisConfig { min: -2.0 * PI, max: 2.0 * PI, centres: 3, width: None },
+            position: AxisConfig::default(),
+            velocity: AxisConfig::default(),
             inputs: BTreeMap::new(),
         }
     }
 }
 
-/// One input axis: `centres` centres at the midpoints of equal sub-domains of [min, max].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// One input axis: `centres` centres at the midpoints of equal sub-domains of
+/// [min, max]. A key left out takes its default when the scenario is resolved:
+/// [−π, π] with 3 centres for `position`, [−2π, 2π] with 3 for `velocity`,
+/// and for `inputs.<signal>` the (resolved) axis of the signal's kind.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct AxisConfig {
-    pub min: f64,
-    pub max: f64,
-    pub centres: usize,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub min: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub centres: Option<usize>,
     /// Gaussian σ; the centre spacing (max − min)/centres by default.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub width: Option<f64>,
+}
+
+impl AxisConfig {
+    /// Fills the keys left out from `base` (min, max, centres) and the width
+    /// from the centre spacing.
+    fn resolve(&mut self, base: (f64, f64, usize)) {
+        let min = *self.min.get_or_insert(base.0);
+        let max = *self.max.get_or_insert(base.1);
+        let centres = *self.centres.get_or_insert(base.2);
+        self.width.get_or_insert(Axis::spacing(min, max, centres.max(1)));
+    }
+
+    /// (min, max, centres) of a resolved axis.
+    fn base(&self) -> (f64, f64, usize) {
+        (self.min.unwrap_or(f64::NAN), self.max.unwrap_or(f64::NAN), self.centres.unwrap_or(0))
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -426,10 +448,6 @@ fn set_path(cur: &mut toml::Value, segs: &[&str], here: &str, value: toml::Value
 
 // ---------------------------------------------------------------- resolve and build
 
-fn default_axis_width(a: &AxisConfig) -> f64 {
-    Axis::spacing(a.min, a.max, a.centres.max(1))
-}
-
 impl Scenario {
     /// Resolves a string or TOML-file scenario (see [`from_toml_str`]) and names it.
     pub fn from_toml(text: &str, overrides: &[String], default_name: &str) -> Result<Self, ConfigError> {
@@ -494,10 +512,11 @@ impl Scenario {
             (1..=nq).map(|i| positions.iter().cloned().chain([format!("qd{i}")]).collect()).collect()
         });
         c.g_inputs.get_or_insert_with(|| vec![positions.clone(); nq]);
-        for a in [&mut c.rbf.position, &mut c.rbf.velocity].into_iter().chain(c.rbf.inputs.values_mut()) {
-            if a.width.is_none() {
-                a.width = Some(default_axis_width(a));
-            }
+        c.rbf.position.resolve((-PI, PI, 3));
+        c.rbf.velocity.resolve((-2.0 * PI, 2.0 * PI, 3));
+        let (pos, vel) = (c.rbf.position.base(), c.rbf.velocity.base());
+        for (name, a) in c.rbf.inputs.iter_mut() {
+            a.resolve(if name.starts_with("qd") { vel } else { pos });
         }
         s.sim.control_period.get_or_insert(s.sim.dt);
         s
@@ -611,7 +630,10 @@ impl Scenario {
                 })
                 .collect()
         };
-        let axis = |a: &AxisConfig| Axis { min: a.min, max: a.max, centres: a.centres, width: a.width.unwrap_or(f64::NAN) };
+        let axis = |a: &AxisConfig| {
+            let (min, max, centres) = a.base();
+            Axis { min, max, centres, width: a.width.unwrap_or(f64::NAN) }
+        };
         let settings = ControllerSettings {
             gains: c.gains.clone().unwrap_or_default(),
             q_lyap: c.q_lyap.clone().unwrap_or_default(),

@@ -63,7 +63,26 @@ fn overrides_reach_every_level() {
     let e = Scenario::from_toml("[sim]\nhorizon = 1.0", &["sim.horizon.x=1".into()], "t").unwrap_err();
     assert_eq!(e.to_string(), "--set sim.horizon.x=1: `sim.horizon` is a float, not a table");
     let sc = sc.with_overrides(&["controller.rbf.position.centres=5".into()]).unwrap();
-    assert_eq!(sc.controller.rbf.position.centres, 5);
+    assert_eq!(sc.controller.rbf.position.centres, Some(5));
+}
+
+/// An axis table that names only some keys takes the others from its kind's
+/// defaults; a per-input axis from the (resolved) axis of its kind.
+#[test]
+fn partial_rbf_axes_take_defaults() {
+    use std::f64::consts::PI;
+    let text = "[controller.rbf.velocity]\ncentres = 4\n[controller.rbf.inputs.qd2]\nmax = 8.0\n";
+    let sc = Scenario::from_toml(text, &["controller.rbf.position.width=1.5".into()], "t").unwrap();
+    let resolved = sc.resolved();
+    let r = &resolved.controller.rbf;
+    assert_eq!((r.velocity.min, r.velocity.max, r.velocity.centres), (Some(-2.0 * PI), Some(2.0 * PI), Some(4)));
+    assert_eq!(r.velocity.width, Some(PI), "the default width is the spacing 4π/4");
+    assert_eq!((r.position.min, r.position.centres, r.position.width), (Some(-PI), Some(3), Some(1.5)));
+    let qd2 = &r.inputs["qd2"];
+    assert_eq!((qd2.min, qd2.max, qd2.centres), (Some(-2.0 * PI), Some(8.0), Some(4)));
+    assert_eq!(qd2.width, Some((8.0 + 2.0 * PI) / 4.0));
+    let exp = sc.build().unwrap();
+    assert_eq!((exp.controller.bank().size(0), exp.controller.bank().size(1)), (36, 36));
 }
 
 #[test]

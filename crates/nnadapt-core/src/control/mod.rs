@@ -7,6 +7,7 @@
 //! [`ControllerModel`] holds everything fixed for a run; [`ControllerData`]
 //! everything that changes. [`compute`] and [`step`] allocate nothing.
 
+pub mod fixed;
 pub mod projection;
 
 use std::ops::Range;
@@ -89,9 +90,6 @@ pub struct ControlOutput {
     pub e_pos: Vec<f64>,
     /// (nq) s_i = b_iᵀP_i e_i.
     pub s: Vec<f64>,
-    /// (nf) projected θ̇_f; (ng) projected θ̇_g.
-    pub dtheta_f: Vec<f64>,
-    pub dtheta_g: Vec<f64>,
 }
 
 /// Everything that changes while running; one per control loop.
@@ -101,6 +99,9 @@ pub struct ControllerData {
     pub theta_f: Vec<f64>,
     /// (ng) all joints' θ_g back to back; adapted by (11), (13).
     pub theta_g: Vec<f64>,
+    /// (nf), (ng) projected θ̇_f, θ̇_g; written by `compute` / `step`.
+    pub dtheta_f: Vec<f64>,
+    pub dtheta_g: Vec<f64>,
     /// Written by `compute` / `step`.
     pub out: ControlOutput,
     pub ws: Workspace,
@@ -111,8 +112,6 @@ pub struct ControllerData {
 pub struct Workspace {
     x: Vec<f64>,
     rbf: RbfWorkspace,
-    phi: Vec<f64>,
-    psi: Vec<f64>,
     /// Per joint: |θ_fi|², |θ_gi|², θ_fi·θ̇_fi, θ_gi·θ̇_gi (before projection), for (10), (11).
     nf2: Vec<f64>,
     ng2: Vec<f64>,
@@ -309,6 +308,14 @@ impl ControllerModel {
     pub fn ng(&self) -> usize {
         self.g_ranges.last().map_or(0, |r| r.end)
     }
+    /// (nq, F, G) when every joint's f network has F basis functions and
+    /// every g network G: the shapes the fixed-size path ([`fixed`]) serves.
+    pub fn uniform_sizes(&self) -> Option<(usize, usize, usize)> {
+        let f = self.f_ranges.first()?.len();
+        let g = self.g_ranges.first()?.len();
+        let uniform = self.f_ranges.iter().all(|r| r.len() == f) && self.g_ranges.iter().all(|r| r.len() == g);
+        uniform.then_some((self.nq, f, g))
+    }
     pub fn f_range(&self, i: usize) -> Range<usize> {
         self.f_ranges[i].clone()
     }
@@ -334,20 +341,18 @@ impl ControllerModel {
         let mut d = ControllerData {
             theta_f: vec![0.0; self.nf()],
             theta_g: vec![0.0; self.ng()],
+            dtheta_f: vec![0.0; self.nf()],
+            dtheta_g: vec![0.0; self.ng()],
             out: ControlOutput {
                 tau: vec![0.0; nq],
                 f_hat: vec![0.0; nq],
                 g_hat: vec![0.0; nq],
                 e_pos: vec![0.0; nq],
                 s: vec![0.0; nq],
-                dtheta_f: vec![0.0; self.nf()],
-                dtheta_g: vec![0.0; self.ng()],
             },
             ws: Workspace {
                 x: vec![0.0; 2 * nq],
                 rbf: self.bank.make_workspace(),
-                phi: vec![0.0; self.nf()],
-                psi: vec![0.0; self.ng()],
                 nf2: vec![0.0; nq],
                 ng2: vec![0.0; nq],
                 tyf: vec![0.0; nq],
@@ -365,6 +370,7 @@ impl ControllerModel {
     }
 
     /// Puts weights back onto the constraint set after an integration step.
+    #[inline]
     pub fn put_back(&self, theta_f: &mut [f64], theta_g: &mut [f64]) {
         use projection::*;
         match self.projection {
@@ -427,8 +433,8 @@ impl ControllerModel {
 
 /// Evaluates the control law (8) and the projected adaptation laws at
 /// weights (θ_f, θ_g) and measured state (q, q̇), without changing the
-/// weights. Writes `out`. Real-time safe: no allocation, no panics on finite
-/// or non-finite input, O(nq·(nf+ng)).
+/// weights. Writes `out` and the projected rates (θ̇_f, θ̇_g). Real-time safe:
+/// no allocation, no panics on finite or non-finite input, O(nq·(nf+ng)).
 #[allow(clippy::too_many_arguments)]
 #[inline]
 pub fn compute(
@@ -442,88 +448,119 @@ pub fn compute(
     qd_ref: &[f64],
     qdd_ref: &[f64],
     out: &mut ControlOutput,
+    dtheta_f: &mut [f64],
+    dtheta_g: &mut [f64],
 ) -> StepStatus {
     let nq = m.nq;
-    for i in 0..nq {
-        if !(q[i].is_finite() && qd[i].is_finite() && q_ref[i].is_finite() && qd_ref[i].is_finite() && qdd_ref[i].is_finite()) {
-            return StepStatus::NonFiniteInput;
-        }
-        ws.x[i] = q[i];
-        ws.x[nq + i] = qd[i];
+    if !inputs_finite(q, qd, q_ref, qd_ref, qdd_ref) {
+        return StepStatus::NonFiniteInput;
     }
+    ws.x[..nq].copy_from_slice(&q[..nq]);
+    ws.x[nq..].copy_from_slice(&qd[..nq]);
     m.bank.eval_factors(&ws.x, &mut ws.rbf);
     for i in 0..nq {
         let fr = m.f_ranges[i].clone();
         let gr = m.g_ranges[i].clone();
-        let phi = &mut ws.phi[fr.clone()];
-        let psi = &mut ws.psi[gr.clone()];
+        // The activations are formed in the rate buffers and scaled there.
+        let phi = &mut dtheta_f[fr.clone()];
+        let psi = &mut dtheta_g[gr.clone()];
         m.bank.eval_net(i, &ws.rbf, phi);
         m.bank.eval_net(nq + i, &ws.rbf, psi);
-        let (f_hat, nf2) = dot_and_norm2(&theta_f[fr.clone()], phi);
-        let (g_hat, ng2) = dot_and_norm2(&theta_g[gr.clone()], psi);
-        out.f_hat[i] = f_hat;
-        out.g_hat[i] = g_hat;
-        if !(g_hat > 0.0) {
-            out.tau[i] = f64::NAN;
-            return StepStatus::GHatNotPositive;
-        }
-        let e1 = q_ref[i] - q[i];
-        let e2 = qd_ref[i] - qd[i];
-        let [kp, kd] = m.gains[i];
-        let u = (-f_hat + qdd_ref[i] + kp * e1 + kd * e2) / g_hat; // (8)
-        if !u.is_finite() {
-            out.tau[i] = u;
-            return StepStatus::NonFiniteTorque;
-        }
-        let s = m.s_row[i][0] * e1 + m.s_row[i][1] * e2; // bᵀPe
-        out.tau[i] = u;
-        out.e_pos[i] = e1;
-        out.s[i] = s;
-        // Unconstrained laws (SPEC §4): θ̇_f = −γ1 s φ, θ̇_g = −γ2 s u ψ.
-        let cf = -m.law_sign * m.gamma_f * s;
-        let cg = -m.law_sign * m.gamma_g * s * u;
-        for (y, p) in out.dtheta_f[fr].iter_mut().zip(phi.iter()) {
-            *y = cf * p;
-        }
-        for (y, p) in out.dtheta_g[gr].iter_mut().zip(psi.iter()) {
-            *y = cg * p;
-        }
+        let (f_hat, nf2) = dot_and_norm2(&theta_f[fr], phi);
+        let (g_hat, ng2) = dot_and_norm2(&theta_g[gr], psi);
+        let law = match joint_law(m, i, f_hat, g_hat, q_ref[i] - q[i], qd_ref[i] - qd[i], qdd_ref[i]) {
+            Ok(law) => law,
+            Err((status, tau)) => {
+                out.f_hat[i] = f_hat;
+                out.g_hat[i] = g_hat;
+                out.tau[i] = tau;
+                return status;
+            }
+        };
+        law.write(i, f_hat, g_hat, q_ref[i] - q[i], &mut out.tau, &mut out.f_hat, &mut out.g_hat, &mut out.e_pos, &mut out.s);
+        phi.iter_mut().for_each(|p| *p *= law.cf);
+        psi.iter_mut().for_each(|p| *p *= law.cg);
         // θ·θ̇ without another pass: θ_f·(cf φ) = cf f̂.
         ws.nf2[i] = nf2;
         ws.ng2[i] = ng2;
-        ws.tyf[i] = cf * f_hat;
-        ws.tyg[i] = cg * g_hat;
+        ws.tyf[i] = law.cf * f_hat;
+        ws.tyg[i] = law.cg * g_hat;
     }
-    project_rates(m, ws, theta_f, theta_g, &mut out.dtheta_f, &mut out.dtheta_g);
+    project_rates(m, [&ws.nf2, &ws.ng2, &ws.tyf, &ws.tyg], theta_f, theta_g, dtheta_f, dtheta_g);
     StepStatus::Ok
 }
 
-/// (Σ a·b, Σ a²) in one pass, two lanes each (a single running sum waits on
-/// the add latency; these vectors are short: 9, 27).
-#[inline]
+#[inline(always)]
+fn inputs_finite(q: &[f64], qd: &[f64], q_ref: &[f64], qd_ref: &[f64], qdd_ref: &[f64]) -> bool {
+    let n = q.len();
+    (0..n).all(|i| q[i].is_finite() && qd[i].is_finite() && q_ref[i].is_finite() && qd_ref[i].is_finite() && qdd_ref[i].is_finite())
+}
+
+/// One joint's control law (8) and the factors of its unconstrained rates.
+#[derive(Debug, Clone, Copy)]
+struct JointLaw {
+    u: f64,
+    s: f64,
+    /// θ̇_f = cf·φ, θ̇_g = cg·ψ before projection.
+    cf: f64,
+    cg: f64,
+}
+
+impl JointLaw {
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn write(&self, i: usize, f_hat: f64, g_hat: f64, e1: f64, tau: &mut [f64], fh: &mut [f64], gh: &mut [f64], e_pos: &mut [f64], s: &mut [f64]) {
+        tau[i] = self.u;
+        fh[i] = f_hat;
+        gh[i] = g_hat;
+        e_pos[i] = e1;
+        s[i] = self.s;
+    }
+}
+
+/// Joint i's law from its network outputs and tracking error; on failure the
+/// status and the torque value to report.
+#[inline(always)]
+fn joint_law(m: &ControllerModel, i: usize, f_hat: f64, g_hat: f64, e1: f64, e2: f64, qdd_ref: f64) -> Result<JointLaw, (StepStatus, f64)> {
+    if !(g_hat > 0.0) {
+        return Err((StepStatus::GHatNotPositive, f64::NAN));
+    }
+    let [kp, kd] = m.gains[i];
+    let u = (-f_hat + qdd_ref + kp * e1 + kd * e2) / g_hat; // (8)
+    if !u.is_finite() {
+        return Err((StepStatus::NonFiniteTorque, u));
+    }
+    let s = m.s_row[i][0] * e1 + m.s_row[i][1] * e2; // bᵀPe
+    // Unconstrained laws (SPEC §4): θ̇_f = −γ1 s φ, θ̇_g = −γ2 s u ψ.
+    Ok(JointLaw { u, s, cf: -m.law_sign * m.gamma_f * s, cg: -m.law_sign * m.gamma_g * s * u })
+}
+
+/// (Σ a·b, Σ a²) in one pass, four lanes each (a single running sum waits
+/// on the add latency; these vectors are short: 9, 27).
+#[inline(always)]
 fn dot_and_norm2(a: &[f64], b: &[f64]) -> (f64, f64) {
     let n = a.len().min(b.len());
     let (a, b) = (&a[..n], &b[..n]);
-    let (mut d, mut q) = ([0.0; 2], [0.0; 2]);
-    let (ca, cb) = (a.chunks_exact(2), b.chunks_exact(2));
+    let (mut d, mut q) = ([0.0; 4], [0.0; 4]);
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
     let (ra, rb) = (ca.remainder(), cb.remainder());
     for (x, y) in ca.zip(cb) {
-        d[0] += x[0] * y[0];
-        d[1] += x[1] * y[1];
-        q[0] += x[0] * x[0];
-        q[1] += x[1] * x[1];
+        for l in 0..4 {
+            d[l] += x[l] * y[l];
+            q[l] += x[l] * x[l];
+        }
     }
-    if let (Some(x), Some(y)) = (ra.first(), rb.first()) {
-        d[0] += x * y;
-        q[0] += x * x;
+    for (l, (x, y)) in ra.iter().zip(rb).enumerate() {
+        d[l] += x * y;
+        q[l] += x * x;
     }
-    (d[0] + d[1], q[0] + q[1])
+    ((d[0] + d[1]) + (d[2] + d[3]), (q[0] + q[1]) + (q[2] + q[3]))
 }
 
 /// Projection (10), (11), (13) of the rates for the chosen reading, with the
-/// norms and θ·θ̇ that [`compute`] found on its way.
-#[inline]
-fn project_rates(m: &ControllerModel, ws: &Workspace, theta_f: &[f64], theta_g: &[f64], yf: &mut [f64], yg: &mut [f64]) {
+/// per-joint |θ_fi|², |θ_gi|², θ_fi·θ̇_fi, θ_gi·θ̇_gi that [`compute`] found on its way.
+#[inline(always)]
+fn project_rates(m: &ControllerModel, [nf2, ng2, tyf, tyg]: [&[f64]; 4], theta_f: &[f64], theta_g: &[f64], yf: &mut [f64], yg: &mut [f64]) {
     use projection::*;
     match m.projection {
         ProjectionKind::Box => {
@@ -533,16 +570,16 @@ fn project_rates(m: &ControllerModel, ws: &Workspace, theta_f: &[f64], theta_g: 
         ProjectionKind::PerJoint => {
             for i in 0..m.nq {
                 let (fr, gr) = (m.f_ranges[i].clone(), m.g_ranges[i].clone());
-                ball_rate_with(&theta_f[fr.clone()], &mut yf[fr], ws.nf2[i], ws.tyf[i], m.f_max);
-                ball_rate_with(&theta_g[gr.clone()], &mut yg[gr], ws.ng2[i], ws.tyg[i], m.g_max);
+                ball_rate_with(&theta_f[fr.clone()], &mut yf[fr], nf2[i], tyf[i], m.f_max);
+                ball_rate_with(&theta_g[gr.clone()], &mut yg[gr], ng2[i], tyg[i], m.g_max);
             }
             // The lower bound last: it is what keeps ĝ > 0.
             lower_rate(theta_g, yg, m.g_min);
         }
         ProjectionKind::Stacked => {
             let sum = |v: &[f64]| v.iter().sum::<f64>();
-            ball_rate_with(theta_f, yf, sum(&ws.nf2), sum(&ws.tyf), m.f_max);
-            ball_rate_with(theta_g, yg, sum(&ws.ng2), sum(&ws.tyg), m.g_max);
+            ball_rate_with(theta_f, yf, sum(nf2), sum(tyf), m.f_max);
+            ball_rate_with(theta_g, yg, sum(ng2), sum(tyg), m.g_max);
             lower_rate(theta_g, yg, m.g_min);
         }
     }
@@ -564,21 +601,24 @@ pub fn step(
     qdd_ref: &[f64],
     dt: f64,
 ) -> StepStatus {
-    let status = compute(m, &mut d.ws, &d.theta_f, &d.theta_g, q, qd, q_ref, qd_ref, qdd_ref, &mut d.out);
+    let status = compute(m, &mut d.ws, &d.theta_f, &d.theta_g, q, qd, q_ref, qd_ref, qdd_ref, &mut d.out, &mut d.dtheta_f, &mut d.dtheta_g);
     if status == StepStatus::Ok {
         advance_weights(m, d, dt);
     }
     status
 }
 
-/// θ ← Π(θ + dt·θ̇) with the rates last written by [`compute`] into `d.out`.
+/// θ ← Π(θ + dt·θ̇) with the rates last written by [`compute`] into `d`.
 #[inline]
 pub fn advance_weights(m: &ControllerModel, d: &mut ControllerData, dt: f64) {
-    for (t, y) in d.theta_f.iter_mut().zip(&d.out.dtheta_f) {
-        *t += dt * y;
-    }
-    for (t, y) in d.theta_g.iter_mut().zip(&d.out.dtheta_g) {
-        *t += dt * y;
-    }
+    euler(&mut d.theta_f, &d.dtheta_f, dt);
+    euler(&mut d.theta_g, &d.dtheta_g, dt);
     m.put_back(&mut d.theta_f, &mut d.theta_g);
+}
+
+#[inline(always)]
+fn euler(theta: &mut [f64], rate: &[f64], dt: f64) {
+    for (t, y) in theta.iter_mut().zip(rate) {
+        *t += dt * y;
+    }
 }

@@ -80,9 +80,10 @@ pub fn box_rate(theta: &[f64], y: &mut [f64], lo: f64, hi: f64) {
 /// Puts θ back into the ball |θ| ≤ r (radial rescale: the Euclidean projection).
 #[inline]
 pub fn ball_put_back(theta: &mut [f64], r: f64) {
-    let n = dot(theta, theta).sqrt();
-    if n > r {
-        let c = r / n;
+    let n2 = dot(theta, theta);
+    // Compared squared: the square root only when the weights left the ball.
+    if n2 > r * r {
+        let c = r / n2.sqrt();
         theta.iter_mut().for_each(|t| *t *= c);
     }
 }
@@ -91,10 +92,21 @@ pub fn ball_put_back(theta: &mut [f64], r: f64) {
 /// θ_k = max(lo, c·x_k) for one c ∈ (0, 1], found by bisection; needs
 /// len·lo² < r² (checked at build) so that the set has interior.
 pub fn ball_lower_put_back(theta: &mut [f64], lo: f64, r: f64) {
-    theta.iter_mut().for_each(|t| *t = t.max(lo));
-    if dot(theta, theta) <= r * r {
+    // Clip and measure in one pass, two lanes as in `dot`.
+    let mut n2 = [0.0; 2];
+    for (k, t) in theta.iter_mut().enumerate() {
+        *t = t.max(lo);
+        n2[k % 2] += *t * *t;
+    }
+    if n2[0] + n2[1] <= r * r {
         return;
     }
+    ball_lower_bisect(theta, lo, r);
+}
+
+#[cold]
+#[inline(never)]
+fn ball_lower_bisect(theta: &mut [f64], lo: f64, r: f64) {
     let norm2_at = |c: f64, theta: &[f64]| -> f64 { theta.iter().map(|t| (c * t).max(lo).powi(2)).sum() };
     let (mut a, mut b) = (0.0_f64, 1.0_f64);
     for _ in 0..80 {

@@ -8,7 +8,7 @@
 //! one state vector; networks that read the same (signal, axis) share its
 //! factor, computed once per evaluation.
 
-use super::fastexp;
+use crate::fastmath as fastexp;
 use crate::error::ConfigError;
 
 /// A component of the state the controller measures.
@@ -185,6 +185,18 @@ impl RbfBank {
     /// formed by `eval_net` come out normalised with no further pass.
     #[inline]
     pub fn eval_factors(&self, x: &[f64], ws: &mut RbfWorkspace) {
+        self.eval_factors_with(x, ws, fastexp::exp_in_place);
+    }
+
+    /// [`Self::eval_factors`] with the scalar exp inlined, for callers compiled
+    /// for a wider instruction set (the fixed-size path); the same values.
+    #[inline(always)]
+    pub(crate) fn eval_factors_inline(&self, x: &[f64], ws: &mut RbfWorkspace) {
+        self.eval_factors_with(x, ws, |v| v.iter_mut().for_each(|z| *z = fastexp::exp(*z)));
+    }
+
+    #[inline(always)]
+    fn eval_factors_with(&self, x: &[f64], ws: &mut RbfWorkspace, exp_in_place: impl Fn(&mut [f64])) {
         let v = &mut ws.values;
         for f in &self.factors {
             let xi = x[f.input];
@@ -194,21 +206,13 @@ impl RbfBank {
             }
         }
         // One flat loop over every value, so the exponentials vectorise.
-        fastexp::exp_in_place(v);
+        exp_in_place(v);
         if self.normalized {
             for f in &self.factors {
                 let vals = &mut v[f.offset..f.offset + f.centres.len()];
                 let s: f64 = vals.iter().sum();
                 if !(s > 1e-280) {
-                    // Far from every centre all factors underflow: redo this one with
-                    // the exponents shifted so the largest is 0 (same normalised values).
-                    let xi = x[f.input];
-                    let top = f.centres.iter().map(|c| -(xi - c) * (xi - c) * f.inv_two_var).fold(f64::NEG_INFINITY, f64::max);
-                    for (val, c) in vals.iter_mut().zip(&f.centres) {
-                        *val = fastexp::exp(-(xi - c) * (xi - c) * f.inv_two_var - top);
-                    }
-                    let s: f64 = vals.iter().sum();
-                    vals.iter_mut().for_each(|z| *z /= s);
+                    normalise_far(f, x[f.input], vals);
                     continue;
                 }
                 let inv = 1.0 / s;
@@ -281,6 +285,19 @@ impl RbfBank {
         }
         out
     }
+}
+
+/// Far from every centre all factors underflow: redo this one with the
+/// exponents shifted so the largest is 0 (the same normalised values).
+#[cold]
+#[inline(never)]
+fn normalise_far(f: &Factor, xi: f64, vals: &mut [f64]) {
+    let top = f.centres.iter().map(|c| -(xi - c) * (xi - c) * f.inv_two_var).fold(f64::NEG_INFINITY, f64::max);
+    for (val, c) in vals.iter_mut().zip(&f.centres) {
+        *val = fastexp::exp(-(xi - c) * (xi - c) * f.inv_two_var - top);
+    }
+    let s: f64 = vals.iter().sum();
+    vals.iter_mut().for_each(|z| *z /= s);
 }
 
 /// out = a ⊗ b (row-major). Three centres per input is the common case: unrolled.

@@ -61,7 +61,7 @@ impl Arm {
     }
 
     /// M(q) and c(q, q̇) + g(q) in one call.
-    #[inline]
+    #[inline(always)]
     pub fn mass_and_bias(&self, q: &[f64], qd: &[f64], m: &mut [f64], bias: &mut [f64]) {
         match self {
             Arm::TwoLink(a) => a.mass_and_bias(q, qd, m, bias),
@@ -134,7 +134,7 @@ impl PlantModel {
 
 /// Writes q̈ = M⁻¹(u − c − g − τ_c − τ_d) into `qdd` (nq). Allocates nothing.
 /// Returns false if M(q) is not positive definite (a broken model).
-#[inline]
+#[inline(always)]
 pub fn forward_dynamics(
     model: &PlantModel,
     data: &mut PlantData,

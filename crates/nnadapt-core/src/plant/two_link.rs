@@ -76,16 +76,18 @@ impl TwoLinkArm {
     }
 
     /// M(q) and c + g together, sharing sin δ and cos δ (the hot path of forward dynamics).
-    #[inline]
+    #[inline(always)]
     pub fn mass_and_bias(&self, q: &[f64], qd: &[f64], m: &mut [f64], bias: &mut [f64]) {
-        let (sd, cd) = (q[0] - q[1]).sin_cos();
+        // sin q1, sin q2, sin δ and cos δ (δ = q1 − q2) in one vectorised call.
+        let (sn, cs) = crate::fastmath::sin_cos4([q[0], q[1], q[0] - q[1], 0.0]);
+        let (sd, cd) = (sn[2], cs[2]);
         let k = self.m2 * self.l1 * self.l2;
         m[0] = (self.m1 + self.m2) * self.l1 * self.l1;
         m[1] = k * cd;
         m[2] = k * cd;
         m[3] = self.m2 * self.l2 * self.l2;
-        bias[0] = k * sd * qd[1] * qd[1] - (self.m1 + self.m2) * self.gravity * self.l1 * q[0].sin();
-        bias[1] = -k * sd * qd[0] * qd[0] - self.m2 * self.gravity * self.l2 * q[1].sin();
+        bias[0] = k * sd * qd[1] * qd[1] - (self.m1 + self.m2) * self.gravity * self.l1 * sn[0];
+        bias[1] = -k * sd * qd[0] * qd[0] - self.m2 * self.gravity * self.l2 * sn[1];
     }
 
     /// (2) Gravity torques g(q) = ∂V/∂q.

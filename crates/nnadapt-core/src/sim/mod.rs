@@ -4,6 +4,7 @@
 //! The controller never integrates the plant: a loop composes
 //! [`control::compute`] / [`control::step`] with [`forward_dynamics`].
 
+mod fixed;
 pub mod metrics;
 pub mod trace;
 
@@ -94,15 +95,30 @@ struct Recorder {
     gmin: Vec<f64>,
 }
 
+/// What one control sample records (per joint unless stated).
+struct Sample<'a> {
+    q: &'a [f64],
+    qd: &'a [f64],
+    q_ref: &'a [f64],
+    qd_ref: &'a [f64],
+    tau: &'a [f64],
+    f_hat: &'a [f64],
+    g_hat: &'a [f64],
+    e_pos: &'a [f64],
+    /// All joints' weights, back to back.
+    theta_f: &'a [f64],
+    theta_g: &'a [f64],
+}
+
 impl Recorder {
-    #[allow(clippy::too_many_arguments)]
-    fn sample(&mut self, k: usize, t: f64, ctrl: &ControllerModel, q: &[f64], qd: &[f64], r: &RefBuf, out: &control::ControlOutput, tf: &[f64], tg: &[f64]) {
-        let ok = ctrl.weight_summary(tf, tg, 1e-9, &mut self.nf, &mut self.ng, &mut self.gmin);
-        self.acc.add(t, &out.e_pos, &out.tau, &out.g_hat, &self.nf, &self.ng, &self.gmin, ok);
+    /// Sample number k at time t.
+    fn sample(&mut self, k: usize, t: f64, ctrl: &ControllerModel, s: Sample<'_>) {
+        let ok = ctrl.weight_summary(s.theta_f, s.theta_g, 1e-9, &mut self.nf, &mut self.ng, &mut self.gmin);
+        self.acc.add(t, s.e_pos, s.tau, s.g_hat, &self.nf, &self.ng, &self.gmin, ok);
         if let Some(tr) = self.trace.as_mut() {
             if k % self.every == 0 {
                 tr.data.push(t);
-                for v in [q, qd, &r.q, &r.qd, &out.tau, &out.f_hat, &out.g_hat, &self.nf, &self.ng, &self.gmin] {
+                for v in [s.q, s.qd, s.q_ref, s.qd_ref, s.tau, s.f_hat, s.g_hat, &self.nf, &self.ng, &self.gmin] {
                     tr.data.extend_from_slice(v);
                 }
             }
@@ -118,7 +134,9 @@ struct RefBuf {
     qdd: Vec<f64>,
 }
 
-fn status_error(t: f64, status: StepStatus, q: &[f64], qd: &[f64], out: &control::ControlOutput) -> SimError {
+/// The error for a failed controller evaluation at time t.
+#[cold]
+fn status_error(t: f64, status: StepStatus, q: &[f64], qd: &[f64], g_hat: &[f64], tau: &[f64]) -> SimError {
     let idx = |v: &[f64], pred: &dyn Fn(f64) -> bool| v.iter().position(|&x| pred(x)).unwrap_or(0);
     let (signal, reason) = match status {
         StepStatus::NonFiniteInput => {
@@ -130,12 +148,12 @@ fn status_error(t: f64, status: StepStatus, q: &[f64], qd: &[f64], out: &control
             }
         }
         StepStatus::GHatNotPositive => {
-            let i = idx(&out.g_hat, &|x| !(x > 0.0));
-            (format!("g_hat{}", i + 1), format!("= {} is not positive: the control law (8) divides by it", out.g_hat[i]))
+            let i = idx(g_hat, &|x| !(x > 0.0));
+            (format!("g_hat{}", i + 1), format!("= {} is not positive: the control law (8) divides by it", g_hat[i]))
         }
         StepStatus::NonFiniteTorque => {
-            let i = idx(&out.tau, &|x| !x.is_finite());
-            (format!("u{}", i + 1), format!("is not finite ({})", out.tau[i]))
+            let i = idx(tau, &|x| !x.is_finite());
+            (format!("u{}", i + 1), format!("is not finite ({})", tau[i]))
         }
         StepStatus::Ok => ("".into(), "ok".into()),
     };
@@ -194,14 +212,29 @@ where
 
 /// Runs one experiment. Stops with a [`SimError`] naming the time and the
 /// signal on a non-finite state or torque, or a non-positive ĝ_i.
+///
+/// The continuous loop of the common shapes (two joints, equal-sized
+/// networks on every joint: the paper's 27 + 9 among them) runs on
+/// fixed-size storage, compiled for AVX2/FMA where the CPU has them; every
+/// other experiment on [`run_dynamic`]. Both give the same numbers to the last bit.
 pub fn run(exp: &Experiment, record_trace: bool) -> Result<RunResult, SimError> {
+    match fixed::run_if_supported(exp, record_trace) {
+        Some(res) => res,
+        None => run_dynamic(exp, record_trace),
+    }
+}
+
+/// [`run`] on run-time-sized storage ([`ClosedLoop`]), for every experiment.
+pub fn run_dynamic(exp: &Experiment, record_trace: bool) -> Result<RunResult, SimError> {
     let mut lp = ClosedLoop::new(exp);
     let n = exp.sim.nperiods();
     let mut rec = new_recorder(exp, record_trace, n + 1);
     for k in 0..=n {
         lp.sample()?;
         let (tf, tg) = lp.weights();
-        rec.sample(k, lp.time(), &exp.controller, lp.q(), lp.qd(), &lp.r, &lp.cdata.out, tf, tg);
+        let (q, qd, r, out) = (lp.q(), lp.qd(), &lp.r, &lp.cdata.out);
+        let s = Sample { q, qd, q_ref: &r.q, qd_ref: &r.qd, tau: &out.tau, f_hat: &out.f_hat, g_hat: &out.g_hat, e_pos: &out.e_pos, theta_f: tf, theta_g: tg };
+        rec.sample(k, lp.time(), &exp.controller, s);
         if k == n {
             break;
         }
@@ -320,11 +353,14 @@ impl<'a> ClosedLoop<'a> {
                 self.exp.reference.eval(t, &mut self.r.q, &mut self.r.qd, &mut self.r.qdd);
                 self.r.t = t;
                 let c = &mut self.cdata;
-                let status = control::compute(&self.exp.controller, &mut c.ws, &c.theta_f, &c.theta_g, q, qd, &self.r.q, &self.r.qd, &self.r.qdd, &mut c.out);
+                let status = control::compute(
+                    &self.exp.controller, &mut c.ws, &c.theta_f, &c.theta_g, q, qd, &self.r.q, &self.r.qd, &self.r.qdd,
+                    &mut c.out, &mut c.dtheta_f, &mut c.dtheta_g,
+                );
                 if status == StepStatus::Ok {
                     Ok(())
                 } else {
-                    Err(status_error(t, status, q, qd, &c.out))
+                    Err(status_error(t, status, q, qd, &c.out.g_hat, &c.out.tau))
                 }
             }
         }
@@ -399,19 +435,17 @@ fn closed_loop_rate(
         exp.reference.eval(t, &mut r.q, &mut r.qd, &mut r.qdd);
         r.t = t;
     }
-    let status = control::compute(&exp.controller, &mut cdata.ws, tf, tg, q, qd, &r.q, &r.qd, &r.qdd, &mut cdata.out);
-    if status != StepStatus::Ok {
-        return Err(status_error(t, status, q, qd, &cdata.out));
-    }
     let (dq, drest) = dx.split_at_mut(nq);
     let (dqd, drest) = drest.split_at_mut(nq);
     let (dtf, dtg) = drest.split_at_mut(nf);
+    let status = control::compute(&exp.controller, &mut cdata.ws, tf, tg, q, qd, &r.q, &r.qd, &r.qdd, &mut cdata.out, dtf, dtg);
+    if status != StepStatus::Ok {
+        return Err(status_error(t, status, q, qd, &cdata.out.g_hat, &cdata.out.tau));
+    }
     dq.copy_from_slice(qd);
     if !forward_dynamics(plant, pdata, t, q, qd, &cdata.out.tau, dqd) {
         return Err(mass_error(t));
     }
-    dtf.copy_from_slice(&cdata.out.dtheta_f);
-    dtg.copy_from_slice(&cdata.out.dtheta_g);
     Ok(())
 }
 

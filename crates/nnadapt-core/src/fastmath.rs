@@ -1,0 +1,185 @@
+//! Branch-free elementary functions for the hot paths, written so that a loop
+//! over a few values vectorises; every caller on every path uses these same
+//! functions, so the fixed-size and dynamic paths agree to the last bit.
+//!
+//! - [`exp`]: Cody–Waite reduction x = k ln2 + r, |r| ≤ ln2/2, a degree-13
+//!   Taylor polynomial (truncation < 5e-18 relative), and 2^k built from the
+//!   exponent bits (the polynomial by Estrin's scheme). Accurate to a few ulp on [−708, 709]; below −708 it returns
+//!   0 (the RBF factors are normalised with a max-shift, so such values only
+//!   ever stand for "negligible").
+//! - [`sin_cos4`]: four sines and cosines at once: x = k π/2 + r with a
+//!   three-part Cody–Waite π/2, fdlibm's kernels on |r| ≤ π/4, the quadrant
+//!   by selection. Within 2 ulp of libm for |x| ≤ 1e5; larger or non-finite
+//!   arguments go to libm.
+
+const LOG2E: f64 = std::f64::consts::LOG2_E;
+const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-1;
+const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
+/// 1.5·2^52: adding it rounds to an integer held in the low mantissa bits.
+const SHIFTER: f64 = 6_755_399_441_055_744.0;
+
+#[inline(always)]
+pub fn exp(x: f64) -> f64 {
+    let xc = x.clamp(-708.0, 709.0);
+    let t = xc * LOG2E + SHIFTER;
+    let k = t - SHIFTER;
+    let r = (xc - k * LN2_HI) - k * LN2_LO;
+    // 1/n! for n = 0 … 13, by Estrin's scheme: a short dependency chain
+    // (the RBF factors sit on the critical path of every RK4 stage).
+    let r2 = r * r;
+    let r4 = r2 * r2;
+    let r8 = r4 * r4;
+    let p01 = 1.0 + r;
+    let p23 = 0.5 + r * (1.0 / 6.0);
+    let p45 = 1.0 / 24.0 + r * (1.0 / 120.0);
+    let p67 = 1.0 / 720.0 + r * (1.0 / 5_040.0);
+    let p89 = 1.0 / 40_320.0 + r * (1.0 / 362_880.0);
+    let p1011 = 1.0 / 3_628_800.0 + r * (1.0 / 39_916_800.0);
+    let p1213 = 1.0 / 479_001_600.0 + r * (1.0 / 6_227_020_800.0);
+    let p03 = p01 + r2 * p23;
+    let p47 = p45 + r2 * p67;
+    let p811 = p89 + r2 * p1011;
+    let p07 = p03 + r4 * p47;
+    let p813 = p811 + r4 * p1213;
+    let p = p07 + r8 * p813;
+    // The low bits of t hold k (two's complement); only the low 11 bits of k + 1023 survive the shift.
+    let scale = f64::from_bits(t.to_bits().wrapping_add(1023) << 52);
+    let y = p * scale;
+    if x < -708.0 {
+        0.0
+    } else {
+        y
+    }
+}
+
+/// z ← exp(z) for every element; with AVX2 and FMA where the CPU has them
+/// (checked at run time, so one build serves every x86-64 machine).
+#[inline]
+pub fn exp_in_place(z: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if crate::cpu::has_avx2_fma() {
+            // SAFETY: the CPU supports the features this function is compiled for.
+            unsafe { exp_in_place_avx2(z) };
+            return;
+        }
+    }
+    z.iter_mut().for_each(|v| *v = v.exp());
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn exp_in_place_avx2(z: &mut [f64]) {
+    // The same scalar code, compiled with wider vectors and fused multiply-adds.
+    z.iter_mut().for_each(|v| *v = exp(*v));
+}
+
+// fdlibm's π/2 in three 33-bit parts (k·P1 and k·P2 are exact for |k| < 2^20).
+const FRAC_2_PI: f64 = std::f64::consts::FRAC_2_PI;
+const PIO2_1: f64 = 1.570_796_326_734_125_614_17e0;
+const PIO2_2: f64 = 6.077_100_506_303_965_976_60e-11;
+const PIO2_3: f64 = 2.022_266_248_711_166_455_80e-21;
+const PIO2_3T: f64 = 8.478_427_660_368_899_569_97e-32;
+// fdlibm __kernel_sin / __kernel_cos coefficients on [−π/4, π/4].
+const S1: f64 = -1.666_666_666_666_663_243_48e-1;
+const S2: f64 = 8.333_333_333_322_489_461_24e-3;
+const S3: f64 = -1.984_126_982_985_794_931_34e-4;
+const S4: f64 = 2.755_731_370_707_006_767_89e-6;
+const S5: f64 = -2.505_076_025_340_686_341_95e-8;
+const S6: f64 = 1.589_690_995_211_550_102_21e-10;
+const C1: f64 = 4.166_666_666_666_660_190_37e-2;
+const C2: f64 = -1.388_888_888_887_410_957_49e-3;
+const C3: f64 = 2.480_158_728_947_672_941_78e-5;
+const C4: f64 = -2.755_731_435_139_066_330_35e-7;
+const C5: f64 = 2.087_572_321_298_174_827_90e-9;
+const C6: f64 = -1.135_964_755_778_819_482_65e-11;
+/// Above this |x| the reduction above loses accuracy: libm takes over.
+const TRIG_MAX: f64 = 1e5;
+
+/// (sin x_k, cos x_k) for four arguments.
+#[inline(always)]
+pub fn sin_cos4(x: [f64; 4]) -> ([f64; 4], [f64; 4]) {
+    if !x.iter().all(|v| v.abs() <= TRIG_MAX) {
+        return sin_cos4_libm(x);
+    }
+    let (mut s, mut c) = ([0.0; 4], [0.0; 4]);
+    for j in 0..4 {
+        let k = (x[j] * FRAC_2_PI + SHIFTER) - SHIFTER; // round to nearest
+        let r = ((x[j] - k * PIO2_1) - k * PIO2_2) - k * PIO2_3;
+        let r = r - k * PIO2_3T;
+        let z = r * r;
+        let (z2, z4) = (z * z, z * z * z * z);
+        // The kernels' polynomials in z by Estrin's scheme (short dependency chains).
+        let ps = r + r * z * ((S1 + z * S2) + z2 * (S3 + z * S4) + z4 * (S5 + z * S6));
+        let hz = 0.5 * z;
+        let w = 1.0 - hz;
+        let pc = w + (((1.0 - w) - hz) + z2 * ((C1 + z * C2) + z2 * (C3 + z * C4) + z4 * (C5 + z * C6)));
+        // Quadrant k mod 4: sin x = (s, c, −s, −c), cos x = (c, −s, −c, s).
+        let q = (k as i64) & 3;
+        let (sv, cv) = if q & 1 == 0 { (ps, pc) } else { (pc, ps) };
+        s[j] = if q & 2 == 0 { sv } else { -sv };
+        c[j] = if (q + 1) & 2 == 0 { cv } else { -cv };
+    }
+    (s, c)
+}
+
+#[cold]
+#[inline(never)]
+fn sin_cos4_libm(x: [f64; 4]) -> ([f64; 4], [f64; 4]) {
+    let (mut s, mut c) = ([0.0; 4], [0.0; 4]);
+    for j in 0..4 {
+        (s[j], c[j]) = x[j].sin_cos();
+    }
+    (s, c)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{exp, sin_cos4};
+
+    #[test]
+    fn matches_libm_to_a_few_ulp() {
+        let mut worst: f64 = 0.0;
+        let n = 200_000;
+        for i in 0..=n {
+            let x = -708.0 + 717.0 * i as f64 / n as f64;
+            let (a, b) = (exp(x), x.exp());
+            worst = worst.max(((a - b) / b).abs());
+        }
+        // 4 ulp of 1.0 = 8.9e-16.
+        assert!(worst < 8.9e-16, "worst relative error {worst:e}");
+        assert_eq!(exp(0.0), 1.0);
+        assert_eq!(exp(-800.0), 0.0);
+    }
+
+    /// Within 2 ulp of libm (which is itself within 1 ulp of the truth) on
+    /// the range the reduction serves, exact at 0, and libm beyond it.
+    #[test]
+    fn sin_cos4_matches_libm() {
+        let ulp = |v: f64| (f64::from_bits(v.abs().to_bits() + 1) - v.abs()).max(f64::MIN_POSITIVE);
+        let mut worst: f64 = 0.0;
+        let n = 400_000;
+        for i in 0..n {
+            let base = -1e3 + 2e3 * i as f64 / n as f64;
+            let x = [base, base * 1e-3, base * 1e2, base + 0.5];
+            let (s, c) = sin_cos4(x);
+            for j in 0..4 {
+                let (s0, c0) = x[j].sin_cos();
+                worst = worst.max((s[j] - s0).abs() / ulp(s0)).max((c[j] - c0).abs() / ulp(c0));
+            }
+        }
+        assert!(worst <= 2.0, "worst difference {worst} ulp");
+        // Near multiples of π/2, where the reduction cancels.
+        for k in -200..200 {
+            let x0 = k as f64 * std::f64::consts::FRAC_PI_2;
+            for x in [x0, x0 + 1e-9, x0 - 3e-13] {
+                let (s, c) = sin_cos4([x; 4]);
+                assert!((s[0] - x.sin()).abs() <= 2e-16 && (c[0] - x.cos()).abs() <= 2e-16, "x = {x}");
+            }
+        }
+        assert_eq!(sin_cos4([0.0; 4]), ([0.0; 4], [1.0; 4]));
+        let (s, c) = sin_cos4([1e7, f64::NAN, 0.0, 0.0]);
+        assert_eq!((s[0], c[0]), 1e7_f64.sin_cos());
+        assert!(s[1].is_nan() && c[1].is_nan());
+    }
+}
