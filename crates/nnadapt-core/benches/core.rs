@@ -57,6 +57,11 @@ fn benches(c: &mut Criterion) {
         })
     });
 
+    let mut fc = nnadapt_core::control::fixed::FixedController::<2, 27, 9>::new(ctrl).unwrap();
+    c.bench_function("controller/fixed_step_paper_2_joints", |b| {
+        b.iter(|| black_box(fc.step(black_box(&[0.3, -0.2]), black_box(&[0.5, -1.1]), &[0.1, 0.2], &[0.0, 0.1], &[0.0, 0.0], 1e-3)))
+    });
+
     let mut pdata = exp.plant.make_data();
     let mut qdd = [0.0; 2];
     c.bench_function("plant/two_link_forward_dynamics_3b_terms", |b| {
@@ -78,7 +83,15 @@ fn benches(c: &mut Criterion) {
         })
     });
 
+    // Whole 40-s runs of 3a without a trace: both storage paths, and the sampled loop.
     let samp = paper("3a", &["sim.loop=\"sampled\"", "sim.control_period=0.005"]);
+    let mut g = c.benchmark_group("run");
+    g.sample_size(10);
+    g.bench_function("3a_40s_fixed_size_path", |b| b.iter(|| nnadapt_core::sim::run(&cont, false).unwrap()));
+    g.bench_function("3a_40s_dynamic_path", |b| b.iter(|| nnadapt_core::sim::run_dynamic(&cont, false).unwrap()));
+    g.bench_function("3a_40s_sampled_5ms", |b| b.iter(|| nnadapt_core::sim::run(&samp, false).unwrap()));
+    g.finish();
+
     let mut lp = ClosedLoop::new(&samp);
     let mut n = 0;
     c.bench_function("loop/sampled_period_5ms_5_substeps_3a", |b| {

@@ -90,3 +90,22 @@ fn models_are_send_and_sync() {
     check::<nnadapt_core::control::ControllerData>();
     check::<nnadapt_core::sim::Experiment>();
 }
+
+#[test]
+fn fixed_controller_step_allocates_nothing() {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper/3b.toml")).unwrap();
+    let exp = nnadapt_core::scenario::Scenario::from_toml(&text, &[], "3b").unwrap().build().unwrap();
+    let mut fc = nnadapt_core::control::fixed::FixedController::<2, 27, 9>::new(&exp.controller).unwrap();
+    let mut run = |from: usize, to: usize| {
+        for k in from..to {
+            let (s, c) = (k as f64 * 1e-3).sin_cos();
+            assert!(fc.step(&[0.5 * s, -0.5 * c], &[0.5 * c, 0.5 * s], &[s, c], &[c, -s], &[-s, -c], 1e-3).is_ok());
+        }
+    };
+    run(0, 100);
+    let before = allocs();
+    COUNTING.with(|c| c.set(true));
+    run(100, 10_100);
+    COUNTING.with(|c| c.set(false));
+    assert_eq!(allocs() - before, 0, "allocations in 10 000 fixed-size steps");
+}

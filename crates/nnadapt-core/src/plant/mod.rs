@@ -158,7 +158,7 @@ pub fn forward_dynamics(
 /// Solves A x = b for symmetric positive definite A (n × n, row-major),
 /// overwriting b with x (and, for n > 2, A with its Cholesky factor).
 /// False if A is not positive definite.
-#[inline]
+#[inline(always)]
 pub fn cholesky_solve_in_place(a: &mut [f64], n: usize, b: &mut [f64]) -> bool {
     if n == 2 {
         // Closed form: one division instead of a square root and three divisions.

@@ -34,6 +34,22 @@ fn sign0(x: f64) -> f64 {
     }
 }
 
+/// Calls `f(i, sin(arg(i)))` for i < n, four sines per vectorised call.
+#[inline(always)]
+fn sines(n: usize, arg: impl Fn(usize) -> f64, mut f: impl FnMut(usize, f64)) {
+    for start in (0..n).step_by(4) {
+        let m = (n - start).min(4);
+        let mut x = [0.0; 4];
+        for j in 0..m {
+            x[j] = arg(start + j);
+        }
+        let (s, _) = crate::fastmath::sin_cos4(x);
+        for j in 0..m {
+            f(start + j, s[j]);
+        }
+    }
+}
+
 impl Term {
     /// Checks lengths and finiteness; a disturbance's empty vectors are filled with zeros.
     pub fn validate(&mut self, nq: usize) -> Result<(), ConfigError> {
@@ -67,7 +83,7 @@ impl Term {
     }
 
     /// Adds this term's torques at (t, q, q̇) into `out` (nq).
-    #[inline]
+    #[inline(always)]
     pub fn add_into(&self, t: f64, q: &[f64], qd: &[f64], out: &mut [f64]) {
         match self {
             Term::Viscous { coeff } => {
@@ -81,14 +97,10 @@ impl Term {
                 }
             }
             Term::PositionSine { amplitude, frequency } => {
-                for i in 0..out.len() {
-                    out[i] += amplitude[i] * (frequency[i] * q[i]).sin();
-                }
+                sines(out.len(), |i| frequency[i] * q[i], |i, s| out[i] += amplitude[i] * s);
             }
             Term::Disturbance { constant, amplitude, frequency, phase } => {
-                for i in 0..out.len() {
-                    out[i] += constant[i] + amplitude[i] * (frequency[i] * t + phase[i]).sin();
-                }
+                sines(out.len(), |i| frequency[i] * t + phase[i], |i, s| out[i] += constant[i] + amplitude[i] * s);
             }
         }
     }

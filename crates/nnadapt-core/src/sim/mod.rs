@@ -188,7 +188,7 @@ fn apply_events(events: &[Event], next: &mut usize, t: f64, plant: &mut PlantMod
 }
 
 /// One classic RK4 step of x' = f(t, x) with caller buffers `k` (4 × n) and `tmp` (n).
-#[inline]
+#[inline(always)]
 fn rk4<F>(x: &mut [f64], t: f64, h: f64, k: &mut [Vec<f64>; 4], tmp: &mut [f64], k1_ready: bool, mut f: F) -> Result<(), SimError>
 where
     F: FnMut(f64, &[f64], &mut [f64]) -> Result<(), SimError>,
@@ -224,8 +224,27 @@ pub fn run(exp: &Experiment, record_trace: bool) -> Result<RunResult, SimError> 
     }
 }
 
-/// [`run`] on run-time-sized storage ([`ClosedLoop`]), for every experiment.
+/// [`run`] on run-time-sized storage ([`ClosedLoop`]), for every experiment;
+/// compiled a second time for AVX2/FMA, chosen once per run.
 pub fn run_dynamic(exp: &Experiment, record_trace: bool) -> Result<RunResult, SimError> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if crate::cpu::has_avx2_fma() {
+            // SAFETY: the CPU has the features `run_dynamic_avx2` is compiled for.
+            return unsafe { run_dynamic_avx2(exp, record_trace) };
+        }
+    }
+    run_dynamic_inline(exp, record_trace)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn run_dynamic_avx2(exp: &Experiment, record_trace: bool) -> Result<RunResult, SimError> {
+    run_dynamic_inline(exp, record_trace)
+}
+
+#[inline(always)]
+fn run_dynamic_inline(exp: &Experiment, record_trace: bool) -> Result<RunResult, SimError> {
     let mut lp = ClosedLoop::new(exp);
     let n = exp.sim.nperiods();
     let mut rec = new_recorder(exp, record_trace, n + 1);
@@ -339,6 +358,7 @@ impl<'a> ClosedLoop<'a> {
     }
 
     /// Applies due events and evaluates the controller at the current sample.
+    #[inline(always)]
     pub fn sample(&mut self) -> Result<(), SimError> {
         let t = self.time();
         apply_events(&self.exp.events, &mut self.next_event, t, &mut self.plant);
@@ -367,6 +387,7 @@ impl<'a> ClosedLoop<'a> {
     }
 
     /// Integrates from the current sample to the next; call after [`Self::sample`].
+    #[inline(always)]
     pub fn advance(&mut self) -> Result<(), SimError> {
         let exp = self.exp;
         let nq = exp.plant.nq();
@@ -375,7 +396,8 @@ impl<'a> ClosedLoop<'a> {
         match exp.sim.loop_kind {
             LoopKind::Continuous => {
                 let (plant, pdata, cdata, r) = (&self.plant, &mut self.pdata, &mut self.cdata, &mut self.r);
-                rk4(&mut self.x, t, dt, &mut self.k, &mut self.tmp, true, |t, x, dx| {
+                // Closures inlined too, so that the AVX2 build of the run covers them.
+                rk4(&mut self.x, t, dt, &mut self.k, &mut self.tmp, true, #[inline(always)] |t, x, dx| {
                     closed_loop_rate(exp, plant, pdata, cdata, r, t, x, dx)
                 })?;
                 let (qq, rest) = self.x.split_at_mut(2 * nq);
@@ -392,7 +414,7 @@ impl<'a> ClosedLoop<'a> {
                         apply_events(&exp.events, &mut self.next_event, ts, &mut self.plant);
                     }
                     let (plant, pdata, u) = (&self.plant, &mut self.pdata, &self.u);
-                    rk4(&mut self.x, ts, dt, &mut self.k, &mut self.tmp, false, |t, x, dx| {
+                    rk4(&mut self.x, ts, dt, &mut self.k, &mut self.tmp, false, #[inline(always)] |t, x, dx| {
                         let (q, qd) = x.split_at(nq);
                         let (dq, dqd) = dx.split_at_mut(nq);
                         dq.copy_from_slice(qd);
@@ -414,7 +436,7 @@ impl<'a> ClosedLoop<'a> {
 /// dX/dt of the continuous loop at (t, X = [q, q̇, θ_f, θ_g]): u from (8)
 /// with the stage's weights, q̈ from the plant, θ̇ from the projected laws.
 #[allow(clippy::too_many_arguments)]
-#[inline]
+#[inline(always)]
 fn closed_loop_rate(
     exp: &Experiment,
     plant: &PlantModel,
