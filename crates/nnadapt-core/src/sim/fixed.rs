@@ -17,9 +17,9 @@ use crate::plant::{forward_dynamics, PlantData, PlantModel};
 /// joints with 2 to 5 centres per input, f over three inputs (the paper's
 /// (q1, q2, q̇_i)) or two, g over two (q1, q2).
 macro_rules! dispatch_shapes {
-    ($shape:expr, $exp:expr, $trace:expr; $(($nq:literal, $f:literal, $g:literal)),* $(,)?) => {
+    ($shape:expr, $exp:expr, $trace:expr, $wide:expr; $(($nq:literal, $f:literal, $g:literal)),* $(,)?) => {
         match $shape {
-            $( ($nq, $f, $g) => Some(run::<$nq, $f, $g>($exp, $trace)), )*
+            $( ($nq, $f, $g) => Some(run::<$nq, $f, $g>($exp, $trace, $wide)), )*
             _ => None,
         }
     };
@@ -28,20 +28,26 @@ macro_rules! dispatch_shapes {
 /// Runs `exp` on fixed-size storage if its loop and shape have an
 /// instantiation; `None` otherwise (the caller falls back to the dynamic path).
 pub(super) fn run_if_supported(exp: &Experiment, record_trace: bool) -> Option<Result<RunResult, SimError>> {
+    run_with_isa(exp, record_trace, true)
+}
+
+/// As [`run_if_supported`]; `wide = false` keeps to baseline x86-64 even where
+/// the CPU has AVX2/FMA (for the test that both builds agree).
+fn run_with_isa(exp: &Experiment, record_trace: bool, wide: bool) -> Option<Result<RunResult, SimError>> {
     if exp.sim.loop_kind != LoopKind::Continuous || exp.plant.nq() != 2 {
         return None;
     }
     let shape = exp.controller.uniform_sizes()?;
-    dispatch_shapes!(shape, exp, record_trace;
+    dispatch_shapes!(shape, exp, record_trace, wide;
         (2, 8, 4), (2, 27, 9), (2, 64, 16), (2, 125, 25),
         (2, 4, 4), (2, 9, 9), (2, 16, 16), (2, 25, 25),
     )
 }
 
-fn run<const NQ: usize, const F: usize, const G: usize>(exp: &Experiment, record_trace: bool) -> Result<RunResult, SimError> {
+fn run<const NQ: usize, const F: usize, const G: usize>(exp: &Experiment, record_trace: bool, wide: bool) -> Result<RunResult, SimError> {
     #[cfg(target_arch = "x86_64")]
     {
-        if crate::cpu::has_avx2_fma() {
+        if wide && crate::cpu::has_avx2_fma() {
             // SAFETY: the CPU has the features `run_avx2` is compiled for.
             return unsafe { run_avx2::<NQ, F, G>(exp, record_trace) };
         }
@@ -196,4 +202,27 @@ fn run_inline<const NQ: usize, const F: usize, const G: usize>(exp: &Experiment,
         check_state(t + h, &x.q, &x.qd)?;
     }
     Ok(RunResult { metrics: rec.acc.finish(), trace: rec.trace })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::run_with_isa;
+    use crate::scenario::Scenario;
+
+    /// The AVX2/FMA build and the baseline build give the same bits (Rust
+    /// does not contract a·b + c, and vector lanes round like scalars).
+    #[test]
+    fn both_instruction_sets_give_the_same_bits() {
+        if !crate::cpu::has_avx2_fma() {
+            return; // only one build can run on this CPU
+        }
+        let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper/3c.toml")).unwrap();
+        let exp = Scenario::from_toml(&text, &["sim.horizon=3.0".into()], "3c").unwrap().build().unwrap();
+        let wide = run_with_isa(&exp, true, true).unwrap().unwrap();
+        let base = run_with_isa(&exp, true, false).unwrap().unwrap();
+        let (a, b) = (wide.trace.unwrap().data, base.trace.unwrap().data);
+        assert_eq!(a.len(), b.len());
+        assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()), "the two builds differ");
+        assert_eq!(wide.metrics, base.metrics);
+    }
 }
