@@ -80,19 +80,15 @@ const PIO2_1: f64 = 1.570_796_326_734_125_614_17e0;
 const PIO2_2: f64 = 6.077_100_506_303_965_976_60e-11;
 const PIO2_3: f64 = 2.022_266_248_711_166_455_80e-21;
 const PIO2_3T: f64 = 8.478_427_660_368_899_569_97e-32;
-// fdlibm __kernel_sin / __kernel_cos coefficients on [−π/4, π/4].
-const S1: f64 = -1.666_666_666_666_663_243_48e-1;
-const S2: f64 = 8.333_333_333_322_489_461_24e-3;
-const S3: f64 = -1.984_126_982_985_794_931_34e-4;
-const S4: f64 = 2.755_731_370_707_006_767_89e-6;
-const S5: f64 = -2.505_076_025_340_686_341_95e-8;
-const S6: f64 = 1.589_690_995_211_550_102_21e-10;
-const C1: f64 = 4.166_666_666_666_660_190_37e-2;
-const C2: f64 = -1.388_888_888_887_410_957_49e-3;
-const C3: f64 = 2.480_158_728_947_672_941_78e-5;
-const C4: f64 = -2.755_731_435_139_066_330_35e-7;
-const C5: f64 = 2.087_572_321_298_174_827_90e-9;
-const C6: f64 = -1.135_964_755_778_819_482_65e-11;
+// fdlibm __kernel_sin (S1..S6) / __kernel_cos (C1..C6) coefficients on [−π/4, π/4].
+const S: [f64; 6] = [
+    -1.666_666_666_666_663_243_48e-1, 8.333_333_333_322_489_461_24e-3, -1.984_126_982_985_794_931_34e-4,
+    2.755_731_370_707_006_767_89e-6, -2.505_076_025_340_686_341_95e-8, 1.589_690_995_211_550_102_21e-10,
+];
+const C: [f64; 6] = [
+    4.166_666_666_666_660_190_37e-2, -1.388_888_888_887_410_957_49e-3, 2.480_158_728_947_672_941_78e-5,
+    -2.755_731_435_139_066_330_35e-7, 2.087_572_321_298_174_827_90e-9, -1.135_964_755_778_819_482_65e-11,
+];
 /// Above this |x| the reduction above loses accuracy: libm takes over.
 const TRIG_MAX: f64 = 1e5;
 
@@ -110,10 +106,10 @@ pub fn sin_cos4(x: [f64; 4]) -> ([f64; 4], [f64; 4]) {
         let z = r * r;
         let (z2, z4) = (z * z, z * z * z * z);
         // The kernels' polynomials in z by Estrin's scheme (short dependency chains).
-        let ps = r + r * z * ((S1 + z * S2) + z2 * (S3 + z * S4) + z4 * (S5 + z * S6));
+        let ps = r + r * z * estrin6(z, z2, z4, &S);
         let hz = 0.5 * z;
         let w = 1.0 - hz;
-        let pc = w + (((1.0 - w) - hz) + z2 * ((C1 + z * C2) + z2 * (C3 + z * C4) + z4 * (C5 + z * C6)));
+        let pc = w + (((1.0 - w) - hz) + z2 * estrin6(z, z2, z4, &C));
         // Quadrant k mod 4: sin x = (s, c, −s, −c), cos x = (c, −s, −c, s).
         let q = (k as i64) & 3;
         let (sv, cv) = if q & 1 == 0 { (ps, pc) } else { (pc, ps) };
@@ -121,6 +117,12 @@ pub fn sin_cos4(x: [f64; 4]) -> ([f64; 4], [f64; 4]) {
         c[j] = if (q + 1) & 2 == 0 { cv } else { -cv };
     }
     (s, c)
+}
+
+/// c0 + c1 z + … + c5 z⁵ by Estrin's scheme, given z² and z⁴.
+#[inline(always)]
+fn estrin6(z: f64, z2: f64, z4: f64, c: &[f64; 6]) -> f64 {
+    (c[0] + z * c[1]) + z2 * (c[2] + z * c[3]) + z4 * (c[4] + z * c[5])
 }
 
 #[cold]

@@ -6,7 +6,7 @@
 //! registers. The arithmetic is [`super::compute`]'s, operation for operation,
 //! so both paths give bit-identical results (`tests/fixed_path.rs`).
 
-use super::{dot_and_norm2, joint_law, project_rates, ControllerModel};
+use super::{joint, project_rates, ControllerModel};
 use crate::error::{ConfigError, StepStatus};
 use crate::nn::rbf::RbfWorkspace;
 
@@ -92,28 +92,12 @@ pub fn compute<const NQ: usize, const F: usize, const G: usize>(
     m.bank.eval_factors_inline(&sc.x, &mut sc.rbf);
     let (mut nf2, mut ng2, mut tyf, mut tyg) = ([0.0; NQ], [0.0; NQ], [0.0; NQ], [0.0; NQ]);
     for i in 0..NQ {
-        let (phi, psi) = (&mut y.f[i], &mut y.g[i]);
-        m.bank.eval_net(i, &sc.rbf, phi);
-        m.bank.eval_net(NQ + i, &sc.rbf, psi);
-        let (f_hat, a) = dot_and_norm2(&w.f[i], phi);
-        let (g_hat, b) = dot_and_norm2(&w.g[i], psi);
-        let e1 = q_ref[i] - q[i];
-        let law = match joint_law(m, i, f_hat, g_hat, e1, qd_ref[i] - qd[i], qdd_ref[i]) {
-            Ok(law) => law,
-            Err((status, tau)) => {
-                out.f_hat[i] = f_hat;
-                out.g_hat[i] = g_hat;
-                out.tau[i] = tau;
-                return status;
-            }
-        };
-        law.write(i, f_hat, g_hat, e1, &mut out.tau, &mut out.f_hat, &mut out.g_hat, &mut out.e_pos, &mut out.s);
-        phi.iter_mut().for_each(|p| *p *= law.cf);
-        psi.iter_mut().for_each(|p| *p *= law.cg);
-        nf2[i] = a;
-        ng2[i] = b;
-        tyf[i] = law.cf * f_hat;
-        tyg[i] = law.cg * g_hat;
+        let outs = [&mut out.tau[..], &mut out.f_hat, &mut out.g_hat, &mut out.e_pos, &mut out.s];
+        let r = [q[i], qd[i], q_ref[i], qd_ref[i], qdd_ref[i]];
+        match joint(m, &sc.rbf, i, &w.f[i], &w.g[i], &mut y.f[i], &mut y.g[i], r, outs) {
+            Ok([a, b, c, d]) => (nf2[i], ng2[i], tyf[i], tyg[i]) = (a, b, c, d),
+            Err(status) => return status,
+        }
     }
     project_rates(m, [&nf2, &ng2, &tyf, &tyg], w.f.as_flattened(), w.g.as_flattened(), y.f.as_flattened_mut(), y.g.as_flattened_mut());
     StepStatus::Ok

@@ -459,32 +459,18 @@ pub fn compute(
     ws.x[nq..].copy_from_slice(&qd[..nq]);
     m.bank.eval_factors(&ws.x, &mut ws.rbf);
     for i in 0..nq {
-        let fr = m.f_ranges[i].clone();
-        let gr = m.g_ranges[i].clone();
-        // The activations are formed in the rate buffers and scaled there.
-        let phi = &mut dtheta_f[fr.clone()];
-        let psi = &mut dtheta_g[gr.clone()];
-        m.bank.eval_net(i, &ws.rbf, phi);
-        m.bank.eval_net(nq + i, &ws.rbf, psi);
-        let (f_hat, nf2) = dot_and_norm2(&theta_f[fr], phi);
-        let (g_hat, ng2) = dot_and_norm2(&theta_g[gr], psi);
-        let law = match joint_law(m, i, f_hat, g_hat, q_ref[i] - q[i], qd_ref[i] - qd[i], qdd_ref[i]) {
-            Ok(law) => law,
-            Err((status, tau)) => {
-                out.f_hat[i] = f_hat;
-                out.g_hat[i] = g_hat;
-                out.tau[i] = tau;
-                return status;
+        let (fr, gr) = (m.f_ranges[i].clone(), m.g_ranges[i].clone());
+        let outs = [&mut out.tau[..], &mut out.f_hat, &mut out.g_hat, &mut out.e_pos, &mut out.s];
+        let r = [q[i], qd[i], q_ref[i], qd_ref[i], qdd_ref[i]];
+        match joint(m, &ws.rbf, i, &theta_f[fr.clone()], &theta_g[gr.clone()], &mut dtheta_f[fr], &mut dtheta_g[gr], r, outs) {
+            Ok([nf2, ng2, tyf, tyg]) => {
+                ws.nf2[i] = nf2;
+                ws.ng2[i] = ng2;
+                ws.tyf[i] = tyf;
+                ws.tyg[i] = tyg;
             }
-        };
-        law.write(i, f_hat, g_hat, q_ref[i] - q[i], &mut out.tau, &mut out.f_hat, &mut out.g_hat, &mut out.e_pos, &mut out.s);
-        phi.iter_mut().for_each(|p| *p *= law.cf);
-        psi.iter_mut().for_each(|p| *p *= law.cg);
-        // θ·θ̇ without another pass: θ_f·(cf φ) = cf f̂.
-        ws.nf2[i] = nf2;
-        ws.ng2[i] = ng2;
-        ws.tyf[i] = law.cf * f_hat;
-        ws.tyg[i] = law.cg * g_hat;
+            Err(status) => return status,
+        }
     }
     project_rates(m, [&ws.nf2, &ws.ng2, &ws.tyf, &ws.tyg], theta_f, theta_g, dtheta_f, dtheta_g);
     StepStatus::Ok
@@ -506,16 +492,45 @@ struct JointLaw {
     cg: f64,
 }
 
-impl JointLaw {
-    #[allow(clippy::too_many_arguments)]
-    #[inline(always)]
-    fn write(&self, i: usize, f_hat: f64, g_hat: f64, e1: f64, tau: &mut [f64], fh: &mut [f64], gh: &mut [f64], e_pos: &mut [f64], s: &mut [f64]) {
-        tau[i] = self.u;
-        fh[i] = f_hat;
-        gh[i] = g_hat;
-        e_pos[i] = e1;
-        s[i] = self.s;
-    }
+/// Joint i of [`compute`], shared by both storage paths: its activations
+/// into (`phi`, `psi`), which are its rate buffers, f̂ and ĝ, the law (8)
+/// into `outs` = (u, f̂, ĝ, e, s) at index i, and the unconstrained rates
+/// scaled in place. `r` = (q_i, q̇_i, q_ri, q̇_ri, q̈_ri). Returns |θ_fi|²,
+/// |θ_gi|², θ_fi·θ̇_fi and θ_gi·θ̇_gi for the projection.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn joint(
+    m: &ControllerModel,
+    rbf: &RbfWorkspace,
+    i: usize,
+    theta_f: &[f64],
+    theta_g: &[f64],
+    phi: &mut [f64],
+    psi: &mut [f64],
+    [q, qd, q_ref, qd_ref, qdd_ref]: [f64; 5],
+    [tau, fh, gh, e_pos, s]: [&mut [f64]; 5],
+) -> Result<[f64; 4], StepStatus> {
+    m.bank.eval_net(i, rbf, phi);
+    m.bank.eval_net(m.nq + i, rbf, psi);
+    let (f_hat, nf2) = dot_and_norm2(theta_f, phi);
+    let (g_hat, ng2) = dot_and_norm2(theta_g, psi);
+    fh[i] = f_hat;
+    gh[i] = g_hat;
+    let e1 = q_ref - q;
+    let law = match joint_law(m, i, f_hat, g_hat, e1, qd_ref - qd, qdd_ref) {
+        Ok(law) => law,
+        Err((status, u)) => {
+            tau[i] = u;
+            return Err(status);
+        }
+    };
+    tau[i] = law.u;
+    e_pos[i] = e1;
+    s[i] = law.s;
+    phi.iter_mut().for_each(|p| *p *= law.cf);
+    psi.iter_mut().for_each(|p| *p *= law.cg);
+    // θ·θ̇ without another pass: θ_f·(cf φ) = cf f̂.
+    Ok([nf2, ng2, law.cf * f_hat, law.cg * g_hat])
 }
 
 /// Joint i's law from its network outputs and tracking error; on failure the
