@@ -64,14 +64,18 @@ pub fn exp_in_place(z: &mut [f64]) {
             return;
         }
     }
-    z.iter_mut().for_each(|v| *v = v.exp());
+    for v in z.iter_mut() {
+        *v = exp(*v);
+    }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn exp_in_place_avx2(z: &mut [f64]) {
     // The same scalar code, compiled with wider vectors and fused multiply-adds.
-    z.iter_mut().for_each(|v| *v = exp(*v));
+    for v in z.iter_mut() {
+        *v = exp(*v);
+    }
 }
 
 // fdlibm's π/2 in three 33-bit parts (k·P1 and k·P2 are exact for |k| < 2^20).
@@ -100,7 +104,8 @@ pub fn sin_cos4(x: [f64; 4]) -> ([f64; 4], [f64; 4]) {
     }
     let (mut s, mut c) = ([0.0; 4], [0.0; 4]);
     for j in 0..4 {
-        let k = (x[j] * FRAC_2_PI + SHIFTER) - SHIFTER; // round to nearest
+        let t = x[j] * FRAC_2_PI + SHIFTER; // k = round(x·2/π) in the low mantissa bits
+        let k = t - SHIFTER;
         let r = ((x[j] - k * PIO2_1) - k * PIO2_2) - k * PIO2_3;
         let r = r - k * PIO2_3T;
         let z = r * r;
@@ -111,7 +116,8 @@ pub fn sin_cos4(x: [f64; 4]) -> ([f64; 4], [f64; 4]) {
         let w = 1.0 - hz;
         let pc = w + (((1.0 - w) - hz) + z2 * estrin6(z, z2, z4, &C));
         // Quadrant k mod 4: sin x = (s, c, −s, −c), cos x = (c, −s, −c, s).
-        let q = (k as i64) & 3;
+        // From the bits of t (two's complement, as in `exp`): no float-to-int conversion.
+        let q = t.to_bits() & 3;
         let (sv, cv) = if q & 1 == 0 { (ps, pc) } else { (pc, ps) };
         s[j] = if q & 2 == 0 { sv } else { -sv };
         c[j] = if (q + 1) & 2 == 0 { cv } else { -cv };

@@ -35,6 +35,7 @@ pub mod control;
 pub mod cpu;
 pub mod error;
 pub mod fastmath;
+pub mod lanes;
 pub mod lyap;
 pub mod nn;
 pub mod plant;

@@ -58,6 +58,22 @@ fn other_shapes_are_bit_identical_on_both_paths() {
     }
 }
 
+/// The fixed-size path evaluates uniform grids (every input with the same
+/// number of centres, the paper's networks) with its own kernel, anything
+/// else of an instantiated shape through the bank: both match the dynamic path.
+#[test]
+fn grid_kernel_and_bank_fallback_are_both_bit_identical() {
+    use nnadapt_core::control::fixed::Scratch;
+    let grid = paper("3b", &["sim.horizon=3.0"]);
+    assert!(Scratch::<2>::new(&grid.controller).uses_grid());
+    // f_i over (q_i, q̇_i) with 3 × 9 centres: the paper's sizes (27, 9), not a uniform grid.
+    let mixed = paper("3b", &["sim.horizon=3.0", "controller.f_inputs=[[\"q1\", \"qd1\"], [\"q2\", \"qd2\"]]", "controller.rbf.velocity.centres=9"]);
+    assert_eq!(mixed.controller.uniform_sizes(), Some((2, 27, 9)));
+    assert!(!Scratch::<2>::new(&mixed.controller).uses_grid());
+    assert_same_run(&grid, "grid kernel");
+    assert_same_run(&mixed, "bank fallback");
+}
+
 /// A failing run stops at the same time with the same message on both paths.
 #[test]
 fn failures_are_identical_on_both_paths() {

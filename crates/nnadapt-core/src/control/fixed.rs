@@ -6,9 +6,10 @@
 //! registers. The arithmetic is [`super::compute`]'s, operation for operation,
 //! so both paths give bit-identical results (`tests/fixed_path.rs`).
 
-use super::{joint, project_rates, ControllerModel};
+use super::{joint, joint_from_activations, project_rates, ControllerModel};
 use crate::error::{ConfigError, StepStatus};
-use crate::nn::rbf::RbfWorkspace;
+use crate::fastmath as fastexp;
+use crate::nn::rbf::{normalise_far, RbfWorkspace};
 
 /// θ_f and θ_g (or their rates) per joint.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -44,16 +45,92 @@ impl<const NQ: usize> Default for Output<NQ> {
     }
 }
 
-/// Scratch of [`compute`]: the measured vector and the RBF factor values.
+/// Scratch of [`compute`]: the model's RBF bank as fixed-size tables where it
+/// is a uniform grid ([`Grid`]), else the measured vector and the factor values
+/// for the bank's own evaluation.
 #[derive(Debug, Clone)]
-pub struct Scratch {
+pub struct Scratch<const NQ: usize> {
+    grid: Option<Grid<NQ>>,
     x: Vec<f64>,
     rbf: RbfWorkspace,
 }
 
-impl Scratch {
+impl<const NQ: usize> Scratch<NQ> {
     pub fn new(m: &ControllerModel) -> Self {
-        Self { x: vec![0.0; 2 * m.nq()], rbf: m.bank().make_workspace() }
+        Self { grid: Grid::from_model(m), x: vec![0.0; 2 * m.nq()], rbf: m.bank().make_workspace() }
+    }
+
+    /// Whether the uniform-grid kernel serves this model.
+    pub fn uses_grid(&self) -> bool {
+        self.grid.is_some()
+    }
+}
+
+/// Most centres per input the grid kernel serves.
+const MAX_CENTRES: usize = 5;
+/// Most inputs per network the grid kernel serves.
+const MAX_INPUTS: usize = 3;
+
+/// The RBF bank of a model whose every factor has the same number of centres
+/// C, every f network KF inputs and every g network KG (the paper's networks:
+/// C = 3, KF = 3, KG = 2), in arrays, so that the factor values and the
+/// tensor products are loops with trip counts known at compile time. At most
+/// 2·NQ factors: one per measured signal (an input's axis is a function of its signal).
+#[derive(Debug, Clone)]
+struct Grid<const NQ: usize> {
+    c: usize,
+    kf: usize,
+    kg: usize,
+    /// Per factor (2·NQ slots; unused ones read x_0 with zero width and are never used).
+    input: [[usize; 2]; NQ],
+    centres: [[[f64; MAX_CENTRES]; 2]; NQ],
+    inv_two_var: [[f64; 2]; NQ],
+    /// Per joint, the factors of its f and g networks.
+    f: [[usize; MAX_INPUTS]; NQ],
+    g: [[usize; MAX_INPUTS]; NQ],
+    normalized: bool,
+}
+
+impl<const NQ: usize> Grid<NQ> {
+    fn from_model(m: &ControllerModel) -> Option<Self> {
+        let bank = m.bank();
+        if m.nq() != NQ || bank.n_factors() > 2 * NQ || bank.n_factors() == 0 {
+            return None;
+        }
+        let c = bank.factor(0).1.len();
+        let (kf, kg) = (bank.net_factors(0).len(), bank.net_factors(NQ).len());
+        let mut grid = Grid {
+            c,
+            kf,
+            kg,
+            input: [[0; 2]; NQ],
+            centres: [[[0.0; MAX_CENTRES]; 2]; NQ],
+            inv_two_var: [[0.0; 2]; NQ],
+            f: [[0; MAX_INPUTS]; NQ],
+            g: [[0; MAX_INPUTS]; NQ],
+            normalized: bank.normalized(),
+        };
+        if c > MAX_CENTRES || kf > MAX_INPUTS || kg > MAX_INPUTS {
+            return None;
+        }
+        for k in 0..bank.n_factors() {
+            let (input, centres, w) = bank.factor(k);
+            if centres.len() != c {
+                return None;
+            }
+            grid.input.as_flattened_mut()[k] = input;
+            grid.centres.as_flattened_mut()[k][..c].copy_from_slice(centres);
+            grid.inv_two_var.as_flattened_mut()[k] = w;
+        }
+        for i in 0..NQ {
+            let (f, g) = (bank.net_factors(i), bank.net_factors(NQ + i));
+            if f.len() != kf || g.len() != kg {
+                return None;
+            }
+            grid.f[i][..kf].copy_from_slice(f);
+            grid.g[i][..kg].copy_from_slice(g);
+        }
+        Some(grid)
     }
 }
 
@@ -69,12 +146,13 @@ pub fn check_shape<const NQ: usize, const F: usize, const G: usize>(m: &Controll
 }
 
 /// [`super::compute`] on fixed-size storage: u and the projected rates `y`
-/// at weights `w`. The model must have the shape (NQ, F, G) ([`check_shape`]).
+/// at weights `w`. The model must have the shape (NQ, F, G) ([`check_shape`])
+/// and be the one `sc` was made for.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub fn compute<const NQ: usize, const F: usize, const G: usize>(
     m: &ControllerModel,
-    sc: &mut Scratch,
+    sc: &mut Scratch<NQ>,
     w: &Weights<NQ, F, G>,
     q: &[f64; NQ],
     qd: &[f64; NQ],
@@ -87,20 +165,144 @@ pub fn compute<const NQ: usize, const F: usize, const G: usize>(
     if !super::inputs_finite(q, qd, q_ref, qd_ref, qdd_ref) {
         return StepStatus::NonFiniteInput;
     }
+    let r = [q, qd, q_ref, qd_ref, qdd_ref];
+    macro_rules! grid_kernels {
+        ($g:expr; $(($c:literal, $kf:literal, $kg:literal)),*) => {
+            match ($g.c, $g.kf, $g.kg) {
+                $( ($c, $kf, $kg) => grid_compute::<NQ, F, G, $c, $kf, $kg>(m, $g, w, r, out, y), )*
+                _ => unreachable!("Grid::from_model admits C ≤ 5, KF ≤ 3, KG ≤ 3"),
+            }
+        };
+    }
+    match &sc.grid {
+        Some(g) => grid_kernels!(g;
+            (1, 1, 1), (1, 2, 1), (1, 3, 1), (1, 1, 2), (1, 2, 2), (1, 3, 2), (1, 1, 3), (1, 2, 3), (1, 3, 3),
+            (2, 1, 1), (2, 2, 1), (2, 3, 1), (2, 1, 2), (2, 2, 2), (2, 3, 2), (2, 1, 3), (2, 2, 3), (2, 3, 3),
+            (3, 1, 1), (3, 2, 1), (3, 3, 1), (3, 1, 2), (3, 2, 2), (3, 3, 2), (3, 1, 3), (3, 2, 3), (3, 3, 3),
+            (4, 1, 1), (4, 2, 1), (4, 3, 1), (4, 1, 2), (4, 2, 2), (4, 3, 2), (4, 1, 3), (4, 2, 3), (4, 3, 3),
+            (5, 1, 1), (5, 2, 1), (5, 3, 1), (5, 1, 2), (5, 2, 2), (5, 3, 2), (5, 1, 3), (5, 2, 3), (5, 3, 3)),
+        None => bank_compute(m, sc, w, r, out, y),
+    }
+}
+
+/// The per-joint sums [`super::project_rates`] needs.
+type Sums<const NQ: usize> = [[f64; NQ]; 4];
+
+#[inline(always)]
+fn finish<const NQ: usize, const F: usize, const G: usize>(m: &ControllerModel, sums: Sums<NQ>, w: &Weights<NQ, F, G>, y: &mut Weights<NQ, F, G>) -> StepStatus {
+    let [nf2, ng2, tyf, tyg] = sums;
+    project_rates(m, [&nf2, &ng2, &tyf, &tyg], w.f.as_flattened(), w.g.as_flattened(), y.f.as_flattened_mut(), y.g.as_flattened_mut());
+    StepStatus::Ok
+}
+
+/// [`compute`] through the bank's own evaluation (any network structure).
+#[inline(always)]
+fn bank_compute<const NQ: usize, const F: usize, const G: usize>(
+    m: &ControllerModel,
+    sc: &mut Scratch<NQ>,
+    w: &Weights<NQ, F, G>,
+    [q, qd, q_ref, qd_ref, qdd_ref]: [&[f64; NQ]; 5],
+    out: &mut Output<NQ>,
+    y: &mut Weights<NQ, F, G>,
+) -> StepStatus {
     sc.x[..NQ].copy_from_slice(q);
     sc.x[NQ..2 * NQ].copy_from_slice(qd);
     m.bank.eval_factors_inline(&sc.x, &mut sc.rbf);
-    let (mut nf2, mut ng2, mut tyf, mut tyg) = ([0.0; NQ], [0.0; NQ], [0.0; NQ], [0.0; NQ]);
+    let mut sums = [[0.0; NQ]; 4];
     for i in 0..NQ {
         let outs = [&mut out.tau[..], &mut out.f_hat, &mut out.g_hat, &mut out.e_pos, &mut out.s];
         let r = [q[i], qd[i], q_ref[i], qd_ref[i], qdd_ref[i]];
         match joint(m, &sc.rbf, i, &w.f[i], &w.g[i], &mut y.f[i], &mut y.g[i], r, outs) {
-            Ok([a, b, c, d]) => (nf2[i], ng2[i], tyf[i], tyg[i]) = (a, b, c, d),
+            Ok(v) => (sums[0][i], sums[1][i], sums[2][i], sums[3][i]) = (v[0], v[1], v[2], v[3]),
             Err(status) => return status,
         }
     }
-    project_rates(m, [&nf2, &ng2, &tyf, &tyg], w.f.as_flattened(), w.g.as_flattened(), y.f.as_flattened_mut(), y.g.as_flattened_mut());
-    StepStatus::Ok
+    finish(m, sums, w, y)
+}
+
+/// [`compute`] with the grid's tables: the bank's arithmetic, operation for
+/// operation ([`crate::nn::rbf::RbfBank::eval_factors`], `eval_net`), with
+/// compile-time trip counts. Only called with C^KF = F and C^KG = G.
+#[inline(always)]
+fn grid_compute<const NQ: usize, const F: usize, const G: usize, const C: usize, const KF: usize, const KG: usize>(
+    m: &ControllerModel,
+    grid: &Grid<NQ>,
+    w: &Weights<NQ, F, G>,
+    [q, qd, q_ref, qd_ref, qdd_ref]: [&[f64; NQ]; 5],
+    out: &mut Output<NQ>,
+    y: &mut Weights<NQ, F, G>,
+) -> StepStatus {
+    if const { C.pow(KF as u32) != F || C.pow(KG as u32) != G } {
+        unreachable!("Grid::from_model checks the sizes");
+    }
+    // Factor values: exponents, one flat exponential loop, normalisation.
+    let mut v = [[[0.0f64; C]; 2]; NQ];
+    let vf = v.as_flattened_mut();
+    let (inputs, centres, widths) = (grid.input.as_flattened(), grid.centres.as_flattened(), grid.inv_two_var.as_flattened());
+    for k in 0..2 * NQ {
+        let xi = if inputs[k] < NQ { q[inputs[k]] } else { qd[inputs[k] - NQ] };
+        for j in 0..C {
+            let d = xi - centres[k][j];
+            vf[k][j] = -d * d * widths[k];
+        }
+    }
+    for z in vf.as_flattened_mut() {
+        *z = fastexp::exp(*z);
+    }
+    if grid.normalized {
+        for k in 0..2 * NQ {
+            let vals = &mut vf[k];
+            let s: f64 = vals.iter().sum();
+            if !(s > 1e-280) {
+                let xi = if inputs[k] < NQ { q[inputs[k]] } else { qd[inputs[k] - NQ] };
+                normalise_far(&centres[k][..C], widths[k], xi, vals);
+                continue;
+            }
+            let inv = 1.0 / s;
+            for z in vals.iter_mut() {
+                *z *= inv;
+            }
+        }
+    }
+    let mut sums = [[0.0; NQ]; 4];
+    for i in 0..NQ {
+        tensor::<C, KF, F>(vf, &grid.f[i], &mut y.f[i]);
+        tensor::<C, KG, G>(vf, &grid.g[i], &mut y.g[i]);
+        let outs = [&mut out.tau[..], &mut out.f_hat, &mut out.g_hat, &mut out.e_pos, &mut out.s];
+        let r = [q[i], qd[i], q_ref[i], qd_ref[i], qdd_ref[i]];
+        match joint_from_activations(m, i, &w.f[i], &w.g[i], &mut y.f[i], &mut y.g[i], r, outs) {
+            Ok(v) => (sums[0][i], sums[1][i], sums[2][i], sums[3][i]) = (v[0], v[1], v[2], v[3]),
+            Err(status) => return status,
+        }
+    }
+    finish(m, sums, w, y)
+}
+
+/// out = ⊗ of the K factors `fac` (first slowest), multiplied left to right as `eval_net` does.
+#[inline(always)]
+fn tensor<const C: usize, const K: usize, const N: usize>(v: &[[f64; C]], fac: &[usize; MAX_INPUTS], out: &mut [f64; N]) {
+    match K {
+        1 => out[..C].copy_from_slice(&v[fac[0]]),
+        2 => {
+            let (a, b) = (&v[fac[0]], &v[fac[1]]);
+            for i in 0..C {
+                for j in 0..C {
+                    out[C * i + j] = a[i] * b[j];
+                }
+            }
+        }
+        _ => {
+            let (a, b, c) = (&v[fac[0]], &v[fac[1]], &v[fac[2]]);
+            for i in 0..C {
+                for j in 0..C {
+                    let ab = a[i] * b[j];
+                    for k in 0..C {
+                        out[C * (C * i + j) + k] = ab * c[k];
+                    }
+                }
+            }
+        }
+    }
 }
 
 /// The digital controller of [`super::step`] with fixed-size storage: the
@@ -108,7 +310,7 @@ pub fn compute<const NQ: usize, const F: usize, const G: usize>(
 #[derive(Debug, Clone)]
 pub struct FixedController<'m, const NQ: usize, const F: usize, const G: usize> {
     model: &'m ControllerModel,
-    scratch: Scratch,
+    scratch: Scratch<NQ>,
     /// Current weights.
     pub theta: Weights<NQ, F, G>,
     /// Projected rates of the last step.

@@ -15,6 +15,7 @@ use std::ops::Range;
 use nalgebra::DMatrix;
 
 use crate::error::{ConfigError, StepStatus};
+use crate::lanes::dot_and_norm2;
 use crate::lyap::solve_lyapunov;
 use crate::nn::rbf::{Axis, RbfBank, RbfWorkspace, Signal};
 pub use projection::ProjectionKind;
@@ -370,7 +371,7 @@ impl ControllerModel {
     }
 
     /// Puts weights back onto the constraint set after an integration step.
-    #[inline]
+    #[inline(always)]
     pub fn put_back(&self, theta_f: &mut [f64], theta_g: &mut [f64]) {
         use projection::*;
         match self.projection {
@@ -400,18 +401,21 @@ impl ControllerModel {
 
     /// One pass over the weights: writes |θ_fi|, |θ_gi| and min θ_gi per joint,
     /// and returns whether Theorem 1's bounds hold for this reading (relative slack `tol`).
+    #[inline(always)]
     pub fn weight_summary(&self, theta_f: &[f64], theta_g: &[f64], tol: f64, nf: &mut [f64], ng: &mut [f64], gmin: &mut [f64]) -> bool {
-        use projection::dot;
         let (fmax, gmax) = (self.f_max * (1.0 + tol), self.g_max * (1.0 + tol));
         let mut ok = true;
         let (mut sf, mut sg) = (0.0, 0.0);
         for i in 0..self.nq {
             let f = &theta_f[self.f_ranges[i].clone()];
             let g = &theta_g[self.g_ranges[i].clone()];
-            let (f2, g2) = (dot(f, f), dot(g, g));
+            let (f2, g2) = (crate::lanes::norm2(f), crate::lanes::norm2(g));
             nf[i] = f2.sqrt();
             ng[i] = g2.sqrt();
-            gmin[i] = g.iter().copied().fold(f64::INFINITY, f64::min);
+            gmin[i] = f64::INFINITY;
+            for &v in g {
+                gmin[i] = gmin[i].min(v);
+            }
             ok &= gmin[i] >= self.g_min * (1.0 - tol);
             match self.projection {
                 ProjectionKind::PerJoint => ok &= nf[i] <= fmax && ng[i] <= gmax,
@@ -478,8 +482,12 @@ pub fn compute(
 
 #[inline(always)]
 fn inputs_finite(q: &[f64], qd: &[f64], q_ref: &[f64], qd_ref: &[f64], qdd_ref: &[f64]) -> bool {
-    let n = q.len();
-    (0..n).all(|i| q[i].is_finite() && qd[i].is_finite() && q_ref[i].is_finite() && qd_ref[i].is_finite() && qdd_ref[i].is_finite())
+    // One pass without early exit: a straight loop, no out-of-line iterator code.
+    let mut ok = true;
+    for i in 0..q.len() {
+        ok &= q[i].is_finite() & qd[i].is_finite() & q_ref[i].is_finite() & qd_ref[i].is_finite() & qdd_ref[i].is_finite();
+    }
+    ok
 }
 
 /// One joint's control law (8) and the factors of its unconstrained rates.
@@ -507,11 +515,27 @@ fn joint(
     theta_g: &[f64],
     phi: &mut [f64],
     psi: &mut [f64],
-    [q, qd, q_ref, qd_ref, qdd_ref]: [f64; 5],
-    [tau, fh, gh, e_pos, s]: [&mut [f64]; 5],
+    r: [f64; 5],
+    outs: [&mut [f64]; 5],
 ) -> Result<[f64; 4], StepStatus> {
     m.bank.eval_net(i, rbf, phi);
     m.bank.eval_net(m.nq + i, rbf, psi);
+    joint_from_activations(m, i, theta_f, theta_g, phi, psi, r, outs)
+}
+
+/// [`joint`] once its activations are in (`phi`, `psi`).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn joint_from_activations(
+    m: &ControllerModel,
+    i: usize,
+    theta_f: &[f64],
+    theta_g: &[f64],
+    phi: &mut [f64],
+    psi: &mut [f64],
+    [q, qd, q_ref, qd_ref, qdd_ref]: [f64; 5],
+    [tau, fh, gh, e_pos, s]: [&mut [f64]; 5],
+) -> Result<[f64; 4], StepStatus> {
     let (f_hat, nf2) = dot_and_norm2(theta_f, phi);
     let (g_hat, ng2) = dot_and_norm2(theta_g, psi);
     fh[i] = f_hat;
@@ -527,8 +551,12 @@ fn joint(
     tau[i] = law.u;
     e_pos[i] = e1;
     s[i] = law.s;
-    phi.iter_mut().for_each(|p| *p *= law.cf);
-    psi.iter_mut().for_each(|p| *p *= law.cg);
+    for p in phi.iter_mut() {
+        *p *= law.cf;
+    }
+    for p in psi.iter_mut() {
+        *p *= law.cg;
+    }
     // θ·θ̇ without another pass: θ_f·(cf φ) = cf f̂.
     Ok([nf2, ng2, law.cf * f_hat, law.cg * g_hat])
 }
@@ -548,28 +576,6 @@ fn joint_law(m: &ControllerModel, i: usize, f_hat: f64, g_hat: f64, e1: f64, e2:
     let s = m.s_row[i][0] * e1 + m.s_row[i][1] * e2; // bᵀPe
     // Unconstrained laws (SPEC §4): θ̇_f = −γ1 s φ, θ̇_g = −γ2 s u ψ.
     Ok(JointLaw { u, s, cf: -m.law_sign * m.gamma_f * s, cg: -m.law_sign * m.gamma_g * s * u })
-}
-
-/// (Σ a·b, Σ a²) in one pass, four lanes each (a single running sum waits
-/// on the add latency; these vectors are short: 9, 27).
-#[inline(always)]
-fn dot_and_norm2(a: &[f64], b: &[f64]) -> (f64, f64) {
-    let n = a.len().min(b.len());
-    let (a, b) = (&a[..n], &b[..n]);
-    let (mut d, mut q) = ([0.0; 4], [0.0; 4]);
-    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
-    let (ra, rb) = (ca.remainder(), cb.remainder());
-    for (x, y) in ca.zip(cb) {
-        for l in 0..4 {
-            d[l] += x[l] * y[l];
-            q[l] += x[l] * x[l];
-        }
-    }
-    for (l, (x, y)) in ra.iter().zip(rb).enumerate() {
-        d[l] += x * y;
-        q[l] += x * x;
-    }
-    ((d[0] + d[1]) + (d[2] + d[3]), (q[0] + q[1]) + (q[2] + q[3]))
 }
 
 /// Projection (10), (11), (13) of the rates for the chosen reading, with the

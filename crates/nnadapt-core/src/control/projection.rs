@@ -21,7 +21,7 @@ pub enum ProjectionKind {
 const ON_SPHERE: f64 = 1e-12;
 
 /// Σ a_k b_k in two lanes (a single running sum waits on the add latency).
-#[inline]
+#[inline(always)]
 pub fn dot(a: &[f64], b: &[f64]) -> f64 {
     let n = a.len().min(b.len());
     let (a, b) = (&a[..n], &b[..n]);
@@ -45,7 +45,7 @@ pub fn ball_rate(theta: &[f64], y: &mut [f64], r: f64) {
 }
 
 /// [`ball_rate`] with |θ|² = `n2` and θ·y = `ty` already known.
-#[inline]
+#[inline(always)]
 pub fn ball_rate_with(theta: &[f64], y: &mut [f64], n2: f64, ty: f64, r: f64) {
     if n2 >= r * r * (1.0 - ON_SPHERE) {
         if ty > 0.0 {
@@ -58,17 +58,17 @@ pub fn ball_rate_with(theta: &[f64], y: &mut [f64], n2: f64, ty: f64, r: f64) {
 }
 
 /// Element-wise lower bound θ_k ≥ lo (eq. 13): an element at the bound may only grow.
-#[inline]
+#[inline(always)]
 pub fn lower_rate(theta: &[f64], y: &mut [f64], lo: f64) {
     for (yk, tk) in y.iter_mut().zip(theta) {
-        if *tk <= lo && *yk < 0.0 {
-            *yk = 0.0;
-        }
+        // A select, not a branch, so that the loop vectorises.
+        let clip = (*tk <= lo) & (*yk < 0.0);
+        *yk = if clip { 0.0 } else { *yk };
     }
 }
 
 /// Element-wise box lo ≤ θ_k ≤ hi: an element at a bound may not move outward.
-#[inline]
+#[inline(always)]
 pub fn box_rate(theta: &[f64], y: &mut [f64], lo: f64, hi: f64) {
     for (yk, tk) in y.iter_mut().zip(theta) {
         if (*tk <= lo && *yk < 0.0) || (*tk >= hi && *yk > 0.0) {
@@ -78,19 +78,22 @@ pub fn box_rate(theta: &[f64], y: &mut [f64], lo: f64, hi: f64) {
 }
 
 /// Puts θ back into the ball |θ| ≤ r (radial rescale: the Euclidean projection).
-#[inline]
+#[inline(always)]
 pub fn ball_put_back(theta: &mut [f64], r: f64) {
     let n2 = dot(theta, theta);
     // Compared squared: the square root only when the weights left the ball.
     if n2 > r * r {
         let c = r / n2.sqrt();
-        theta.iter_mut().for_each(|t| *t *= c);
+        for t in theta.iter_mut() {
+            *t *= c;
+        }
     }
 }
 
 /// Euclidean projection onto {θ : θ_k ≥ lo, |θ| ≤ r}. The KKT conditions give
 /// θ_k = max(lo, c·x_k) for one c ∈ (0, 1], found by bisection; needs
 /// len·lo² < r² (checked at build) so that the set has interior.
+#[inline(always)]
 pub fn ball_lower_put_back(theta: &mut [f64], lo: f64, r: f64) {
     // Clip and measure in one pass, two lanes as in `dot`.
     let mut n2 = [0.0; 2];
@@ -121,9 +124,11 @@ fn ball_lower_bisect(theta: &mut [f64], lo: f64, r: f64) {
 }
 
 /// Clips θ element-wise onto [lo, hi].
-#[inline]
+#[inline(always)]
 pub fn box_put_back(theta: &mut [f64], lo: f64, hi: f64) {
-    theta.iter_mut().for_each(|t| *t = t.clamp(lo, hi));
+    for t in theta.iter_mut() {
+        *t = t.clamp(lo, hi);
+    }
 }
 
 /// Euclidean norm.

@@ -179,6 +179,26 @@ impl RbfBank {
         self.nvalues
     }
 
+    /// Number of 1-D factors (distinct (input, axis) pairs).
+    pub(crate) fn n_factors(&self) -> usize {
+        self.factors.len()
+    }
+
+    /// Factor k: its index into x, its centres and 1/(2σ²).
+    pub(crate) fn factor(&self, k: usize) -> (usize, &[f64], f64) {
+        let f = &self.factors[k];
+        (f.input, &f.centres, f.inv_two_var)
+    }
+
+    /// The factors of network k, first input first.
+    pub(crate) fn net_factors(&self, k: usize) -> &[usize] {
+        &self.nets[k].factors
+    }
+
+    pub(crate) fn normalized(&self) -> bool {
+        self.normalized
+    }
+
     /// Evaluates every factor at x. Call once per x, before [`Self::eval_net`].
     /// For a normalised bank each factor is divided by its sum: the sum over a
     /// tensor grid is the product of the per-factor sums, so the products
@@ -192,7 +212,11 @@ impl RbfBank {
     /// for a wider instruction set (the fixed-size path); the same values.
     #[inline(always)]
     pub(crate) fn eval_factors_inline(&self, x: &[f64], ws: &mut RbfWorkspace) {
-        self.eval_factors_with(x, ws, |v| v.iter_mut().for_each(|z| *z = fastexp::exp(*z)));
+        self.eval_factors_with(x, ws, |v| {
+            for z in v.iter_mut() {
+                *z = fastexp::exp(*z);
+            }
+        });
     }
 
     #[inline(always)]
@@ -212,11 +236,13 @@ impl RbfBank {
                 let vals = &mut v[f.offset..f.offset + f.centres.len()];
                 let s: f64 = vals.iter().sum();
                 if !(s > 1e-280) {
-                    normalise_far(f, x[f.input], vals);
+                    normalise_far(&f.centres, f.inv_two_var, x[f.input], vals);
                     continue;
                 }
                 let inv = 1.0 / s;
-                vals.iter_mut().for_each(|z| *z *= inv);
+                for z in vals.iter_mut() {
+                    *z *= inv;
+                }
             }
         }
     }
@@ -291,10 +317,10 @@ impl RbfBank {
 /// exponents shifted so the largest is 0 (the same normalised values).
 #[cold]
 #[inline(never)]
-fn normalise_far(f: &Factor, xi: f64, vals: &mut [f64]) {
-    let top = f.centres.iter().map(|c| -(xi - c) * (xi - c) * f.inv_two_var).fold(f64::NEG_INFINITY, f64::max);
-    for (val, c) in vals.iter_mut().zip(&f.centres) {
-        *val = fastexp::exp(-(xi - c) * (xi - c) * f.inv_two_var - top);
+pub(crate) fn normalise_far(centres: &[f64], inv_two_var: f64, xi: f64, vals: &mut [f64]) {
+    let top = centres.iter().map(|c| -(xi - c) * (xi - c) * inv_two_var).fold(f64::NEG_INFINITY, f64::max);
+    for (val, c) in vals.iter_mut().zip(centres) {
+        *val = fastexp::exp(-(xi - c) * (xi - c) * inv_two_var - top);
     }
     let s: f64 = vals.iter().sum();
     vals.iter_mut().for_each(|z| *z /= s);

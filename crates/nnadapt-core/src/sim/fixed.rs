@@ -120,7 +120,7 @@ struct Loop<'e, const NQ: usize> {
     exp: &'e Experiment,
     plant: PlantModel,
     pdata: PlantData,
-    sc: Scratch,
+    sc: Scratch<NQ>,
     r: Ref<NQ>,
     out: Output<NQ>,
 }

@@ -71,7 +71,7 @@ impl Accumulator {
 
     /// One sample, per joint i: e_i, u_i, ĝ_i, |θ_fi|, |θ_gi|, min θ_gi.
     #[allow(clippy::too_many_arguments)]
-    #[inline]
+    #[inline(always)]
     pub fn add(&mut self, t: f64, e: &[f64], u: &[f64], g_hat: &[f64], nf: &[f64], ng: &[f64], gmin: &[f64], bounds_ok: bool) {
         self.n += 1;
         let last = t >= self.window_start;

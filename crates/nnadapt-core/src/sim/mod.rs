@@ -112,6 +112,7 @@ struct Sample<'a> {
 
 impl Recorder {
     /// Sample number k at time t.
+    #[inline(always)]
     fn sample(&mut self, k: usize, t: f64, ctrl: &ControllerModel, s: Sample<'_>) {
         let ok = ctrl.weight_summary(s.theta_f, s.theta_g, 1e-9, &mut self.nf, &mut self.ng, &mut self.gmin);
         self.acc.add(t, s.e_pos, s.tau, s.g_hat, &self.nf, &self.ng, &self.gmin, ok);

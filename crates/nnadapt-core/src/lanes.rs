@@ -1,0 +1,110 @@
+//! Sums over short vectors (a network's 9 or 27 weights) in four lanes:
+//! element k goes to lane k mod 4 and the lanes are added pairwise at the
+//! end, so a sum waits on 1/4 of the add latency. With AVX where the CPU has
+//! it (the compiler pairs the two sums of one pass wrongly when left to
+//! itself); both forms add in the same order and give the same bits.
+
+/// (Σ a_k b_k, Σ a_k²) in one pass.
+#[inline(always)]
+pub fn dot_and_norm2(a: &[f64], b: &[f64]) -> (f64, f64) {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    #[cfg(target_arch = "x86_64")]
+    {
+        if crate::cpu::has_avx2_fma() {
+            // SAFETY: the CPU has the features the function is compiled for.
+            return unsafe { avx::dot_and_norm2(a, b) };
+        }
+    }
+    let (mut d, mut q) = ([0.0; 4], [0.0; 4]);
+    let ((ca, ra), (cb, rb)) = (a.as_chunks::<4>(), b.as_chunks::<4>());
+    for (x, y) in ca.iter().zip(cb) {
+        for l in 0..4 {
+            d[l] += x[l] * y[l];
+            q[l] += x[l] * x[l];
+        }
+    }
+    for (l, (x, y)) in ra.iter().zip(rb).enumerate() {
+        d[l] += x * y;
+        q[l] += x * x;
+    }
+    (sum_lanes(d), sum_lanes(q))
+}
+
+/// Σ a_k².
+#[inline(always)]
+pub fn norm2(a: &[f64]) -> f64 {
+    dot_and_norm2(a, a).1
+}
+
+#[inline(always)]
+fn sum_lanes(l: [f64; 4]) -> f64 {
+    (l[0] + l[1]) + (l[2] + l[3])
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx {
+    use std::arch::x86_64::*;
+
+    /// The tail (< 4 elements) padded with +0: every lane starts at +0 and a
+    /// sum of terms is never −0 then, so adding +0 changes no bit.
+    #[inline(always)]
+    fn padded(r: &[f64]) -> [f64; 4] {
+        let mut p = [0.0; 4];
+        p[..r.len()].copy_from_slice(r);
+        p
+    }
+
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    pub(super) unsafe fn dot_and_norm2(a: &[f64], b: &[f64]) -> (f64, f64) {
+        let ((ca, ra), (cb, rb)) = (a.as_chunks::<4>(), b.as_chunks::<4>());
+        let (mut d, mut q) = (_mm256_setzero_pd(), _mm256_setzero_pd());
+        for (x, y) in ca.iter().zip(cb) {
+            // SAFETY: each chunk is 4 f64 (unaligned loads).
+            let (x, y) = unsafe { (_mm256_loadu_pd(x.as_ptr()), _mm256_loadu_pd(y.as_ptr())) };
+            d = _mm256_add_pd(d, _mm256_mul_pd(x, y));
+            q = _mm256_add_pd(q, _mm256_mul_pd(x, x));
+        }
+        if !ra.is_empty() {
+            let (pa, pb) = (padded(ra), padded(rb));
+            // SAFETY: 4 f64 each.
+            let (x, y) = unsafe { (_mm256_loadu_pd(pa.as_ptr()), _mm256_loadu_pd(pb.as_ptr())) };
+            d = _mm256_add_pd(d, _mm256_mul_pd(x, y));
+            q = _mm256_add_pd(q, _mm256_mul_pd(x, x));
+        }
+        let (mut ld, mut lq) = ([0.0; 4], [0.0; 4]);
+        // SAFETY: 4 f64 each.
+        unsafe {
+            _mm256_storeu_pd(ld.as_mut_ptr(), d);
+            _mm256_storeu_pd(lq.as_mut_ptr(), q);
+        }
+        (super::sum_lanes(ld), super::sum_lanes(lq))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn both_forms_give_the_same_bits() {
+        let mut s = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        for n in 0..40 {
+            let a: Vec<f64> = (0..n).map(|_| next()).collect();
+            let b: Vec<f64> = (0..n).map(|_| next()).collect();
+            let fast = super::dot_and_norm2(&a, &b);
+            let (mut d, mut q) = ([0.0; 4], [0.0; 4]);
+            for k in 0..n {
+                d[k % 4] += a[k] * b[k];
+                q[k % 4] += a[k] * a[k];
+            }
+            assert_eq!(fast.0.to_bits(), super::sum_lanes(d).to_bits(), "n = {n}");
+            assert_eq!(fast.1.to_bits(), super::sum_lanes(q).to_bits(), "n = {n}");
+        }
+    }
+}
