@@ -46,14 +46,10 @@ fn sum_lanes(l: [f64; 4]) -> f64 {
 mod avx {
     use std::arch::x86_64::*;
 
-    /// The tail (< 4 elements) padded with +0: every lane starts at +0 and a
-    /// sum of terms is never −0 then, so adding +0 changes no bit.
-    #[inline(always)]
-    fn padded(r: &[f64]) -> [f64; 4] {
-        let mut p = [0.0; 4];
-        p[..r.len()].copy_from_slice(r);
-        p
-    }
+    /// Lane masks for a tail of 0..4 elements: masked lanes load +0, and
+    /// as every lane starts at +0 (a sum of terms is never −0 then), adding
+    /// +0 changes no bit.
+    static TAIL: [[i64; 4]; 4] = [[0, 0, 0, 0], [-1, 0, 0, 0], [-1, -1, 0, 0], [-1, -1, -1, 0]];
 
     #[target_feature(enable = "avx2,fma")]
     #[inline]
@@ -67,19 +63,18 @@ mod avx {
             q = _mm256_add_pd(q, _mm256_mul_pd(x, x));
         }
         if !ra.is_empty() {
-            let (pa, pb) = (padded(ra), padded(rb));
-            // SAFETY: 4 f64 each.
-            let (x, y) = unsafe { (_mm256_loadu_pd(pa.as_ptr()), _mm256_loadu_pd(pb.as_ptr())) };
+            // SAFETY: the mask enables exactly the ra.len() = rb.len() < 4 elements there are.
+            let (x, y) = unsafe {
+                let mask = _mm256_loadu_si256(TAIL[ra.len()].as_ptr().cast());
+                (_mm256_maskload_pd(ra.as_ptr(), mask), _mm256_maskload_pd(rb.as_ptr(), mask))
+            };
             d = _mm256_add_pd(d, _mm256_mul_pd(x, y));
             q = _mm256_add_pd(q, _mm256_mul_pd(x, x));
         }
-        let (mut ld, mut lq) = ([0.0; 4], [0.0; 4]);
-        // SAFETY: 4 f64 each.
-        unsafe {
-            _mm256_storeu_pd(ld.as_mut_ptr(), d);
-            _mm256_storeu_pd(lq.as_mut_ptr(), q);
-        }
-        (super::sum_lanes(ld), super::sum_lanes(lq))
+        // [d0+d1, q0+q1, d2+d3, q2+q3], then the halves added: (d0+d1)+(d2+d3), as `sum_lanes`.
+        let h = _mm256_hadd_pd(d, q);
+        let s = _mm_add_pd(_mm256_castpd256_pd128(h), _mm256_extractf128_pd::<1>(h));
+        (_mm_cvtsd_f64(s), _mm_cvtsd_f64(_mm_unpackhi_pd(s, s)))
     }
 }
 

@@ -81,10 +81,12 @@ struct Grid<const NQ: usize> {
     c: usize,
     kf: usize,
     kg: usize,
-    /// Per factor (2·NQ slots; unused ones read x_0 with zero width and are never used).
-    input: [[usize; 2]; NQ],
-    centres: [[[f64; MAX_CENTRES]; 2]; NQ],
-    inv_two_var: [[f64; 2]; NQ],
+    /// Per factor value, factor k's at k·c..(k+1)·c (room for 2·NQ factors;
+    /// unused slots read x_0 with zero width and are never used): the index
+    /// into x = [q, q̇], the centre and 1/(2σ²), so that the exponents are one flat loop.
+    input: [[usize; 2 * MAX_CENTRES]; NQ],
+    centre: [[f64; 2 * MAX_CENTRES]; NQ],
+    inv_two_var: [[f64; 2 * MAX_CENTRES]; NQ],
     /// Per joint, the factors of its f and g networks.
     f: [[usize; MAX_INPUTS]; NQ],
     g: [[usize; MAX_INPUTS]; NQ],
@@ -103,9 +105,9 @@ impl<const NQ: usize> Grid<NQ> {
             c,
             kf,
             kg,
-            input: [[0; 2]; NQ],
-            centres: [[[0.0; MAX_CENTRES]; 2]; NQ],
-            inv_two_var: [[0.0; 2]; NQ],
+            input: [[0; 2 * MAX_CENTRES]; NQ],
+            centre: [[0.0; 2 * MAX_CENTRES]; NQ],
+            inv_two_var: [[0.0; 2 * MAX_CENTRES]; NQ],
             f: [[0; MAX_INPUTS]; NQ],
             g: [[0; MAX_INPUTS]; NQ],
             normalized: bank.normalized(),
@@ -118,9 +120,10 @@ impl<const NQ: usize> Grid<NQ> {
             if centres.len() != c {
                 return None;
             }
-            grid.input.as_flattened_mut()[k] = input;
-            grid.centres.as_flattened_mut()[k][..c].copy_from_slice(centres);
-            grid.inv_two_var.as_flattened_mut()[k] = w;
+            let at = k * c..(k + 1) * c;
+            grid.input.as_flattened_mut()[at.clone()].fill(input);
+            grid.centre.as_flattened_mut()[at.clone()].copy_from_slice(centres);
+            grid.inv_two_var.as_flattened_mut()[at].fill(w);
         }
         for i in 0..NQ {
             let (f, g) = (bank.net_factors(i), bank.net_factors(NQ + i));
@@ -238,12 +241,15 @@ fn grid_compute<const NQ: usize, const F: usize, const G: usize, const C: usize,
     // Factor values: exponents, one flat exponential loop, normalisation.
     let mut v = [[[0.0f64; C]; 2]; NQ];
     let vf = v.as_flattened_mut();
-    let (inputs, centres, widths) = (grid.input.as_flattened(), grid.centres.as_flattened(), grid.inv_two_var.as_flattened());
+    let x = [*q, *qd];
+    let x = x.as_flattened();
+    let n = 2 * NQ * C;
+    let (inputs, centres, widths) = (&grid.input.as_flattened()[..n], &grid.centre.as_flattened()[..n], &grid.inv_two_var.as_flattened()[..n]);
     for k in 0..2 * NQ {
-        let xi = if inputs[k] < NQ { q[inputs[k]] } else { qd[inputs[k] - NQ] };
+        let (xi, w) = (x[inputs[k * C] % (2 * NQ)], widths[k * C]);
         for j in 0..C {
-            let d = xi - centres[k][j];
-            vf[k][j] = -d * d * widths[k];
+            let d = xi - centres[k * C + j];
+            vf[k][j] = -d * d * w;
         }
     }
     for z in vf.as_flattened_mut() {
@@ -254,8 +260,7 @@ fn grid_compute<const NQ: usize, const F: usize, const G: usize, const C: usize,
             let vals = &mut vf[k];
             let s: f64 = vals.iter().sum();
             if !(s > 1e-280) {
-                let xi = if inputs[k] < NQ { q[inputs[k]] } else { qd[inputs[k] - NQ] };
-                normalise_far(&centres[k][..C], widths[k], xi, vals);
+                normalise_far(&centres[k * C..(k + 1) * C], widths[k * C], x[inputs[k * C]], vals);
                 continue;
             }
             let inv = 1.0 / s;
@@ -281,6 +286,16 @@ fn grid_compute<const NQ: usize, const F: usize, const G: usize, const C: usize,
 /// out = ⊗ of the K factors `fac` (first slowest), multiplied left to right as `eval_net` does.
 #[inline(always)]
 fn tensor<const C: usize, const K: usize, const N: usize>(v: &[[f64; C]], fac: &[usize; MAX_INPUTS], out: &mut [f64; N]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        // The paper's three centres per input: whole-register products (same products, same bits).
+        if C == 3 && K >= 2 && crate::cpu::has_avx2_fma() {
+            let c = if K == 3 { Some(&v[fac[2]][..]) } else { None };
+            // SAFETY: the CPU has the features the function is compiled for.
+            unsafe { avx::tensor3(&v[fac[0]], &v[fac[1]], c, out) };
+            return;
+        }
+    }
     match K {
         1 => out[..C].copy_from_slice(&v[fac[0]]),
         2 => {
@@ -365,5 +380,87 @@ impl<'m, const NQ: usize, const F: usize, const G: usize> FixedController<'m, NQ
             m.put_back(self.theta.f.as_flattened_mut(), self.theta.g.as_flattened_mut());
         }
         status
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx {
+    use std::arch::x86_64::*;
+
+    /// Lane selections for `_mm256_permute4x64_pd`: lane l takes element s_l, imm = Σ s_l·4^l.
+    const fn sel(s: [i32; 4]) -> i32 {
+        s[0] | s[1] << 2 | s[2] << 4 | s[3] << 6
+    }
+
+    /// out = a ⊗ b (9 values) or (a ⊗ b) ⊗ c (27 values) for three-element
+    /// factors, each product a[i]·b[j] and (a[i]·b[j])·c[k] as in the scalar
+    /// loops, four lanes at a time: a run of 4 outputs is a lane pattern of
+    /// one factor times a lane pattern of the other (period 3 in the last).
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    pub(super) unsafe fn tensor3(a: &[f64], b: &[f64], c: Option<&[f64]>, out: &mut [f64]) {
+        assert!(a.len() == 3 && b.len() == 3 && c.is_none_or(|c| c.len() == 3));
+        assert_eq!(out.len(), if c.is_some() { 27 } else { 9 });
+        let mut ab = [0.0; 12];
+        // SAFETY: three elements each (asserted), read through a three-lane mask.
+        let (va, vb) = unsafe {
+            let m = _mm256_setr_epi64x(-1, -1, -1, 0);
+            (_mm256_maskload_pd(a.as_ptr(), m), _mm256_maskload_pd(b.as_ptr(), m))
+        };
+        let p0 = _mm256_mul_pd(_mm256_permute4x64_pd::<{ sel([0, 0, 0, 1]) }>(va), _mm256_permute4x64_pd::<{ sel([0, 1, 2, 0]) }>(vb));
+        let p1 = _mm256_mul_pd(_mm256_permute4x64_pd::<{ sel([1, 1, 2, 2]) }>(va), _mm256_permute4x64_pd::<{ sel([1, 2, 0, 1]) }>(vb));
+        // SAFETY: ab has 12 elements.
+        unsafe {
+            _mm256_storeu_pd(ab.as_mut_ptr(), p0);
+            _mm256_storeu_pd(ab.as_mut_ptr().add(4), p1);
+        }
+        ab[8] = a[2] * b[2];
+        let Some(c) = c else {
+            out.copy_from_slice(&ab[..9]);
+            return;
+        };
+        // SAFETY: c has three elements (asserted).
+        let vc = unsafe { _mm256_maskload_pd(c.as_ptr(), _mm256_setr_epi64x(-1, -1, -1, 0)) };
+        let c0 = _mm256_permute4x64_pd::<{ sel([0, 1, 2, 0]) }>(vc);
+        let c1 = _mm256_permute4x64_pd::<{ sel([1, 2, 0, 1]) }>(vc);
+        let c2 = _mm256_permute4x64_pd::<{ sel([2, 0, 1, 2]) }>(vc);
+        for blk in 0..2 {
+            // SAFETY: ab[4·blk..4·blk + 4] and out[12·blk..12·blk + 12] are in bounds (blk < 2, out has 27).
+            unsafe {
+                let g = _mm256_loadu_pd(ab.as_ptr().add(4 * blk));
+                let o = out.as_mut_ptr().add(12 * blk);
+                _mm256_storeu_pd(o, _mm256_mul_pd(_mm256_permute4x64_pd::<{ sel([0, 0, 0, 1]) }>(g), c0));
+                _mm256_storeu_pd(o.add(4), _mm256_mul_pd(_mm256_permute4x64_pd::<{ sel([1, 1, 2, 2]) }>(g), c1));
+                _mm256_storeu_pd(o.add(8), _mm256_mul_pd(_mm256_permute4x64_pd::<{ sel([2, 3, 3, 3]) }>(g), c2));
+            }
+        }
+        for k in 0..3 {
+            out[24 + k] = ab[8] * c[k];
+        }
+    }
+
+    #[cfg(test)]
+    mod tests {
+        #[test]
+        fn whole_register_tensor_products_give_the_scalar_bits() {
+            if !crate::cpu::has_avx2_fma() {
+                return;
+            }
+            let (a, b, c) = ([0.31, 1.7e-3, 0.998], [0.123456789, 0.5, 2.0 / 3.0], [1.0 / 7.0, 0.25, 0.9]);
+            let (mut o9, mut o27) = ([0.0; 9], [0.0; 27]);
+            // SAFETY: checked above.
+            unsafe {
+                super::tensor3(&a, &b, None, &mut o9);
+                super::tensor3(&a, &b, Some(&c), &mut o27);
+            }
+            for i in 0..3 {
+                for j in 0..3 {
+                    assert_eq!(o9[3 * i + j].to_bits(), (a[i] * b[j]).to_bits());
+                    for k in 0..3 {
+                        assert_eq!(o27[9 * i + 3 * j + k].to_bits(), ((a[i] * b[j]) * c[k]).to_bits());
+                    }
+                }
+            }
+        }
     }
 }

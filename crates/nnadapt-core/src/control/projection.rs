@@ -80,7 +80,7 @@ pub fn box_rate(theta: &[f64], y: &mut [f64], lo: f64, hi: f64) {
 /// Puts θ back into the ball |θ| ≤ r (radial rescale: the Euclidean projection).
 #[inline(always)]
 pub fn ball_put_back(theta: &mut [f64], r: f64) {
-    let n2 = dot(theta, theta);
+    let n2 = crate::lanes::norm2(theta);
     // Compared squared: the square root only when the weights left the ball.
     if n2 > r * r {
         let c = r / n2.sqrt();
@@ -95,13 +95,10 @@ pub fn ball_put_back(theta: &mut [f64], r: f64) {
 /// len·lo² < r² (checked at build) so that the set has interior.
 #[inline(always)]
 pub fn ball_lower_put_back(theta: &mut [f64], lo: f64, r: f64) {
-    // Clip and measure in one pass, two lanes as in `dot`.
-    let mut n2 = [0.0; 2];
-    for (k, t) in theta.iter_mut().enumerate() {
+    for t in theta.iter_mut() {
         *t = t.max(lo);
-        n2[k % 2] += *t * *t;
     }
-    if n2[0] + n2[1] <= r * r {
+    if crate::lanes::norm2(theta) <= r * r {
         return;
     }
     ball_lower_bisect(theta, lo, r);
@@ -134,5 +131,5 @@ pub fn box_put_back(theta: &mut [f64], lo: f64, hi: f64) {
 /// Euclidean norm.
 #[inline]
 pub fn norm(theta: &[f64]) -> f64 {
-    dot(theta, theta).sqrt()
+    crate::lanes::norm2(theta).sqrt()
 }
