@@ -6,7 +6,7 @@
 //! registers. The arithmetic is [`super::compute`]'s, operation for operation,
 //! so both paths give bit-identical results (`tests/fixed_path.rs`).
 
-use super::{joint, joint_from_activations, project_rates, ControllerModel};
+use super::{joint, joint_from_sums, project_rates_with, ControllerModel, LawConsts};
 use crate::error::{ConfigError, StepStatus};
 use crate::fastmath as fastexp;
 use crate::nn::rbf::{normalise_far, RbfWorkspace};
@@ -91,6 +91,8 @@ struct Grid<const NQ: usize> {
     f: [[usize; MAX_INPUTS]; NQ],
     g: [[usize; MAX_INPUTS]; NQ],
     normalized: bool,
+    /// The model's law constants per joint, copied: no indirection in the kernel.
+    law: [LawConsts; NQ],
 }
 
 impl<const NQ: usize> Grid<NQ> {
@@ -111,6 +113,7 @@ impl<const NQ: usize> Grid<NQ> {
             f: [[0; MAX_INPUTS]; NQ],
             g: [[0; MAX_INPUTS]; NQ],
             normalized: bank.normalized(),
+            law: std::array::from_fn(|i| m.law(i)),
         };
         if c > MAX_CENTRES || kf > MAX_INPUTS || kg > MAX_INPUTS {
             return None;
@@ -194,7 +197,8 @@ type Sums<const NQ: usize> = [[f64; NQ]; 4];
 #[inline(always)]
 fn finish<const NQ: usize, const F: usize, const G: usize>(m: &ControllerModel, sums: Sums<NQ>, w: &Weights<NQ, F, G>, y: &mut Weights<NQ, F, G>) -> StepStatus {
     let [nf2, ng2, tyf, tyg] = sums;
-    project_rates(m, [&nf2, &ng2, &tyf, &tyg], w.f.as_flattened(), w.g.as_flattened(), y.f.as_flattened_mut(), y.g.as_flattened_mut());
+    let ranges = |i: usize| (i * F..(i + 1) * F, i * G..(i + 1) * G);
+    project_rates_with(m, ranges, [&nf2, &ng2, &tyf, &tyg], w.f.as_flattened(), w.g.as_flattened(), y.f.as_flattened_mut(), y.g.as_flattened_mut());
     StepStatus::Ok
 }
 
@@ -271,11 +275,11 @@ fn grid_compute<const NQ: usize, const F: usize, const G: usize, const C: usize,
     }
     let mut sums = [[0.0; NQ]; 4];
     for i in 0..NQ {
-        tensor::<C, KF, F>(vf, &grid.f[i], &mut y.f[i]);
-        tensor::<C, KG, G>(vf, &grid.g[i], &mut y.g[i]);
+        let (f_hat, nf2) = tensor_dot::<C, KF, F>(vf, &grid.f[i], &w.f[i], &mut y.f[i]);
+        let (g_hat, ng2) = tensor_dot::<C, KG, G>(vf, &grid.g[i], &w.g[i], &mut y.g[i]);
         let outs = [&mut out.tau[..], &mut out.f_hat, &mut out.g_hat, &mut out.e_pos, &mut out.s];
         let r = [q[i], qd[i], q_ref[i], qd_ref[i], qdd_ref[i]];
-        match joint_from_activations(m, i, &w.f[i], &w.g[i], &mut y.f[i], &mut y.g[i], r, outs) {
+        match joint_from_sums(&grid.law[i], i, [f_hat, nf2, g_hat, ng2], &mut y.f[i], &mut y.g[i], r, outs) {
             Ok(v) => (sums[0][i], sums[1][i], sums[2][i], sums[3][i]) = (v[0], v[1], v[2], v[3]),
             Err(status) => return status,
         }
@@ -283,19 +287,27 @@ fn grid_compute<const NQ: usize, const F: usize, const G: usize, const C: usize,
     finish(m, sums, w, y)
 }
 
-/// out = ⊗ of the K factors `fac` (first slowest), multiplied left to right as `eval_net` does.
+/// out = ⊗ of the K factors `fac` (first slowest), multiplied left to right
+/// as `eval_net` does; returns (θ·out, |θ|²) as `lanes::dot_and_norm2`.
 #[inline(always)]
-fn tensor<const C: usize, const K: usize, const N: usize>(v: &[[f64; C]], fac: &[usize; MAX_INPUTS], out: &mut [f64; N]) {
+fn tensor_dot<const C: usize, const K: usize, const N: usize>(v: &[[f64; C]], fac: &[usize; MAX_INPUTS], theta: &[f64; N], out: &mut [f64; N]) -> (f64, f64) {
     #[cfg(target_arch = "x86_64")]
     {
-        // The paper's three centres per input: whole-register products (same products, same bits).
+        // The paper's three centres per input: whole-register products, summed
+        // as they are made (same products, same lanes, same bits).
         if C == 3 && K >= 2 && crate::cpu::has_avx2_fma() {
             let c = if K == 3 { Some(&v[fac[2]][..]) } else { None };
             // SAFETY: the CPU has the features the function is compiled for.
-            unsafe { avx::tensor3(&v[fac[0]], &v[fac[1]], c, out) };
-            return;
+            return unsafe { avx::tensor3_dot(&v[fac[0]], &v[fac[1]], c, theta, out) };
         }
     }
+    tensor::<C, K, N>(v, fac, out);
+    crate::lanes::dot_and_norm2(theta, out)
+}
+
+/// out = ⊗ of the K factors `fac` (first slowest), multiplied left to right as `eval_net` does.
+#[inline(always)]
+fn tensor<const C: usize, const K: usize, const N: usize>(v: &[[f64; C]], fac: &[usize; MAX_INPUTS], out: &mut [f64; N]) {
     match K {
         1 => out[..C].copy_from_slice(&v[fac[0]]),
         2 => {
@@ -392,51 +404,94 @@ mod avx {
         s[0] | s[1] << 2 | s[2] << 4 | s[3] << 6
     }
 
+    /// Running (θ·φ, |θ|²) over four-lane chunks, as `lanes::dot_and_norm2`.
+    struct Sums {
+        d: __m256d,
+        q: __m256d,
+    }
+
+    impl Sums {
+        #[target_feature(enable = "avx2,fma")]
+        #[inline]
+        fn new() -> Self {
+            Sums { d: _mm256_setzero_pd(), q: _mm256_setzero_pd() }
+        }
+
+        /// Stores chunk `phi` at out[at..at + 4] and adds it in against θ[at..at + 4].
+        #[target_feature(enable = "avx2,fma")]
+        #[inline]
+        unsafe fn chunk(&mut self, phi: __m256d, theta: &[f64], out: &mut [f64], at: usize) {
+            assert!(at + 4 <= theta.len() && at + 4 <= out.len());
+            // SAFETY: in bounds (asserted).
+            let t = unsafe {
+                _mm256_storeu_pd(out.as_mut_ptr().add(at), phi);
+                _mm256_loadu_pd(theta.as_ptr().add(at))
+            };
+            self.d = _mm256_add_pd(self.d, _mm256_mul_pd(t, phi));
+            self.q = _mm256_add_pd(self.q, _mm256_mul_pd(t, t));
+        }
+
+        /// The last `n` < 4 elements at out[at..], the unused lanes +0 (as `lanes`' masked tail).
+        #[target_feature(enable = "avx2,fma")]
+        #[inline]
+        unsafe fn tail(mut self, phi: [f64; 4], n: usize, theta: &[f64], out: &mut [f64], at: usize) -> (f64, f64) {
+            let (mut p, mut t) = ([0.0; 4], [0.0; 4]);
+            p[..n].copy_from_slice(&phi[..n]);
+            t[..n].copy_from_slice(&theta[at..at + n]);
+            out[at..at + n].copy_from_slice(&phi[..n]);
+            // SAFETY: four elements each.
+            let (p, t) = unsafe { (_mm256_loadu_pd(p.as_ptr()), _mm256_loadu_pd(t.as_ptr())) };
+            self.d = _mm256_add_pd(self.d, _mm256_mul_pd(t, p));
+            self.q = _mm256_add_pd(self.q, _mm256_mul_pd(t, t));
+            let h = _mm256_hadd_pd(self.d, self.q);
+            let s = _mm_add_pd(_mm256_castpd256_pd128(h), _mm256_extractf128_pd::<1>(h));
+            (_mm_cvtsd_f64(s), _mm_cvtsd_f64(_mm_unpackhi_pd(s, s)))
+        }
+    }
+
     /// out = a ⊗ b (9 values) or (a ⊗ b) ⊗ c (27 values) for three-element
     /// factors, each product a[i]·b[j] and (a[i]·b[j])·c[k] as in the scalar
-    /// loops, four lanes at a time: a run of 4 outputs is a lane pattern of
-    /// one factor times a lane pattern of the other (period 3 in the last).
+    /// loops, four lanes at a time (a run of 4 outputs is a lane pattern of
+    /// one factor times a lane pattern of the other, period 3 in the last),
+    /// and (θ·out, |θ|²) summed chunk by chunk as they are made.
     #[target_feature(enable = "avx2,fma")]
     #[inline]
-    pub(super) unsafe fn tensor3(a: &[f64], b: &[f64], c: Option<&[f64]>, out: &mut [f64]) {
+    pub(super) unsafe fn tensor3_dot(a: &[f64], b: &[f64], c: Option<&[f64]>, theta: &[f64], out: &mut [f64]) -> (f64, f64) {
         assert!(a.len() == 3 && b.len() == 3 && c.is_none_or(|c| c.len() == 3));
-        assert_eq!(out.len(), if c.is_some() { 27 } else { 9 });
-        let mut ab = [0.0; 12];
+        let n = if c.is_some() { 27 } else { 9 };
+        assert!(out.len() == n && theta.len() == n);
         // SAFETY: three elements each (asserted), read through a three-lane mask.
         let (va, vb) = unsafe {
             let m = _mm256_setr_epi64x(-1, -1, -1, 0);
             (_mm256_maskload_pd(a.as_ptr(), m), _mm256_maskload_pd(b.as_ptr(), m))
         };
-        let p0 = _mm256_mul_pd(_mm256_permute4x64_pd::<{ sel([0, 0, 0, 1]) }>(va), _mm256_permute4x64_pd::<{ sel([0, 1, 2, 0]) }>(vb));
-        let p1 = _mm256_mul_pd(_mm256_permute4x64_pd::<{ sel([1, 1, 2, 2]) }>(va), _mm256_permute4x64_pd::<{ sel([1, 2, 0, 1]) }>(vb));
-        // SAFETY: ab has 12 elements.
-        unsafe {
-            _mm256_storeu_pd(ab.as_mut_ptr(), p0);
-            _mm256_storeu_pd(ab.as_mut_ptr().add(4), p1);
-        }
-        ab[8] = a[2] * b[2];
+        let ab0 = _mm256_mul_pd(_mm256_permute4x64_pd::<{ sel([0, 0, 0, 1]) }>(va), _mm256_permute4x64_pd::<{ sel([0, 1, 2, 0]) }>(vb));
+        let ab1 = _mm256_mul_pd(_mm256_permute4x64_pd::<{ sel([1, 1, 2, 2]) }>(va), _mm256_permute4x64_pd::<{ sel([1, 2, 0, 1]) }>(vb));
+        let ab8 = a[2] * b[2];
+        let mut sums = Sums::new();
         let Some(c) = c else {
-            out.copy_from_slice(&ab[..9]);
-            return;
+            // SAFETY: out and theta have 9 elements (asserted).
+            unsafe {
+                sums.chunk(ab0, theta, out, 0);
+                sums.chunk(ab1, theta, out, 4);
+                return sums.tail([ab8, 0.0, 0.0, 0.0], 1, theta, out, 8);
+            }
         };
         // SAFETY: c has three elements (asserted).
         let vc = unsafe { _mm256_maskload_pd(c.as_ptr(), _mm256_setr_epi64x(-1, -1, -1, 0)) };
         let c0 = _mm256_permute4x64_pd::<{ sel([0, 1, 2, 0]) }>(vc);
         let c1 = _mm256_permute4x64_pd::<{ sel([1, 2, 0, 1]) }>(vc);
         let c2 = _mm256_permute4x64_pd::<{ sel([2, 0, 1, 2]) }>(vc);
-        for blk in 0..2 {
-            // SAFETY: ab[4·blk..4·blk + 4] and out[12·blk..12·blk + 12] are in bounds (blk < 2, out has 27).
+        for (blk, g) in [ab0, ab1].into_iter().enumerate() {
+            // SAFETY: out and theta have 27 elements (asserted), blk < 2.
             unsafe {
-                let g = _mm256_loadu_pd(ab.as_ptr().add(4 * blk));
-                let o = out.as_mut_ptr().add(12 * blk);
-                _mm256_storeu_pd(o, _mm256_mul_pd(_mm256_permute4x64_pd::<{ sel([0, 0, 0, 1]) }>(g), c0));
-                _mm256_storeu_pd(o.add(4), _mm256_mul_pd(_mm256_permute4x64_pd::<{ sel([1, 1, 2, 2]) }>(g), c1));
-                _mm256_storeu_pd(o.add(8), _mm256_mul_pd(_mm256_permute4x64_pd::<{ sel([2, 3, 3, 3]) }>(g), c2));
+                sums.chunk(_mm256_mul_pd(_mm256_permute4x64_pd::<{ sel([0, 0, 0, 1]) }>(g), c0), theta, out, 12 * blk);
+                sums.chunk(_mm256_mul_pd(_mm256_permute4x64_pd::<{ sel([1, 1, 2, 2]) }>(g), c1), theta, out, 12 * blk + 4);
+                sums.chunk(_mm256_mul_pd(_mm256_permute4x64_pd::<{ sel([2, 3, 3, 3]) }>(g), c2), theta, out, 12 * blk + 8);
             }
         }
-        for k in 0..3 {
-            out[24 + k] = ab[8] * c[k];
-        }
+        // SAFETY: 27 elements (asserted).
+        unsafe { sums.tail([ab8 * c[0], ab8 * c[1], ab8 * c[2], 0.0], 3, theta, out, 24) }
     }
 
     #[cfg(test)]
@@ -447,12 +502,10 @@ mod avx {
                 return;
             }
             let (a, b, c) = ([0.31, 1.7e-3, 0.998], [0.123456789, 0.5, 2.0 / 3.0], [1.0 / 7.0, 0.25, 0.9]);
+            let t27: Vec<f64> = (0..27).map(|k| (k as f64 * 0.37).sin()).collect();
             let (mut o9, mut o27) = ([0.0; 9], [0.0; 27]);
             // SAFETY: checked above.
-            unsafe {
-                super::tensor3(&a, &b, None, &mut o9);
-                super::tensor3(&a, &b, Some(&c), &mut o27);
-            }
+            let (s9, s27) = unsafe { (super::tensor3_dot(&a, &b, None, &t27[..9], &mut o9), super::tensor3_dot(&a, &b, Some(&c), &t27, &mut o27)) };
             for i in 0..3 {
                 for j in 0..3 {
                     assert_eq!(o9[3 * i + j].to_bits(), (a[i] * b[j]).to_bits());
@@ -461,6 +514,10 @@ mod avx {
                     }
                 }
             }
+            let l9 = crate::lanes::dot_and_norm2(&t27[..9], &o9);
+            let l27 = crate::lanes::dot_and_norm2(&t27, &o27);
+            assert_eq!((s9.0.to_bits(), s9.1.to_bits()), (l9.0.to_bits(), l9.1.to_bits()));
+            assert_eq!((s27.0.to_bits(), s27.1.to_bits()), (l27.0.to_bits(), l27.1.to_bits()));
         }
     }
 }

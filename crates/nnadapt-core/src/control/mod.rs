@@ -55,19 +55,15 @@ pub struct ControllerSettings {
 #[derive(Debug, Clone)]
 pub struct ControllerModel {
     nq: usize,
-    gains: Vec<[f64; 2]>,
-    /// Second row of P_i: s_i = p21 e1 + p22 e2 (b = [0, 1]ᵀ).
-    s_row: Vec<[f64; 2]>,
+    /// Per joint, the constants of the law (8) and the adaptation laws ([`LawConsts`]).
+    law: Vec<LawConsts>,
     p_lyap: Vec<[[f64; 2]; 2]>,
-    gamma_f: f64,
-    gamma_g: f64,
     f_max: f64,
     g_min: f64,
     g_max: f64,
     projection: ProjectionKind,
     theta_f0: f64,
     theta_g0: f64,
-    law_sign: f64,
     /// Networks 0..nq are f_1..f_n, nq..2nq are g_11..g_nn.
     bank: RbfBank,
     /// Per joint, where its weights sit in the flat θ_f / θ_g vectors.
@@ -162,9 +158,8 @@ impl ControllerModel {
         s.position_axis.validate().map_err(|e| e.within("rbf.position"))?;
         s.velocity_axis.validate().map_err(|e| e.within("rbf.velocity"))?;
 
-        let mut gains = Vec::with_capacity(nq);
         let mut p_lyap = Vec::with_capacity(nq);
-        let mut s_row = Vec::with_capacity(nq);
+        let mut law = Vec::with_capacity(nq);
         for i in 0..nq {
             let [kp, kd] = s.gains[i];
             if !(kp.is_finite() && kd.is_finite()) {
@@ -178,9 +173,9 @@ impl ControllerModel {
                 let path = if e.message.contains("Hurwitz") { format!("gains[{i}]") } else { format!("q_lyap[{i}]") };
                 ConfigError::new(path, format!("{} (K = [{kp}, {kd}])", e.message))
             })?;
-            gains.push([kp, kd]);
             p_lyap.push([[p[(0, 0)], p[(0, 1)]], [p[(1, 0)], p[(1, 1)]]]);
-            s_row.push([p[(1, 0)], p[(1, 1)]]);
+            // s_i = p21 e1 + p22 e2 (the second row of P_i: b = [0, 1]ᵀ).
+            law.push([kp, kd, p[(1, 0)], p[(1, 1)], -s.law_sign * s.gamma_f, -s.law_sign * s.gamma_g]);
         }
 
         let axis_of = |sig: Signal| match s.input_axes.iter().find(|(k, _)| *k == sig) {
@@ -278,18 +273,14 @@ impl ControllerModel {
 
         Ok(Self {
             nq,
-            gains,
-            s_row,
+            law,
             p_lyap,
-            gamma_f: s.gamma_f,
-            gamma_g: s.gamma_g,
             f_max: s.f_max,
             g_min: s.g_min,
             g_max: s.g_max,
             projection: s.projection,
             theta_f0: s.theta_f0,
             theta_g0: s.theta_g0,
-            law_sign: s.law_sign,
             bank,
             f_ranges,
             g_ranges,
@@ -316,6 +307,10 @@ impl ControllerModel {
         let g = self.g_ranges.first()?.len();
         let uniform = self.f_ranges.iter().all(|r| r.len() == f) && self.g_ranges.iter().all(|r| r.len() == g);
         uniform.then_some((self.nq, f, g))
+    }
+    /// Joint i's [`LawConsts`].
+    pub(crate) fn law(&self, i: usize) -> LawConsts {
+        self.law[i]
     }
     pub fn f_range(&self, i: usize) -> Range<usize> {
         self.f_ranges[i].clone()
@@ -520,28 +515,28 @@ fn joint(
 ) -> Result<[f64; 4], StepStatus> {
     m.bank.eval_net(i, rbf, phi);
     m.bank.eval_net(m.nq + i, rbf, psi);
-    joint_from_activations(m, i, theta_f, theta_g, phi, psi, r, outs)
+    let (f_hat, nf2) = dot_and_norm2(theta_f, phi);
+    let (g_hat, ng2) = dot_and_norm2(theta_g, psi);
+    joint_from_sums(&m.law[i], i, [f_hat, nf2, g_hat, ng2], phi, psi, r, outs)
 }
 
-/// [`joint`] once its activations are in (`phi`, `psi`).
+/// [`joint`] once its activations are in (`phi`, `psi`) and `sums` =
+/// (f̂ = θ_fi·φ, |θ_fi|², ĝ = θ_gi·ψ, |θ_gi|²) are known.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn joint_from_activations(
-    m: &ControllerModel,
+fn joint_from_sums(
+    law: &LawConsts,
     i: usize,
-    theta_f: &[f64],
-    theta_g: &[f64],
+    [f_hat, nf2, g_hat, ng2]: [f64; 4],
     phi: &mut [f64],
     psi: &mut [f64],
     [q, qd, q_ref, qd_ref, qdd_ref]: [f64; 5],
     [tau, fh, gh, e_pos, s]: [&mut [f64]; 5],
 ) -> Result<[f64; 4], StepStatus> {
-    let (f_hat, nf2) = dot_and_norm2(theta_f, phi);
-    let (g_hat, ng2) = dot_and_norm2(theta_g, psi);
     fh[i] = f_hat;
     gh[i] = g_hat;
     let e1 = q_ref - q;
-    let law = match joint_law(m, i, f_hat, g_hat, e1, qd_ref - qd, qdd_ref) {
+    let law = match joint_law(law, f_hat, g_hat, e1, qd_ref - qd, qdd_ref) {
         Ok(law) => law,
         Err((status, u)) => {
             tau[i] = u;
@@ -561,27 +556,46 @@ fn joint_from_activations(
     Ok([nf2, ng2, law.cf * f_hat, law.cg * g_hat])
 }
 
-/// Joint i's law from its network outputs and tracking error; on failure the
+/// One joint's constants: [k_p, k_d, p21, p22, −sign·γ1, −sign·γ2] (gains of
+/// (8), the second row of P_i, the signed learning rates), in one array so
+/// that both storage paths read them without indirection.
+pub(crate) type LawConsts = [f64; 6];
+
+/// A joint's law from its network outputs and tracking error; on failure the
 /// status and the torque value to report.
 #[inline(always)]
-fn joint_law(m: &ControllerModel, i: usize, f_hat: f64, g_hat: f64, e1: f64, e2: f64, qdd_ref: f64) -> Result<JointLaw, (StepStatus, f64)> {
+fn joint_law(&[kp, kd, p21, p22, kf, kg]: &LawConsts, f_hat: f64, g_hat: f64, e1: f64, e2: f64, qdd_ref: f64) -> Result<JointLaw, (StepStatus, f64)> {
     if !(g_hat > 0.0) {
         return Err((StepStatus::GHatNotPositive, f64::NAN));
     }
-    let [kp, kd] = m.gains[i];
     let u = (-f_hat + qdd_ref + kp * e1 + kd * e2) / g_hat; // (8)
     if !u.is_finite() {
         return Err((StepStatus::NonFiniteTorque, u));
     }
-    let s = m.s_row[i][0] * e1 + m.s_row[i][1] * e2; // bᵀPe
+    let s = p21 * e1 + p22 * e2; // bᵀPe
     // Unconstrained laws (SPEC §4): θ̇_f = −γ1 s φ, θ̇_g = −γ2 s u ψ.
-    Ok(JointLaw { u, s, cf: -m.law_sign * m.gamma_f * s, cg: -m.law_sign * m.gamma_g * s * u })
+    Ok(JointLaw { u, s, cf: kf * s, cg: kg * s * u })
 }
 
 /// Projection (10), (11), (13) of the rates for the chosen reading, with the
 /// per-joint |θ_fi|², |θ_gi|², θ_fi·θ̇_fi, θ_gi·θ̇_gi that [`compute`] found on its way.
 #[inline(always)]
 fn project_rates(m: &ControllerModel, [nf2, ng2, tyf, tyg]: [&[f64]; 4], theta_f: &[f64], theta_g: &[f64], yf: &mut [f64], yg: &mut [f64]) {
+    project_rates_with(m, |i| (m.f_ranges[i].clone(), m.g_ranges[i].clone()), [nf2, ng2, tyf, tyg], theta_f, theta_g, yf, yg)
+}
+
+/// [`project_rates`] with joint i's weights at `ranges(i)` = (f range, g range)
+/// (the fixed-size path knows them at compile time).
+#[inline(always)]
+fn project_rates_with(
+    m: &ControllerModel,
+    ranges: impl Fn(usize) -> (Range<usize>, Range<usize>),
+    [nf2, ng2, tyf, tyg]: [&[f64]; 4],
+    theta_f: &[f64],
+    theta_g: &[f64],
+    yf: &mut [f64],
+    yg: &mut [f64],
+) {
     use projection::*;
     match m.projection {
         ProjectionKind::Box => {
@@ -590,7 +604,7 @@ fn project_rates(m: &ControllerModel, [nf2, ng2, tyf, tyg]: [&[f64]; 4], theta_f
         }
         ProjectionKind::PerJoint => {
             for i in 0..m.nq {
-                let (fr, gr) = (m.f_ranges[i].clone(), m.g_ranges[i].clone());
+                let (fr, gr) = ranges(i);
                 ball_rate_with(&theta_f[fr.clone()], &mut yf[fr], nf2[i], tyf[i], m.f_max);
                 ball_rate_with(&theta_g[gr.clone()], &mut yg[gr], ng2[i], tyg[i], m.g_max);
             }
