@@ -477,12 +477,12 @@ pub fn compute(
 
 #[inline(always)]
 fn inputs_finite(q: &[f64], qd: &[f64], q_ref: &[f64], qd_ref: &[f64], qdd_ref: &[f64]) -> bool {
-    // One pass without early exit: a straight loop, no out-of-line iterator code.
-    let mut ok = true;
+    // x − x is 0 for finite x and NaN otherwise: one sum, no branches.
+    let mut z = 0.0;
     for i in 0..q.len() {
-        ok &= q[i].is_finite() & qd[i].is_finite() & q_ref[i].is_finite() & qd_ref[i].is_finite() & qdd_ref[i].is_finite();
+        z += ((q[i] - q[i]) + (qd[i] - qd[i])) + ((q_ref[i] - q_ref[i]) + (qd_ref[i] - qd_ref[i])) + (qdd_ref[i] - qdd_ref[i]);
     }
-    ok
+    z == 0.0
 }
 
 /// One joint's control law (8) and the factors of its unconstrained rates.

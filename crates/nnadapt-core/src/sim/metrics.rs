@@ -31,42 +31,48 @@ pub struct Metrics {
     pub nsamples: usize,
 }
 
-/// Running sums behind [`Metrics`].
+/// Running sums behind [`Metrics`], per joint in one record (one bounds
+/// check per joint and sample, not one per statistic).
 #[derive(Debug, Clone)]
 pub(crate) struct Accumulator {
     window_start: f64,
     n: usize,
     n_last: usize,
-    sum_sq: Vec<f64>,
-    sum_sq_last: Vec<f64>,
-    m: Metrics,
+    joints: Vec<JointStats>,
+    bounds_held: bool,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct JointStats {
+    sum_sq: f64,
+    sum_sq_last: f64,
+    max_abs_e: f64,
+    max_abs_e_last: f64,
+    max_abs_u: f64,
+    final_nf: f64,
+    final_ng: f64,
+    max_nf: f64,
+    max_ng: f64,
+    theta_g_min: f64,
+    g_hat_min: f64,
 }
 
 impl Accumulator {
     pub fn new(nq: usize, window_start: f64) -> Self {
-        let z = || vec![0.0; nq];
-        Self {
-            window_start,
-            n: 0,
-            n_last: 0,
-            sum_sq: z(),
-            sum_sq_last: z(),
-            m: Metrics {
-                rms_e: z(),
-                max_abs_e: z(),
-                rms_e_last5: z(),
-                max_abs_e_last5: z(),
-                max_abs_u: z(),
-                final_theta_f_norm: z(),
-                final_theta_g_norm: z(),
-                max_theta_f_norm: z(),
-                max_theta_g_norm: z(),
-                theta_g_min: vec![f64::INFINITY; nq],
-                g_hat_min: vec![f64::INFINITY; nq],
-                bounds_held: true,
-                nsamples: 0,
-            },
-        }
+        let z = JointStats {
+            sum_sq: 0.0,
+            sum_sq_last: 0.0,
+            max_abs_e: 0.0,
+            max_abs_e_last: 0.0,
+            max_abs_u: 0.0,
+            final_nf: 0.0,
+            final_ng: 0.0,
+            max_nf: 0.0,
+            max_ng: 0.0,
+            theta_g_min: f64::INFINITY,
+            g_hat_min: f64::INFINITY,
+        };
+        Self { window_start, n: 0, n_last: 0, joints: vec![z; nq], bounds_held: true }
     }
 
     /// One sample, per joint i: e_i, u_i, ĝ_i, |θ_fi|, |θ_gi|, min θ_gi.
@@ -78,34 +84,44 @@ impl Accumulator {
         if last {
             self.n_last += 1;
         }
-        let m = &mut self.m;
-        for i in 0..e.len() {
-            let e2 = e[i] * e[i];
-            self.sum_sq[i] += e2;
-            m.max_abs_e[i] = m.max_abs_e[i].max(e[i].abs());
+        for (i, j) in self.joints.iter_mut().enumerate() {
+            let (e, u, g_hat, nf, ng, gmin) = (e[i], u[i], g_hat[i], nf[i], ng[i], gmin[i]);
+            let e2 = e * e;
+            j.sum_sq += e2;
+            j.max_abs_e = j.max_abs_e.max(e.abs());
             if last {
-                self.sum_sq_last[i] += e2;
-                m.max_abs_e_last5[i] = m.max_abs_e_last5[i].max(e[i].abs());
+                j.sum_sq_last += e2;
+                j.max_abs_e_last = j.max_abs_e_last.max(e.abs());
             }
-            m.max_abs_u[i] = m.max_abs_u[i].max(u[i].abs());
-            m.final_theta_f_norm[i] = nf[i];
-            m.final_theta_g_norm[i] = ng[i];
-            m.max_theta_f_norm[i] = m.max_theta_f_norm[i].max(nf[i]);
-            m.max_theta_g_norm[i] = m.max_theta_g_norm[i].max(ng[i]);
-            m.theta_g_min[i] = m.theta_g_min[i].min(gmin[i]);
-            m.g_hat_min[i] = m.g_hat_min[i].min(g_hat[i]);
+            j.max_abs_u = j.max_abs_u.max(u.abs());
+            j.final_nf = nf;
+            j.final_ng = ng;
+            j.max_nf = j.max_nf.max(nf);
+            j.max_ng = j.max_ng.max(ng);
+            j.theta_g_min = j.theta_g_min.min(gmin);
+            j.g_hat_min = j.g_hat_min.min(g_hat);
         }
-        m.bounds_held &= bounds_ok;
+        self.bounds_held &= bounds_ok;
     }
 
-    pub fn finish(mut self) -> Metrics {
+    pub fn finish(self) -> Metrics {
         let n = self.n.max(1) as f64;
         let nl = self.n_last.max(1) as f64;
-        for i in 0..self.sum_sq.len() {
-            self.m.rms_e[i] = (self.sum_sq[i] / n).sqrt();
-            self.m.rms_e_last5[i] = (self.sum_sq_last[i] / nl).sqrt();
+        let col = |f: &dyn Fn(&JointStats) -> f64| self.joints.iter().map(f).collect::<Vec<f64>>();
+        Metrics {
+            rms_e: col(&|j| (j.sum_sq / n).sqrt()),
+            max_abs_e: col(&|j| j.max_abs_e),
+            rms_e_last5: col(&|j| (j.sum_sq_last / nl).sqrt()),
+            max_abs_e_last5: col(&|j| j.max_abs_e_last),
+            max_abs_u: col(&|j| j.max_abs_u),
+            final_theta_f_norm: col(&|j| j.final_nf),
+            final_theta_g_norm: col(&|j| j.final_ng),
+            max_theta_f_norm: col(&|j| j.max_nf),
+            max_theta_g_norm: col(&|j| j.max_ng),
+            theta_g_min: col(&|j| j.theta_g_min),
+            g_hat_min: col(&|j| j.g_hat_min),
+            bounds_held: self.bounds_held,
+            nsamples: self.n,
         }
-        self.m.nsamples = self.n;
-        self.m
     }
 }
