@@ -58,6 +58,9 @@ fn benches(c: &mut Criterion) {
     });
 
     let mut fc = nnadapt_core::control::fixed::FixedController::<2, 27, 9>::new(ctrl).unwrap();
+    c.bench_function("controller/fixed_compute_paper_2_joints", |b| {
+        b.iter(|| black_box(fc.compute(black_box(&[0.3, -0.2]), black_box(&[0.5, -1.1]), &[0.1, 0.2], &[0.0, 0.1], &[0.0, 0.0])))
+    });
     c.bench_function("controller/fixed_step_paper_2_joints", |b| {
         b.iter(|| black_box(fc.step(black_box(&[0.3, -0.2]), black_box(&[0.5, -1.1]), &[0.1, 0.2], &[0.0, 0.1], &[0.0, 0.0], 1e-3)))
     });

@@ -172,13 +172,17 @@ pub fn compute<const NQ: usize, const F: usize, const G: usize>(
         return StepStatus::NonFiniteInput;
     }
     let r = [q, qd, q_ref, qd_ref, qdd_ref];
+    // A chain of tests whose first half is a constant: for a given (F, G)
+    // only the (C, KF, KG) with C^KF = F and C^KG = G remain (usually one).
     macro_rules! grid_kernels {
-        ($g:expr; $(($c:literal, $kf:literal, $kg:literal)),*) => {
-            match ($g.c, $g.kf, $g.kg) {
-                $( ($c, $kf, $kg) => grid_compute::<NQ, F, G, $c, $kf, $kg>(m, $g, w, r, out, y), )*
-                _ => unreachable!("Grid::from_model admits C ≤ 5, KF ≤ 3, KG ≤ 3"),
-            }
-        };
+        ($g:expr; $(($c:literal, $kf:literal, $kg:literal)),*) => {{
+            $(
+                if const { sizes_match::<F, G>($c, $kf, $kg) } && ($g.c, $g.kf, $g.kg) == ($c, $kf, $kg) {
+                    return grid_compute::<NQ, F, G, $c, $kf, $kg>(m, $g, w, r, out, y);
+                }
+            )*
+            unreachable!("Grid::from_model admits C ≤ 5, KF ≤ 3, KG ≤ 3 with C^KF = F, C^KG = G")
+        }};
     }
     match &sc.grid {
         Some(g) => grid_kernels!(g;
@@ -189,6 +193,12 @@ pub fn compute<const NQ: usize, const F: usize, const G: usize>(
             (5, 1, 1), (5, 2, 1), (5, 3, 1), (5, 1, 2), (5, 2, 2), (5, 3, 2), (5, 1, 3), (5, 2, 3), (5, 3, 3)),
         None => bank_compute(m, sc, w, r, out, y),
     }
+}
+
+/// Whether a grid of `c` centres per input, f over `kf` inputs and g over
+/// `kg`, has F and G basis functions.
+const fn sizes_match<const F: usize, const G: usize>(c: usize, kf: u32, kg: u32) -> bool {
+    c.pow(kf) == F && c.pow(kg) == G
 }
 
 /// The per-joint sums [`super::project_rates`] needs.
@@ -239,8 +249,8 @@ fn grid_compute<const NQ: usize, const F: usize, const G: usize, const C: usize,
     out: &mut Output<NQ>,
     y: &mut Weights<NQ, F, G>,
 ) -> StepStatus {
-    if const { C.pow(KF as u32) != F || C.pow(KG as u32) != G } {
-        unreachable!("Grid::from_model checks the sizes");
+    if const { !sizes_match::<F, G>(C, KF as u32, KG as u32) } {
+        unreachable!("only called for matching sizes");
     }
     // Factor values: exponents, one flat exponential loop, normalisation.
     let mut v = [[[0.0f64; C]; 2]; NQ];
@@ -372,6 +382,28 @@ impl<'m, const NQ: usize, const F: usize, const G: usize> FixedController<'m, NQ
             }
         }
         self.step_inline(q, qd, q_ref, qd_ref, qdd_ref, dt)
+    }
+
+    /// u and the projected weight rates at the current weights, into
+    /// `self.out` and `self.rates`, without moving the weights (for a loop
+    /// that integrates them itself). The first half of [`Self::step`].
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    pub fn compute(&mut self, q: &[f64; NQ], qd: &[f64; NQ], q_ref: &[f64; NQ], qd_ref: &[f64; NQ], qdd_ref: &[f64; NQ]) -> StepStatus {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if crate::cpu::has_avx2_fma() {
+                // SAFETY: the CPU has the features `compute_avx2` is compiled for.
+                return unsafe { self.compute_avx2(q, qd, q_ref, qd_ref, qdd_ref) };
+            }
+        }
+        compute(self.model, &mut self.scratch, &self.theta, q, qd, q_ref, qd_ref, qdd_ref, &mut self.out, &mut self.rates)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn compute_avx2(&mut self, q: &[f64; NQ], qd: &[f64; NQ], q_ref: &[f64; NQ], qd_ref: &[f64; NQ], qdd_ref: &[f64; NQ]) -> StepStatus {
+        compute(self.model, &mut self.scratch, &self.theta, q, qd, q_ref, qd_ref, qdd_ref, &mut self.out, &mut self.rates)
     }
 
     #[cfg(target_arch = "x86_64")]
