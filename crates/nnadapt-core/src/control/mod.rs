@@ -636,6 +636,26 @@ pub fn step(
     qdd_ref: &[f64],
     dt: f64,
 ) -> StepStatus {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if crate::cpu::has_avx2_fma() {
+            // SAFETY: the CPU has the features `step_avx2` is compiled for.
+            return unsafe { step_avx2(m, d, q, qd, q_ref, qd_ref, qdd_ref, dt) };
+        }
+    }
+    step_inline(m, d, q, qd, q_ref, qd_ref, qdd_ref, dt)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn step_avx2(m: &ControllerModel, d: &mut ControllerData, q: &[f64], qd: &[f64], q_ref: &[f64], qd_ref: &[f64], qdd_ref: &[f64], dt: f64) -> StepStatus {
+    step_inline(m, d, q, qd, q_ref, qd_ref, qdd_ref, dt)
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn step_inline(m: &ControllerModel, d: &mut ControllerData, q: &[f64], qd: &[f64], q_ref: &[f64], qd_ref: &[f64], qdd_ref: &[f64], dt: f64) -> StepStatus {
     let status = compute(m, &mut d.ws, &d.theta_f, &d.theta_g, q, qd, q_ref, qd_ref, qdd_ref, &mut d.out, &mut d.dtheta_f, &mut d.dtheta_g);
     if status == StepStatus::Ok {
         advance_weights(m, d, dt);
