@@ -1,0 +1,35 @@
+"""Regenerates tests/reference/nn_adaptive_golden.npz: the paper controller's
+trajectories on the six paper experiments (continuous loop) and on 3b with
+the sampled loop at 5 ms, every 100th control sample.
+
+Regression, not ground truth: it was made by the code of commit ea58493
+(before the Plant x Controller harness) and pins the harness's nn_adaptive to
+that behaviour (test_nn_adaptive_unchanged, tolerance 1e-9 rad).
+
+    .venv/bin/python tests/reference/make_nn_golden.py
+"""
+from pathlib import Path
+
+import numpy as np
+
+import nnadapt
+
+CASES = {i: [] for i in nnadapt.PAPER_IDS}
+CASES["3b_sampled"] = ['sim.loop="sampled"', "sim.control_period=0.005"]
+COLS = ["t", "q1", "q2", "qd1", "qd2", "u1", "u2"]
+EVERY = 100
+
+
+def main() -> None:
+    arrays = {}
+    for case, sets in CASES.items():
+        sc = nnadapt.load_scenario(case.split("_")[0], overrides=sets)
+        tr = nnadapt.simulate(sc).trace
+        arrays[case] = np.column_stack([tr[c] for c in COLS])[::EVERY]
+    out = Path(__file__).with_name("nn_adaptive_golden.npz")
+    np.savez_compressed(out, columns=np.array(COLS), **arrays)
+    print(f"wrote {out}: {', '.join(f'{k} {v.shape}' for k, v in arrays.items())}")
+
+
+if __name__ == "__main__":
+    main()
