@@ -1,7 +1,6 @@
 //! Error types. Configuration mistakes are caught once, at build time
-//! ([`ConfigError`]); a run that goes wrong stops with a [`SimError`] that
-//! says when and which signal; the real-time step only returns a
-//! [`StepStatus`] code and never formats strings.
+//! ([`ConfigError`]); the real-time step only returns a [`StepStatus`] code
+//! and never formats strings.
 
 use std::fmt;
 
@@ -62,28 +61,3 @@ impl StepStatus {
     }
 }
 
-/// A run that stopped: the simulated time, the signal at fault (`q2`, `u1`,
-/// `g_hat1`), and why.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SimError {
-    pub time: f64,
-    pub signal: String,
-    pub reason: String,
-}
-
-impl fmt::Display for SimError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "simulation stopped at t = {:.6} s: {} {}", self.time, self.signal, self.reason)
-    }
-}
-
-impl std::error::Error for SimError {}
-
-/// Either error, for functions that build and then run.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum Error {
-    #[error("{0}")]
-    Config(#[from] ConfigError),
-    #[error("{0}")]
-    Sim(#[from] SimError),
-}

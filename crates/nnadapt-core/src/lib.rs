@@ -5,16 +5,23 @@
 //! and the diagonal g_ii of M⁻¹, the control law divides by ĝ_ii, and
 //! Lyapunov-based update laws with projection keep the weights bounded.
 //!
-//! No Python, no I/O: plants, networks, the controller, the Lyapunov solver,
-//! integrators, scenarios, metrics and parallel batches.
+//! Models and algorithms only — plants ([`plant::Plant`]), RBF networks, the
+//! controllers ([`control::Controller`]: the paper's and four classic
+//! baselines), the Lyapunov solver. No I/O, no threads; serde derives only
+//! with the optional `serde` feature (which `nnadapt-sim` turns on). The
+//! closed loop, scenarios, metrics and batches are in `nnadapt-sim`.
 //!
 //! ```
-//! use nnadapt_core::scenario::Scenario;
-//! let sc = Scenario::from_toml("[sim]\nhorizon = 1.0\n[initial]\nq = [0.5, -0.5]\nqd = [2.0, 1.0]", &[], "demo").unwrap();
-//! let exp = sc.build().unwrap();
-//! let res = nnadapt_core::sim::run(&exp, false).unwrap();
-//! assert!(res.metrics.bounds_held);
-//! assert_eq!(res.metrics.rms_e.len(), 2);
+//! use nnadapt_core::control::{step, Controller, ComputedTorque, ComputedTorqueConfig, RefSample};
+//! use nnadapt_core::plant::TwoLinkArm;
+//! let arm = TwoLinkArm::default();
+//! let ctl = ComputedTorque::build(2, &ComputedTorqueConfig::default(), &arm).unwrap();
+//! let mut data = ctl.make_data();
+//! let (q, qd, zero) = ([0.1, -0.2], [0.0, 0.0], [0.0, 0.0]);
+//! let mut tau = [0.0; 2];
+//! let r = RefSample { q: &zero, qd: &zero, qdd: &zero };
+//! let status = step(&ctl, &mut data, 0.0, &q, &qd, r, &mut [], &mut [], 1e-3, &mut tau);
+//! assert!(status.is_ok() && tau.iter().all(|u| u.is_finite()));
 //! ```
 //!
 //! ## Paper ↔ code glossary
@@ -30,7 +37,6 @@
 //! | K_i ; P_i, Q_i | `gains` ; `p_lyap`, `q_lyap` | \[2\], 2 × 2 per joint |
 //! | u | `tau` | (nq) |
 
-pub mod batch;
 pub mod control;
 pub mod cpu;
 pub mod error;
@@ -40,7 +46,7 @@ pub mod lyap;
 pub mod nn;
 pub mod plant;
 pub mod reference;
-pub mod scenario;
-pub mod sim;
+#[cfg(feature = "serde")]
+pub mod tagged;
 
-pub use error::{ConfigError, Error, SimError, StepStatus};
+pub use error::{ConfigError, StepStatus};

@@ -4,9 +4,8 @@
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
 
-use nnadapt_core::scenario::{self, Scenario};
-use nnadapt_core::sim::{self, RunResult};
-use nnadapt_core::{ConfigError, SimError};
+use nnadapt_sim::scenario;
+use nnadapt_sim::{ConfigError, RunResult, Scenario, SimError};
 
 mod exc {
     pyo3::import_exception!(nnadapt.exceptions, ScenarioError);
@@ -76,7 +75,18 @@ impl PyScenario {
 
     /// The resolved scenario as JSON.
     fn resolved_json(&self) -> String {
-        self.inner.resolved().to_json()
+        self.inner.resolve().to_json()
+    }
+
+    /// The scenario as given (defaults not filled in) as JSON.
+    fn to_json(&self) -> String {
+        self.inner.to_json()
+    }
+
+    /// The controller's kind (`nn_adaptive`, `pd`, ...).
+    #[getter]
+    fn controller_kind(&self) -> &'static str {
+        self.inner.controller.tag()
     }
 
     /// Checks every invariant (raises ConfigError); runs nothing.
@@ -92,7 +102,7 @@ impl PyScenario {
 type PyRun<'py> = (String, Option<Bound<'py, PyAny>>, Vec<String>);
 
 fn to_py<'py>(py: Python<'py>, r: RunResult) -> PyResult<PyRun<'py>> {
-    let metrics = serde_json_string(&r.metrics);
+    let metrics = r.metrics.to_json();
     match r.trace {
         Some(tr) => {
             let (nrow, ncol) = (tr.nrow(), tr.ncol());
@@ -103,17 +113,13 @@ fn to_py<'py>(py: Python<'py>, r: RunResult) -> PyResult<PyRun<'py>> {
     }
 }
 
-fn serde_json_string(m: &sim::Metrics) -> String {
-    nnadapt_core::sim::metrics_json(m)
-}
-
 /// Builds and runs one scenario with the GIL released.
 /// Returns (metrics as JSON, trace array (nrow × ncol) or None, column names).
 #[pyfunction]
 #[pyo3(signature = (sc, trace = true))]
 fn simulate<'py>(py: Python<'py>, sc: &PyScenario, trace: bool) -> PyResult<PyRun<'py>> {
     let exp = sc.inner.build().map_err(config_err)?;
-    let res = py.detach(|| sim::run(&exp, trace)).map_err(|e| sim_err(e, None))?;
+    let res = py.detach(|| nnadapt_sim::run(&exp, trace)).map_err(|e| sim_err(e, None))?;
     to_py(py, res)
 }
 
@@ -132,7 +138,7 @@ fn simulate_many<'py>(
     for (i, s) in scenarios.iter().enumerate() {
         exps.push(s.inner.build().map_err(|e| config_err(ConfigError::new(e.path, format!("{} (scenario {i}, {:?})", e.message, s.inner.name))))?);
     }
-    let results = py.detach(|| nnadapt_core::batch::run_many_with_threads(&exps, trace, threads)).map_err(|e| PyConfigError::new_err((e.clone(), "threads".to_string(), e)))?;
+    let results = py.detach(|| nnadapt_sim::batch::run_many_with_threads(&exps, trace, threads)).map_err(|e| PyConfigError::new_err((e.clone(), "threads".to_string(), e)))?;
     let mut out = Vec::with_capacity(results.len());
     for (i, r) in results.into_iter().enumerate() {
         match r {

@@ -179,26 +179,6 @@ impl RbfBank {
         self.nvalues
     }
 
-    /// Number of 1-D factors (distinct (input, axis) pairs).
-    pub(crate) fn n_factors(&self) -> usize {
-        self.factors.len()
-    }
-
-    /// Factor k: its index into x, its centres and 1/(2σ²).
-    pub(crate) fn factor(&self, k: usize) -> (usize, &[f64], f64) {
-        let f = &self.factors[k];
-        (f.input, &f.centres, f.inv_two_var)
-    }
-
-    /// The factors of network k, first input first.
-    pub(crate) fn net_factors(&self, k: usize) -> &[usize] {
-        &self.nets[k].factors
-    }
-
-    pub(crate) fn normalized(&self) -> bool {
-        self.normalized
-    }
-
     /// Evaluates every factor at x. Call once per x, before [`Self::eval_net`].
     /// For a normalised bank each factor is divided by its sum: the sum over a
     /// tensor grid is the product of the per-factor sums, so the products
@@ -206,17 +186,6 @@ impl RbfBank {
     #[inline]
     pub fn eval_factors(&self, x: &[f64], ws: &mut RbfWorkspace) {
         self.eval_factors_with(x, ws, fastexp::exp_in_place);
-    }
-
-    /// [`Self::eval_factors`] with the scalar exp inlined, for callers compiled
-    /// for a wider instruction set (the fixed-size path); the same values.
-    #[inline(always)]
-    pub(crate) fn eval_factors_inline(&self, x: &[f64], ws: &mut RbfWorkspace) {
-        self.eval_factors_with(x, ws, |v| {
-            for z in v.iter_mut() {
-                *z = fastexp::exp(*z);
-            }
-        });
     }
 
     #[inline(always)]

@@ -4,23 +4,45 @@
 use crate::error::ConfigError;
 
 /// One unmodelled torque term, added on the left of eq. (1)
-/// (it opposes the actuator torque when positive).
+/// (it opposes the actuator torque when positive). Scenario: `[[uncertainty]]`, tagged by `kind`.
 #[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Deserialize), serde(rename = "kind", rename_all = "snake_case"))]
 pub enum Term {
     /// τ_i = coeff_i · q̇_i (viscous friction, part of τ_c) \[N·m·s/rad\].
-    Viscous { coeff: Vec<f64> },
+    Viscous(Coeffs),
     /// τ_i = coeff_i · sign(q̇_i), sign(0) = 0 (Coulomb friction, part of τ_d) \[N·m\].
-    Coulomb { coeff: Vec<f64> },
+    Coulomb(Coeffs),
     /// τ_i = amplitude_i · sin(frequency_i · q_i) (the paper's sin terms in τ_c).
-    PositionSine { amplitude: Vec<f64>, frequency: Vec<f64> },
+    PositionSine(PositionSine),
     /// τ_i = constant_i + amplitude_i · sin(frequency_i · t + phase_i), a
-    /// bounded external disturbance (part of τ_d). Missing vectors are zero.
-    Disturbance {
-        constant: Vec<f64>,
-        amplitude: Vec<f64>,
-        frequency: Vec<f64>,
-        phase: Vec<f64>,
-    },
+    /// bounded external disturbance (part of τ_d). Vectors left out are zero.
+    Disturbance(Disturbance),
+}
+
+#[cfg(feature = "serde")]
+crate::serialize_tagged!(Term, kind, { Viscous => "viscous", Coulomb => "coulomb", PositionSine => "position_sine", Disturbance => "disturbance" });
+
+/// One coefficient per joint.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(deny_unknown_fields))]
+pub struct Coeffs {
+    pub coeff: Vec<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(deny_unknown_fields))]
+pub struct PositionSine {
+    pub amplitude: Vec<f64>,
+    pub frequency: Vec<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(default, deny_unknown_fields))]
+pub struct Disturbance {
+    pub constant: Vec<f64>,
+    pub amplitude: Vec<f64>,
+    pub frequency: Vec<f64>,
+    pub phase: Vec<f64>,
 }
 
 #[inline]
@@ -63,15 +85,13 @@ impl Term {
             Ok(())
         };
         match self {
-            Term::Viscous { coeff } | Term::Coulomb { coeff } => check("coeff", coeff),
-            Term::PositionSine { amplitude, frequency } => {
-                check("amplitude", amplitude)?;
-                check("frequency", frequency)
+            Term::Viscous(c) | Term::Coulomb(c) => check("coeff", &c.coeff),
+            Term::PositionSine(p) => {
+                check("amplitude", &p.amplitude)?;
+                check("frequency", &p.frequency)
             }
-            Term::Disturbance { constant, amplitude, frequency, phase } => {
-                for (name, v) in
-                    [("constant", constant), ("amplitude", amplitude), ("frequency", frequency), ("phase", phase)]
-                {
+            Term::Disturbance(d) => {
+                for (name, v) in [("constant", &mut d.constant), ("amplitude", &mut d.amplitude), ("frequency", &mut d.frequency), ("phase", &mut d.phase)] {
                     if v.is_empty() {
                         v.resize(nq, 0.0);
                     }
@@ -86,20 +106,20 @@ impl Term {
     #[inline(always)]
     pub fn add_into(&self, t: f64, q: &[f64], qd: &[f64], out: &mut [f64]) {
         match self {
-            Term::Viscous { coeff } => {
+            Term::Viscous(Coeffs { coeff }) => {
                 for i in 0..out.len() {
                     out[i] += coeff[i] * qd[i];
                 }
             }
-            Term::Coulomb { coeff } => {
+            Term::Coulomb(Coeffs { coeff }) => {
                 for i in 0..out.len() {
                     out[i] += coeff[i] * sign0(qd[i]);
                 }
             }
-            Term::PositionSine { amplitude, frequency } => {
+            Term::PositionSine(PositionSine { amplitude, frequency }) => {
                 sines(out.len(), |i| frequency[i] * q[i], |i, s| out[i] += amplitude[i] * s);
             }
-            Term::Disturbance { constant, amplitude, frequency, phase } => {
+            Term::Disturbance(Disturbance { constant, amplitude, frequency, phase }) => {
                 sines(out.len(), |i| frequency[i] * t + phase[i], |i, s| out[i] += constant[i] + amplitude[i] * s);
             }
         }

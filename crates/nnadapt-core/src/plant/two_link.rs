@@ -1,10 +1,12 @@
 //! The paper's two-link arm (SPEC §1.1): absolute joint angles measured from
 //! the upward vertical, point masses m1, m2 at the ends of massless links.
 
+use super::{Plant, Term};
 use crate::error::ConfigError;
 
 /// Parameters of the two-link arm. Defaults are the paper's Sec. 5 values.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(default, deny_unknown_fields))]
 pub struct TwoLinkArm {
     /// Length of link 1 \[m\].
     pub l1: f64,
@@ -25,9 +27,6 @@ impl Default for TwoLinkArm {
 }
 
 impl TwoLinkArm {
-    /// The parameters a timed event may change.
-    pub const PARAMS: [&'static str; 5] = ["l1", "l2", "m1", "m2", "gravity"];
-
     pub fn validate(&self) -> Result<(), ConfigError> {
         for (name, v) in [("l1", self.l1), ("l2", self.l2), ("m1", self.m1), ("m2", self.m2)] {
             check_param(name, v)?;
@@ -38,22 +37,18 @@ impl TwoLinkArm {
         Ok(())
     }
 
-    pub fn set_param(&mut self, name: &str, value: f64) -> Result<(), ConfigError> {
-        let slot = match name {
-            "l1" => &mut self.l1,
-            "l2" => &mut self.l2,
-            "m1" => &mut self.m1,
-            "m2" => &mut self.m2,
-            "gravity" => &mut self.gravity,
-            _ => {
-                return Err(ConfigError::new(
-                    "param",
-                    format!("unknown two_link parameter {name:?}, expected one of {:?}", Self::PARAMS),
-                ))
-            }
-        };
-        *slot = value;
-        self.validate()
+    /// A copy with parameter `p` set to `value`, checked.
+    pub fn with_param(&self, p: TwoLinkParam, value: f64) -> Result<Self, ConfigError> {
+        let mut a = *self;
+        *match p {
+            TwoLinkParam::L1 => &mut a.l1,
+            TwoLinkParam::L2 => &mut a.l2,
+            TwoLinkParam::M1 => &mut a.m1,
+            TwoLinkParam::M2 => &mut a.m2,
+            TwoLinkParam::Gravity => &mut a.gravity,
+        } = value;
+        a.validate()?;
+        Ok(a)
     }
 
     /// (2 × 2, row-major) inertia M(q).
@@ -107,4 +102,119 @@ fn check_param(name: &str, v: f64) -> Result<(), ConfigError> {
         return Err(ConfigError::new(name, format!("expected a finite value > 0, got {v}")));
     }
     Ok(())
+}
+
+/// A parameter of the two-link arm that a timed event may change.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(rename_all = "snake_case"))]
+pub enum TwoLinkParam {
+    L1,
+    L2,
+    M1,
+    /// The payload at the end of link 2 (3c: 1 → 3 kg).
+    M2,
+    Gravity,
+}
+
+/// The complete plant of eq. (1) for the two-link arm: the arm at t = 0 plus
+/// the unmodelled terms.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TwoLinkPlant {
+    pub arm: TwoLinkArm,
+    pub terms: Vec<Term>,
+}
+
+/// What a two-link simulation changes: the current parameters (events) and
+/// the buffers of forward dynamics (fixed-size storage).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TwoLinkData {
+    /// The arm's current parameters; written by [`Plant::set_param`].
+    pub arm: TwoLinkArm,
+    /// (2 × 2) M(q); written by `forward_dynamics`.
+    pub m: [f64; 4],
+    /// (2) c + g + τ_c + τ_d; written by `forward_dynamics`.
+    pub rhs: [f64; 2],
+}
+
+impl TwoLinkPlant {
+    /// Checks the arm and each term (lengths, finiteness).
+    pub fn build(arm: TwoLinkArm, mut terms: Vec<Term>) -> Result<Self, ConfigError> {
+        arm.validate()?;
+        for (k, t) in terms.iter_mut().enumerate() {
+            t.validate(2).map_err(|e| e.within(&format!("terms[{k}]")))?;
+        }
+        Ok(Self { arm, terms })
+    }
+}
+
+impl Plant for TwoLinkPlant {
+    type Data = TwoLinkData;
+    type Param = TwoLinkParam;
+
+    fn nq(&self) -> usize {
+        2
+    }
+
+    fn make_data(&self) -> TwoLinkData {
+        TwoLinkData { arm: self.arm, m: [0.0; 4], rhs: [0.0; 2] }
+    }
+
+    fn set_param(&self, d: &mut TwoLinkData, p: TwoLinkParam, value: f64) -> Result<(), ConfigError> {
+        d.arm = d.arm.with_param(p, value)?;
+        Ok(())
+    }
+
+    fn mass_matrix(&self, d: &mut TwoLinkData, q: &[f64], m: &mut [f64]) {
+        d.arm.mass_matrix(q, m);
+    }
+
+    fn bias(&self, d: &mut TwoLinkData, q: &[f64], qd: &[f64], out: &mut [f64]) {
+        d.arm.bias(q, qd, out);
+    }
+
+    fn gravity(&self, d: &mut TwoLinkData, q: &[f64], out: &mut [f64]) {
+        d.arm.gravity_torques(q, out);
+    }
+
+    #[inline(always)]
+    fn forward_dynamics(&self, d: &mut TwoLinkData, t: f64, q: &[f64], qd: &[f64], u: &[f64], qdd: &mut [f64]) -> bool {
+        d.arm.mass_and_bias(q, qd, &mut d.m, &mut d.rhs);
+        for term in &self.terms {
+            term.add_into(t, q, qd, &mut d.rhs);
+        }
+        for i in 0..2 {
+            qdd[i] = u[i] - d.rhs[i];
+        }
+        super::cholesky_solve_in_place(&mut d.m, 2, qdd)
+    }
+
+    fn energy(&self, d: &mut TwoLinkData, q: &[f64], qd: &[f64]) -> f64 {
+        let mut m = [0.0; 4];
+        d.arm.mass_matrix(q, &mut m);
+        let t = 0.5 * (qd[0] * (m[0] * qd[0] + m[1] * qd[1]) + qd[1] * (m[2] * qd[0] + m[3] * qd[1]));
+        t + d.arm.potential_energy(q)
+    }
+}
+
+impl TwoLinkArm {
+    /// The arm's base parameters for a linear parametrisation (Slotine–Li), in this order:
+    /// p = [(m1+m2) l1², m2 l1 l2, m2 l2², (m1+m2) g l1, m2 g l2].
+    pub fn base_params(&self) -> [f64; 5] {
+        let (l1, l2, m1, m2, g) = (self.l1, self.l2, self.m1, self.m2, self.gravity);
+        [(m1 + m2) * l1 * l1, m2 * l1 * l2, m2 * l2 * l2, (m1 + m2) * g * l1, m2 * g * l2]
+    }
+
+    /// The regressor Y (2 × 5, row-major) with Y(q, q̇, v, a) p = M(q) a + C(q, q̇) v + g(q),
+    /// for p = [`Self::base_params`] and the Coriolis matrix
+    /// C = m2 l1 l2 sin δ · [[0, q̇2], [−q̇1, 0]] (δ = q1 − q2), for which
+    /// C q̇ = c(q, q̇) and Ṁ − 2C is skew-symmetric.
+    #[inline]
+    pub fn regressor(q: &[f64], qd: &[f64], v: &[f64], a: &[f64], y: &mut [f64; 10]) {
+        let (sd, cd) = (q[0] - q[1]).sin_cos();
+        let (s1, s2) = (q[0].sin(), q[1].sin());
+        *y = [
+            a[0], cd * a[1] + sd * qd[1] * v[1], 0.0, -s1, 0.0, //
+            0.0, cd * a[0] - sd * qd[0] * v[0], a[1], 0.0, -s2,
+        ];
+    }
 }

@@ -3,8 +3,9 @@
 
 use rayon::prelude::*;
 
+use crate::closed_loop::{run, RunResult};
 use crate::error::SimError;
-use crate::sim::{run, Experiment, RunResult};
+use crate::experiment::Experiment;
 
 /// Runs every experiment on the global rayon pool; one result per experiment, in order.
 pub fn run_many(exps: &[Experiment], record_trace: bool) -> Vec<Result<RunResult, SimError>> {
@@ -12,11 +13,7 @@ pub fn run_many(exps: &[Experiment], record_trace: bool) -> Vec<Result<RunResult
 }
 
 /// As [`run_many`], on a pool of `threads` workers (all cores when `None`).
-pub fn run_many_with_threads(
-    exps: &[Experiment],
-    record_trace: bool,
-    threads: Option<usize>,
-) -> Result<Vec<Result<RunResult, SimError>>, String> {
+pub fn run_many_with_threads(exps: &[Experiment], record_trace: bool, threads: Option<usize>) -> Result<Vec<Result<RunResult, SimError>>, String> {
     match threads {
         None => Ok(run_many(exps, record_trace)),
         Some(0) => Err("threads: expected an integer >= 1, got 0".to_string()),

@@ -1,5 +1,7 @@
 //! The recorded time series of a run: one row per recorded control sample.
 
+use nnadapt_core::control::Observable;
+
 /// Row-major table with named columns (see [`Trace::columns_for`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Trace {
@@ -10,19 +12,24 @@ pub struct Trace {
 
 impl Trace {
     /// Column names for `nq` joints: t, q1.., qd1.., q_ref1.., qd_ref1.., u1..,
-    /// f_hat1.., g_hat1.., theta_f_norm1.., theta_g_norm1.., theta_g_min1..
-    pub fn columns_for(nq: usize) -> Vec<String> {
+    /// then the controller's observables (`name1..` or `name` for a scalar).
+    pub fn columns_for(nq: usize, observables: &[Observable]) -> Vec<String> {
         let mut c = vec!["t".to_string()];
-        for group in ["q", "qd", "q_ref", "qd_ref", "u", "f_hat", "g_hat", "theta_f_norm", "theta_g_norm", "theta_g_min"] {
+        for group in ["q", "qd", "q_ref", "qd_ref", "u"] {
             for i in 1..=nq {
                 c.push(format!("{group}{i}"));
+            }
+        }
+        for o in observables {
+            match o.len(nq) {
+                1 => c.push(o.name.to_string()),
+                n => c.extend((1..=n).map(|i| format!("{}{i}", o.name))),
             }
         }
         c
     }
 
-    pub fn new(nq: usize, capacity_rows: usize) -> Self {
-        let columns = Self::columns_for(nq);
+    pub fn new(columns: Vec<String>, capacity_rows: usize) -> Self {
         let data = Vec::with_capacity(capacity_rows * columns.len());
         Self { columns, data }
     }

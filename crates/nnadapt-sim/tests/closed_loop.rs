@@ -1,8 +1,8 @@
 //! Closed-loop properties: sampled-data → continuous convergence, the sign
 //! of the adaptation laws, events, and how a failing run stops.
 
-use nnadapt_core::scenario::Scenario;
-use nnadapt_core::sim::{run, Trace};
+use nnadapt_sim::Scenario;
+use nnadapt_sim::{run, Trace};
 
 fn paper(id: &str, sets: &[&str]) -> Scenario {
     let text = std::fs::read_to_string(format!("{}/../../scenarios/paper/{id}.toml", env!("CARGO_MANIFEST_DIR"))).unwrap();

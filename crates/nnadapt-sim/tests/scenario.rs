@@ -1,6 +1,21 @@
 //! Scenario parsing and validation errors: the literal messages users see.
 
-use nnadapt_core::scenario::Scenario;
+use nnadapt_sim::scenario::{ControllerConfig, NnAdaptiveConfig};
+use nnadapt_sim::{AnyController, Experiment, Scenario};
+
+fn nn(sc: &Scenario) -> &NnAdaptiveConfig {
+    match &sc.controller {
+        ControllerConfig::NnAdaptive(c) => c,
+        other => panic!("not the paper's controller: {}", other.tag()),
+    }
+}
+
+fn bank_sizes(exp: &Experiment) -> (usize, usize) {
+    match &exp.controller {
+        AnyController::NnAdaptive(c) => (c.bank().size(0), c.bank().size(1)),
+        _ => panic!("not the paper's controller"),
+    }
+}
 
 fn parse_err(text: &str) -> String {
     Scenario::from_toml(text, &[], "t").unwrap_err().to_string()
@@ -16,7 +31,26 @@ fn schema_errors_name_the_key() {
         parse_err("[sim]\nhorzon = 3.0"),
         "sim.horzon: unknown key `horzon`; did you mean `horizon`? (valid keys: horizon, dt, loop, control_period, trace_every, metrics_window)"
     );
-    assert_eq!(parse_err("[sim]\nhorizon = \"long\""), "sim.horizon: expected a number, got string \"long\"");
+    assert_eq!(parse_err("[sim]\nhorizon = \"long\""), "sim.horizon: expected a number, got \"long\"");
+    assert_eq!(parse_err("[sim]\ntrace_every = -2"), "sim.trace_every: expected a whole number >= 0, got -2");
+    assert_eq!(parse_err("[controller]\ngains = [[1.0, 2.0, 3.0], [1.0, 2.0]]"), "controller.gains[0]: expected a list of 2 entries, got 3");
+    assert_eq!(
+        parse_err("[controller]\nkind = \"pid\""),
+        "controller.kind: unknown value \"pid\"; did you mean `pd`?, expected one of: nn_adaptive, pd, computed_torque, slotine_li, lewis_nn"
+    );
+    assert_eq!(
+        parse_err("[controller]\nkind = \"pd\"\ngamma_f = 0.1"),
+        "controller.gamma_f: unknown key `gamma_f` for kind = \"pd\" (valid keys: gains, gravity_compensation, model)"
+    );
+    assert_eq!(
+        parse_err("[controller]\nkind = \"computed_torque\"\n[controller.model]\nm3 = 1.0"),
+        "controller.model.m3: unknown key `m3`; did you mean `m1`? (valid keys: l1, l2, m1, m2, gravity)"
+    );
+    assert_eq!(
+        parse_err("[[events]]\nt = 1.0\nparam = \"m3\"\nvalue = 2.0"),
+        "events[0].param: unknown value \"m3\"; did you mean `m1`?, expected one of: l1, l2, m1, m2, gravity"
+    );
+    assert_eq!(parse_err("[plant]\nmodel = \"three_link\""), "plant.model: unknown value \"three_link\"; did you mean `two_link`?, expected one of: two_link");
     assert_eq!(parse_err("[sim\n"), "TOML syntax error at line 1, column 5: unclosed table, expected `]`");
     assert_eq!(parse_err("  \n"), "the scenario is empty (expected TOML tables such as [plant], [controller], [sim])");
     assert_eq!(
@@ -43,10 +77,22 @@ fn invariants_are_checked_at_build() {
     );
     assert_eq!(build_err("[sim]\ndt = inf"), "sim.dt: expected a finite value > 0, got inf");
     assert_eq!(
-        build_err("[reference]\nkind = \"constant\"\namplitude = [[1.0], [1.0]]"),
-        "reference.amplitude: only used with kind = \"sines\""
+        parse_err("[reference]\nkind = \"constant\"\namplitude = [[1.0], [1.0]]"),
+        "reference.amplitude: unknown key `amplitude` for kind = \"constant\" (valid keys: value)"
     );
-    assert_eq!(build_err("[reference]\nkind = \"sines\""), "reference.amplitude: required for kind = \"sines\"");
+    assert_eq!(parse_err("[reference]\nkind = \"sines\""), "reference.amplitude: required for kind = \"sines\"");
+    assert_eq!(
+        build_err("[controller]\nkind = \"slotine_li\"\ngamma = [1.0, 2.0]"),
+        "controller.gamma: expected 5 entries, got 2"
+    );
+    assert_eq!(
+        build_err("[controller]\nkind = \"pd\"\ngains = [[16.0, 8.0], [-1.0, 8.0]]"),
+        "controller.gains[1]: expected finite gains >= 0, got [-1, 8]"
+    );
+    assert_eq!(
+        build_err("[controller]\nkind = \"computed_torque\"\n[controller.model]\nm2 = -1.0"),
+        "controller.model.m2: expected a finite value > 0, got -1"
+    );
     assert_eq!(
         build_err("[sim]\nloop = \"sampled\"\ncontrol_period = 0.0025"),
         "sim.control_period: expected a whole multiple of sim.dt = 0.001, got 0.0025"
@@ -58,12 +104,15 @@ fn overrides_reach_every_level() {
     let sc = Scenario::from_toml("", &["controller.gamma_f=0.5".into(), "sim.loop=sampled".into()], "t");
     assert!(sc.is_err(), "an empty text stays an error");
     let sc = Scenario::from_toml("[sim]\nhorizon = 1.0", &["controller.gamma_f=0.5".into(), "sim.loop=sampled".into()], "t").unwrap();
-    assert_eq!(sc.controller.gamma_f, 0.5);
-    assert_eq!(sc.sim.loop_kind, nnadapt_core::scenario::LoopConfig::Sampled);
+    assert_eq!(nn(&sc).gamma_f, 0.5);
+    assert_eq!(sc.sim.loop_kind, nnadapt_sim::scenario::LoopConfig::Sampled);
     let e = Scenario::from_toml("[sim]\nhorizon = 1.0", &["sim.horizon.x=1".into()], "t").unwrap_err();
     assert_eq!(e.to_string(), "--set sim.horizon.x=1: `sim.horizon` is a float, not a table");
     let sc = sc.with_overrides(&["controller.rbf.position.centres=5".into()]).unwrap();
-    assert_eq!(sc.controller.rbf.position.centres, Some(5));
+    assert_eq!(nn(&sc).rbf.position.centres, Some(5));
+    // A whole table replaced: another controller kind with its defaults.
+    let pd = sc.with_overrides(&["controller={kind = \"pd\", gravity_compensation = true}".into()]).unwrap();
+    assert!(matches!(&pd.controller, ControllerConfig::Pd(c) if c.gravity_compensation));
 }
 
 /// An axis table that names only some keys takes the others from its kind's
@@ -73,8 +122,8 @@ fn partial_rbf_axes_take_defaults() {
     use std::f64::consts::PI;
     let text = "[controller.rbf.velocity]\ncentres = 4\n[controller.rbf.inputs.qd2]\nmax = 8.0\n";
     let sc = Scenario::from_toml(text, &["controller.rbf.position.width=1.5".into()], "t").unwrap();
-    let resolved = sc.resolved();
-    let r = &resolved.controller.rbf;
+    let resolved = sc.resolve();
+    let r = &nn(resolved.scenario()).rbf;
     assert_eq!((r.velocity.min, r.velocity.max, r.velocity.centres), (Some(-2.0 * PI), Some(2.0 * PI), Some(4)));
     assert_eq!(r.velocity.width, Some(PI), "the default width is the spacing 4π/4");
     assert_eq!((r.position.min, r.position.centres, r.position.width), (Some(-PI), Some(3), Some(1.5)));
@@ -82,15 +131,25 @@ fn partial_rbf_axes_take_defaults() {
     assert_eq!((qd2.min, qd2.max, qd2.centres), (Some(-2.0 * PI), Some(8.0), Some(4)));
     assert_eq!(qd2.width, Some((8.0 + 2.0 * PI) / 4.0));
     let exp = sc.build().unwrap();
-    assert_eq!((exp.controller.bank().size(0), exp.controller.bank().size(1)), (36, 36));
+    assert_eq!(bank_sizes(&exp), (36, 36));
 }
 
+/// `show` output parses back to the same resolved scenario, for every controller kind.
 #[test]
 fn resolved_toml_round_trips() {
     let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper/3c.toml")).unwrap();
-    let sc = Scenario::from_toml(&text, &[], "3c").unwrap();
-    let again = Scenario::from_toml(&sc.to_toml(), &[], "x").unwrap();
-    assert_eq!(again, sc.resolved());
+    for kind in ControllerConfig::KINDS {
+        let sets = if kind == "nn_adaptive" { vec![] } else { vec![format!("controller={{kind = \"{kind}\"}}")] };
+        let sc = Scenario::from_toml(&text, &sets, "3c").unwrap();
+        assert_eq!(sc.controller.tag(), kind);
+        let shown = sc.to_toml();
+        assert!(shown.contains(&format!("kind = \"{kind}\"")), "{shown}");
+        let again = Scenario::from_toml(&shown, &[], "x").unwrap();
+        assert_eq!(&again, sc.resolve().scenario(), "{kind}");
+        // Each kind builds with its defaults and the JSON form (the Python dicts) reads back too.
+        sc.build().unwrap();
+        assert_eq!(&nnadapt_sim::scenario::from_json_str(&sc.to_json()).unwrap(), &sc, "{kind}");
+    }
 }
 
 /// Per-input RBF axes override the position/velocity defaults, and are checked.
@@ -99,7 +158,7 @@ fn per_input_rbf_axes() {
     let sc = Scenario::from_toml("[controller.rbf.inputs.qd1]\nmin = -10.0\nmax = 10.0\ncentres = 5\n", &[], "t").unwrap();
     let exp = sc.build().unwrap();
     // f_1 reads (q1, q2, qd1): 3 · 3 · 5 basis functions; f_2 keeps 27.
-    assert_eq!((exp.controller.bank().size(0), exp.controller.bank().size(1)), (45, 27));
+    assert_eq!(bank_sizes(&exp), (45, 27));
     assert!(sc.to_toml().contains("[controller.rbf.inputs.qd1]"));
     assert_eq!(
         build_err("[controller.rbf.inputs.qd9]\nmin = -1.0\nmax = 1.0\ncentres = 3"),

@@ -1,0 +1,79 @@
+//! Computed torque (inverse dynamics) control with the nominal model:
+//! u = M̂(q)(q̈_r + K_d ė + K_p e) + ĉ(q, q̇) + ĝ(q), e = q_r − q.
+//!
+//! With the exact model on the nominal plant the error obeys
+//! ë + K_d ė + K_p e = 0 per joint (a linear, decoupled closed loop).
+
+use super::{check_gains, inputs_finite, nominal::NominalModel, torque_status, Controller, RefSample};
+use crate::error::{ConfigError, StepStatus};
+use crate::plant::TwoLinkArm;
+
+/// `[controller]` with `kind = "computed_torque"`.
+#[derive(Debug, Clone, PartialEq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(default, deny_unknown_fields))]
+pub struct ComputedTorqueConfig {
+    /// K_i = [k_p, k_d] per joint; [16, 8] each by default.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub gains: Option<Vec<[f64; 2]>>,
+    pub model: NominalModel,
+}
+
+impl ComputedTorqueConfig {
+    pub fn resolve(&mut self, nq: usize, plant: &TwoLinkArm) {
+        self.gains.get_or_insert_with(|| vec![[16.0, 8.0]; nq]);
+        self.model.resolve(plant);
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct ComputedTorque {
+    gains: Vec<[f64; 2]>,
+    model: TwoLinkArm,
+}
+
+/// M̂ (2 × 2) and ĉ + ĝ (2) of the last `compute`.
+#[derive(Debug, Clone, Default)]
+pub struct ComputedTorqueData {
+    pub m: [f64; 4],
+    pub bias: [f64; 2],
+}
+
+impl ComputedTorque {
+    pub fn build(nq: usize, c: &ComputedTorqueConfig, plant: &TwoLinkArm) -> Result<Self, ConfigError> {
+        let mut c = c.clone();
+        c.resolve(nq, plant);
+        let gains = c.gains.unwrap_or_default();
+        check_gains("gains", &gains, nq)?;
+        Ok(Self { gains, model: c.model.arm(plant)? })
+    }
+}
+
+impl Controller for ComputedTorque {
+    type Data = ComputedTorqueData;
+
+    fn nq(&self) -> usize {
+        2
+    }
+    fn state_len(&self) -> usize {
+        0
+    }
+    fn make_data(&self) -> ComputedTorqueData {
+        ComputedTorqueData::default()
+    }
+    fn initial_state(&self, _state: &mut [f64]) {}
+
+    #[inline(always)]
+    fn compute(&self, d: &mut ComputedTorqueData, _t: f64, q: &[f64], qd: &[f64], r: RefSample<'_>, _state: &[f64], u: &mut [f64], _rate: &mut [f64]) -> StepStatus {
+        if !inputs_finite(q, qd, r) {
+            return StepStatus::NonFiniteInput;
+        }
+        self.model.mass_and_bias(q, qd, &mut d.m, &mut d.bias);
+        let mut a = [0.0; 2];
+        for (i, [kp, kd]) in self.gains.iter().enumerate() {
+            a[i] = r.qdd[i] + kd * (r.qd[i] - qd[i]) + kp * (r.q[i] - q[i]);
+        }
+        u[0] = d.m[0] * a[0] + d.m[1] * a[1] + d.bias[0];
+        u[1] = d.m[2] * a[0] + d.m[3] * a[1] + d.bias[1];
+        torque_status(u)
+    }
+}

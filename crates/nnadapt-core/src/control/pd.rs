@@ -1,0 +1,78 @@
+//! PD control with optional gravity compensation:
+//! u = K_p e + K_d ė (+ ĝ(q) from the nominal model), e = q_r − q.
+//!
+//! On a regulation task without compensation the arm settles where
+//! K_p (q_r − q*) = g(q*) (the torque balances gravity); with exact
+//! compensation at q* = q_r.
+
+use super::{check_gains, inputs_finite, nominal::NominalModel, torque_status, Controller, RefSample};
+use crate::error::{ConfigError, StepStatus};
+use crate::plant::TwoLinkArm;
+
+/// `[controller]` with `kind = "pd"`.
+#[derive(Debug, Clone, PartialEq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(default, deny_unknown_fields))]
+pub struct PdConfig {
+    /// K_i = [k_p, k_d] per joint; [16, 8] each by default (the paper's K).
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub gains: Option<Vec<[f64; 2]>>,
+    /// Add ĝ(q) of the nominal model.
+    pub gravity_compensation: bool,
+    /// The nominal arm (used only with gravity compensation).
+    pub model: NominalModel,
+}
+
+impl PdConfig {
+    pub fn resolve(&mut self, nq: usize, plant: &TwoLinkArm) {
+        self.gains.get_or_insert_with(|| vec![[16.0, 8.0]; nq]);
+        self.model.resolve(plant);
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct Pd {
+    gains: Vec<[f64; 2]>,
+    /// The nominal arm when gravity is compensated.
+    gravity: Option<TwoLinkArm>,
+}
+
+impl Pd {
+    pub fn build(nq: usize, c: &PdConfig, plant: &TwoLinkArm) -> Result<Self, ConfigError> {
+        let mut c = c.clone();
+        c.resolve(nq, plant);
+        let gains = c.gains.unwrap_or_default();
+        check_gains("gains", &gains, nq)?;
+        let gravity = if c.gravity_compensation { Some(c.model.arm(plant)?) } else { None };
+        Ok(Self { gains, gravity })
+    }
+}
+
+impl Controller for Pd {
+    type Data = [f64; 2];
+
+    fn nq(&self) -> usize {
+        self.gains.len()
+    }
+    fn state_len(&self) -> usize {
+        0
+    }
+    fn make_data(&self) -> [f64; 2] {
+        [0.0; 2]
+    }
+    fn initial_state(&self, _state: &mut [f64]) {}
+
+    #[inline(always)]
+    fn compute(&self, g: &mut [f64; 2], _t: f64, q: &[f64], qd: &[f64], r: RefSample<'_>, _state: &[f64], u: &mut [f64], _rate: &mut [f64]) -> StepStatus {
+        if !inputs_finite(q, qd, r) {
+            return StepStatus::NonFiniteInput;
+        }
+        match &self.gravity {
+            Some(arm) => arm.gravity_torques(q, g),
+            None => *g = [0.0; 2],
+        }
+        for (i, [kp, kd]) in self.gains.iter().enumerate() {
+            u[i] = kp * (r.q[i] - q[i]) + kd * (r.qd[i] - qd[i]) + g[i];
+        }
+        torque_status(u)
+    }
+}

@@ -1,0 +1,255 @@
+//! The adaptive controller of Slotine & Li ("On the adaptive control of robot
+//! manipulators", IJRR 6(3), 1987; *Applied Nonlinear Control*, 1991, §9.2),
+//! with e = q_r − q:
+//!
+//!   s = ė + Λe,  v = q̇_r + Λe,  a = q̈_r + Λė,
+//!   u = Y(q, q̇, v, a) p̂ + K_D s,   dp̂/dt = Γ Yᵀ s,
+//!
+//! optionally projected onto a box p_min ≤ p̂ ≤ p_max. For the two-link arm
+//! p = [(m1+m2) l1², m2 l1 l2, m2 l2², (m1+m2) g l1, m2 g l2]
+//! ([`TwoLinkArm::regressor`]); p̂(0) from the nominal model. On the nominal
+//! plant V = ½ sᵀM s + ½ p̃ᵀΓ⁻¹p̃ has V̇ = −sᵀK_D s ≤ 0.
+
+use super::{check_positive_list, inputs_finite, nominal::NominalModel, torque_status, Controller, Observable, RefSample, Summary, Width};
+use crate::error::{ConfigError, StepStatus};
+use crate::plant::TwoLinkArm;
+
+/// Number of base parameters of the two-link arm.
+pub const NP: usize = 5;
+
+/// A scalar (the same value for every entry) or one value per entry.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ScalarOrList {
+    Scalar(f64),
+    List(Vec<f64>),
+}
+
+impl ScalarOrList {
+    /// `n` values.
+    pub fn expand(&self, n: usize) -> Vec<f64> {
+        match self {
+            ScalarOrList::Scalar(x) => vec![*x; n],
+            ScalarOrList::List(v) => v.clone(),
+        }
+    }
+}
+
+#[cfg(feature = "serde")]
+mod serde_scalar_or_list {
+    use super::ScalarOrList;
+    use serde::de::{self, SeqAccess, Visitor};
+
+    impl serde::Serialize for ScalarOrList {
+        fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+            match self {
+                ScalarOrList::Scalar(x) => s.serialize_f64(*x),
+                ScalarOrList::List(v) => v.serialize(s),
+            }
+        }
+    }
+
+    struct V;
+    impl<'de> Visitor<'de> for V {
+        type Value = ScalarOrList;
+        fn expecting(&self, f: &mut core::fmt::Formatter) -> core::fmt::Result {
+            f.write_str("a number or a list of numbers")
+        }
+        fn visit_f64<E: de::Error>(self, x: f64) -> Result<ScalarOrList, E> {
+            Ok(ScalarOrList::Scalar(x))
+        }
+        fn visit_i64<E: de::Error>(self, x: i64) -> Result<ScalarOrList, E> {
+            Ok(ScalarOrList::Scalar(x as f64))
+        }
+        fn visit_u64<E: de::Error>(self, x: u64) -> Result<ScalarOrList, E> {
+            Ok(ScalarOrList::Scalar(x as f64))
+        }
+        fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<ScalarOrList, A::Error> {
+            let mut v = Vec::new();
+            while let Some(x) = seq.next_element::<f64>()? {
+                v.push(x);
+            }
+            Ok(ScalarOrList::List(v))
+        }
+    }
+
+    impl<'de> serde::Deserialize<'de> for ScalarOrList {
+        fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            d.deserialize_any(V)
+        }
+    }
+}
+
+/// `[controller]` with `kind = "slotine_li"`.
+#[derive(Debug, Clone, PartialEq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(default, deny_unknown_fields))]
+pub struct SlotineLiConfig {
+    /// Λ, one value > 0 per joint; 5 each by default \[1/s\].
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub lambda: Option<Vec<f64>>,
+    /// K_D, one value > 0 per joint; 20 each by default \[N·m·s/rad\].
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub kd: Option<Vec<f64>>,
+    /// Γ (diagonal): a scalar or one value ≥ 0 per parameter; 1 by default.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub gamma: Option<ScalarOrList>,
+    /// p̂(0); the nominal model's parameters by default.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub p_hat0: Option<Vec<f64>>,
+    /// Optional box projection p_min ≤ p̂ ≤ p_max (both or neither).
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub p_min: Option<Vec<f64>>,
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub p_max: Option<Vec<f64>>,
+    pub model: NominalModel,
+}
+
+impl SlotineLiConfig {
+    pub fn resolve(&mut self, nq: usize, plant: &TwoLinkArm) {
+        self.lambda.get_or_insert_with(|| vec![5.0; nq]);
+        self.kd.get_or_insert_with(|| vec![20.0; nq]);
+        self.gamma.get_or_insert(ScalarOrList::Scalar(1.0));
+        self.model.resolve(plant);
+        if self.p_hat0.is_none() {
+            if let Ok(arm) = self.model.arm(plant) {
+                self.p_hat0 = Some(arm.base_params().to_vec());
+            }
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct SlotineLi {
+    lambda: [f64; 2],
+    kd: [f64; 2],
+    gamma: [f64; NP],
+    p_hat0: [f64; NP],
+    /// (p_min, p_max) when projected.
+    bounds: Option<([f64; NP], [f64; NP])>,
+}
+
+/// Buffers of the last `compute`.
+#[derive(Debug, Clone, Default)]
+pub struct SlotineLiData {
+    /// (2 × 5) Y(q, q̇, v, a).
+    pub y: [f64; 10],
+    /// (2) s = ė + Λe.
+    pub s: [f64; 2],
+}
+
+fn array<const N: usize>(path: &str, v: &[f64]) -> Result<[f64; N], ConfigError> {
+    v.try_into().map_err(|_| ConfigError::size(path, N, v.len()))
+}
+
+impl SlotineLi {
+    pub fn build(nq: usize, c: &SlotineLiConfig, plant: &TwoLinkArm) -> Result<Self, ConfigError> {
+        let mut c = c.clone();
+        c.model.arm(plant)?;
+        c.resolve(nq, plant);
+        let lambda = c.lambda.unwrap_or_default();
+        let kd = c.kd.unwrap_or_default();
+        check_positive_list("lambda", &lambda, nq)?;
+        check_positive_list("kd", &kd, nq)?;
+        let gamma = c.gamma.unwrap_or(ScalarOrList::Scalar(1.0)).expand(NP);
+        let gamma: [f64; NP] = array("gamma", &gamma)?;
+        if let Some((k, g)) = gamma.iter().enumerate().find(|(_, g)| !(g.is_finite() && **g >= 0.0)) {
+            return Err(ConfigError::new(format!("gamma[{k}]"), format!("expected a finite value >= 0, got {g}")));
+        }
+        let p_hat0: [f64; NP] = array("p_hat0", &c.p_hat0.unwrap_or_default())?;
+        if let Some(x) = p_hat0.iter().find(|x| !x.is_finite()) {
+            return Err(ConfigError::new("p_hat0", format!("expected finite values, got {x}")));
+        }
+        let bounds = match (&c.p_min, &c.p_max) {
+            (None, None) => None,
+            (Some(lo), Some(hi)) => {
+                let (lo, hi): ([f64; NP], [f64; NP]) = (array("p_min", lo)?, array("p_max", hi)?);
+                for k in 0..NP {
+                    if !(lo[k].is_finite() && hi[k].is_finite() && lo[k] <= p_hat0[k] && p_hat0[k] <= hi[k]) {
+                        return Err(ConfigError::new(
+                            format!("p_min[{k}]"),
+                            format!("expected finite p_min <= p_hat0 <= p_max, got {} <= {} <= {}", lo[k], p_hat0[k], hi[k]),
+                        ));
+                    }
+                }
+                Some((lo, hi))
+            }
+            (Some(_), None) => return Err(ConfigError::new("p_max", "required with p_min (the box needs both)")),
+            (None, Some(_)) => return Err(ConfigError::new("p_min", "required with p_max (the box needs both)")),
+        };
+        Ok(Self { lambda: array("lambda", &lambda)?, kd: array("kd", &kd)?, gamma, p_hat0, bounds })
+    }
+
+    /// Λ, K_D and Γ, for tests of the Lyapunov function.
+    pub fn gains(&self) -> ([f64; 2], [f64; 2], [f64; NP]) {
+        (self.lambda, self.kd, self.gamma)
+    }
+}
+
+static OBSERVABLES: [Observable; 1] = [Observable { name: "p_hat", width: Width::N(NP), summary: Summary::Final }];
+
+impl Controller for SlotineLi {
+    type Data = SlotineLiData;
+
+    fn nq(&self) -> usize {
+        2
+    }
+    fn state_len(&self) -> usize {
+        NP
+    }
+    fn make_data(&self) -> SlotineLiData {
+        SlotineLiData::default()
+    }
+    fn initial_state(&self, state: &mut [f64]) {
+        state.copy_from_slice(&self.p_hat0);
+    }
+
+    #[inline(always)]
+    fn compute(&self, d: &mut SlotineLiData, _t: f64, q: &[f64], qd: &[f64], r: RefSample<'_>, p: &[f64], u: &mut [f64], rate: &mut [f64]) -> StepStatus {
+        if !inputs_finite(q, qd, r) {
+            return StepStatus::NonFiniteInput;
+        }
+        let (mut v, mut a) = ([0.0; 2], [0.0; 2]);
+        for i in 0..2 {
+            let (e, ed) = (r.q[i] - q[i], r.qd[i] - qd[i]);
+            d.s[i] = ed + self.lambda[i] * e;
+            v[i] = r.qd[i] + self.lambda[i] * e;
+            a[i] = r.qdd[i] + self.lambda[i] * ed;
+        }
+        TwoLinkArm::regressor(q, qd, &v, &a, &mut d.y);
+        for i in 0..2 {
+            let row = &d.y[NP * i..NP * (i + 1)];
+            u[i] = row.iter().zip(p).map(|(y, p)| y * p).sum::<f64>() + self.kd[i] * d.s[i];
+        }
+        for k in 0..NP {
+            rate[k] = self.gamma[k] * (d.y[k] * d.s[0] + d.y[NP + k] * d.s[1]);
+        }
+        if let Some((lo, hi)) = &self.bounds {
+            // Projection onto the box: no motion outward through a face.
+            for k in 0..NP {
+                if (p[k] >= hi[k] && rate[k] > 0.0) || (p[k] <= lo[k] && rate[k] < 0.0) {
+                    rate[k] = 0.0;
+                }
+            }
+        }
+        torque_status(u)
+    }
+
+    fn put_back(&self, p: &mut [f64]) {
+        if let Some((lo, hi)) = &self.bounds {
+            for k in 0..NP {
+                p[k] = p[k].clamp(lo[k], hi[k]);
+            }
+        }
+    }
+
+    fn observables(&self) -> &'static [Observable] {
+        &OBSERVABLES
+    }
+
+    fn observe(&self, _d: &SlotineLiData, p: &[f64], out: &mut [f64]) -> bool {
+        out.copy_from_slice(p);
+        match &self.bounds {
+            Some((lo, hi)) => (0..NP).all(|k| lo[k] <= p[k] && p[k] <= hi[k]),
+            None => true,
+        }
+    }
+}

@@ -1,0 +1,186 @@
+//! [`Resolved::build`]: every invariant of a scenario checked once, before any work.
+
+use nnadapt_core::control::{ComputedTorque, LewisNn, NnAdaptive, NnAdaptiveSettings, Pd, ProjectionKind, SlotineLi};
+use nnadapt_core::nn::{Axis, Signal};
+use nnadapt_core::plant::{Plant, TwoLinkArm, TwoLinkPlant};
+use nnadapt_core::reference::{Reference, Sines};
+use nnadapt_core::ConfigError;
+
+use crate::experiment::{AnyController, Event, Experiment, LoopKind, SimSettings};
+use crate::scenario::{AxisConfig, ControllerConfig, LoopConfig, NnAdaptiveConfig, ProjectionConfig, ReferenceConfig, Resolved};
+
+fn finite_n(path: &str, v: &[f64], nq: usize) -> Result<(), ConfigError> {
+    if v.len() != nq {
+        return Err(ConfigError::size(path, nq, v.len()));
+    }
+    match v.iter().find(|x| !x.is_finite()) {
+        Some(x) => Err(ConfigError::new(path, format!("expected finite values, got {x}"))),
+        None => Ok(()),
+    }
+}
+
+fn positive(path: &str, v: f64) -> Result<(), ConfigError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(ConfigError::new(path, format!("expected a finite value > 0, got {v}")))
+    }
+}
+
+impl Resolved {
+    /// Checks every setting and builds the experiment.
+    pub fn build(&self) -> Result<Experiment, ConfigError> {
+        let s = self.scenario();
+        let nq = s.nq();
+        let arm = s.arm();
+
+        // Plant and its unmodelled terms.
+        let plant = TwoLinkPlant::build(arm, s.uncertainty.clone()).map_err(|e| {
+            if e.path.starts_with("terms[") {
+                ConfigError::new(e.path.replacen("terms[", "uncertainty[", 1), e.message)
+            } else {
+                e.within("plant")
+            }
+        })?;
+
+        // Events: each value checked on the plant's data, as the run will apply it.
+        let mut events = Vec::with_capacity(s.events.len());
+        let mut probe = plant.make_data();
+        for (k, ev) in s.events.iter().enumerate() {
+            let at = format!("events[{k}]");
+            if !(ev.t.is_finite() && ev.t >= 0.0) {
+                return Err(ConfigError::new(format!("{at}.t"), format!("expected a finite time >= 0, got {}", ev.t)));
+            }
+            plant.set_param(&mut probe, ev.param, ev.value).map_err(|e| ConfigError::new(format!("{at}.value"), e.message))?;
+            events.push(Event { t: ev.t, param: ev.param, value: ev.value });
+        }
+        events.sort_by(|a, b| a.t.total_cmp(&b.t));
+
+        // Initial state.
+        let q0 = s.initial.q.clone().unwrap_or_default();
+        let qd0 = s.initial.qd.clone().unwrap_or_default();
+        finite_n("initial.q", &q0, nq)?;
+        finite_n("initial.qd", &qd0, nq)?;
+
+        // Reference.
+        let reference = match &s.reference {
+            ReferenceConfig::Constant(c) => Reference::Constant { value: c.value.clone().unwrap_or_default() },
+            ReferenceConfig::Sines(r) => Reference::Sines(
+                Sines::new(nq, r.offset.clone().unwrap_or_default(), &r.amplitude, &r.frequency, &r.phase.clone().unwrap_or_default())
+                    .map_err(|e| e.within("reference"))?,
+            ),
+        };
+        reference.validate(nq).map_err(|e| e.within("reference"))?;
+
+        // Controller.
+        let controller = build_controller(&s.controller, nq, &arm).map_err(|e| e.within("controller"))?;
+
+        Ok(Experiment { name: s.name.clone(), plant, events, controller, reference, q0, qd0, sim: sim_settings(self)? })
+    }
+}
+
+fn build_controller(c: &ControllerConfig, nq: usize, arm: &TwoLinkArm) -> Result<AnyController, ConfigError> {
+    Ok(match c {
+        ControllerConfig::NnAdaptive(c) => AnyController::NnAdaptive(NnAdaptive::build(nq, &nn_settings(c, nq)?)?),
+        ControllerConfig::Pd(c) => AnyController::Pd(Pd::build(nq, c, arm)?),
+        ControllerConfig::ComputedTorque(c) => AnyController::ComputedTorque(ComputedTorque::build(nq, c, arm)?),
+        ControllerConfig::SlotineLi(c) => AnyController::SlotineLi(SlotineLi::build(nq, c, arm)?),
+        ControllerConfig::LewisNn(c) => AnyController::LewisNn(LewisNn::build(nq, c)?),
+    })
+}
+
+fn sim_settings(r: &Resolved) -> Result<SimSettings, ConfigError> {
+    let t = &r.scenario().sim;
+    positive("sim.horizon", t.horizon)?;
+    positive("sim.dt", t.dt)?;
+    if t.dt > t.horizon {
+        return Err(ConfigError::new("sim.dt", format!("expected dt <= horizon = {}, got {}", t.horizon, t.dt)));
+    }
+    let control_period = t.control_period.unwrap_or(t.dt);
+    let loop_kind = match t.loop_kind {
+        LoopConfig::Continuous => {
+            if (control_period - t.dt).abs() > 1e-12 * t.dt {
+                return Err(ConfigError::new(
+                    "sim.control_period",
+                    "only used with loop = \"sampled\" (the continuous loop evaluates u in every RK4 stage)",
+                ));
+            }
+            LoopKind::Continuous
+        }
+        LoopConfig::Sampled => {
+            positive("sim.control_period", control_period)?;
+            let ratio = control_period / t.dt;
+            if ratio.round() < 1.0 || (ratio - ratio.round()).abs() > 1e-9 * ratio {
+                return Err(ConfigError::new("sim.control_period", format!("expected a whole multiple of sim.dt = {}, got {control_period}", t.dt)));
+            }
+            LoopKind::Sampled
+        }
+    };
+    if t.trace_every == 0 {
+        return Err(ConfigError::new("sim.trace_every", "expected an integer >= 1, got 0"));
+    }
+    positive("sim.metrics_window", t.metrics_window)?;
+    let threshold = r.scenario().metrics.threshold;
+    positive("metrics.threshold", threshold)?;
+    Ok(SimSettings {
+        horizon: t.horizon,
+        dt: t.dt,
+        loop_kind,
+        control_period,
+        trace_every: t.trace_every,
+        // A window longer than the run covers the whole run.
+        metrics_window: t.metrics_window.min(t.horizon),
+        threshold,
+    })
+}
+
+/// The paper controller's settings: signal names parsed, axes resolved.
+fn nn_settings(c: &NnAdaptiveConfig, nq: usize) -> Result<NnAdaptiveSettings, ConfigError> {
+    let parse_inputs = |name: &str, lists: &Option<Vec<Vec<String>>>| -> Result<Vec<Vec<Signal>>, ConfigError> {
+        let lists = lists.clone().unwrap_or_default();
+        lists
+            .iter()
+            .enumerate()
+            .map(|(i, l)| l.iter().map(|sig| Signal::parse(sig, nq).map_err(|m| ConfigError::new(format!("{name}[{i}]"), m))).collect())
+            .collect()
+    };
+    let axis = |a: &AxisConfig| {
+        let (min, max, centres) = a.base();
+        Axis { min, max, centres, width: a.width.unwrap_or(f64::NAN) }
+    };
+    let input_axes = c
+        .rbf
+        .inputs
+        .iter()
+        .map(|(name, a)| {
+            let at = format!("rbf.inputs.{name}");
+            let sig = Signal::parse(name, nq).map_err(|m| ConfigError::new(&at, m))?;
+            let ax = axis(a);
+            ax.validate().map_err(|e| e.within(&at))?;
+            Ok((sig, ax))
+        })
+        .collect::<Result<Vec<_>, ConfigError>>()?;
+    Ok(NnAdaptiveSettings {
+        gains: c.gains.clone().unwrap_or_default(),
+        q_lyap: c.q_lyap.clone().unwrap_or_default(),
+        gamma_f: c.gamma_f,
+        gamma_g: c.gamma_g,
+        f_max: c.f_max,
+        g_min: c.g_min,
+        g_max: c.g_max,
+        projection: match c.projection {
+            ProjectionConfig::PerJoint => ProjectionKind::PerJoint,
+            ProjectionConfig::Stacked => ProjectionKind::Stacked,
+            ProjectionConfig::Box => ProjectionKind::Box,
+        },
+        theta_f0: c.theta_f0,
+        theta_g0: c.theta_g0,
+        law_sign: c.law_sign,
+        f_inputs: parse_inputs("f_inputs", &c.f_inputs)?,
+        g_inputs: parse_inputs("g_inputs", &c.g_inputs)?,
+        position_axis: axis(&c.rbf.position),
+        velocity_axis: axis(&c.rbf.velocity),
+        input_axes,
+        normalized: c.rbf.normalized,
+    })
+}

@@ -1,0 +1,392 @@
+//! The closed loop: one loop, generic over [`Plant`] × [`Controller`] and
+//! monomorphised per pair, with one RK4 ([`Rk4`]) for both loop kinds:
+//!
+//! - **continuous** (the paper's): X = [q, q̇, x_c] integrated together, u
+//!   evaluated in every RK4 stage, x_c put back on its constraint set after
+//!   each step;
+//! - **sampled**: a digital controller at `control_period` — u from the
+//!   current x_c, x_c advanced by one Euler step ([`control::advance_state`],
+//!   the code behind [`control::step`]) — and the plant integrated in RK4
+//!   substeps of `dt` with u held.
+//!
+//! The controller never integrates the plant and the plant never sees the
+//! controller: the loop composes them, as Drake's simulator does.
+
+use nnadapt_core::control::{self, Controller, RefSample};
+use nnadapt_core::plant::Plant;
+use nnadapt_core::reference::Reference;
+use nnadapt_core::StepStatus;
+
+use crate::error::SimError;
+use crate::experiment::{Event, Experiment, LoopKind, SimSettings};
+use crate::metrics::{Accumulator, Metrics};
+use crate::rk4::Rk4;
+use crate::trace::Trace;
+use crate::with_controller;
+
+/// What a run returns.
+#[derive(Debug, Clone)]
+pub struct RunResult {
+    pub metrics: Metrics,
+    /// Present when asked for.
+    pub trace: Option<Trace>,
+}
+
+/// Slack for "at or after" an event time, against rounding in k·dt.
+const EVENT_SLACK: f64 = 1e-9;
+
+/// The fixed parts of one run: the models, the reference, the timing.
+pub struct Setup<'a, P: Plant, C: Controller> {
+    pub plant: &'a P,
+    /// Sorted by time.
+    pub events: &'a [Event<P::Param>],
+    pub controller: &'a C,
+    pub reference: &'a Reference,
+    pub q0: &'a [f64],
+    pub qd0: &'a [f64],
+    pub sim: &'a SimSettings,
+}
+
+impl<P: Plant, C: Controller> Clone for Setup<'_, P, C> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<P: Plant, C: Controller> Copy for Setup<'_, P, C> {}
+
+/// Runs one experiment. Stops with a [`SimError`] naming the time and the
+/// signal on a non-finite state, input or torque, or a failed controller step.
+pub fn run(exp: &Experiment, record_trace: bool) -> Result<RunResult, SimError> {
+    with_controller!(&exp.controller, |c| {
+        let setup = Setup { plant: &exp.plant, events: &exp.events, controller: c, reference: &exp.reference, q0: &exp.q0, qd0: &exp.qd0, sim: &exp.sim };
+        run_setup(setup, record_trace)
+    })
+}
+
+/// [`run`] for any plant and controller; compiled a second time for
+/// AVX2/FMA, chosen once per run.
+pub fn run_setup<P: Plant, C: Controller>(s: Setup<'_, P, C>, record_trace: bool) -> Result<RunResult, SimError> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if nnadapt_core::cpu::has_avx2_fma() {
+            // SAFETY: the CPU has the features `run_avx2` is compiled for.
+            return unsafe { run_avx2(s, record_trace) };
+        }
+    }
+    run_inline(s, record_trace)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn run_avx2<P: Plant, C: Controller>(s: Setup<'_, P, C>, record_trace: bool) -> Result<RunResult, SimError> {
+    run_inline(s, record_trace)
+}
+
+#[inline(always)]
+fn run_inline<P: Plant, C: Controller>(s: Setup<'_, P, C>, record_trace: bool) -> Result<RunResult, SimError> {
+    let mut lp = ClosedLoop::new(s);
+    let n = s.sim.nperiods();
+    let mut rec = Recorder::new(s, record_trace, n + 1);
+    for k in 0..=n {
+        lp.sample()?;
+        rec.sample(k, &lp);
+        if k == n {
+            break;
+        }
+        lp.advance()?;
+    }
+    Ok(RunResult { metrics: rec.acc.finish(), trace: rec.trace })
+}
+
+/// Metrics and trace, fed once per control sample.
+struct Recorder {
+    acc: Accumulator,
+    trace: Option<Trace>,
+    every: usize,
+    e: Vec<f64>,
+    obs: Vec<f64>,
+}
+
+impl Recorder {
+    fn new<P: Plant, C: Controller>(s: Setup<'_, P, C>, record_trace: bool, nsamples: usize) -> Self {
+        let nq = s.plant.nq();
+        let observables = s.controller.observables();
+        let nobs = observables.iter().map(|o| o.len(nq)).sum();
+        let last_event = s.events.iter().map(|e| e.t).filter(|&t| t <= s.sim.horizon).fold(None, |a: Option<f64>, t| Some(a.map_or(t, |a| a.max(t))));
+        Recorder {
+            acc: Accumulator::new(nq, s.sim.horizon - s.sim.metrics_window - EVENT_SLACK, s.sim.threshold, last_event, observables),
+            trace: record_trace.then(|| Trace::new(Trace::columns_for(nq, observables), nsamples / s.sim.trace_every + 2)),
+            every: s.sim.trace_every,
+            e: vec![0.0; nq],
+            obs: vec![0.0; nobs],
+        }
+    }
+
+    /// Sample number k, right after [`ClosedLoop::sample`].
+    #[inline(always)]
+    fn sample<P: Plant, C: Controller>(&mut self, k: usize, lp: &ClosedLoop<'_, P, C>) {
+        let (t, q, qd) = (lp.time(), lp.q(), lp.qd());
+        for i in 0..self.e.len() {
+            self.e[i] = lp.r.q[i] - q[i];
+        }
+        let ok = lp.s.controller.observe(&lp.cdata, lp.state(), &mut self.obs);
+        self.acc.add(t, &self.e, &lp.u, &self.obs, ok);
+        if let Some(tr) = self.trace.as_mut() {
+            if k % self.every == 0 {
+                tr.data.push(t);
+                for v in [q, qd, &lp.r.q, &lp.r.qd, &lp.u, &self.obs] {
+                    tr.data.extend_from_slice(v);
+                }
+            }
+        }
+    }
+}
+
+/// q_r, q̇_r, q̈_r at time `t` (NaN: none yet).
+struct RefBuf {
+    t: f64,
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    qdd: Vec<f64>,
+}
+
+impl RefBuf {
+    /// Evaluates the reference at t unless it already holds t (RK4 stages 2 and 3 share a time).
+    #[inline(always)]
+    fn at(&mut self, reference: &Reference, t: f64) -> RefSample<'_> {
+        if self.t != t {
+            reference.eval(t, &mut self.q, &mut self.qd, &mut self.qdd);
+            self.t = t;
+        }
+        RefSample { q: &self.q, qd: &self.qd, qdd: &self.qdd }
+    }
+}
+
+/// A closed loop in progress: everything a run changes. Made once (it
+/// allocates); [`ClosedLoop::sample`] and [`ClosedLoop::advance`] allocate nothing.
+///
+/// Per control sample: `sample()` applies due events and evaluates the
+/// reference and the controller at the current time and state (writing `u`
+/// and the controller's data); `advance()` then integrates to the next sample.
+pub struct ClosedLoop<'a, P: Plant, C: Controller> {
+    s: Setup<'a, P, C>,
+    pdata: P::Data,
+    cdata: C::Data,
+    r: RefBuf,
+    /// Continuous: X = [q, q̇, x_c]; sampled: [q, q̇].
+    x: Vec<f64>,
+    /// Sampled: the adaptive state x_c and its rate.
+    state: Vec<f64>,
+    rate: Vec<f64>,
+    rk: Rk4,
+    /// The torque of the last controller evaluation (held over a period in the sampled loop).
+    u: Vec<f64>,
+    period: usize,
+    next_event: usize,
+}
+
+impl<'a, P: Plant, C: Controller> ClosedLoop<'a, P, C> {
+    pub fn new(s: Setup<'a, P, C>) -> Self {
+        let nq = s.plant.nq();
+        let ns = s.controller.state_len();
+        let mut xc = vec![0.0; ns];
+        s.controller.initial_state(&mut xc);
+        let (x, state) = match s.sim.loop_kind {
+            LoopKind::Continuous => ([s.q0, s.qd0, &xc].concat(), Vec::new()),
+            LoopKind::Sampled => ([s.q0, s.qd0].concat(), xc),
+        };
+        Self {
+            pdata: s.plant.make_data(),
+            cdata: s.controller.make_data(),
+            r: RefBuf { t: f64::NAN, q: vec![0.0; nq], qd: vec![0.0; nq], qdd: vec![0.0; nq] },
+            rk: Rk4::new(x.len()),
+            rate: vec![0.0; state.len()],
+            x,
+            state,
+            u: vec![0.0; nq],
+            period: 0,
+            next_event: 0,
+            s,
+        }
+    }
+
+    /// Time of the current sample \[s\].
+    pub fn time(&self) -> f64 {
+        self.period as f64 * self.s.sim.control_period
+    }
+
+    pub fn q(&self) -> &[f64] {
+        &self.x[..self.s.plant.nq()]
+    }
+
+    pub fn qd(&self) -> &[f64] {
+        let nq = self.s.plant.nq();
+        &self.x[nq..2 * nq]
+    }
+
+    /// The controller's adaptive state x_c.
+    pub fn state(&self) -> &[f64] {
+        match self.s.sim.loop_kind {
+            LoopKind::Continuous => &self.x[2 * self.s.plant.nq()..],
+            LoopKind::Sampled => &self.state,
+        }
+    }
+
+    /// The torque of the current sample.
+    pub fn u(&self) -> &[f64] {
+        &self.u
+    }
+
+    /// Applies due events and evaluates the controller at the current sample.
+    #[inline(always)]
+    pub fn sample(&mut self) -> Result<(), SimError> {
+        let t = self.time();
+        apply_events(self.s, &mut self.pdata, &mut self.next_event, t)?;
+        let nq = self.s.plant.nq();
+        match self.s.sim.loop_kind {
+            // Stage 1 of the next RK4 step: its u is what the sample records.
+            LoopKind::Continuous => {
+                let Self { s, pdata, cdata, r, x, rk, u, .. } = self;
+                closed_loop_rate(*s, pdata, cdata, r, u, t, x, rk.k1_mut())
+            }
+            LoopKind::Sampled => {
+                let Self { s, cdata, r, x, state, rate, u, .. } = self;
+                let (q, qd) = x.split_at(nq);
+                let rs = r.at(s.reference, t);
+                let status = s.controller.compute(cdata, t, q, qd, rs, state, u, rate);
+                if status == StepStatus::Ok {
+                    Ok(())
+                } else {
+                    Err(status_error(s.controller, cdata, t, status, q, qd, r, u))
+                }
+            }
+        }
+    }
+
+    /// Integrates from the current sample to the next; call after [`Self::sample`].
+    #[inline(always)]
+    pub fn advance(&mut self) -> Result<(), SimError> {
+        let s = self.s;
+        let nq = s.plant.nq();
+        let t = self.time();
+        let dt = s.sim.dt;
+        match s.sim.loop_kind {
+            LoopKind::Continuous => {
+                let Self { pdata, cdata, r, x, rk, u, .. } = self;
+                // Closures inlined too, so that the AVX2 build of the run covers them.
+                rk.step(x, t, dt, true, #[inline(always)] |t, x, dx| closed_loop_rate(s, pdata, cdata, r, u, t, x, dx))?;
+                s.controller.put_back(&mut x[2 * nq..]);
+                check_state(t + dt, &x[..nq], &x[nq..2 * nq])?;
+            }
+            LoopKind::Sampled => {
+                control::advance_state(s.controller, &mut self.state, &self.rate, s.sim.control_period);
+                for j in 0..s.sim.substeps() {
+                    let ts = t + j as f64 * dt;
+                    if j > 0 {
+                        apply_events(s, &mut self.pdata, &mut self.next_event, ts)?;
+                    }
+                    let Self { pdata, x, rk, u, .. } = self;
+                    let u: &[f64] = u;
+                    rk.step(x, ts, dt, false, #[inline(always)] |t, x, dx| {
+                        let (q, qd) = x.split_at(nq);
+                        let (dq, dqd) = dx.split_at_mut(nq);
+                        dq.copy_from_slice(qd);
+                        if s.plant.forward_dynamics(pdata, t, q, qd, u, dqd) {
+                            Ok(())
+                        } else {
+                            Err(mass_error(t))
+                        }
+                    })?;
+                    check_state(ts + dt, &self.x[..nq], &self.x[nq..])?;
+                }
+            }
+        }
+        self.period += 1;
+        Ok(())
+    }
+}
+
+/// dX/dt of the continuous loop at (t, X = [q, q̇, x_c]): u from the
+/// controller at the stage's state, q̈ from the plant, ẋ_c from the controller.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn closed_loop_rate<P: Plant, C: Controller>(
+    s: Setup<'_, P, C>,
+    pdata: &mut P::Data,
+    cdata: &mut C::Data,
+    r: &mut RefBuf,
+    u: &mut [f64],
+    t: f64,
+    x: &[f64],
+    dx: &mut [f64],
+) -> Result<(), SimError> {
+    let nq = s.plant.nq();
+    let (q, rest) = x.split_at(nq);
+    let (qd, xc) = rest.split_at(nq);
+    let (dq, drest) = dx.split_at_mut(nq);
+    let (dqd, dxc) = drest.split_at_mut(nq);
+    let rs = r.at(s.reference, t);
+    let status = s.controller.compute(cdata, t, q, qd, rs, xc, u, dxc);
+    if status != StepStatus::Ok {
+        return Err(status_error(s.controller, cdata, t, status, q, qd, r, u));
+    }
+    dq.copy_from_slice(qd);
+    if !s.plant.forward_dynamics(pdata, t, q, qd, u, dqd) {
+        return Err(mass_error(t));
+    }
+    Ok(())
+}
+
+/// Applies every event due at time t (events sorted; `next` is the first not yet applied).
+#[inline(always)]
+fn apply_events<P: Plant, C: Controller>(s: Setup<'_, P, C>, pdata: &mut P::Data, next: &mut usize, t: f64) -> Result<(), SimError> {
+    while *next < s.events.len() && t >= s.events[*next].t - EVENT_SLACK {
+        let ev = &s.events[*next];
+        // Checked on the same data when the experiment was built; kept as an error, not a panic.
+        s.plant
+            .set_param(pdata, ev.param, ev.value)
+            .map_err(|e| SimError { time: t, signal: format!("event {:?}", ev.param), reason: e.to_string() })?;
+        *next += 1;
+    }
+    Ok(())
+}
+
+/// The first non-finite entry of each named signal, in order.
+fn first_non_finite(signals: &[(&str, &[f64])]) -> Option<(String, f64)> {
+    signals.iter().find_map(|(name, v)| v.iter().position(|x| !x.is_finite()).map(|i| (format!("{name}{}", i + 1), v[i])))
+}
+
+/// The error for a failed controller evaluation at time t.
+#[cold]
+#[allow(clippy::too_many_arguments)]
+fn status_error<C: Controller>(c: &C, d: &C::Data, t: f64, status: StepStatus, q: &[f64], qd: &[f64], r: &RefBuf, u: &[f64]) -> SimError {
+    if let Some((signal, reason)) = c.explain(d, status) {
+        return SimError { time: t, signal, reason };
+    }
+    let (signal, reason) = match status {
+        StepStatus::NonFiniteInput => match first_non_finite(&[("q", q), ("qd", qd)]) {
+            Some((sig, v)) => (sig, format!("is not finite ({v}): the closed loop diverged")),
+            None => match first_non_finite(&[("q_ref", &r.q), ("qd_ref", &r.qd), ("qdd_ref", &r.qdd)]) {
+                Some((sig, v)) => (sig, format!("is not finite ({v}): the reference is not defined here")),
+                None => ("input".into(), "is not finite".into()),
+            },
+        },
+        StepStatus::NonFiniteTorque => match first_non_finite(&[("u", u)]) {
+            Some((sig, v)) => (sig, format!("is not finite ({v})")),
+            None => ("u".into(), "is not finite".into()),
+        },
+        other => ("controller".into(), format!("step failed ({other:?})")),
+    };
+    SimError { time: t, signal, reason }
+}
+
+fn check_state(t: f64, q: &[f64], qd: &[f64]) -> Result<(), SimError> {
+    match first_non_finite(&[("q", q), ("qd", qd)]) {
+        Some((signal, v)) => Err(SimError { time: t, signal, reason: format!("is not finite ({v}): the closed loop diverged") }),
+        None => Ok(()),
+    }
+}
+
+fn mass_error(t: f64) -> SimError {
+    SimError { time: t, signal: "M(q)".into(), reason: "is not positive definite: the plant model is broken".into() }
+}

@@ -1,0 +1,92 @@
+//! A built, validated experiment: what a run needs, shared read-only
+//! across the runs of a batch.
+
+use nnadapt_core::control::{ComputedTorque, LewisNn, NnAdaptive, Pd, SlotineLi};
+use nnadapt_core::plant::{TwoLinkParam, TwoLinkPlant};
+use nnadapt_core::reference::Reference;
+
+/// How controller and plant are integrated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LoopKind {
+    /// Plant state and adaptive state integrated together by RK4 at step
+    /// `dt`; u evaluated in every RK4 stage (the paper's continuous-time loop).
+    Continuous,
+    /// A digital controller at `control_period` with zero-order hold; the
+    /// plant integrated by RK4 in substeps of `dt`; the adaptive state
+    /// advanced by one Euler step per control period ([`nnadapt_core::control::step`]).
+    Sampled,
+}
+
+/// Timing of a run. Built (validated) from the scenario's `[sim]` table.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimSettings {
+    pub horizon: f64,
+    pub dt: f64,
+    pub loop_kind: LoopKind,
+    /// Control period; equals `dt` for the continuous loop.
+    pub control_period: f64,
+    /// Record every k-th control sample in the trace (metrics use every sample).
+    pub trace_every: usize,
+    /// Length of the final window for the `*_last5` metrics \[s\].
+    pub metrics_window: f64,
+    /// |e_i| threshold of `settle_time` and `recovery_time` \[rad\].
+    pub threshold: f64,
+}
+
+impl SimSettings {
+    /// Plant substeps per control period.
+    pub fn substeps(&self) -> usize {
+        (self.control_period / self.dt).round() as usize
+    }
+    /// Number of control periods in the horizon.
+    pub fn nperiods(&self) -> usize {
+        (self.horizon / self.control_period - 1e-9).ceil() as usize
+    }
+}
+
+/// A plant parameter step: `param` becomes `value` at the first step boundary at or after `t`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Event<P> {
+    pub t: f64,
+    pub param: P,
+    pub value: f64,
+}
+
+/// Every controller kind, built. The loop is monomorphised per kind
+/// ([`with_controller!`](crate::with_controller)).
+#[derive(Debug, Clone)]
+pub enum AnyController {
+    NnAdaptive(NnAdaptive),
+    Pd(Pd),
+    ComputedTorque(ComputedTorque),
+    SlotineLi(SlotineLi),
+    LewisNn(LewisNn),
+}
+
+/// `with_controller!(any, |c| body)`: `body` with `c` bound to the concrete controller.
+#[macro_export]
+macro_rules! with_controller {
+    ($any:expr, |$c:ident| $body:expr) => {
+        match $any {
+            $crate::AnyController::NnAdaptive($c) => $body,
+            $crate::AnyController::Pd($c) => $body,
+            $crate::AnyController::ComputedTorque($c) => $body,
+            $crate::AnyController::SlotineLi($c) => $body,
+            $crate::AnyController::LewisNn($c) => $body,
+        }
+    };
+}
+
+/// Everything a run needs, validated.
+#[derive(Debug, Clone)]
+pub struct Experiment {
+    pub name: String,
+    pub plant: TwoLinkPlant,
+    /// Sorted by time.
+    pub events: Vec<Event<TwoLinkParam>>,
+    pub controller: AnyController,
+    pub reference: Reference,
+    pub q0: Vec<f64>,
+    pub qd0: Vec<f64>,
+    pub sim: SimSettings,
+}

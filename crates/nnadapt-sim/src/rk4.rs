@@ -1,0 +1,46 @@
+//! The classic fourth-order Runge–Kutta step: the one integrator of the
+//! simulator, for the continuous loop (plant and adaptive state together) and
+//! for the plant substeps of the sampled loop.
+
+/// Stage buffers for an n-dimensional state, made once.
+#[derive(Debug, Clone)]
+pub struct Rk4 {
+    k: [Vec<f64>; 4],
+    tmp: Vec<f64>,
+}
+
+impl Rk4 {
+    pub fn new(n: usize) -> Self {
+        Self { k: std::array::from_fn(|_| vec![0.0; n]), tmp: vec![0.0; n] }
+    }
+
+    /// The first stage's slope, for a caller that evaluates f(t, x) itself
+    /// before [`Self::step`] (then `k1_ready = true`).
+    pub fn k1_mut(&mut self) -> &mut [f64] {
+        &mut self.k[0]
+    }
+
+    /// x ← x + h/6 (k1 + 2k2 + 2k3 + k4) for x' = f(t, x). Allocates nothing.
+    #[inline(always)]
+    pub fn step<E, F>(&mut self, x: &mut [f64], t: f64, h: f64, k1_ready: bool, mut f: F) -> Result<(), E>
+    where
+        F: FnMut(f64, &[f64], &mut [f64]) -> Result<(), E>,
+    {
+        let n = x.len();
+        let (k, tmp) = (&mut self.k, &mut self.tmp);
+        if !k1_ready {
+            f(t, x, &mut k[0])?;
+        }
+        for (stage, c) in [0.5, 0.5, 1.0].into_iter().enumerate() {
+            for j in 0..n {
+                tmp[j] = x[j] + c * h * k[stage][j];
+            }
+            let (_, rest) = k.split_at_mut(stage + 1);
+            f(t + c * h, tmp, &mut rest[0])?;
+        }
+        for j in 0..n {
+            x[j] += h / 6.0 * (k[0][j] + 2.0 * k[1][j] + 2.0 * k[2][j] + k[3][j]);
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,506 @@
+//! Scenario files: a typed TOML schema for everything a run needs.
+//!
+//! Parsing is strict (unknown keys are errors, with the nearest valid key
+//! suggested, see [`crate::de`]); choices among kinds are enums tagged by
+//! `kind` (`model` for the plant); defaults that depend on the number of
+//! joints are filled in by [`Scenario::resolve`], which returns the
+//! [`Resolved`] scenario; [`Resolved::build`] checks every invariant once and
+//! returns a ready [`crate::Experiment`]. Every key, its default, unit and
+//! source equation is listed in `docs/scenarios.md`.
+
+use std::collections::BTreeMap;
+use std::f64::consts::PI;
+
+use serde::{Deserialize, Serialize};
+
+use nnadapt_core::control::{ComputedTorqueConfig, LewisNnConfig, PdConfig, SlotineLiConfig};
+use nnadapt_core::plant::{Term, TwoLinkArm, TwoLinkParam};
+use nnadapt_core::nn::Axis;
+use nnadapt_core::ConfigError;
+
+use crate::de;
+
+/// A complete scenario: plant, uncertainty, events, reference, controller, timing, metrics.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct Scenario {
+    /// Name used for output folders; a file's stem when loaded from a file.
+    pub name: String,
+    pub description: String,
+    pub plant: PlantConfig,
+    pub initial: InitialConfig,
+    pub reference: ReferenceConfig,
+    pub controller: ControllerConfig,
+    pub sim: SimConfig,
+    pub metrics: MetricsConfig,
+    /// Unmodelled torques τ_c + τ_d (eq. 1); none by default (nominal plant).
+    pub uncertainty: Vec<Term>,
+    /// Timed plant parameter changes (the payload change).
+    pub events: Vec<EventConfig>,
+}
+
+/// `[plant]`, tagged by `model`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(rename = "model", rename_all = "snake_case")]
+pub enum PlantConfig {
+    /// The paper's two-link arm (SPEC §1.1).
+    TwoLink(TwoLinkArm),
+}
+nnadapt_core::serialize_tagged!(PlantConfig, model, { TwoLink => "two_link" });
+
+impl Default for PlantConfig {
+    fn default() -> Self {
+        PlantConfig::TwoLink(TwoLinkArm::default())
+    }
+}
+
+/// `[[events]]`: `param` of the plant becomes `value` at the first step boundary at or after `t`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EventConfig {
+    pub t: f64,
+    pub param: TwoLinkParam,
+    pub value: f64,
+}
+
+/// `[initial]`: x(0); zeros by default.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct InitialConfig {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub q: Option<Vec<f64>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub qd: Option<Vec<f64>>,
+}
+
+/// `[reference]`: q_r(t), tagged by `kind`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(rename = "kind", rename_all = "snake_case")]
+pub enum ReferenceConfig {
+    /// q_r = value (regulation).
+    Constant(ConstantRef),
+    /// q_ri = offset_i + Σ_k amplitude\[i\]\[k\] sin(frequency\[i\]\[k\] t + phase\[i\]\[k\]).
+    Sines(SinesRef),
+}
+nnadapt_core::serialize_tagged!(ReferenceConfig, kind, { Constant => "constant", Sines => "sines" });
+
+impl Default for ReferenceConfig {
+    fn default() -> Self {
+        ReferenceConfig::Constant(ConstantRef::default())
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct ConstantRef {
+    /// Zeros by default.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub value: Option<Vec<f64>>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SinesRef {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub offset: Option<Vec<f64>>,
+    pub amplitude: Vec<Vec<f64>>,
+    pub frequency: Vec<Vec<f64>>,
+    /// Zeros by default.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub phase: Option<Vec<Vec<f64>>>,
+}
+
+/// `[controller]`, tagged by `kind`; the paper's controller by default.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(rename = "kind", rename_all = "snake_case")]
+pub enum ControllerConfig {
+    /// The paper's partitioned RBF adaptive controller (SPEC §2–§4).
+    NnAdaptive(NnAdaptiveConfig),
+    Pd(PdConfig),
+    ComputedTorque(ComputedTorqueConfig),
+    SlotineLi(SlotineLiConfig),
+    LewisNn(LewisNnConfig),
+}
+nnadapt_core::serialize_tagged!(ControllerConfig, kind, {
+    NnAdaptive => "nn_adaptive", Pd => "pd", ComputedTorque => "computed_torque", SlotineLi => "slotine_li", LewisNn => "lewis_nn",
+});
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        ControllerConfig::NnAdaptive(NnAdaptiveConfig::default())
+    }
+}
+
+impl ControllerConfig {
+    /// Every kind, in the order of the tag's documentation.
+    pub const KINDS: [&'static str; 5] = ["nn_adaptive", "pd", "computed_torque", "slotine_li", "lewis_nn"];
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ProjectionConfig {
+    #[default]
+    PerJoint,
+    Stacked,
+    Box,
+}
+
+/// `[controller]` with `kind = "nn_adaptive"`: SPEC §2–§4.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct NnAdaptiveConfig {
+    pub gamma_f: f64,
+    pub gamma_g: f64,
+    pub f_max: f64,
+    pub g_min: f64,
+    pub g_max: f64,
+    pub projection: ProjectionConfig,
+    pub theta_f0: f64,
+    pub theta_g0: f64,
+    pub law_sign: f64,
+    /// K_i = [k_p, k_d] per joint; [16, 8] each by default.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gains: Option<Vec<[f64; 2]>>,
+    /// Q_i per joint (2 × 2); 100·I each by default.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub q_lyap: Option<Vec<[[f64; 2]; 2]>>,
+    /// Inputs of f_i per joint; by default all positions and q̇_i.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub f_inputs: Option<Vec<Vec<String>>>,
+    /// Inputs of g_ii per joint; by default all positions.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub g_inputs: Option<Vec<Vec<String>>>,
+    pub rbf: RbfConfig,
+}
+
+impl Default for NnAdaptiveConfig {
+    fn default() -> Self {
+        Self {
+            gamma_f: 0.01,
+            gamma_g: 0.001,
+            f_max: 20.0,
+            g_min: 0.5,
+            g_max: 2.5,
+            projection: ProjectionConfig::PerJoint,
+            theta_f0: 0.0,
+            theta_g0: 0.5,
+            law_sign: 1.0,
+            gains: None,
+            q_lyap: None,
+            f_inputs: None,
+            g_inputs: None,
+            rbf: RbfConfig::default(),
+        }
+    }
+}
+
+/// `[controller.rbf]`: the Gaussian grids (SPEC §2).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RbfConfig {
+    /// Normalised Gaussians (Σφ = 1), the default reading of SPEC §2.
+    pub normalized: bool,
+    /// The axis of every position input q_k, unless `inputs` names it.
+    pub position: AxisConfig,
+    /// The axis of every velocity input q̇_k, unless `inputs` names it.
+    pub velocity: AxisConfig,
+    /// Per-input axes by signal name (`q1`, `qd2`, ...), overriding `position`/`velocity`.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub inputs: BTreeMap<String, AxisConfig>,
+}
+
+impl Default for RbfConfig {
+    fn default() -> Self {
+        Self { normalized: true, position: AxisConfig::default(), velocity: AxisConfig::default(), inputs: BTreeMap::new() }
+    }
+}
+
+/// One input axis: `centres` centres at the midpoints of equal sub-domains of
+/// [min, max]. A key left out takes its default when the scenario is resolved:
+/// [−π, π] with 3 centres for `position`, [−2π, 2π] with 3 for `velocity`,
+/// and for `inputs.<signal>` the (resolved) axis of the signal's kind.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AxisConfig {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub min: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub centres: Option<usize>,
+    /// Gaussian σ; the centre spacing (max − min)/centres by default.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub width: Option<f64>,
+}
+
+impl AxisConfig {
+    /// Fills the keys left out from `base` (min, max, centres) and the width
+    /// from the centre spacing.
+    fn resolve(&mut self, base: (f64, f64, usize)) {
+        let min = *self.min.get_or_insert(base.0);
+        let max = *self.max.get_or_insert(base.1);
+        let centres = *self.centres.get_or_insert(base.2);
+        self.width.get_or_insert(Axis::spacing(min, max, centres.max(1)));
+    }
+
+    /// (min, max, centres) of a resolved axis.
+    pub(crate) fn base(&self) -> (f64, f64, usize) {
+        (self.min.unwrap_or(f64::NAN), self.max.unwrap_or(f64::NAN), self.centres.unwrap_or(0))
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum LoopConfig {
+    #[default]
+    Continuous,
+    Sampled,
+}
+
+/// `[sim]`: timing and recording.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SimConfig {
+    pub horizon: f64,
+    pub dt: f64,
+    #[serde(rename = "loop")]
+    pub loop_kind: LoopConfig,
+    /// Sampled loop: the control period (a multiple of dt); equals dt by default.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub control_period: Option<f64>,
+    pub trace_every: usize,
+    pub metrics_window: f64,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self { horizon: 30.0, dt: 1e-3, loop_kind: LoopConfig::Continuous, control_period: None, trace_every: 1, metrics_window: 5.0 }
+    }
+}
+
+/// `[metrics]`: settings of the run's summary.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MetricsConfig {
+    /// |e_i| below which a joint counts as settled, for `settle_time` and `recovery_time` \[rad\].
+    pub threshold: f64,
+}
+
+impl Default for MetricsConfig {
+    fn default() -> Self {
+        Self { threshold: 0.05 }
+    }
+}
+
+/// A scenario with every default that depends on the number of joints (or
+/// on the plant) filled in: what `nnadapt show` prints and what [`Resolved::build`] checks.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Resolved(Scenario);
+
+impl Resolved {
+    pub fn scenario(&self) -> &Scenario {
+        &self.0
+    }
+
+    /// As TOML text.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(&self.0).expect("a scenario always serialises")
+    }
+
+    /// As JSON text.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string(&self.0).expect("a scenario always serialises")
+    }
+}
+
+// ---------------------------------------------------------------- parsing
+
+/// Parses TOML text, applies `--set key.path=value` overrides, and checks the schema.
+pub fn from_toml_str(text: &str, overrides: &[String]) -> Result<Scenario, ConfigError> {
+    if text.trim().is_empty() {
+        return Err(ConfigError::new("", "the scenario is empty (expected TOML tables such as [plant], [controller], [sim])"));
+    }
+    let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| syntax_error(text, &e))?;
+    for o in overrides {
+        apply_override(&mut table, o)?;
+    }
+    de::from_value(toml::Value::Table(table))
+}
+
+/// Parses JSON text (the Python front end's dicts) against the same schema.
+pub fn from_json_str(text: &str) -> Result<Scenario, ConfigError> {
+    let v: serde_json::Value = serde_json::from_str(text).map_err(|e| ConfigError::new("", format!("not a valid scenario dict: {e}")))?;
+    de::from_value(de::json_to_toml(v, "")?)
+}
+
+fn syntax_error(text: &str, e: &toml::de::Error) -> ConfigError {
+    let msg = e.message().trim().to_string();
+    match e.span() {
+        Some(span) => {
+            let before = &text[..span.start.min(text.len())];
+            let line = before.matches('\n').count() + 1;
+            let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+            ConfigError::new("", format!("TOML syntax error at line {line}, column {col}: {msg}"))
+        }
+        None => ConfigError::new("", format!("TOML syntax error: {msg}")),
+    }
+}
+
+/// Applies one `key.path=value` override. The value is read as a TOML value
+/// (`0.5`, `true`, `[1, 2]`, `"text"`); anything else is taken as a string.
+pub fn apply_override(table: &mut toml::Table, spec: &str) -> Result<(), ConfigError> {
+    let bad = |m: String| ConfigError::new(format!("--set {spec}"), m);
+    let (key, raw) = spec.split_once('=').ok_or_else(|| bad("expected key.path=value".into()))?;
+    let key = key.trim();
+    if key.is_empty() || key.split('.').any(|s| s.trim().is_empty()) {
+        return Err(bad("expected a dotted key path such as controller.gamma_f".into()));
+    }
+    let raw = raw.trim();
+    let value = match format!("v = {raw}").parse::<toml::Table>() {
+        Ok(mut t) => t.remove("v").expect("parsed key"),
+        Err(_) => toml::Value::String(raw.to_string()),
+    };
+    let segs: Vec<&str> = key.split('.').map(str::trim).collect();
+    let (first, rest) = segs.split_first().expect("non-empty key");
+    if rest.is_empty() {
+        table.insert(first.to_string(), value);
+        return Ok(());
+    }
+    let slot = table.entry(first.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
+    set_path(slot, rest, first, value).map_err(bad)
+}
+
+/// Sets `segs` below `cur` (reached by the key path `here`), creating tables as needed.
+fn set_path(cur: &mut toml::Value, segs: &[&str], here: &str, value: toml::Value) -> Result<(), String> {
+    let (seg, rest) = segs.split_first().expect("non-empty key");
+    let slot = match cur {
+        toml::Value::Table(t) => {
+            if rest.is_empty() {
+                t.insert(seg.to_string(), value);
+                return Ok(());
+            }
+            t.entry(seg.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()))
+        }
+        toml::Value::Array(a) => {
+            let i: usize = seg.parse().map_err(|_| format!("`{here}` is a list; expected an index, got `{seg}`"))?;
+            let len = a.len();
+            let slot = a.get_mut(i).ok_or_else(|| format!("`{here}` has {len} entries, no index {i}"))?;
+            if rest.is_empty() {
+                *slot = value;
+                return Ok(());
+            }
+            slot
+        }
+        other => return Err(format!("`{here}` is a {}, not a table", other.type_str())),
+    };
+    set_path(slot, rest, &format!("{here}.{seg}"), value)
+}
+
+// ---------------------------------------------------------------- resolve
+
+impl Scenario {
+    /// Parses a string or TOML-file scenario (see [`from_toml_str`]) and names it.
+    pub fn from_toml(text: &str, overrides: &[String], default_name: &str) -> Result<Self, ConfigError> {
+        let mut s = from_toml_str(text, overrides)?;
+        if s.name.is_empty() {
+            s.name = default_name.to_string();
+        }
+        Ok(s)
+    }
+
+    /// Applies overrides to an existing scenario. A whole table can be
+    /// replaced too: `controller={kind = "pd"}`.
+    pub fn with_overrides(&self, overrides: &[String]) -> Result<Self, ConfigError> {
+        let mut table = match toml::Value::try_from(self) {
+            Ok(toml::Value::Table(t)) => t,
+            _ => return Err(ConfigError::new("", "the scenario could not be written as TOML")),
+        };
+        for o in overrides {
+            apply_override(&mut table, o)?;
+        }
+        de::from_value(toml::Value::Table(table))
+    }
+
+    pub fn nq(&self) -> usize {
+        match self.plant {
+            PlantConfig::TwoLink(_) => 2,
+        }
+    }
+
+    /// The rigid arm at t = 0 (before events), as the scenario gives it.
+    pub fn arm(&self) -> TwoLinkArm {
+        match &self.plant {
+            PlantConfig::TwoLink(a) => *a,
+        }
+    }
+
+    /// A copy with every default that depends on the number of joints or on the plant filled in.
+    pub fn resolve(&self) -> Resolved {
+        let mut s = self.clone();
+        let nq = s.nq();
+        let arm = s.arm();
+        let zeros = vec![0.0; nq];
+        s.initial.q.get_or_insert_with(|| zeros.clone());
+        s.initial.qd.get_or_insert_with(|| zeros.clone());
+        match &mut s.reference {
+            ReferenceConfig::Constant(c) => {
+                c.value.get_or_insert_with(|| zeros.clone());
+            }
+            ReferenceConfig::Sines(r) => {
+                r.offset.get_or_insert_with(|| zeros.clone());
+                let shape: Vec<Vec<f64>> = r.amplitude.iter().map(|row| vec![0.0; row.len()]).collect();
+                r.phase.get_or_insert(shape);
+            }
+        }
+        for t in &mut s.uncertainty {
+            if let Term::Disturbance(d) = t {
+                for v in [&mut d.constant, &mut d.amplitude, &mut d.frequency, &mut d.phase] {
+                    if v.is_empty() {
+                        v.resize(nq, 0.0);
+                    }
+                }
+            }
+        }
+        match &mut s.controller {
+            ControllerConfig::NnAdaptive(c) => c.resolve(nq),
+            ControllerConfig::Pd(c) => c.resolve(nq, &arm),
+            ControllerConfig::ComputedTorque(c) => c.resolve(nq, &arm),
+            ControllerConfig::SlotineLi(c) => c.resolve(nq, &arm),
+            ControllerConfig::LewisNn(c) => c.resolve(nq),
+        }
+        s.sim.control_period.get_or_insert(s.sim.dt);
+        Resolved(s)
+    }
+
+    /// Checks every setting and builds the experiment.
+    pub fn build(&self) -> Result<crate::Experiment, ConfigError> {
+        self.resolve().build()
+    }
+
+    /// The resolved scenario as TOML text.
+    pub fn to_toml(&self) -> String {
+        self.resolve().to_toml()
+    }
+
+    /// The scenario as JSON text (exactly as given, defaults not filled in).
+    pub fn to_json(&self) -> String {
+        serde_json::to_string(self).expect("a scenario always serialises")
+    }
+}
+
+impl NnAdaptiveConfig {
+    /// Fills the per-joint defaults of SPEC §3–§4 and the RBF axes.
+    pub fn resolve(&mut self, nq: usize) {
+        self.gains.get_or_insert_with(|| vec![[16.0, 8.0]; nq]);
+        self.q_lyap.get_or_insert_with(|| vec![[[100.0, 0.0], [0.0, 100.0]]; nq]);
+        let positions: Vec<String> = (1..=nq).map(|i| format!("q{i}")).collect();
+        self.f_inputs.get_or_insert_with(|| (1..=nq).map(|i| positions.iter().cloned().chain([format!("qd{i}")]).collect()).collect());
+        self.g_inputs.get_or_insert_with(|| vec![positions.clone(); nq]);
+        self.rbf.position.resolve((-PI, PI, 3));
+        self.rbf.velocity.resolve((-2.0 * PI, 2.0 * PI, 3));
+        let (pos, vel) = (self.rbf.position.base(), self.rbf.velocity.base());
+        for (name, a) in self.rbf.inputs.iter_mut() {
+            a.resolve(if name.starts_with("qd") { vel } else { pos });
+        }
+    }
+}
