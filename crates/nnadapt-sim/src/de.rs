@@ -40,7 +40,7 @@ impl KeyIssue {
         let of = kind.map_or(String::new(), |(tag, v)| format!(" for {tag} = \"{v}\""));
         match self {
             KeyIssue::Unknown { field, valid } => {
-                format!("unknown key `{field}`{of}{} (valid keys: {})", hint(field, valid), valid.join(", "))
+                format!("unknown key `{field}`{} (valid keys{of}: {})", hint(field, valid), valid.join(", "))
             }
             KeyIssue::Missing if of.is_empty() => "required key is missing".to_string(),
             KeyIssue::Missing => format!("required{of}"),

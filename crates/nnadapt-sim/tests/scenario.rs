@@ -40,7 +40,7 @@ fn schema_errors_name_the_key() {
     );
     assert_eq!(
         parse_err("[controller]\nkind = \"pd\"\ngamma_f = 0.1"),
-        "controller.gamma_f: unknown key `gamma_f` for kind = \"pd\" (valid keys: gains, gravity_compensation, model)"
+        "controller.gamma_f: unknown key `gamma_f` (valid keys for kind = \"pd\": gains, gravity_compensation, model)"
     );
     assert_eq!(
         parse_err("[controller]\nkind = \"computed_torque\"\n[controller.model]\nm3 = 1.0"),
@@ -78,7 +78,7 @@ fn invariants_are_checked_at_build() {
     assert_eq!(build_err("[sim]\ndt = inf"), "sim.dt: expected a finite value > 0, got inf");
     assert_eq!(
         parse_err("[reference]\nkind = \"constant\"\namplitude = [[1.0], [1.0]]"),
-        "reference.amplitude: unknown key `amplitude` for kind = \"constant\" (valid keys: value)"
+        "reference.amplitude: unknown key `amplitude` (valid keys for kind = \"constant\": value)"
     );
     assert_eq!(parse_err("[reference]\nkind = \"sines\""), "reference.amplitude: required for kind = \"sines\"");
     assert_eq!(
