@@ -87,7 +87,7 @@ def write(tmp_path, name, text):
 BAD_INPUTS = {
     "syntax": ("[sim\nhorizon = 1", r"bad\.toml: TOML syntax error at line 1, column 5"),
     "unknown key": ("[controller]\ngama_f = 0.1", r"bad\.toml: controller\.gama_f: unknown key `gama_f`; did you mean `gamma_f`\?"),
-    "wrong type": ("[sim]\nhorizon = \"long\"", r"bad\.toml: sim\.horizon: expected a number, got string \"long\""),
+    "wrong type": ("[sim]\nhorizon = \"long\"", r"bad\.toml: sim\.horizon: expected a number, got \"long\""),
     "out of range": ("[controller]\ng_min = 3.0", r"bad\.toml: controller\.g_min: expected g_min < g_max"),
     "non-finite": ("[sim]\ndt = nan", r"bad\.toml: sim\.dt: expected a finite value > 0, got NaN"),
     "empty": ("", r"bad\.toml: the scenario is empty"),
