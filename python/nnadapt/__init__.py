@@ -1,22 +1,25 @@
 """nnadapt: neural-network adaptive control of robot manipulators.
 
-The partitioned RBF adaptive controller of Debbache, Bennia and Goléa (2007),
-simulated exactly and fast by a Rust core::
+The partitioned RBF adaptive controller of Debbache, Bennia and Goléa (2007)
+and classic baselines (``CONTROLLER_KINDS``), simulated exactly and fast by a
+Rust core::
 
     import nnadapt
     sc = nnadapt.load_scenario("scenarios/paper/3b.toml")
     res = nnadapt.simulate(sc)
     res.metrics["rms_e_last5"]        # one value per joint
     res.trace["q1"], res.trace["u2"]  # numpy arrays
+    pd = nnadapt.simulate(sc.with_controller("pd"))
 """
 
 from ._core import __version__
 from .api import Result, Trace, simulate, simulate_many
 from .exceptions import ConfigError, NnadaptError, ScenarioError, SimulationDiverged
-from .scenario import PAPER_IDS, Scenario, load_scenario, paper_scenarios
+from .scenario import CONTROLLER_KINDS, PAPER_IDS, Scenario, load_scenario, paper_scenarios
 
 __all__ = [
     "__version__",
+    "CONTROLLER_KINDS",
     "ConfigError",
     "NnadaptError",
     "PAPER_IDS",

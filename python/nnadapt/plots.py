@@ -1,4 +1,4 @@
-"""Figures like the paper's Figures 2 and 3 (matplotlib, headless PNG)."""
+"""Figures like the paper's Figures 2 and 3, and controller comparisons (matplotlib, headless PNG)."""
 
 from __future__ import annotations
 
@@ -41,40 +41,90 @@ def _png(fig) -> bytes:
     return buf.getvalue()
 
 
+def _controller_panels(tr, n: int) -> list[tuple[str, list[tuple[str, str, str]]]]:
+    """The controller's own signals, by the trace columns it records: (y label,
+    [(column, legend label, line style)]) per panel; none for PD and computed torque."""
+    j = range(1, n + 1)
+    if "theta_f_norm1" in tr:  # nn_adaptive
+        return [(r"$|\theta_{fi}|$, $|\theta_{gi}|$", [(f"theta_f_norm{i}", f"|θ_f|{i}", "-") for i in j]
+                 + [(f"theta_g_norm{i}", f"|θ_g|{i}", ":") for i in j]),
+                (r"$\hat g_i = \theta_{gi}^T\psi_i$", [(f"g_hat{i}", f"ĝ{i}", "-") for i in j])]
+    if "p_hat1" in tr:  # slotine_li
+        k = sum(c.startswith("p_hat") for c in tr)
+        return [(r"$\hat p$", [(f"p_hat{i}", f"p̂{i}", "-") for i in range(1, k + 1)])]
+    if "w_norm" in tr:  # lewis_nn
+        return [(r"$\|\hat W\|_F$, $\|\hat V\|_F$", [("w_norm", "|Ŵ|", "-"), ("v_norm", "|V̂|", ":")])]
+    return []
+
+
 def experiment_figure(res: Result, title: str | None = None) -> bytes:
-    """One experiment: q and q_r per joint, errors, torques, weight norms
-    and ĝ_i against time; the payload change marked by a dashed line. PNG bytes."""
+    """One experiment: q and q_r per joint, errors, torques and the controller's
+    own signals (weight norms and ĝ_i, p̂, or |Ŵ|, |V̂|) against time; the
+    payload change marked by a dashed line. PNG bytes."""
     plt = _plt()
     tr = res.trace
     n = res.scenario.nq
     t = tr["t"]
-    fig, axes = plt.subplots(3, 2, figsize=(11, 8.5), sharex=True)
+    extra = _controller_panels(tr, n)
+    rows = 2 + (1 if extra else 0)
+    fig, axes = plt.subplots(rows, 2, figsize=(11, 2.9 * rows), sharex=True)
     for i in range(1, n + 1):
         ax = axes.flat[i - 1] if i <= 2 else axes.flat[0]
         ax.plot(t, tr[f"q_ref{i}"], "k--", lw=1, label=f"$q_{{r{i}}}$")
         ax.plot(t, tr[f"q{i}"], lw=1.3, label=f"$q_{i}$")
         ax.set_ylabel(f"joint {i} [rad]")
         ax.legend(loc="upper right", fontsize=8)
-    panels = [
-        (axes[1, 0], "e", lambda i: tr[f"q_ref{i}"] - tr[f"q{i}"], "error $e_i = q_{ri} - q_i$ [rad]"),
-        (axes[1, 1], "u", lambda i: tr[f"u{i}"], "torque $u_i$ [N·m]"),
-        (axes[2, 0], "|θ_f|", lambda i: tr[f"theta_f_norm{i}"], r"$|\theta_{fi}|$, $|\theta_{gi}|$"),
-        (axes[2, 1], "ĝ", lambda i: tr[f"g_hat{i}"], r"$\hat g_i = \theta_{gi}^T\psi_i$"),
-    ]
-    for ax, sym, f, label in panels:
-        for i in range(1, n + 1):
-            ax.plot(t, f(i), lw=1.1, label=f"{sym}{i}")
-        if sym == "|θ_f|":
-            for i in range(1, n + 1):
-                ax.plot(t, tr[f"theta_g_norm{i}"], lw=1.1, ls=":", label=f"|θ_g|{i}")
+    j = range(1, n + 1)
+    panels = [("error $e_i = q_{ri} - q_i$ [rad]", [(tr[f"q_ref{i}"] - tr[f"q{i}"], f"e{i}", "-") for i in j]),
+              ("torque $u_i$ [N·m]", [(tr[f"u{i}"], f"u{i}", "-") for i in j])]
+    panels += [(label, [(tr[c], name, ls) for c, name, ls in lines]) for label, lines in extra]
+    for ax, (label, lines) in zip(axes.flat[2:], panels):
+        for y, name, ls in lines:
+            ax.plot(t, y, lw=1.1, ls=ls, label=name)
         ax.set_ylabel(label)
         ax.legend(loc="upper right", fontsize=8, ncol=2)
+    for k in range(2 + len(panels), axes.size):  # an empty last panel: the one above it gets the time axis
+        axes.flat[k].set_visible(False)
+        axes.flat[k - 2].tick_params(labelbottom=True)
+        axes.flat[k - 2].set_xlabel("t [s]")
     for ax in axes.flat:
         _mark(ax, res)
         ax.grid(alpha=0.3)
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     fig.suptitle(title or res.scenario.name)
+    fig.tight_layout()
+    return _png(fig)
+
+
+def comparison_figure(runs: Sequence[tuple[str, Result | Exception]], title: str) -> bytes:
+    """Controllers on one experiment: e_i(t) = q_ri − q_i (top row, one panel
+    per joint) and u_i(t) (bottom row), one colour per controller, named in the
+    legend; a failed run is named "(failed)" and drawn nowhere."""
+    plt = _plt()
+    ok = [r for _, r in runs if isinstance(r, Result)]
+    n = ok[0].scenario.nq if ok else 2
+    fig, axes = plt.subplots(2, n, figsize=(5.5 * n, 6.5), sharex=True, squeeze=False)
+    for k, (label, r) in enumerate(runs):
+        colour = f"C{k % 10}"
+        if not isinstance(r, Result):
+            axes[0, 0].plot([], [], color=colour, label=f"{label} (failed)")
+            continue
+        tr = r.trace
+        for i in range(1, n + 1):
+            axes[0, i - 1].plot(tr["t"], tr[f"q_ref{i}"] - tr[f"q{i}"], color=colour, lw=1, label=label if i == 1 else None)
+            axes[1, i - 1].plot(tr["t"], tr[f"u{i}"], color=colour, lw=1)
+    for i in range(1, n + 1):
+        axes[0, i - 1].set_title(f"joint {i}")
+        axes[0, i - 1].set_ylabel(f"$e_{i} = q_{{r{i}}} - q_{i}$ [rad]")
+        axes[1, i - 1].set_ylabel(f"$u_{i}$ [N·m]")
+        axes[1, i - 1].set_xlabel("t [s]")
+    for ax in axes.flat:
+        if ok:
+            _mark(ax, ok[0])
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(loc="upper right", fontsize=8)
+    fig.suptitle(title)
     fig.tight_layout()
     return _png(fig)
 

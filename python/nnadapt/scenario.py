@@ -14,6 +14,9 @@ from .exceptions import ConfigError, ScenarioError
 
 PAPER_DIR = Path(__file__).resolve().parent / "scenarios" / "paper"
 PAPER_IDS = ("2a", "2b", "2c", "3a", "3b", "3c")
+#: The controllers a scenario's ``[controller]`` table can select by ``kind``
+#: (docs/scenarios.md): the classic baselines, then the paper's controller.
+CONTROLLER_KINDS = ("pd", "computed_torque", "slotine_li", "lewis_nn", "nn_adaptive")
 
 
 class Scenario:
@@ -58,6 +61,11 @@ class Scenario:
         """Number of joints."""
         return self._inner.nq
 
+    @property
+    def controller_kind(self) -> str:
+        """The ``kind`` of the ``[controller]`` table, one of :data:`CONTROLLER_KINDS`."""
+        return self._inner.controller_kind
+
     def with_overrides(self, overrides: Iterable[str]) -> "Scenario":
         """A copy with ``key.path=value`` overrides applied."""
         try:
@@ -69,6 +77,26 @@ class Scenario:
         """A copy with settings changed by key path, ``__`` for the dots:
         ``sc.set(controller__gamma_f=0.0, sim__horizon=5.0)``."""
         return self.with_overrides(f"{k.replace('__', '.')}={_toml_literal(v)}" for k, v in values.items())
+
+    def with_controller(self, kind: str, **settings: Any) -> "Scenario":
+        """A copy whose whole ``[controller]`` table is ``{kind = kind, **settings}``;
+        every key left out takes that kind's default (docs/scenarios.md).
+
+        Settings are the table's keys with Python values: per-joint lists of
+        length ``nq`` (``kd=[20.0, 20.0]``), ``gains`` as ``nq`` pairs
+        ``[[k_p, k_d], ...]``, ``model`` as a dict (``model={"m2": 1.5}``).
+        A trailing underscore is dropped, so ``lambda_=[5.0, 5.0]`` sets ``lambda``.
+
+        Raises:
+            ScenarioError: an unknown kind (the message names the valid ones),
+                or a key the kind does not have.
+        """
+        if kind not in CONTROLLER_KINDS:
+            expected = f"expected one of {', '.join(CONTROLLER_KINDS)}"
+            err = ScenarioError(f"controller.kind: unknown controller {kind!r}; {expected}", "controller.kind", expected)
+            raise _with_source(err, self.source)
+        table = {"kind": kind, **{(k[:-1] if k.endswith("_") else k): v for k, v in settings.items()}}
+        return self.with_overrides([f"controller={_toml_literal(table)}"])
 
     def with_name(self, name: str) -> "Scenario":
         return Scenario(self._inner.with_name(name), self.source)
@@ -94,12 +122,17 @@ class Scenario:
 
 
 def _toml_literal(v: Any) -> str:
+    """A Python value as a TOML value: lists (and numpy arrays) as arrays, dicts as inline tables."""
+    if hasattr(v, "tolist"):  # numpy arrays and scalars
+        v = v.tolist()
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, str):
         return json.dumps(v)
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(_toml_literal(x) for x in v) + "]"
+    if isinstance(v, Mapping):
+        return "{" + ", ".join(f"{json.dumps(str(k))} = {_toml_literal(x)}" for k, x in v.items()) + "}"
     return repr(float(v)) if isinstance(v, float) else str(v)
 
 
