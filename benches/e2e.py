@@ -155,7 +155,7 @@ def main() -> int:
     figures.update(montecarlo_runs=n_mc, montecarlo_s=t_mc)
 
     # The controller step, timed in Rust (a Python call would measure the call).
-    p = subprocess.run(["cargo", "run", "-q", "--release", "-p", "nnadapt-core", "--example", "step_timing"],
+    p = subprocess.run(["cargo", "run", "-q", "--release", "-p", "nnadapt-sim", "--example", "step_timing"],
                        cwd=ROOT, capture_output=True, text=True)
     if p.returncode == 0:
         print(p.stdout.strip())

@@ -1,26 +1,53 @@
-//! criterion benchmarks of the hot paths, on the paper's configuration (3a/3b).
-//! Run: `cargo bench -p nnadapt-core --bench core`.
+//! criterion benchmarks of the hot paths, on the paper's configuration (3a/3b),
+//! and every controller kind's step and whole run.
+//! Run: `cargo bench -p nnadapt-sim --bench core`.
 
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use nnadapt_core::plant::forward_dynamics;
-use nnadapt_core::scenario::Scenario;
-use nnadapt_core::sim::{ClosedLoop, Experiment};
+use nnadapt_core::control::{self, Controller, RefSample};
+use nnadapt_core::plant::Plant;
+use nnadapt_sim::closed_loop::{ClosedLoop, Setup};
+use nnadapt_sim::{with_controller, AnyController, Experiment, Scenario};
 
-fn paper(id: &str, sets: &[&str]) -> Experiment {
+const KINDS: [&str; 5] = ["nn_adaptive", "pd", "computed_torque", "slotine_li", "lewis_nn"];
+
+fn paper(id: &str, kind: &str, sets: &[&str]) -> Experiment {
     let text = std::fs::read_to_string(format!("{}/../../scenarios/paper/{id}.toml", env!("CARGO_MANIFEST_DIR"))).unwrap();
-    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    let mut sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    if kind != "nn_adaptive" {
+        sets.insert(0, format!("controller={{kind = \"{kind}\"}}"));
+    }
     Scenario::from_toml(&text, &sets, id).unwrap().build().unwrap()
 }
 
+/// `sample()` + `advance()` of one closed loop, restarted every `every` periods to stay on the run's trajectory.
+fn bench_loop(c: &mut Criterion, name: &str, exp: &Experiment, every: usize) {
+    with_controller!(&exp.controller, |ctl| {
+        let setup = Setup { plant: &exp.plant, events: &exp.events, controller: ctl, reference: &exp.reference, q0: &exp.q0, qd0: &exp.qd0, sim: &exp.sim };
+        let mut lp = ClosedLoop::new(setup);
+        let mut n = 0;
+        c.bench_function(name, |b| {
+            b.iter(|| {
+                if n == every {
+                    lp = ClosedLoop::new(setup);
+                    n = 0;
+                }
+                lp.sample().unwrap();
+                lp.advance().unwrap();
+                n += 1;
+            })
+        });
+    });
+}
+
 fn benches(c: &mut Criterion) {
-    let exp = paper("3b", &[]);
-    let ctrl = &exp.controller;
+    let exp = paper("3b", "nn_adaptive", &[]);
+    let AnyController::NnAdaptive(nn) = &exp.controller else { unreachable!() };
     let x = [0.3, -0.2, 0.5, -1.1];
 
     // All four networks of the two-link design (2 × 27 + 2 × 9 basis functions).
-    let bank = ctrl.bank();
+    let bank = nn.bank();
     let mut ws = bank.make_workspace();
     let mut phi = vec![0.0; 27];
     c.bench_function("rbf/paper_bank_all_four_networks", |b| {
@@ -32,82 +59,42 @@ fn benches(c: &mut Criterion) {
             black_box(phi[0])
         })
     });
-    c.bench_function("rbf/one_f_network_27", |b| {
-        b.iter(|| {
-            bank.eval_factors(black_box(&x), &mut ws);
-            bank.eval_net(0, &ws, &mut phi);
-            black_box(phi[0])
-        })
-    });
 
-    let mut d = ctrl.make_data();
-    c.bench_function("controller/step_paper_2_joints", |b| {
-        b.iter(|| {
-            let s = nnadapt_core::control::step(
-                ctrl,
-                &mut d,
-                black_box(&[0.3, -0.2]),
-                black_box(&[0.5, -1.1]),
-                &[0.1, 0.2],
-                &[0.0, 0.1],
-                &[0.0, 0.0],
-                1e-3,
-            );
-            black_box(s)
-        })
-    });
-
-    let mut fc = nnadapt_core::control::fixed::FixedController::<2, 27, 9>::new(ctrl).unwrap();
-    c.bench_function("controller/fixed_compute_paper_2_joints", |b| {
-        b.iter(|| black_box(fc.compute(black_box(&[0.3, -0.2]), black_box(&[0.5, -1.1]), &[0.1, 0.2], &[0.0, 0.1], &[0.0, 0.0])))
-    });
-    c.bench_function("controller/fixed_step_paper_2_joints", |b| {
-        b.iter(|| black_box(fc.step(black_box(&[0.3, -0.2]), black_box(&[0.5, -1.1]), &[0.1, 0.2], &[0.0, 0.1], &[0.0, 0.0], 1e-3)))
-    });
+    // The real-time step of every controller kind (u, rate, Euler update, put-back).
+    for kind in KINDS {
+        let exp = paper("3b", kind, &[]);
+        with_controller!(&exp.controller, |ctl| {
+            let mut d = ctl.make_data();
+            let mut state = vec![0.0; ctl.state_len()];
+            let mut rate = state.clone();
+            ctl.initial_state(&mut state);
+            let mut u = [0.0; 2];
+            let r = RefSample { q: &[0.1, 0.2], qd: &[0.0, 0.1], qdd: &[0.0, 0.0] };
+            c.bench_function(&format!("controller/step_{kind}"), |b| {
+                b.iter(|| black_box(control::step(ctl, &mut d, 0.0, black_box(&[0.3, -0.2]), black_box(&[0.5, -1.1]), r, &mut state, &mut rate, 1e-3, &mut u)))
+            });
+        });
+    }
 
     let mut pdata = exp.plant.make_data();
     let mut qdd = [0.0; 2];
     c.bench_function("plant/two_link_forward_dynamics_3b_terms", |b| {
-        b.iter(|| forward_dynamics(&exp.plant, &mut pdata, 0.1, black_box(&[0.3, -0.2]), black_box(&[0.5, -1.1]), &[1.0, 2.0], &mut qdd))
+        b.iter(|| exp.plant.forward_dynamics(&mut pdata, 0.1, black_box(&[0.3, -0.2]), black_box(&[0.5, -1.1]), &[1.0, 2.0], &mut qdd))
     });
 
-    let cont = paper("3a", &[]);
-    let mut lp = ClosedLoop::new(&cont);
-    let mut n = 0;
-    c.bench_function("loop/continuous_rk4_step_3a", |b| {
-        b.iter(|| {
-            if n == 30_000 {
-                lp = ClosedLoop::new(&cont); // stay on the paper's trajectory
-                n = 0;
-            }
-            lp.sample().unwrap();
-            lp.advance().unwrap();
-            n += 1;
-        })
-    });
+    bench_loop(c, "loop/continuous_rk4_step_3a", &paper("3a", "nn_adaptive", &[]), 30_000);
+    let samp = paper("3a", "nn_adaptive", &["sim.loop=\"sampled\"", "sim.control_period=0.005"]);
+    bench_loop(c, "loop/sampled_period_5ms_5_substeps_3a", &samp, 6_000);
 
-    // Whole 40-s runs of 3a without a trace: both storage paths, and the sampled loop.
-    let samp = paper("3a", &["sim.loop=\"sampled\"", "sim.control_period=0.005"]);
+    // Whole 40-s runs of 3a without a trace: every controller, and the sampled loop.
     let mut g = c.benchmark_group("run");
     g.sample_size(10);
-    g.bench_function("3a_40s_fixed_size_path", |b| b.iter(|| nnadapt_core::sim::run(&cont, false).unwrap()));
-    g.bench_function("3a_40s_dynamic_path", |b| b.iter(|| nnadapt_core::sim::run_dynamic(&cont, false).unwrap()));
-    g.bench_function("3a_40s_sampled_5ms", |b| b.iter(|| nnadapt_core::sim::run(&samp, false).unwrap()));
+    for kind in KINDS {
+        let exp = paper("3a", kind, &[]);
+        g.bench_function(format!("3a_40s_{kind}"), |b| b.iter(|| nnadapt_sim::run(&exp, false).unwrap()));
+    }
+    g.bench_function("3a_40s_sampled_5ms", |b| b.iter(|| nnadapt_sim::run(&samp, false).unwrap()));
     g.finish();
-
-    let mut lp = ClosedLoop::new(&samp);
-    let mut n = 0;
-    c.bench_function("loop/sampled_period_5ms_5_substeps_3a", |b| {
-        b.iter(|| {
-            if n == 6_000 {
-                lp = ClosedLoop::new(&samp);
-                n = 0;
-            }
-            lp.sample().unwrap();
-            lp.advance().unwrap();
-            n += 1;
-        })
-    });
 }
 
 criterion_group! {

@@ -1,29 +1,28 @@
-//! Profiling target: one paper experiment (3a by default), 30 times, on
-//! `sim::run` (the fixed-size path for the paper's shape) or, with the
-//! argument `dynamic`, on `sim::run_dynamic`; prints the best time.
-//! `sampled` runs the sampled-data loop at a 5-ms control period instead.
-//! A number sets the horizon in seconds (for callgrind, e.g. 1.5).
-//! `cargo run --release --example profile_run [dynamic] [sampled] [2a|…|3c] [horizon]`
-use nnadapt_core::scenario::Scenario;
+//! One whole run, repeated, for profilers (perf, callgrind) and quick timing:
+//! `cargo run --release -p nnadapt-sim --example profile_run [ID] [KIND] [sampled] [horizon=S]`
+//! (ID a paper experiment, 3a by default; KIND a controller kind, the
+//! experiment's own by default). Prints the best of 5 runs.
+
+use nnadapt_sim::Scenario;
+
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let dynamic = args.iter().any(|a| a == "dynamic");
-    let sampled = args.iter().any(|a| a == "sampled");
-    let horizon = args.iter().find_map(|a| a.parse::<f64>().ok());
-    let id = args.iter().find(|a| *a != "dynamic" && *a != "sampled" && a.parse::<f64>().is_err()).map_or("3a", |s| s.as_str());
+    let id = args.iter().find(|a| a.len() == 2).cloned().unwrap_or_else(|| "3a".into());
+    let mut sets: Vec<String> = args.iter().filter_map(|a| a.strip_prefix("horizon=").map(|h| format!("sim.horizon={h}"))).collect();
+    if let Some(kind) = args.iter().find(|a| a.contains('_') || *a == "pd") {
+        sets.insert(0, format!("controller={{kind = \"{kind}\"}}"));
+    }
+    if args.iter().any(|a| a == "sampled") {
+        sets.extend(["sim.loop=\"sampled\"".to_string(), "sim.control_period=0.005".to_string()]);
+    }
     let text = std::fs::read_to_string(format!("{}/../../scenarios/paper/{id}.toml", env!("CARGO_MANIFEST_DIR"))).unwrap();
-    let mut sets: Vec<String> = if sampled { vec!["sim.loop=\"sampled\"".into(), "sim.control_period=0.005".into()] } else { vec![] };
-    if let Some(h) = horizon {
-        sets.push(format!("sim.horizon={h}"));
-    }
-    let exp = Scenario::from_toml(&text, &sets, id).unwrap().build().unwrap();
-    let run = if dynamic { nnadapt_core::sim::run_dynamic } else { nnadapt_core::sim::run };
+    let exp = Scenario::from_toml(&text, &sets, &id).unwrap().build().unwrap();
     let mut best = f64::INFINITY;
-    for _ in 0..30 {
+    for _ in 0..5 {
         let t0 = std::time::Instant::now();
-        std::hint::black_box(run(&exp, true).unwrap());
+        let r = nnadapt_sim::run(&exp, args.iter().any(|a| a == "trace")).unwrap();
         best = best.min(t0.elapsed().as_secs_f64());
+        std::hint::black_box(r);
     }
-    let path = if dynamic { "run_dynamic" } else { "run" };
-    println!("{id}{} ({path}): best of 30 {:.2} ms", if sampled { " sampled 5 ms" } else { "" }, best * 1e3);
+    println!("{id} {sets:?}: best of 5 runs {:.1} ms", best * 1e3);
 }

@@ -1,13 +1,13 @@
-//! The controller step on the paper's configuration: time per call and
-//! allocations (counted by a global allocator), for u and the weight rates
-//! alone (`FixedController::compute`, the definition), the digital
-//! step with the weight update (`FixedController::step`, the embedded form)
-//! and the run-time-sized `control::step`. Printed by benches/e2e.py.
-//! `cargo run --release -p nnadapt-core --example step_timing`
+//! The controller step of every kind on 3b's tracking motion: time per call
+//! and allocations (counted by a global allocator), for `Controller::compute`
+//! (u and the state's rate) and for `control::step` (with the Euler update
+//! and put-back: the real-time form). Printed by benches/e2e.py.
+//! `cargo run --release -p nnadapt-sim --example step_timing`
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use nnadapt_core::control::{self, fixed::FixedController};
+use nnadapt_core::control::{self, Controller, RefSample};
+use nnadapt_sim::{with_controller, Scenario};
 
 struct Counting;
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
@@ -46,26 +46,37 @@ fn time(inputs: &[Input], n: usize, mut step: impl FnMut(&Input)) -> (f64, usize
 
 fn main() {
     let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper/3b.toml")).unwrap();
-    let exp = nnadapt_core::scenario::Scenario::from_toml(&text, &[], "3b").unwrap().build().unwrap();
-    let m = &exp.controller;
+    // The inputs of 40 s of 3b's reference with the state near it.
     let inputs: Vec<Input> = (0..40_000)
         .map(|k| {
-            let (s, c) = (k as f64 * 1e-3).sin_cos();
-            [[0.5 * s, -0.5 * c], [0.5 * c, 0.5 * s], [s, c], [c, -s], [-s, -c]]
+            let t = k as f64 * 1e-3;
+            let (s1, c1, s2, c2) = (t.sin(), t.cos(), (2.0 * t).sin(), (2.0 * t).cos());
+            let qr = [s1 + s2, c1 + c2];
+            let qdr = [c1 + 2.0 * c2, -s1 - 2.0 * s2];
+            let qddr = [-s1 - 4.0 * s2, -c1 - 4.0 * c2];
+            [[qr[0] - 0.05 * c1, qr[1] + 0.04 * s1], [qdr[0] + 0.1 * s2, qdr[1] - 0.1 * c2], qr, qdr, qddr]
         })
         .collect();
-    let n = 2_000_000;
-    let mut fc = FixedController::<2, 27, 9>::new(m).unwrap();
-    // The "controller step": u and the weight rates (FixedController::compute).
-    let (ns_rates, allocs_rates) = time(&inputs, n, |x| assert!(fc.compute(&x[0], &x[1], &x[2], &x[3], &x[4]).is_ok()));
-    let mut fc = FixedController::<2, 27, 9>::new(m).unwrap();
-    let (ns, allocs) = time(&inputs, n, |x| assert!(fc.step(&x[0], &x[1], &x[2], &x[3], &x[4], 1e-3).is_ok()));
-    let mut d = m.make_data();
-    let (ns_dyn, allocs_dyn) = time(&inputs, n, |x| assert!(control::step(m, &mut d, &x[0], &x[1], &x[2], &x[3], &x[4], 1e-3).is_ok()));
-    println!(
-        "controller step, u and weight rates (paper's 2-joint configuration, 72 weights): {ns_rates:.0} ns, {allocs_rates} allocations in {n} calls (target ≤ 100 ns, 0 allocations) {}",
-        if ns_rates <= 100.0 && allocs_rates == 0 { "met" } else if allocs_rates == 0 { "time MISSED" } else { "MISSED" }
-    );
-    println!("  with the Euler update and put-back of the weights (FixedController::step): {ns:.0} ns per step, {allocs} allocations");
-    println!("  run-time-sized control::step on the same inputs: {ns_dyn:.0} ns per step, {allocs_dyn} allocations");
+    let n = 1_000_000;
+    println!("controller step on 3b's motion (best of 5 rounds of {} calls):", n / 5);
+    for kind in ["nn_adaptive", "pd", "computed_torque", "slotine_li", "lewis_nn"] {
+        let sets = if kind == "nn_adaptive" { vec![] } else { vec![format!("controller={{kind = \"{kind}\"}}")] };
+        let exp = Scenario::from_toml(&text, &sets, "3b").unwrap().build().unwrap();
+        with_controller!(&exp.controller, |c| {
+            let mut d = c.make_data();
+            let mut state = vec![0.0; c.state_len()];
+            let mut rate = vec![0.0; c.state_len()];
+            c.initial_state(&mut state);
+            let mut u = [0.0; 2];
+            let (ns_c, a_c) = time(&inputs, n, |x| {
+                let r = RefSample { q: &x[2], qd: &x[3], qdd: &x[4] };
+                assert!(c.compute(&mut d, 0.0, &x[0], &x[1], r, &state, &mut u, &mut rate).is_ok());
+            });
+            let (ns_s, a_s) = time(&inputs, n, |x| {
+                let r = RefSample { q: &x[2], qd: &x[3], qdd: &x[4] };
+                assert!(control::step(c, &mut d, 0.0, &x[0], &x[1], r, &mut state, &mut rate, 1e-3, &mut u).is_ok());
+            });
+            println!("  {kind:<16} compute {ns_c:6.0} ns, {a_c} allocations; step {ns_s:6.0} ns, {a_s} allocations (state: {} values)", c.state_len());
+        });
+    }
 }
