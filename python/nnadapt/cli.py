@@ -1,6 +1,7 @@
 """The ``nnadapt`` command.
 
     nnadapt run FILE... --out DIR [--set key.path=value]... [--only a,b] [--force] [--plot]
+    nnadapt compare [FILE...] --out DIR [--controllers pd,lewis_nn,...] [--set ...] [--only a,b] [--threads N] [--force]
     nnadapt reproduce --out DIR [--set ...] [--only 3b,3c] [--force]
     nnadapt show FILE [--set ...]
     nnadapt check FILE... [--set ...]
@@ -19,6 +20,7 @@ from typing import Sequence
 
 from . import __version__
 from .exceptions import NnadaptError, SimulationDiverged
+from .scenario import CONTROLLER_KINDS
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -50,6 +52,15 @@ def _parser() -> argparse.ArgumentParser:
     outputs(sp)
     sp.add_argument("--plot", action="store_true", help="also write DIR/<name>/figure.png")
     sp.add_argument("--threads", type=int, default=None, help="run the scenarios in parallel on this many threads (default: all cores)")
+
+    sp = sub.add_parser("compare", help="run every experiment under every controller; write a comparison table, figures and report")
+    sp.add_argument("files", nargs="*", metavar="FILE", help="scenario TOML files (default: the paper's six experiments)")
+    sp.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY.PATH=VALUE",
+                    help="override a setting of every scenario before its controller is switched (repeatable), e.g. --set sim.horizon=10")
+    outputs(sp)
+    sp.add_argument("--controllers", default=",".join(CONTROLLER_KINDS), metavar="KINDS",
+                    help=f"comma-separated controllers (default: {','.join(CONTROLLER_KINDS)})")
+    sp.add_argument("--threads", type=int, default=None, help="worker threads (default: all cores)")
 
     sp = sub.add_parser("reproduce", help="reproduce the paper's six experiments with figures and a report")
     common(sp, None)
@@ -83,6 +94,20 @@ def _only(arg: str | None, available: Sequence[str]) -> list[str]:
     return [a for a in available if a in want]
 
 
+def _controllers(arg: str) -> list[str]:
+    want = list(dict.fromkeys(x.strip() for x in arg.split(",") if x.strip()))
+    unknown = [w for w in want if w not in CONTROLLER_KINDS]
+    if not want or unknown:
+        raise BadInput(f"--controllers: unknown {', '.join(repr(u) for u in unknown) or 'empty list'}; "
+                       f"expected a comma-separated subset of {', '.join(CONTROLLER_KINDS)}")
+    return want
+
+
+def _check_threads(threads: int | None) -> None:
+    if threads is not None and threads < 1:
+        raise BadInput(f"--threads: expected an integer >= 1, got {threads}")
+
+
 def _check_out(out: Path, force: bool) -> None:
     if out.exists() and not out.is_dir():
         raise BadInput(f"--out {out}: exists and is not a folder")
@@ -94,21 +119,26 @@ def _say(msg: str) -> None:
     print(msg, flush=True)
 
 
-def cmd_run(a) -> int:
-    from . import plots
-    from .api import simulate_many
-    from .results import write_bytes, write_run, write_text
+def _load(files: Sequence[str], sets: Sequence[str], only: str | None):
+    """The scenarios of ``files`` with ``sets`` applied, ``--only`` kept; names must be unique (they name folders)."""
     from .scenario import load_scenario
 
-    if a.threads is not None and a.threads < 1:
-        raise BadInput(f"--threads: expected an integer >= 1, got {a.threads}")
-    scs = [load_scenario(f, overrides=a.sets) for f in a.files]
+    scs = [load_scenario(f, overrides=sets) for f in files]
     names = [s.name for s in scs]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise BadInput(f"two scenarios share the name {dup[0]!r}; outputs would collide (rename a file or set `name`)")
-    keep = set(_only(a.only, names))
-    scs = [s for s in scs if s.name in keep]
+    keep = set(_only(only, names))
+    return [s for s in scs if s.name in keep]
+
+
+def cmd_run(a) -> int:
+    from . import plots
+    from .api import simulate_many
+    from .results import write_bytes, write_run, write_text
+
+    _check_threads(a.threads)
+    scs = _load(a.files, a.sets, a.only)
     for s in scs:
         s.check()
     _check_out(a.out, a.force)
@@ -133,6 +163,28 @@ def cmd_run(a) -> int:
     return status
 
 
+def cmd_compare(a) -> int:
+    from . import compare, plots
+    from .reproduce import progress_printer
+    from .scenario import PAPER_IDS
+
+    controllers = _controllers(a.controllers)
+    _check_threads(a.threads)
+    # --set acts on each experiment as written; compare.plan then switches its controller.
+    runs = compare.plan(_load(a.files or list(PAPER_IDS), a.sets, a.only), controllers)
+    _check_out(a.out, a.force)
+    plots._plt()  # fail before running anything if matplotlib is missing
+    tty = sys.stderr.isatty()
+    code = compare.run_comparison(runs, a.out, threads=a.threads, progress=progress_printer(),
+                                  say=None if tty else _say)
+    for r in runs:
+        if not r.ok:
+            print(f"nnadapt: run failed: {r.label}: {r.result}", file=sys.stderr)
+    _say(f"lowest RMS e last window: {compare.summary_sentence(runs)}")
+    _say(f"comparison: {a.out / 'comparison.html'} (and comparison.md, comparison.csv)")
+    return code
+
+
 def cmd_reproduce(a) -> int:
     from . import plots
     from .reproduce import progress_printer, reproduce
@@ -142,7 +194,7 @@ def cmd_reproduce(a) -> int:
     _check_out(a.out, a.force)
     plots._plt()  # fail before running anything if matplotlib is missing
     code = reproduce(a.out, ids=ids, overrides=a.sets, progress=progress_printer())
-    _say(f"report: {a.out / 'report.html'} (and report.md)")
+    _say(f"report: {a.out / 'report.html'} (and report.md); controllers compared: {a.out / 'comparison' / 'comparison.html'}")
     if code != EXIT_OK:
         print("nnadapt: some experiments failed; the report marks them", file=sys.stderr)
     return code
@@ -172,15 +224,14 @@ def cmd_montecarlo(a) -> int:
 
     if a.runs < 1:
         raise BadInput(f"--runs: expected an integer >= 1, got {a.runs}")
-    if a.threads is not None and a.threads < 1:
-        raise BadInput(f"--threads: expected an integer >= 1, got {a.threads}")
+    _check_threads(a.threads)
     base = load_scenario(a.file, overrides=a.sets)
     base.check()
     _check_out(a.out, a.force)
     return run_montecarlo(base, runs=a.runs, seed=a.seed, threads=a.threads, out=a.out)
 
 
-COMMANDS = {"run": cmd_run, "reproduce": cmd_reproduce, "show": cmd_show, "check": cmd_check,
+COMMANDS = {"run": cmd_run, "compare": cmd_compare, "reproduce": cmd_reproduce, "show": cmd_show, "check": cmd_check,
             "montecarlo": cmd_montecarlo}
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import base64
 import html
+import re
 from dataclasses import dataclass
 from typing import Sequence, Union
 
@@ -41,6 +42,10 @@ class Bullets:
 Block = Union[Heading, Para, Table, Figure, Bullets]
 
 
+class Best(str):
+    """A table cell holding the best value of its column: bold in both formats."""
+
+
 def to_markdown(blocks: Sequence[Block]) -> str:
     out: list[str] = []
     for b in blocks:
@@ -51,7 +56,7 @@ def to_markdown(blocks: Sequence[Block]) -> str:
         elif isinstance(b, Bullets):
             out.append("\n".join(f"- {i}" for i in b.items))
         elif isinstance(b, Table):
-            esc = lambda s: str(s).replace("|", "\\|")  # noqa: E731
+            esc = lambda s: (f"**{s}**" if isinstance(s, Best) else str(s)).replace("|", "\\|")  # noqa: E731
             lines = ["| " + " | ".join(esc(h) for h in b.header) + " |", "|" + "---|" * len(b.header)]
             lines += ["| " + " | ".join(esc(c) for c in r) + " |" for r in b.rows]
             out.append("\n".join(lines))
@@ -64,11 +69,12 @@ def to_markdown(blocks: Sequence[Block]) -> str:
 _CSS = """body{font-family:system-ui,-apple-system,Segoe UI,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222;line-height:1.45}
 table{border-collapse:collapse;margin:1em 0;font-size:0.9em}th,td{border:1px solid #ccc;padding:4px 8px;text-align:left;vertical-align:top}
 th{background:#f3f3f3}img{max-width:100%;border:1px solid #ddd}figure{margin:1.5em 0}figcaption{font-style:italic;color:#555}
-.held{color:#0a7d28;font-weight:600}.not{color:#b3261e;font-weight:600}.na{color:#777;font-weight:600}code{background:#f5f5f5;padding:0 3px}"""
+.held{color:#0a7d28;font-weight:600}.best{font-weight:700;background:#e8f5e9}.not{color:#b3261e;font-weight:600}.na{color:#777;font-weight:600}code{background:#f5f5f5;padding:0 3px}"""
 
 
 def _cell(c: str) -> str:
-    cls = {"held": "held", "not held": "not", "not tested": "na", "FAILED": "not"}.get(str(c))
+    cls = "best" if isinstance(c, Best) else {"held": "held", "not held": "not", "not tested": "na", "FAILED": "not",
+                                              "failed": "not"}.get(str(c))
     s = html.escape(str(c))
     return f'<td class="{cls}">{s}</td>' if cls else f"<td>{s}</td>"
 
@@ -94,7 +100,10 @@ def to_html(blocks: Sequence[Block], title: str) -> str:
     return "\n".join(out)
 
 
+_LINK = re.compile(r"\[([^\]]+)\]\(([^()\s]+)\)")
+
+
 def _inline(text: str) -> str:
-    """Markdown `code` spans to <code>; everything else escaped."""
+    """Markdown `code` spans to <code> and [text](relative/link) to <a>; everything else escaped."""
     parts = html.escape(text).split("`")
-    return "".join(f"<code>{p}</code>" if k % 2 else p for k, p in enumerate(parts))
+    return "".join(f"<code>{p}</code>" if k % 2 else _LINK.sub(r"<a href='\2'>\1</a>", p) for k, p in enumerate(parts))

@@ -10,9 +10,9 @@ from typing import Callable, Iterable, Sequence
 import numpy as np
 
 from . import claims as claims_mod
-from . import plots
+from . import compare, plots
 from .api import Result, simulate
-from .exceptions import SimulationDiverged
+from .exceptions import ConfigError, SimulationDiverged
 from .report import Block, Bullets, Figure, Heading, Para, Table, to_html, to_markdown
 from .results import write_bytes, write_run, write_text
 from .scenario import PAPER_DIR, PAPER_IDS, Scenario, load_scenario
@@ -60,7 +60,9 @@ def reproduce(out: Path, *, ids: Sequence[str] = PAPER_IDS, overrides: Iterable[
               progress: Progress | None = None, scenario_dir: Path = PAPER_DIR) -> int:
     """Runs the experiments ``ids`` and writes ``out/<id>/`` (trace.csv,
     metrics.json, trace.parquet when pyarrow is there, figure.png), summary
-    figures, ``report.md`` and ``report.html``. Returns 0, or 1 if a run failed.
+    figures, ``report.md`` and ``report.html``, and the same experiments under
+    every controller of :data:`CONTROLLER_KINDS` into ``out/comparison/`` (as
+    ``nnadapt compare``). Returns 0, or 1 if a run failed.
 
     Raises:
         ScenarioError, ConfigError: before anything runs or is written.
@@ -68,6 +70,12 @@ def reproduce(out: Path, *, ids: Sequence[str] = PAPER_IDS, overrides: Iterable[
     progress = progress or (lambda k, n, label: None)
     overrides = list(overrides)
     main = {i: load_scenario(scenario_dir / f"{i}.toml", overrides=overrides) for i in ids}
+    for i, sc in main.items():
+        if sc.controller_kind != "nn_adaptive":  # the claims and tables read the paper controller's signals
+            raise ConfigError(f"{sc.source}: controller.kind: expected \"nn_adaptive\" (the paper's controller) for "
+                              f"reproduce, got \"{sc.controller_kind}\"; compare controllers with `nnadapt compare`",
+                              "controller.kind", "expected nn_adaptive")
+    comparison = compare.plan(list(main.values()))
     jobs: list[tuple[str, str, Scenario]] = [("main", i, sc) for i, sc in main.items()]
     jobs += [("no_adaptation", i, sc.with_overrides(NO_ADAPTATION)) for i, sc in main.items()]
     for i in ("2b", "3b"):
@@ -90,13 +98,14 @@ def reproduce(out: Path, *, ids: Sequence[str] = PAPER_IDS, overrides: Iterable[
         else:
             write_text(out / i / "FAILED.txt", f"{r}\n")
 
-    blocks = _report(out, main, runs, results)
+    compared = compare.run_comparison(comparison, out / "comparison", progress=progress)
+    blocks = _report(out, main, runs, results, comparison)
     write_text(out / "report.md", to_markdown(blocks))
     write_text(out / "report.html", to_html(blocks, "nnadapt: reproduction of Debbache, Bennia & Goléa (2007)"))
-    return 0 if all(isinstance(r, Result) for r in results.values()) else 1
+    return 0 if compared == 0 and all(isinstance(r, Result) for r in results.values()) else 1
 
 
-def _report(out: Path, main: dict[str, Scenario], runs, results) -> list[Block]:
+def _report(out: Path, main: dict[str, Scenario], runs, results, comparison: list[compare.Run]) -> list[Block]:
     ids = list(main)
     cl = claims_mod.evaluate(results)
     n_held = sum(c.held is True for c in cl)
@@ -177,9 +186,16 @@ def _report(out: Path, main: dict[str, Scenario], runs, results) -> list[Block]:
                           "the readings differ only in sets the weights never touch (the element-wise lower bound g_m, "
                           "common to all three, is the only one active)."))
 
+    b += [Heading("Against classic controllers"),
+          Para(f"[comparison/comparison.html](comparison/comparison.html) (also `comparison/comparison.md`, "
+               f"`comparison/comparison.csv`) runs these {len(ids)} experiments under PD, computed torque, Slotine–Li "
+               "adaptive and Lewis NN control beside the paper's controller, each baseline with our untuned defaults, and "
+               "shows per experiment every common metric (best marked) and e(t), u(t) of all five; lowest RMS error over "
+               f"the last {next(iter(main.values())).to_dict()['sim']['metrics_window']:g} s: "
+               f"{compare.summary_sentence(comparison)}.")]
     b += [Heading("Settings: every ambiguity of the paper and the reading used"), Bullets(_settings(next(iter(main.values()))))]
     b.append(Para("Files: `<id>/trace.csv` (one row per control sample), `<id>/metrics.json`, `<id>/trace.parquet` "
-                  "(when pyarrow is installed), `<id>/figure.png`. Rerun any experiment with `nnadapt run`; change any "
+                  "(when pyarrow is installed), `<id>/figure.png`; `comparison/` (see its `comparison.md`). Rerun any experiment with `nnadapt run`; change any "
                   "setting with `--set key.path=value` (see docs/scenarios.md)."))
     return b
 

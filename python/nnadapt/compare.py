@@ -1,0 +1,256 @@
+"""``nnadapt compare``: every experiment under every controller, in one
+parallel batch, with a table and a figure per experiment (docs/comparison.md).
+
+Each experiment keeps its plant, uncertainty, events, reference, x(0) and
+timing; only its ``[controller]`` table changes. A controller of the
+experiment's own kind keeps the experiment's table (so ``nn_adaptive`` runs
+the paper's settings on the paper's files); any other kind gets that kind's
+defaults, which are our choices, not tuned.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+
+from . import plots
+from .api import Result, simulate_many
+from .exceptions import SimulationDiverged
+from .report import Best, Block, Figure, Heading, Para, Table, to_html, to_markdown
+from .results import write_bytes, write_run, write_text
+from .scenario import CONTROLLER_KINDS, Scenario
+
+#: Metrics every controller reports; the first five have one value per joint.
+PER_JOINT_METRICS = ("rms_e", "max_abs_e", "rms_e_last5", "max_abs_e_last5", "max_abs_u")
+COMMON_METRICS = PER_JOINT_METRICS + ("settle_time", "recovery_time", "bounds_held", "nsamples")
+
+Progress = Callable[[int, int, str], None]
+
+
+@dataclass
+class Run:
+    """One experiment under one controller."""
+
+    experiment: str
+    controller: str
+    scenario: Scenario
+    result: Result | SimulationDiverged | None = None
+
+    @property
+    def ok(self) -> bool:
+        return isinstance(self.result, Result)
+
+    @property
+    def label(self) -> str:
+        return f"{self.experiment}/{self.controller}"
+
+
+def for_controller(sc: Scenario, kind: str) -> Scenario:
+    """``sc`` run by ``kind``: its own table if it already is of that kind, else that kind's defaults."""
+    return sc if sc.controller_kind == kind else sc.with_controller(kind)
+
+
+def plan(scenarios: Sequence[Scenario], controllers: Sequence[str] = CONTROLLER_KINDS) -> list[Run]:
+    """Every experiment × controller, experiment-major, each scenario checked.
+
+    Raises:
+        ScenarioError, ConfigError: before anything runs.
+    """
+    runs = [Run(sc.name, kind, for_controller(sc, kind)) for sc in scenarios for kind in controllers]
+    for r in runs:
+        r.scenario.check()
+    return runs
+
+
+def run_comparison(runs: Sequence[Run], out: Path, *, threads: int | None = None, progress: Progress | None = None,
+                   say: Callable[[str], None] | None = None) -> int:
+    """Runs ``runs`` (from :func:`plan`) in one parallel batch and writes
+    ``out/<experiment>/<controller>/`` (as ``nnadapt run``; ``FAILED.txt`` for a
+    failed run), ``out/<experiment>/comparison.png``, ``out/comparison.csv``,
+    ``out/comparison.md`` and ``out/comparison.html``. ``say`` gets one line per
+    run written. Returns 0, or 1 if any run failed (the others are all written)."""
+    progress = progress or (lambda k, n, label: None)
+    experiments = list(dict.fromkeys(r.experiment for r in runs))
+    steps = len(runs) + len(experiments) + 1
+    progress(0, steps, f"running {len(runs)} simulations in parallel")
+    results = simulate_many([r.scenario for r in runs], trace=True, threads=threads, raise_on_failure=False)
+    for k, (r, res) in enumerate(zip(runs, results)):
+        r.result = res
+        progress(k + 1, steps, f"writing {r.label}")
+        folder = out / r.experiment / r.controller
+        if r.ok:
+            write_run(folder, res)
+        else:
+            write_text(folder / "FAILED.txt", f"{res}\n")
+        if say:
+            say(f"{r.label}: {_line(r)} -> {folder}")
+    for k, e in enumerate(experiments):
+        progress(len(runs) + k + 1, steps, f"figure {e}")
+        mine = [r for r in runs if r.experiment == e]
+        write_bytes(out / e / "comparison.png", plots.comparison_figure([(r.controller, r.result) for r in mine], _title(mine)))
+    write_text(out / "comparison.csv", comparison_csv(runs))
+    blocks = report_blocks(runs, out)
+    write_text(out / "comparison.md", to_markdown(blocks))
+    write_text(out / "comparison.html", to_html(blocks, "nnadapt: controller comparison"))
+    progress(steps, steps, "done")
+    return 0 if all(r.ok for r in runs) else 1
+
+
+def _line(r: Run) -> str:
+    if not r.ok:
+        return f"FAILED: {r.result}"
+    rms = ", ".join(f"{x:.4g}" for x in r.result.metrics["rms_e_last5"])
+    return f"RMS e last {_window(r):g} s = [{rms}] rad"
+
+
+def _window(r: Run) -> float:
+    return r.scenario.to_dict()["sim"]["metrics_window"]
+
+
+def _title(runs: Sequence[Run]) -> str:
+    """The experiment's description, with its name in front unless the description starts with it."""
+    e, desc = runs[0].experiment, runs[0].scenario.to_dict()["description"]
+    return desc if desc.startswith(e) else f"{e}: {desc}" if desc else e
+
+
+def _message(r: Run) -> str:
+    return "" if r.ok else str(r.result)
+
+
+# -- comparison.csv ---------------------------------------------------------
+
+def csv_columns(nq: int) -> list[str]:
+    """experiment, controller, status, message, then every common metric; per-joint ones as ``<metric>_<joint>``."""
+    cols = ["experiment", "controller", "status", "message"]
+    for m in COMMON_METRICS:
+        cols += [f"{m}_{i}" for i in range(1, nq + 1)] if m in PER_JOINT_METRICS else [m]
+    return cols
+
+
+def _csv_value(v) -> str:
+    if v is None:
+        return ""  # settle_time / recovery_time: never settled, or no event
+    if isinstance(v, (bool, np.bool_)):
+        return "true" if v else "false"
+    return repr(float(v)) if isinstance(v, (float, np.floating)) else str(v)
+
+
+def comparison_csv(runs: Sequence[Run]) -> str:
+    """One row per experiment × controller; floats written exactly (repr), empty cells for None and failed runs."""
+    nq = max(r.scenario.nq for r in runs)
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(csv_columns(nq))
+    for r in runs:
+        row = [r.experiment, r.controller, "ok" if r.ok else "failed", _message(r)]
+        for m in COMMON_METRICS:
+            width = nq if m in PER_JOINT_METRICS else 1
+            if not r.ok:
+                row += [""] * width
+            elif m in PER_JOINT_METRICS:
+                v = list(r.result.metrics[m])
+                row += [_csv_value(x) for x in v] + [""] * (nq - len(v))
+            else:
+                row.append(_csv_value(r.result.metrics[m]))
+        w.writerow(row)
+    return buf.getvalue()
+
+
+# -- comparison.md / comparison.html ------------------------------------------
+
+def _fmt(v) -> str:
+    return f"{v:.3g}"
+
+
+def _error_norm(r: Run) -> float:
+    """The last-window RMS of |e| over all joints: sqrt(Σ_i rms_e_last5_i²)."""
+    return float(np.sqrt(np.sum(np.square(r.result.metrics["rms_e_last5"]))))
+
+
+def _marked(values: Sequence[float | None], fmt: Callable[[float], str], none: str) -> list[str]:
+    """Formatted cells, the lowest value(s) as :class:`Best`; None (never / failed) is never best."""
+    finite = [v for v in values if v is not None]
+    best = min(finite) if finite else None
+    return [none if v is None else (Best(fmt(v)) if v == best else fmt(v)) for v in values]
+
+
+def best_by_error(runs: Sequence[Run]) -> dict[str, Run]:
+    """Per experiment, the controller with the lowest last-window RMS |e| (failed runs excluded)."""
+    best: dict[str, Run] = {}
+    for r in runs:
+        if r.ok and (r.experiment not in best or _error_norm(r) < _error_norm(best[r.experiment])):
+            best[r.experiment] = r
+    return best
+
+
+def summary_sentence(runs: Sequence[Run]) -> str:
+    """'2a: computed_torque; 2b: lewis_nn; ...' by last-window RMS |e|."""
+    best = best_by_error(runs)
+    experiments = dict.fromkeys(r.experiment for r in runs)
+    return "; ".join(f"{e}: {best[e].controller if e in best else 'every run failed'}" for e in experiments)
+
+
+def report_blocks(runs: Sequence[Run], out: Path) -> list[Block]:
+    experiments = list(dict.fromkeys(r.experiment for r in runs))
+    controllers = list(dict.fromkeys(r.controller for r in runs))
+    window = _window(runs[0])
+    by = {(r.experiment, r.controller): r for r in runs}
+    b: list[Block] = [
+        Heading("Controller comparison", 1),
+        Para(f"{len(experiments)} experiment(s) × {len(controllers)} controllers ({', '.join(controllers)}): the same plant, "
+             "uncertainty, payload events, reference, x(0) and timing for every controller; only the `[controller]` table "
+             "differs. A controller of the experiment's own kind keeps the experiment's table (so `nn_adaptive` runs the "
+             "paper's settings on the paper's files); every other controller runs with its kind's defaults "
+             "(docs/comparison.md), which are our choices, not tuned for these experiments."),
+        Heading("Summary"),
+        Para(f"Lowest RMS error over the last {window:g} s, |e| over both joints (sqrt(Σ_i RMS e_i²)): "
+             f"{summary_sentence(runs)}."),
+    ]
+    rows = []
+    for e in experiments:
+        mine = [by.get((e, c)) for c in controllers]
+        rows.append([e] + _marked([_error_norm(r) if r and r.ok else None for r in mine], _fmt, "failed"))
+    b.append(Table(["experiment"] + controllers, rows))
+    b.append(Para("In every table the best value of each column is in bold: the lowest, for errors, settle and recovery "
+                  "times and max |u| alike (ties all in bold). Errors in rad, torques in N·m, times in s; j1, j2: joint 1, "
+                  "joint 2. A settle time is the time from which every |e_i| stays below "
+                  f"`metrics.threshold` ({runs[0].scenario.to_dict()['metrics']['threshold']:g} rad here) to the end; "
+                  "\"never\" if it does not settle; the recovery time is the same counted from the last event."))
+    for e in experiments:
+        mine = [by[(e, c)] for c in controllers if (e, c) in by]
+        b += _experiment_blocks(e, mine, out)
+    b.append(Para("Files: `comparison.csv` (one row per experiment × controller, every common metric), "
+                  "`<experiment>/<controller>/` (`trace.csv`, `metrics.json`, `trace.parquet` with pyarrow, as `nnadapt run` "
+                  "writes them; `FAILED.txt` for a failed run), `<experiment>/comparison.png`."))
+    return b
+
+
+def _experiment_blocks(e: str, runs: Sequence[Run], out: Path) -> list[Block]:
+    nq = runs[0].scenario.nq
+    has_events = bool(runs[0].scenario.to_dict().get("events"))
+    window = _window(runs[0])
+    cols: list[tuple[str, Callable[[Result], float | None]]] = []
+    for key, label in (("rms_e", "RMS e"), ("max_abs_e", "max |e|"), ("rms_e_last5", f"RMS e last {window:g} s"),
+                       ("max_abs_e_last5", f"max |e| last {window:g} s"), ("max_abs_u", "max |u|")):
+        for i in range(nq):
+            cols.append((f"{label} j{i + 1}", lambda res, key=key, i=i: float(res.metrics[key][i])))
+    cols.append(("settle time", lambda res: res.metrics["settle_time"]))
+    if has_events:
+        cols.append(("recovery time", lambda res: res.metrics["recovery_time"]))
+    table = [[r.controller, "ok" if r.ok else "failed"] for r in runs]
+    for _, value in cols:
+        cells = _marked([value(r.result) if r.ok else None for r in runs], _fmt, "never")
+        for row, r, c in zip(table, runs, cells):
+            row.append(c if r.ok else "")
+    blocks: list[Block] = [Heading(_title(runs)),
+                           Table(["controller", "status"] + [c for c, _ in cols], table)]
+    blocks += [Para(f"{r.controller} failed: {r.result}") for r in runs if not r.ok]
+    png = (out / e / "comparison.png").read_bytes()
+    blocks.append(Figure(f"{e}/comparison.png", png, f"{e}: position errors e_i = q_ri − q_i (top) and torques u_i "
+                                                      "(bottom) of every controller" + ("; dashed line: payload change" if has_events else "")))
+    return blocks
