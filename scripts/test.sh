@@ -1,10 +1,13 @@
 #!/usr/bin/env bash
-# Sets up .venv and runs every test: the Rust core's (unit, property, doc)
-# and the Python package's (API, CLI end to end, the paper's claims).
+# Sets up .venv and runs every test: the Rust crates' (unit, property, doc;
+# the core also built alone, without optional features) and the Python
+# package's (API, CLI end to end, the paper's claims, the comparison).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh test,plot,parquet
-echo "== cargo test (Rust core)"
-cargo test -p nnadapt-core --quiet
+echo "== cargo build -p nnadapt-core --no-default-features (the core alone: no serde, no I/O, no threads)"
+cargo build -p nnadapt-core --no-default-features --quiet
+echo "== cargo test (nnadapt-core, nnadapt-sim)"
+cargo test -p nnadapt-core -p nnadapt-sim --quiet
 echo "== pytest (Python package and CLI)"
 .venv/bin/python -m pytest -q "$@"

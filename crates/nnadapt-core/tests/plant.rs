@@ -1,6 +1,6 @@
 //! Structural checks of the two-link arm (SPEC §1.1, §6).
 
-use nnadapt_core::plant::{forward_dynamics, Arm, PlantModel, TwoLinkArm};
+use nnadapt_core::plant::{Plant, TwoLinkArm, TwoLinkParam, TwoLinkPlant};
 use proptest::prelude::*;
 
 fn arm() -> TwoLinkArm {
@@ -79,15 +79,15 @@ proptest! {
 /// the global error of RK4 is O(h⁴), so the drift must be far below 1e-8.
 #[test]
 fn energy_conserved_without_control_or_friction() {
-    let plant = PlantModel::build(Arm::TwoLink(arm()), vec![]).unwrap();
+    let plant = TwoLinkPlant::build(arm(), vec![]).unwrap();
     let mut data = plant.make_data();
     let (mut q, mut qd) = ([0.5, -0.5], [2.0, 1.0]);
-    let e0 = plant.energy(&q, &qd);
+    let e0 = plant.energy(&mut data, &q, &qd);
     let h = 1e-4;
     let u = [0.0; 2];
-    let f = |q: &[f64; 2], qd: &[f64; 2], d: &mut nnadapt_core::plant::PlantData| {
+    let f = |q: &[f64; 2], qd: &[f64; 2], d: &mut <TwoLinkPlant as Plant>::Data| {
         let mut a = [0.0; 2];
-        assert!(forward_dynamics(&plant, d, 0.0, q, qd, &u, &mut a));
+        assert!(plant.forward_dynamics(d, 0.0, q, qd, &u, &mut a));
         a
     };
     let mut max_drift: f64 = 0.0;
@@ -107,7 +107,7 @@ fn energy_conserved_without_control_or_friction() {
             q[i] += h / 6.0 * (k1q[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i]);
             qd[i] += h / 6.0 * (k1v[i] + 2.0 * k2v[i] + 2.0 * k3v[i] + k4v[i]);
         }
-        max_drift = max_drift.max(((plant.energy(&q, &qd) - e0) / e0).abs());
+        max_drift = max_drift.max(((plant.energy(&mut data, &q, &qd) - e0) / e0).abs());
     }
     assert!(max_drift < 1e-8, "relative energy drift {max_drift:e}");
 }
@@ -115,7 +115,7 @@ fn energy_conserved_without_control_or_friction() {
 #[test]
 fn coulomb_sign_of_zero_is_zero() {
     use nnadapt_core::plant::Term;
-    let t = Term::Coulomb { coeff: vec![0.2, 0.1] };
+    let t = Term::Coulomb(nnadapt_core::plant::terms::Coeffs { coeff: vec![0.2, 0.1] });
     let mut out = [0.0; 2];
     t.add_into(0.0, &[0.0, 0.0], &[0.0, -3.0], &mut out);
     assert_eq!(out, [0.0, -0.1]);
@@ -152,4 +152,48 @@ fn spd_solve_matches_its_definition() {
     }
     let mut not_spd = [1.0, 2.0, 2.0, 1.0];
     assert!(!cholesky_solve_in_place(&mut not_spd, 2, &mut [1.0, 1.0]));
+}
+
+/// An event changes the plant's data, not its shared model, and is checked like the model.
+#[test]
+fn events_change_the_data_not_the_model() {
+    let plant = TwoLinkPlant::build(arm(), vec![]).unwrap();
+    let mut d = plant.make_data();
+    plant.set_param(&mut d, TwoLinkParam::M2, 3.0).unwrap();
+    let mut m = [0.0; 4];
+    plant.mass_matrix(&mut d, &[0.3, 0.3], &mut m);
+    // M = [[(m1+m2) l1², m2 l1 l2], [·, m2 l2²]] at δ = 0 with m2 = 3.
+    assert_eq!(m, [4.0, 3.0, 3.0, 3.0]);
+    assert_eq!(plant.arm.m2, 1.0);
+    assert_eq!(plant.set_param(&mut d, TwoLinkParam::M1, -1.0).unwrap_err().to_string(), "m1: expected a finite value > 0, got -1");
+}
+
+/// The regressor times the base parameters is M a + C v + g, and C q̇ = c (Slotine–Li's requirement).
+#[test]
+fn regressor_reproduces_the_dynamics() {
+    let a = TwoLinkArm { m1: 1.3, m2: 0.7, l1: 0.9, l2: 1.1, gravity: 9.81 };
+    let p = a.base_params();
+    let (q, qd) = ([0.4, -1.3], [0.7, -0.2]);
+    let mut y = [0.0; 10];
+    // v = q̇, a = 0: Y p = c + g.
+    TwoLinkArm::regressor(&q, &qd, &qd, &[0.0, 0.0], &mut y);
+    let mut bias = [0.0; 2];
+    a.bias(&q, &qd, &mut bias);
+    for i in 0..2 {
+        let yp: f64 = (0..5).map(|k| y[5 * i + k] * p[k]).sum();
+        assert!((yp - bias[i]).abs() < 1e-12, "row {i}: {yp} vs {}", bias[i]);
+    }
+    // v = 0, q̇ = 0, a = e_j: Y p = M e_j + g.
+    let mut g = [0.0; 2];
+    a.gravity_torques(&q, &mut g);
+    let mm = mass(&a, &q);
+    for j in 0..2 {
+        let mut acc = [0.0; 2];
+        acc[j] = 1.0;
+        TwoLinkArm::regressor(&q, &[0.0, 0.0], &[0.0, 0.0], &acc, &mut y);
+        for i in 0..2 {
+            let yp: f64 = (0..5).map(|k| y[5 * i + k] * p[k]).sum();
+            assert!((yp - (mm[2 * i + j] + g[i])).abs() < 1e-12);
+        }
+    }
 }

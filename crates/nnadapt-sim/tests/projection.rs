@@ -3,7 +3,8 @@
 //! projected rate never points out of the set.
 
 use nnadapt_core::control::projection::*;
-use nnadapt_core::scenario::Scenario;
+use nnadapt_core::control::{step, Controller, RefSample};
+use nnadapt_sim::{AnyController, Scenario};
 use proptest::prelude::*;
 
 const F_MAX: f64 = 20.0;
@@ -59,14 +60,19 @@ proptest! {
         let sc = Scenario::from_toml(
             &format!("[controller]\nprojection = \"{projection}\"\ngamma_f = 50.0\ngamma_g = 5.0\n"), &[], "p").unwrap();
         let exp = sc.build().unwrap();
-        let m = &exp.controller;
+        let AnyController::NnAdaptive(m) = &exp.controller else { unreachable!() };
         let mut d = m.make_data();
+        let mut state = vec![0.0; m.state_len()];
+        let mut rate = state.clone();
+        m.initial_state(&mut state);
+        let mut u = [0.0; 2];
         for x in &states {
             let (q, qd) = ([x[0], x[1]], [x[2], x[3]]);
-            let r = [x[3], -x[0]];
-            let status = nnadapt_core::control::step(m, &mut d, &q, &qd, &r, &[0.0, 0.0], &[x[1], x[2]], dt);
+            let r = RefSample { q: &[x[3], -x[0]], qd: &[0.0, 0.0], qdd: &[x[1], x[2]] };
+            let status = step(m, &mut d, 0.0, &q, &qd, r, &mut state, &mut rate, dt, &mut u);
             prop_assert!(status.is_ok());
-            prop_assert!(m.bounds_hold(&d.theta_f, &d.theta_g, 1e-12), "{} violated", projection);
+            let (tf, tg) = state.split_at(m.nf());
+            prop_assert!(m.bounds_hold(tf, tg, 1e-12), "{} violated", projection);
             // ĝ_i ≥ g_m follows for normalised networks (a partition of unity).
             prop_assert!(d.out.g_hat.iter().all(|&g| g >= G_MIN * (1.0 - 1e-12)));
         }
