@@ -390,3 +390,33 @@ fn check_state(t: f64, q: &[f64], qd: &[f64]) -> Result<(), SimError> {
 fn mass_error(t: f64) -> SimError {
     SimError { time: t, signal: "M(q)".into(), reason: "is not positive definite: the plant model is broken".into() }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Scenario;
+
+    /// The AVX2/FMA build of the loop and the baseline x86-64 build agree to
+    /// ≤ 1e-12 relative (FMA may contract a·b + c; the rule is agreement, not bit-identity).
+    #[test]
+    fn instruction_sets_agree() {
+        if !nnadapt_core::cpu::has_avx2_fma() {
+            return; // nothing to compare on this CPU
+        }
+        let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper/3c.toml")).unwrap();
+        for kind in ["nn_adaptive", "pd", "computed_torque", "slotine_li", "lewis_nn"] {
+            let mut sets = vec!["sim.horizon=25.0".to_string()]; // past the payload change at 20 s
+            if kind != "nn_adaptive" {
+                sets.push(format!("controller={{kind = \"{kind}\"}}"));
+            }
+            let exp = Scenario::from_toml(&text, &sets, "3c").unwrap().build().unwrap();
+            let (wide, base) = with_controller!(&exp.controller, |c| {
+                let s = Setup { plant: &exp.plant, events: &exp.events, controller: c, reference: &exp.reference, q0: &exp.q0, qd0: &exp.qd0, sim: &exp.sim };
+                (run_setup(s, true).unwrap(), run_inline(s, true).unwrap())
+            });
+            let (a, b) = (wide.trace.unwrap().data, base.trace.unwrap().data);
+            let worst = a.iter().zip(&b).map(|(x, y)| (x - y).abs() / x.abs().max(y.abs()).max(1.0)).fold(0.0, f64::max);
+            assert!(worst <= 1e-12, "{kind}: AVX2 and baseline builds differ by {worst:e} (relative)");
+        }
+    }
+}

@@ -96,3 +96,18 @@ fn plain_gaussians_cannot_balance_the_arm() {
         Err(e) => assert!(!e.signal.is_empty()),
     }
 }
+
+/// Batches give the same bits whatever the thread count, and repeated runs too.
+#[test]
+fn batches_are_bit_identical_across_thread_counts() {
+    let exps: Vec<_> = ["2a", "2b", "3b", "3c"].iter().map(|id| paper(id, &["sim.horizon=5.0"]).build().unwrap()).collect();
+    let one = nnadapt_sim::batch::run_many_with_threads(&exps, true, Some(1)).unwrap();
+    let two = nnadapt_sim::batch::run_many_with_threads(&exps, true, Some(2)).unwrap();
+    let again = nnadapt_sim::batch::run_many_with_threads(&exps, true, Some(2)).unwrap();
+    for ((a, b), c) in one.iter().zip(&two).zip(&again) {
+        let (a, b, c) = (a.as_ref().unwrap(), b.as_ref().unwrap(), c.as_ref().unwrap());
+        assert_eq!(a.trace, b.trace);
+        assert_eq!(b.trace, c.trace);
+        assert_eq!(a.metrics, b.metrics);
+    }
+}
