@@ -203,3 +203,12 @@ def test_best_marking_and_figures_of_every_controller():
     for _, r in runs:
         assert plots.experiment_figure(r)[:4] == b"\x89PNG"  # each controller's own panels, or none
     assert plots.comparison_figure(runs + [("broken", RuntimeError("x"))], "3c")[:4] == b"\x89PNG"
+
+
+def test_reproduce_refuses_another_controller(tmp_path):
+    """reproduce's claims read the paper controller's signals: another kind is bad input, before anything is written."""
+    from nnadapt.reproduce import reproduce
+
+    with pytest.raises(nnadapt.ConfigError, match=r"2a\.toml: controller\.kind: expected \"nn_adaptive\".*got \"pd\""):
+        reproduce(tmp_path / "r", ids=["2a"], overrides=['controller={kind = "pd"}'])
+    assert not (tmp_path / "r").exists()

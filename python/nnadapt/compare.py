@@ -89,12 +89,14 @@ def run_comparison(runs: Sequence[Run], out: Path, *, threads: int | None = None
             write_text(folder / "FAILED.txt", f"{res}\n")
         if say:
             say(f"{r.label}: {_line(r)} -> {folder}")
+    figures: dict[str, bytes] = {}
     for k, e in enumerate(experiments):
         progress(len(runs) + k + 1, steps, f"figure {e}")
         mine = [r for r in runs if r.experiment == e]
-        write_bytes(out / e / "comparison.png", plots.comparison_figure([(r.controller, r.result) for r in mine], _title(mine)))
+        figures[e] = plots.comparison_figure([(r.controller, r.result) for r in mine], _title(mine))
+        write_bytes(out / e / "comparison.png", figures[e])
     write_text(out / "comparison.csv", comparison_csv(runs))
-    blocks = report_blocks(runs, out)
+    blocks = report_blocks(runs, figures)
     write_text(out / "comparison.md", to_markdown(blocks))
     write_text(out / "comparison.html", to_html(blocks, "nnadapt: controller comparison"))
     progress(steps, steps, "done")
@@ -195,7 +197,8 @@ def summary_sentence(runs: Sequence[Run]) -> str:
     return "; ".join(f"{e}: {best[e].controller if e in best else 'every run failed'}" for e in experiments)
 
 
-def report_blocks(runs: Sequence[Run], out: Path) -> list[Block]:
+def report_blocks(runs: Sequence[Run], figures: dict[str, bytes]) -> list[Block]:
+    """The report: the summary, then per experiment its table and figure (``figures[experiment]``, PNG)."""
     experiments = list(dict.fromkeys(r.experiment for r in runs))
     controllers = list(dict.fromkeys(r.controller for r in runs))
     window = _window(runs[0])
@@ -223,14 +226,14 @@ def report_blocks(runs: Sequence[Run], out: Path) -> list[Block]:
                   "\"never\" if it does not settle; the recovery time is the same counted from the last event."))
     for e in experiments:
         mine = [by[(e, c)] for c in controllers if (e, c) in by]
-        b += _experiment_blocks(e, mine, out)
+        b += _experiment_blocks(e, mine, figures[e])
     b.append(Para("Files: `comparison.csv` (one row per experiment × controller, every common metric), "
                   "`<experiment>/<controller>/` (`trace.csv`, `metrics.json`, `trace.parquet` with pyarrow, as `nnadapt run` "
                   "writes them; `FAILED.txt` for a failed run), `<experiment>/comparison.png`."))
     return b
 
 
-def _experiment_blocks(e: str, runs: Sequence[Run], out: Path) -> list[Block]:
+def _experiment_blocks(e: str, runs: Sequence[Run], png: bytes) -> list[Block]:
     nq = runs[0].scenario.nq
     has_events = bool(runs[0].scenario.to_dict().get("events"))
     window = _window(runs[0])
@@ -250,7 +253,6 @@ def _experiment_blocks(e: str, runs: Sequence[Run], out: Path) -> list[Block]:
     blocks: list[Block] = [Heading(_title(runs)),
                            Table(["controller", "status"] + [c for c, _ in cols], table)]
     blocks += [Para(f"{r.controller} failed: {r.result}") for r in runs if not r.ok]
-    png = (out / e / "comparison.png").read_bytes()
     blocks.append(Figure(f"{e}/comparison.png", png, f"{e}: position errors e_i = q_ri − q_i (top) and torques u_i "
                                                       "(bottom) of every controller" + ("; dashed line: payload change" if has_events else "")))
     return blocks
