@@ -53,6 +53,8 @@ pub enum StepStatus {
     GHatNotPositive = 2,
     /// The torque came out NaN or infinite.
     NonFiniteTorque = 3,
+    /// The adaptive state's rate (or the step length) is NaN or infinite: the state was not advanced.
+    NonFiniteState = 4,
 }
 
 impl StepStatus {

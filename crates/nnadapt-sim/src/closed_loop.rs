@@ -279,7 +279,10 @@ impl<'a, P: Plant, C: Controller> ClosedLoop<'a, P, C> {
                 check_state(t + dt, &x[..nq], &x[nq..2 * nq])?;
             }
             LoopKind::Sampled => {
-                control::advance_state(s.controller, &mut self.state, &self.rate, s.sim.control_period);
+                if control::advance_state(s.controller, &mut self.state, &self.rate, s.sim.control_period) != StepStatus::Ok {
+                    let bad = self.rate.iter().position(|y| !y.is_finite()).unwrap_or(0);
+                    return Err(SimError { time: t, signal: format!("state_rate{}", bad + 1), reason: "is not finite: the controller's adaptive state diverged".into() });
+                }
                 for j in 0..s.sim.substeps() {
                     let ts = t + j as f64 * dt;
                     if j > 0 {

@@ -27,6 +27,7 @@ pub mod experiment;
 pub mod metrics;
 pub mod rk4;
 pub mod scenario;
+pub mod stepper;
 pub mod trace;
 
 pub use closed_loop::{run, RunResult};
@@ -34,4 +35,5 @@ pub use error::{ConfigError, Error, SimError};
 pub use experiment::{AnyController, Event, Experiment, LoopKind, SimSettings};
 pub use metrics::Metrics;
 pub use scenario::{Resolved, Scenario};
+pub use stepper::Stepper;
 pub use trace::Trace;

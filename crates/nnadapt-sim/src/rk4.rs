@@ -26,20 +26,21 @@ impl Rk4 {
     where
         F: FnMut(f64, &[f64], &mut [f64]) -> Result<(), E>,
     {
-        let n = x.len();
         let (k, tmp) = (&mut self.k, &mut self.tmp);
         if !k1_ready {
             f(t, x, &mut k[0])?;
         }
+        // Zipped slices, not indices: no bounds checks, so the loops vectorise.
         for (stage, c) in [0.5, 0.5, 1.0].into_iter().enumerate() {
-            for j in 0..n {
-                tmp[j] = x[j] + c * h * k[stage][j];
+            let (done, rest) = k.split_at_mut(stage + 1);
+            for ((y, xj), kj) in tmp.iter_mut().zip(x.iter()).zip(done[stage].iter()) {
+                *y = xj + c * h * kj;
             }
-            let (_, rest) = k.split_at_mut(stage + 1);
             f(t + c * h, tmp, &mut rest[0])?;
         }
-        for j in 0..n {
-            x[j] += h / 6.0 * (k[0][j] + 2.0 * k[1][j] + 2.0 * k[2][j] + k[3][j]);
+        let [k0, k1, k2, k3] = &*k;
+        for ((((xj, a), b), c), d) in x.iter_mut().zip(k0).zip(k1).zip(k2).zip(k3) {
+            *xj += h / 6.0 * (a + 2.0 * b + 2.0 * c + d);
         }
         Ok(())
     }

@@ -151,20 +151,25 @@ pub fn step<C: Controller>(
     dt: f64,
     u: &mut [f64],
 ) -> StepStatus {
-    let status = c.compute(d, t, q, qd, r, state, u, rate);
-    if status == StepStatus::Ok {
-        advance_state(c, state, rate, dt);
+    match c.compute(d, t, q, qd, r, state, u, rate) {
+        StepStatus::Ok => advance_state(c, state, rate, dt),
+        failed => failed,
     }
-    status
 }
 
-/// x_c ← Π(x_c + dt·ẋ_c) with the rate of the last `compute`: the second half of [`step`].
+/// x_c ← Π(x_c + dt·ẋ_c) with the rate of the last `compute`: the second half
+/// of [`step`]. A non-finite rate or `dt` leaves the state as it was.
 #[inline(always)]
-pub fn advance_state<C: Controller>(c: &C, state: &mut [f64], rate: &[f64], dt: f64) {
+pub fn advance_state<C: Controller>(c: &C, state: &mut [f64], rate: &[f64], dt: f64) -> StepStatus {
+    let z: f64 = rate.iter().map(|y| y - y).sum::<f64>() + (dt - dt);
+    if z != 0.0 {
+        return StepStatus::NonFiniteState;
+    }
     for (x, y) in state.iter_mut().zip(rate.iter()) {
         *x += dt * y;
     }
     c.put_back(state);
+    StepStatus::Ok
 }
 
 /// Whether every input is finite: x − x is 0 for finite x and NaN otherwise,

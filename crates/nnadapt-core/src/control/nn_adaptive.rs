@@ -71,6 +71,8 @@ pub struct NnAdaptive {
     /// Groups the norm bounds act on (per joint, or one stacked group).
     f_groups: Vec<Range<usize>>,
     g_groups: Vec<Range<usize>>,
+    /// (F, G) when every joint has F f-weights and G g-weights.
+    uniform: Option<(usize, usize)>,
 }
 
 /// Outputs of [`compute`], one entry per joint unless stated.
@@ -274,6 +276,10 @@ impl NnAdaptive {
             theta_f0: s.theta_f0,
             theta_g0: s.theta_g0,
             bank,
+            uniform: {
+                let (f, g) = (f_ranges[0].len(), g_ranges[0].len());
+                (f_ranges.iter().all(|r| r.len() == f) && g_ranges.iter().all(|r| r.len() == g)).then_some((f, g))
+            },
             f_ranges,
             g_ranges,
             f_groups,
@@ -398,14 +404,70 @@ impl NnAdaptive {
     }
 }
 
+/// A per-joint network size known at compile time ([`Const`]) or at run time
+/// ([`Dyn`]): nalgebra's storage idea, so that [`compute`] — one algorithm —
+/// is also compiled with fixed trip counts for the paper's networks (27, 9).
+pub trait Dim: Copy {
+    /// Joint i's weights in the flat vector (`ranges[i]` at run time).
+    fn range(self, i: usize, ranges: &[Range<usize>]) -> Range<usize>;
+}
+
+/// N weights per joint, back to back.
+#[derive(Debug, Clone, Copy)]
+pub struct Const<const N: usize>;
+
+/// Sizes from the model.
+#[derive(Debug, Clone, Copy)]
+pub struct Dyn;
+
+impl<const N: usize> Dim for Const<N> {
+    #[inline(always)]
+    fn range(self, i: usize, _: &[Range<usize>]) -> Range<usize> {
+        i * N..(i + 1) * N
+    }
+}
+
+impl Dim for Dyn {
+    #[inline(always)]
+    fn range(self, i: usize, ranges: &[Range<usize>]) -> Range<usize> {
+        ranges[i].clone()
+    }
+}
+
 /// Evaluates the control law (8) and the projected adaptation laws at
 /// weights (θ_f, θ_g) and measured state (q, q̇), without changing the
 /// weights. Writes `out` and the projected rates (θ̇_f, θ̇_g). Real-time safe:
 /// no allocation, no panics on finite or non-finite input, O(nq·(nf+ng)).
+/// Networks of 27 and 9 weights on every joint (the paper's) take the
+/// compile-time-sized instance.
 #[allow(clippy::too_many_arguments)]
-#[inline]
+#[inline(always)]
 pub fn compute(
     m: &NnAdaptive,
+    ws: &mut Workspace,
+    theta_f: &[f64],
+    theta_g: &[f64],
+    q: &[f64],
+    qd: &[f64],
+    r: RefSample<'_>,
+    out: &mut ControlOutput,
+    dtheta_f: &mut [f64],
+    dtheta_g: &mut [f64],
+) -> StepStatus {
+    if m.uniform == Some((27, 9)) {
+        compute_with(m, Const::<27>, Const::<9>, ws, theta_f, theta_g, q, qd, r, out, dtheta_f, dtheta_g)
+    } else {
+        compute_with(m, Dyn, Dyn, ws, theta_f, theta_g, q, qd, r, out, dtheta_f, dtheta_g)
+    }
+}
+
+/// [`compute`] with joint i's weights at `f.range(i)`, `g.range(i)`.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn compute_with<F: Dim, G: Dim>(
+    m: &NnAdaptive,
+    f: F,
+    g: G,
     ws: &mut Workspace,
     theta_f: &[f64],
     theta_g: &[f64],
@@ -425,7 +487,7 @@ pub fn compute(
     ws.x[nq..].copy_from_slice(&qd[..nq]);
     m.bank.eval_factors(&ws.x, &mut ws.rbf);
     for i in 0..nq {
-        let (fr, gr) = (m.f_ranges[i].clone(), m.g_ranges[i].clone());
+        let (fr, gr) = (f.range(i, &m.f_ranges), g.range(i, &m.g_ranges));
         let outs = [&mut out.tau[..], &mut out.f_hat, &mut out.g_hat, &mut out.e_pos, &mut out.s];
         let r = [q[i], qd[i], q_ref[i], qd_ref[i], qdd_ref[i]];
         match joint(m, &ws.rbf, i, &theta_f[fr.clone()], &theta_g[gr.clone()], &mut dtheta_f[fr], &mut dtheta_g[gr], r, outs) {
@@ -438,7 +500,8 @@ pub fn compute(
             Err(status) => return status,
         }
     }
-    project_rates(m, [&ws.nf2, &ws.ng2, &ws.tyf, &ws.tyg], theta_f, theta_g, dtheta_f, dtheta_g);
+    let ranges = |i| (f.range(i, &m.f_ranges), g.range(i, &m.g_ranges));
+    project_rates_with(m, ranges, [&ws.nf2, &ws.ng2, &ws.tyf, &ws.tyg], theta_f, theta_g, dtheta_f, dtheta_g);
     StepStatus::Ok
 }
 
@@ -535,13 +598,8 @@ fn joint_law(&[kp, kd, p21, p22, kf, kg]: &LawConsts, f_hat: f64, g_hat: f64, e1
 }
 
 /// Projection (10), (11), (13) of the rates for the chosen reading, with the
-/// per-joint |θ_fi|², |θ_gi|², θ_fi·θ̇_fi, θ_gi·θ̇_gi that [`compute`] found on its way.
-#[inline(always)]
-fn project_rates(m: &NnAdaptive, [nf2, ng2, tyf, tyg]: [&[f64]; 4], theta_f: &[f64], theta_g: &[f64], yf: &mut [f64], yg: &mut [f64]) {
-    project_rates_with(m, |i| (m.f_ranges[i].clone(), m.g_ranges[i].clone()), [nf2, ng2, tyf, tyg], theta_f, theta_g, yf, yg)
-}
-
-/// [`project_rates`] with joint i's weights at `ranges(i)` = (f range, g range).
+/// per-joint |θ_fi|², |θ_gi|², θ_fi·θ̇_fi, θ_gi·θ̇_gi that [`compute`] found
+/// on its way; joint i's weights at `ranges(i)` = (f range, g range).
 #[inline(always)]
 fn project_rates_with(
     m: &NnAdaptive,
