@@ -14,22 +14,28 @@ Rust core::
 
 from ._core import __version__
 from .api import Result, Trace, simulate, simulate_many
-from .exceptions import ConfigError, NnadaptError, ScenarioError, SimulationDiverged
+from .controller import Controller
+from .exceptions import ConfigError, NnadaptError, ScenarioError, SimulationDiverged, StepError
+from .state import load_state, save_state
 from .scenario import CONTROLLER_KINDS, PAPER_IDS, Scenario, load_scenario, paper_scenarios
 
 __all__ = [
     "__version__",
     "CONTROLLER_KINDS",
     "ConfigError",
+    "Controller",
     "NnadaptError",
     "PAPER_IDS",
     "Result",
     "Scenario",
     "ScenarioError",
     "SimulationDiverged",
+    "StepError",
     "Trace",
     "load_scenario",
+    "load_state",
     "paper_scenarios",
+    "save_state",
     "simulate",
     "simulate_many",
 ]

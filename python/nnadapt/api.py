@@ -41,12 +41,15 @@ class Trace(Mapping[str, np.ndarray]):
 
 @dataclass
 class Result:
-    """One run: ``metrics`` (one numpy value per joint for per-joint metrics)
-    and, unless it was switched off, ``trace``."""
+    """One run: ``metrics`` (one numpy value per joint for per-joint metrics),
+    unless it was switched off ``trace``, and ``final_state``: the
+    controller's adaptive state at the end, shape (state_len,) (what it
+    learned; start a run or a :class:`nnadapt.Controller` from it)."""
 
     scenario: Scenario
     metrics: dict[str, object]
     trace: Trace | None = field(default=None, repr=False)
+    final_state: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
 
     def metrics_json(self) -> dict[str, object]:
         """The metrics as plain JSON values (the content of metrics.json)."""
@@ -59,21 +62,28 @@ def _metrics(text: str) -> dict[str, object]:
 
 
 def _result(sc: Scenario, out: tuple) -> Result:
-    metrics, array, columns = out
-    return Result(sc, _metrics(metrics), None if array is None else Trace(array, columns))
+    metrics, array, columns, state = out
+    return Result(sc, _metrics(metrics), None if array is None else Trace(array, columns), state)
 
 
-def simulate(scenario: Scenario, *, trace: bool = True) -> Result:
+def simulate(scenario: Scenario, *, trace: bool = True, initial_state=None) -> Result:
     """Runs one scenario in the Rust core (the GIL is released meanwhile).
 
+    Args:
+        initial_state: start the controller from this adaptive state, shape
+            (state_len,) (e.g. an earlier ``Result.final_state``), projected onto
+            its constraint set; its own initial state by default.
+
     Raises:
-        ConfigError: an invalid setting (the message names the key path).
+        ConfigError: an invalid setting (the message names the key path), or an
+            ``initial_state`` of the wrong length or with a non-finite value.
         SimulationDiverged: the run stopped; ``.time`` and ``.signal`` say when and where.
     """
     if not isinstance(scenario, Scenario):
         raise TypeError(f"simulate expects a nnadapt.Scenario, got {type(scenario).__name__}")
     try:
-        out = _core.simulate(scenario._inner, trace)
+        init = None if initial_state is None else [float(x) for x in np.asarray(initial_state, dtype=float).ravel()]
+        out = _core.simulate(scenario._inner, trace, init)
     except (ConfigError, SimulationDiverged) as e:
         if isinstance(e, ConfigError):
             raise _with_source(e, scenario.source) from None

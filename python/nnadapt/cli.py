@@ -52,6 +52,10 @@ def _parser() -> argparse.ArgumentParser:
     outputs(sp)
     sp.add_argument("--plot", action="store_true", help="also write DIR/<name>/figure.png")
     sp.add_argument("--threads", type=int, default=None, help="run the scenarios in parallel on this many threads (default: all cores)")
+    sp.add_argument("--save-state", type=Path, metavar="FILE",
+                    help="write the controller's final adaptive state (what it learned) to FILE (one scenario only)")
+    sp.add_argument("--initial-state", type=Path, metavar="FILE",
+                    help="start the controller from a state saved by --save-state (one scenario only)")
 
     sp = sub.add_parser("compare", help="run every experiment under every controller; write a comparison table, figures and report")
     sp.add_argument("files", nargs="*", metavar="FILE", help="scenario TOML files (default: the paper's six experiments)")
@@ -141,11 +145,28 @@ def cmd_run(a) -> int:
     scs = _load(a.files, a.sets, a.only)
     for s in scs:
         s.check()
+    if (a.save_state or a.initial_state) and len(scs) != 1:
+        raise BadInput(f"--save-state/--initial-state: expected one scenario, got {len(scs)}")
+    initial = None
+    if a.initial_state:
+        from .controller import Controller
+        from .state import load_state
+
+        ctl = Controller.from_scenario(scs[0])
+        initial = load_state(a.initial_state, controller=ctl.kind, state_len=ctl.state_len)
     _check_out(a.out, a.force)
     if a.plot:
         plots._plt()  # fail before running anything if matplotlib is missing
-    # All scenarios at once, in parallel inside the core; a failed run does not stop the others.
-    results = simulate_many(scs, trace=True, threads=a.threads, raise_on_failure=False)
+    if initial is not None or a.save_state:
+        from .api import simulate
+
+        try:
+            results = [simulate(scs[0], initial_state=initial)]
+        except SimulationDiverged as e:
+            results = [e]
+    else:
+        # All scenarios at once, in parallel inside the core; a failed run does not stop the others.
+        results = simulate_many(scs, trace=True, threads=a.threads, raise_on_failure=False)
     status = EXIT_OK
     for s, res in zip(scs, results):
         if isinstance(res, SimulationDiverged):
@@ -156,6 +177,11 @@ def cmd_run(a) -> int:
         write_run(a.out / s.name, res)
         if a.plot:
             write_bytes(a.out / s.name / "figure.png", plots.experiment_figure(res))
+        if a.save_state:
+            from .state import save_state
+
+            save_state(a.save_state, res.final_state, controller=s.controller_kind, nq=s.nq, scenario=s.name)
+            _say(f"{s.name}: final adaptive state ({res.final_state.size} values) -> {a.save_state}")
         m = res.metrics
         rms = ", ".join(f"{x:.4g}" for x in m["rms_e_last5"])
         _say(f"{s.name}: RMS e last {s.to_dict()['sim']['metrics_window']:g} s = [{rms}] rad; "

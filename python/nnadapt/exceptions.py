@@ -35,3 +35,14 @@ class SimulationDiverged(NnadaptError, RuntimeError):
         self.signal = signal
         self.reason = reason
         self.batch_index = batch_index
+
+
+class StepError(NnadaptError, RuntimeError):
+    """A :meth:`nnadapt.Controller.step` that could not be taken; the state was
+    not advanced. ``status`` is ``"non_finite_input"``, ``"non_finite_result"``
+    or ``"controller"`` (the law is undefined there, e.g. ĝ_i ≤ 0), as the C
+    ABI's NNADAPT_ERR_* codes."""
+
+    def __init__(self, text: str, status: str = "") -> None:
+        super().__init__(text)
+        self.status = status

@@ -1,18 +1,21 @@
 //! Thin PyO3 bindings: convert inputs, call one core function with the GIL
 //! released, convert outputs. Exceptions are defined in `nnadapt.exceptions`.
 
-use numpy::{PyArray1, PyArrayMethods};
+use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1};
+use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
+use nnadapt_core::StepStatus;
 use nnadapt_sim::scenario;
-use nnadapt_sim::{ConfigError, RunResult, Scenario, SimError};
+use nnadapt_sim::{ConfigError, RunResult, Scenario, SimError, Stepper};
 
 mod exc {
     pyo3::import_exception!(nnadapt.exceptions, ScenarioError);
     pyo3::import_exception!(nnadapt.exceptions, ConfigError);
     pyo3::import_exception!(nnadapt.exceptions, SimulationDiverged);
+    pyo3::import_exception!(nnadapt.exceptions, StepError);
 }
-use exc::{ConfigError as PyConfigError, ScenarioError, SimulationDiverged};
+use exc::{ConfigError as PyConfigError, ScenarioError, SimulationDiverged, StepError};
 
 fn scenario_err(e: ConfigError) -> PyErr {
     ScenarioError::new_err((e.to_string(), e.path, e.message))
@@ -99,26 +102,31 @@ impl PyScenario {
     }
 }
 
-type PyRun<'py> = (String, Option<Bound<'py, PyAny>>, Vec<String>);
+type PyRun<'py> = (String, Option<Bound<'py, PyAny>>, Vec<String>, Bound<'py, PyArray1<f64>>);
 
 fn to_py<'py>(py: Python<'py>, r: RunResult) -> PyResult<PyRun<'py>> {
     let metrics = r.metrics.to_json();
+    let state = PyArray1::from_vec(py, r.final_state);
     match r.trace {
         Some(tr) => {
             let (nrow, ncol) = (tr.nrow(), tr.ncol());
             let arr = PyArray1::from_vec(py, tr.data).reshape([nrow, ncol])?;
-            Ok((metrics, Some(arr.into_any()), tr.columns))
+            Ok((metrics, Some(arr.into_any()), tr.columns, state))
         }
-        None => Ok((metrics, None, Vec::new())),
+        None => Ok((metrics, None, Vec::new(), state)),
     }
 }
 
-/// Builds and runs one scenario with the GIL released.
-/// Returns (metrics as JSON, trace array (nrow × ncol) or None, column names).
+/// Builds and runs one scenario with the GIL released, from the controller's
+/// own initial state or `initial_state`. Returns (metrics as JSON, trace array
+/// (nrow × ncol) or None, column names, final adaptive state).
 #[pyfunction]
-#[pyo3(signature = (sc, trace = true))]
-fn simulate<'py>(py: Python<'py>, sc: &PyScenario, trace: bool) -> PyResult<PyRun<'py>> {
-    let exp = sc.inner.build().map_err(config_err)?;
+#[pyo3(signature = (sc, trace = true, initial_state = None))]
+fn simulate<'py>(py: Python<'py>, sc: &PyScenario, trace: bool, initial_state: Option<Vec<f64>>) -> PyResult<PyRun<'py>> {
+    let mut exp = sc.inner.build().map_err(config_err)?;
+    if let Some(state) = initial_state {
+        exp.set_initial_state(state).map_err(|e| PyConfigError::new_err((e.to_string(), "initial_state".to_string(), e.to_string())))?;
+    }
     let res = py.detach(|| nnadapt_sim::run(&exp, trace)).map_err(|e| sim_err(e, None))?;
     to_py(py, res)
 }
@@ -149,9 +157,99 @@ fn simulate_many<'py>(
     Ok(out)
 }
 
+/// A controller for the caller's own loop: `step` computes u at the current
+/// adaptive state and advances the state by dt, as the sampled-data loop and
+/// the C ABI do (the same code). Not shared between threads at once.
+#[pyclass(name = "Controller", module = "nnadapt._core")]
+struct PyController {
+    inner: Stepper,
+}
+
+fn vec_arg<'a>(name: &str, a: &'a PyReadonlyArray1<'_, f64>, n: usize) -> PyResult<&'a [f64]> {
+    let s = a.as_slice().map_err(|_| PyValueError::new_err(format!("{name}: expected a contiguous float64 array")))?;
+    if s.len() != n {
+        return Err(PyValueError::new_err(format!("{name}: expected {n} values, got {}", s.len())));
+    }
+    Ok(s)
+}
+
+#[pymethods]
+impl PyController {
+    /// Builds the scenario's controller (raises ConfigError).
+    #[staticmethod]
+    fn from_scenario(sc: &PyScenario) -> PyResult<Self> {
+        Stepper::from_scenario(&sc.inner).map(|inner| Self { inner }).map_err(config_err)
+    }
+
+    #[getter]
+    fn kind(&self) -> &'static str {
+        self.inner.kind()
+    }
+
+    #[getter]
+    fn nq(&self) -> usize {
+        self.inner.nq()
+    }
+
+    #[getter]
+    fn state_len(&self) -> usize {
+        self.inner.state_len()
+    }
+
+    /// u (nq) at (t, q, q̇, q_r, q̇_r, q̈_r); then the state advanced by dt. Raises StepError.
+    #[allow(clippy::too_many_arguments)]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        t: f64,
+        q: PyReadonlyArray1<'py, f64>,
+        qd: PyReadonlyArray1<'py, f64>,
+        q_ref: PyReadonlyArray1<'py, f64>,
+        qd_ref: PyReadonlyArray1<'py, f64>,
+        qdd_ref: PyReadonlyArray1<'py, f64>,
+        dt: f64,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let n = self.inner.nq();
+        let (q, qd) = (vec_arg("q", &q, n)?, vec_arg("qd", &qd, n)?);
+        let (r, rd, rdd) = (vec_arg("q_ref", &q_ref, n)?, vec_arg("qd_ref", &qd_ref, n)?, vec_arg("qdd_ref", &qdd_ref, n)?);
+        if !(t.is_finite() && dt.is_finite() && dt >= 0.0) {
+            return Err(StepError::new_err((format!("t = {t} and dt = {dt}: expected finite values, dt >= 0"), "non_finite_input")));
+        }
+        let mut tau = vec![0.0; n];
+        match self.inner.step(t, q, qd, r, rd, rdd, dt, &mut tau) {
+            StepStatus::Ok => Ok(PyArray1::from_vec(py, tau)),
+            status => {
+                let (code, what) = match status {
+                    StepStatus::NonFiniteInput => ("non_finite_input", "an input is NaN or infinite"),
+                    StepStatus::GHatNotPositive => ("controller", "the control law is undefined here (an estimate g_hat_i <= 0)"),
+                    _ => ("non_finite_result", "the torque or the state's rate came out NaN or infinite"),
+                };
+                Err(StepError::new_err((format!("step at t = {t}: {what}; the state was not advanced"), code)))
+            }
+        }
+    }
+
+    /// Back to the initial adaptive state.
+    fn reset(&mut self) {
+        self.inner.reset()
+    }
+
+    /// A copy of the adaptive state (weights, estimates).
+    fn state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.inner.state())
+    }
+
+    /// Sets the adaptive state (projected onto the controller's constraint set). Raises ValueError.
+    fn set_state(&mut self, x: PyReadonlyArray1<'_, f64>) -> PyResult<()> {
+        let s = x.as_slice().map_err(|_| PyValueError::new_err("state: expected a contiguous float64 array"))?;
+        self.inner.set_state(s).map_err(|e| PyValueError::new_err(e.to_string()))
+    }
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyScenario>()?;
+    m.add_class::<PyController>()?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_many, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

@@ -7,7 +7,7 @@ use std::hint::black_box;
 use criterion::{criterion_group, criterion_main, Criterion};
 use nnadapt_core::control::{self, Controller, RefSample};
 use nnadapt_core::plant::Plant;
-use nnadapt_sim::closed_loop::{ClosedLoop, Setup};
+use nnadapt_sim::closed_loop::ClosedLoop;
 use nnadapt_sim::{with_controller, AnyController, Experiment, Scenario};
 
 const KINDS: [&str; 5] = ["nn_adaptive", "pd", "computed_torque", "slotine_li", "lewis_nn"];
@@ -24,7 +24,7 @@ fn paper(id: &str, kind: &str, sets: &[&str]) -> Experiment {
 /// `sample()` + `advance()` of one closed loop, restarted every `every` periods to stay on the run's trajectory.
 fn bench_loop(c: &mut Criterion, name: &str, exp: &Experiment, every: usize) {
     with_controller!(&exp.controller, |ctl| {
-        let setup = Setup { plant: &exp.plant, events: &exp.events, controller: ctl, reference: &exp.reference, q0: &exp.q0, qd0: &exp.qd0, sim: &exp.sim };
+        let setup = exp.setup(ctl);
         let mut lp = ClosedLoop::new(setup);
         let mut n = 0;
         c.bench_function(name, |b| {

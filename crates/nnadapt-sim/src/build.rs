@@ -75,7 +75,7 @@ impl Resolved {
         // Controller.
         let controller = build_controller(&s.controller, nq, &arm).map_err(|e| e.within("controller"))?;
 
-        Ok(Experiment { name: s.name.clone(), plant, events, controller, reference, q0, qd0, sim: sim_settings(self)? })
+        Ok(Experiment { name: s.name.clone(), plant, events, controller, reference, q0, qd0, sim: sim_settings(self)?, initial_state: None })
     }
 }
 

@@ -30,6 +30,8 @@ pub struct RunResult {
     pub metrics: Metrics,
     /// Present when asked for.
     pub trace: Option<Trace>,
+    /// The controller's adaptive state at the end (what it learned), for `--save-state`.
+    pub final_state: Vec<f64>,
 }
 
 /// Slack for "at or after" an event time, against rounding in k·dt.
@@ -45,6 +47,8 @@ pub struct Setup<'a, P: Plant, C: Controller> {
     pub q0: &'a [f64],
     pub qd0: &'a [f64],
     pub sim: &'a SimSettings,
+    /// The adaptive state to start from instead of the controller's own (checked: `state_len` finite values).
+    pub initial_state: Option<&'a [f64]>,
 }
 
 impl<P: Plant, C: Controller> Clone for Setup<'_, P, C> {
@@ -58,8 +62,7 @@ impl<P: Plant, C: Controller> Copy for Setup<'_, P, C> {}
 /// signal on a non-finite state, input or torque, or a failed controller step.
 pub fn run(exp: &Experiment, record_trace: bool) -> Result<RunResult, SimError> {
     with_controller!(&exp.controller, |c| {
-        let setup = Setup { plant: &exp.plant, events: &exp.events, controller: c, reference: &exp.reference, q0: &exp.q0, qd0: &exp.qd0, sim: &exp.sim };
-        run_setup(setup, record_trace)
+        run_setup(exp.setup(c), record_trace)
     })
 }
 
@@ -95,7 +98,7 @@ fn run_inline<P: Plant, C: Controller>(s: Setup<'_, P, C>, record_trace: bool) -
         }
         lp.advance()?;
     }
-    Ok(RunResult { metrics: rec.acc.finish(), trace: rec.trace })
+    Ok(RunResult { metrics: rec.acc.finish(), trace: rec.trace, final_state: lp.state().to_vec() })
 }
 
 /// Metrics and trace, fed once per control sample.
@@ -190,7 +193,13 @@ impl<'a, P: Plant, C: Controller> ClosedLoop<'a, P, C> {
         let nq = s.plant.nq();
         let ns = s.controller.state_len();
         let mut xc = vec![0.0; ns];
-        s.controller.initial_state(&mut xc);
+        match s.initial_state {
+            Some(init) => {
+                xc.copy_from_slice(init);
+                s.controller.put_back(&mut xc);
+            }
+            None => s.controller.initial_state(&mut xc),
+        }
         let (x, state) = match s.sim.loop_kind {
             LoopKind::Continuous => ([s.q0, s.qd0, &xc].concat(), Vec::new()),
             LoopKind::Sampled => ([s.q0, s.qd0].concat(), xc),
@@ -414,7 +423,7 @@ mod tests {
             }
             let exp = Scenario::from_toml(&text, &sets, "3c").unwrap().build().unwrap();
             let (wide, base) = with_controller!(&exp.controller, |c| {
-                let s = Setup { plant: &exp.plant, events: &exp.events, controller: c, reference: &exp.reference, q0: &exp.q0, qd0: &exp.qd0, sim: &exp.sim };
+                let s = exp.setup(c);
                 (run_setup(s, true).unwrap(), run_inline(s, true).unwrap())
             });
             let (a, b) = (wide.trace.unwrap().data, base.trace.unwrap().data);

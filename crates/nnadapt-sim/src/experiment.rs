@@ -89,4 +89,41 @@ pub struct Experiment {
     pub q0: Vec<f64>,
     pub qd0: Vec<f64>,
     pub sim: SimSettings,
+    /// The adaptive state to start from (`--initial-state`); the controller's own when `None`.
+    pub initial_state: Option<Vec<f64>>,
+}
+
+impl Experiment {
+    /// Length of the controller's adaptive state.
+    pub fn state_len(&self) -> usize {
+        with_controller!(&self.controller, |c| nnadapt_core::control::Controller::state_len(c))
+    }
+
+    /// Starts the controller from `state` (e.g. what an earlier run learned):
+    /// `state_len` finite values, put back on the controller's constraint set when the run starts.
+    pub fn set_initial_state(&mut self, state: Vec<f64>) -> Result<(), crate::stepper::StateError> {
+        use crate::stepper::StateError;
+        if state.len() != self.state_len() {
+            return Err(StateError::Length { expected: self.state_len(), got: state.len() });
+        }
+        if let Some(index) = state.iter().position(|x| !x.is_finite()) {
+            return Err(StateError::NonFinite { index });
+        }
+        self.initial_state = Some(state);
+        Ok(())
+    }
+
+    /// The run's fixed parts for controller `c` (this experiment's, concretely typed).
+    pub fn setup<'a, C: nnadapt_core::control::Controller>(&'a self, c: &'a C) -> crate::closed_loop::Setup<'a, TwoLinkPlant, C> {
+        crate::closed_loop::Setup {
+            plant: &self.plant,
+            events: &self.events,
+            controller: c,
+            reference: &self.reference,
+            q0: &self.q0,
+            qd0: &self.qd0,
+            sim: &self.sim,
+            initial_state: self.initial_state.as_deref(),
+        }
+    }
 }

@@ -16,7 +16,7 @@ pub struct Stepper {
 }
 
 /// What a [`Stepper`] needs of a concrete controller, object-safe.
-trait Steps: Send {
+trait Steps: Send + Sync {
     fn nq(&self) -> usize;
     #[allow(clippy::too_many_arguments)]
     fn step(&mut self, t: f64, q: &[f64], qd: &[f64], r: RefSample<'_>, dt: f64, tau: &mut [f64]) -> StepStatus;
@@ -32,7 +32,10 @@ struct Bound<C: Controller> {
     rate: Vec<f64>,
 }
 
-impl<C: Controller + 'static> Steps for Bound<C> {
+impl<C: Controller + 'static> Steps for Bound<C>
+where
+    C::Data: Sync,
+{
     fn nq(&self) -> usize {
         self.c.nq()
     }
@@ -51,7 +54,10 @@ impl<C: Controller + 'static> Steps for Bound<C> {
     }
 }
 
-fn bind<C: Controller + 'static>(c: C) -> Box<dyn Steps> {
+fn bind<C: Controller + 'static>(c: C) -> Box<dyn Steps>
+where
+    C::Data: Sync,
+{
     let mut state = vec![0.0; c.state_len()];
     c.initial_state(&mut state);
     Box::new(Bound { d: c.make_data(), rate: vec![0.0; state.len()], state, c })

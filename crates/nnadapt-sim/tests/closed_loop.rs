@@ -111,3 +111,20 @@ fn batches_are_bit_identical_across_thread_counts() {
         assert_eq!(a.metrics, b.metrics);
     }
 }
+
+/// What a run learned can start the next: the second run begins at the first's final
+/// weights (its first |θ| sample equals the first run's last), and a wrong length is refused.
+#[test]
+fn a_run_starts_from_a_saved_state() {
+    let exp = paper("3b", &["sim.horizon=5.0"]).build().unwrap();
+    let first = run(&exp, true).unwrap();
+    let mut next = exp.clone();
+    next.set_initial_state(first.final_state.clone()).unwrap();
+    let second = run(&next, true).unwrap();
+    let (a, b) = (first.trace.unwrap(), second.trace.unwrap());
+    let (fa, fb) = (col(&a, "theta_f_norm1"), col(&b, "theta_f_norm1"));
+    assert_eq!(fb[0], fa[fa.len() - 1]);
+    assert_ne!(fb[0], fa[0]);
+    let err = next.set_initial_state(vec![0.0; 3]).unwrap_err();
+    assert_eq!(err.to_string(), "state: expected 72 values, got 3");
+}

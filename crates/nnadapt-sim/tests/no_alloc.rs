@@ -40,7 +40,7 @@ unsafe impl GlobalAlloc for Counting {
 static GLOBAL: Counting = Counting;
 
 use nnadapt_core::control::{step, Controller, RefSample};
-use nnadapt_sim::closed_loop::{ClosedLoop, Setup};
+use nnadapt_sim::closed_loop::ClosedLoop;
 use nnadapt_sim::{with_controller, Experiment, Scenario};
 
 const KINDS: [&str; 5] = ["nn_adaptive", "pd", "computed_torque", "slotine_li", "lewis_nn"];
@@ -103,7 +103,7 @@ fn closed_loop_allocates_nothing() {
         for sets in [&[][..], &["sim.loop=\"sampled\"", "sim.control_period=0.005"][..]] {
             let exp = experiment(kind, sets);
             with_controller!(&exp.controller, |c| {
-                let setup = Setup { plant: &exp.plant, events: &exp.events, controller: c, reference: &exp.reference, q0: &exp.q0, qd0: &exp.qd0, sim: &exp.sim };
+                let setup = exp.setup(c);
                 let mut lp = ClosedLoop::new(setup);
                 for _ in 0..10 {
                     lp.sample().unwrap();
