@@ -67,21 +67,9 @@ pub fn run(exp: &Experiment, record_trace: bool) -> Result<RunResult, SimError> 
 }
 
 /// [`run`] for any plant and controller; compiled a second time for
-/// AVX2/FMA, chosen once per run.
+/// AVX2/FMA (multiversion), chosen once per run.
+#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
 pub fn run_setup<P: Plant, C: Controller>(s: Setup<'_, P, C>, record_trace: bool) -> Result<RunResult, SimError> {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if nnadapt_core::cpu::has_avx2_fma() {
-            // SAFETY: the CPU has the features `run_avx2` is compiled for.
-            return unsafe { run_avx2(s, record_trace) };
-        }
-    }
-    run_inline(s, record_trace)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn run_avx2<P: Plant, C: Controller>(s: Setup<'_, P, C>, record_trace: bool) -> Result<RunResult, SimError> {
     run_inline(s, record_trace)
 }
 

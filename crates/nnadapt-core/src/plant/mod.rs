@@ -45,14 +45,13 @@ pub trait Plant: Send + Sync {
 #[inline(always)]
 pub fn cholesky_solve_in_place(a: &mut [f64], n: usize, b: &mut [f64]) -> bool {
     if n == 2 {
-        // Closed form: one division instead of a square root and three divisions.
-        let det = a[0] * a[3] - a[1] * a[2];
-        if !(a[0] > 0.0 && det > 0.0) {
-            return false;
-        }
-        let (b0, b1) = (b[0], b[1]);
-        b[0] = (a[3] * b0 - a[1] * b1) / det;
-        b[1] = (a[0] * b1 - a[2] * b0) / det;
+        // nalgebra's fixed-size Cholesky (measured faster than the closed-form
+        // 2 × 2 inverse: 9.3 vs 14.4 ns; docs/performance.md).
+        let m = nalgebra::Matrix2::new(a[0], a[1], a[2], a[3]);
+        let Some(ch) = m.cholesky() else { return false };
+        let x = ch.solve(&nalgebra::Vector2::new(b[0], b[1]));
+        b[0] = x[0];
+        b[1] = x[1];
         return true;
     }
     for j in 0..n {
