@@ -150,8 +150,34 @@ static void test_construction(void) {
     CHECK(strcmp(nnadapt_status_message(NNADAPT_ERR_LENGTH), nnadapt_status_message(NNADAPT_ERR_NULL)) != 0, "distinct messages");
 }
 
+/* The statuses that need a particular controller: a torque that overflows, a law undefined at the state. */
+static void test_result_statuses(void) {
+    char err[256];
+    nnadapt_controller *c = NULL;
+    double zero[2] = {0, 0}, tau[2];
+    CHECK(nnadapt_controller_from_toml("[controller]\nkind = \"pd\"\n", &c, err, sizeof err) == NNADAPT_OK, "pd: %s", err);
+    double far[2] = {-1e308, 0.0}, ref[2] = {1e308, 0.0};
+    /* k_p (q_r - q) overflows to inf from finite inputs. */
+    CHECK(nnadapt_controller_step(c, 0, far, zero, ref, zero, zero, 1e-3, tau) == NNADAPT_ERR_NONFINITE_RESULT, "pd overflow");
+    nnadapt_controller_free(c);
+    /* Plain Gaussians far from every centre: psi underflows to 0, so g_hat = 0 and law (8) is undefined. */
+    CHECK(nnadapt_controller_from_toml("[controller.rbf]\nnormalized = false\n", &c, err, sizeof err) == NNADAPT_OK, "nn: %s", err);
+    size_t n = nnadapt_controller_state_len(c);
+    double *before = malloc(n * sizeof(double)), *after = malloc(n * sizeof(double));
+    nnadapt_controller_get_state(c, before, n);
+    double q[2] = {1e3, -1e3};
+    CHECK(nnadapt_controller_step(c, 0, q, zero, zero, zero, zero, 1e-3, tau) == NNADAPT_ERR_CONTROLLER, "g_hat = 0");
+    nnadapt_controller_get_state(c, after, n);
+    CHECK(memcmp(before, after, n * sizeof(double)) == 0, "a failed step changed the state");
+    CHECK(strstr(nnadapt_status_message(NNADAPT_ERR_CONTROLLER), "g_hat") != NULL, "message of CONTROLLER");
+    free(before);
+    free(after);
+    nnadapt_controller_free(c);
+}
+
 int main(int argc, char **argv) {
     test_construction();
+    test_result_statuses();
     for (int i = 1; i < argc; i++) test_scenario(argv[i]);
     printf("%d passed, %d failed\n", passed, failed);
     return failed != 0;

@@ -271,3 +271,27 @@ pub extern "C" fn nnadapt_status_message(status: c_int) -> *const c_char {
     }
     .as_ptr()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A panic inside a call is caught at the boundary: that call reports
+    /// NNADAPT_ERR_PANIC and the handle is poisoned for every later call.
+    #[test]
+    fn a_panic_poisons_the_handle() {
+        let mut c: *mut nnadapt_controller = std::ptr::null_mut();
+        let text = c"[controller]\nkind = \"pd\"\n";
+        assert_eq!(unsafe { nnadapt_controller_from_toml(text.as_ptr(), &mut c, std::ptr::null_mut(), 0) }, NNADAPT_OK);
+        let hook = std::panic::take_hook();
+        std::panic::set_hook(Box::new(|_| {})); // keep the test's output quiet
+        let code = unsafe { with_handle(c, |_| panic!("a bug")) };
+        std::panic::set_hook(hook);
+        assert_eq!(code, NNADAPT_ERR_PANIC);
+        assert_eq!(unsafe { nnadapt_controller_reset(c) }, NNADAPT_ERR_POISONED);
+        let (z, mut tau) = ([0.0; 2], [0.0; 2]);
+        let p = z.as_ptr();
+        assert_eq!(unsafe { nnadapt_controller_step(c, 0.0, p, p, p, p, p, 1e-3, tau.as_mut_ptr()) }, NNADAPT_ERR_POISONED);
+        unsafe { nnadapt_controller_free(c) };
+    }
+}
