@@ -97,8 +97,9 @@ const char *nnadapt_controller_kind(const struct nnadapt_controller *c);
  * measured q, qd and the reference q_ref, qd_ref, qdd_ref (each nq values),
  * writes it to tau (nq values), then advances the state by dt (explicit
  * Euler, put back on its constraint set), as the simulator's sampled-data
- * loop does. On any error the state is unchanged. Real-time safe: no
- * allocation, lock, I/O or panic.
+ * loop does. On any error neither tau nor the state changes (a loop can
+ * keep sending the last good torque). tau must not overlap an input.
+ * Real-time safe: no allocation, lock, I/O or panic.
  */
 int nnadapt_controller_step(struct nnadapt_controller *c,
                             double t,
@@ -116,7 +117,8 @@ int nnadapt_controller_step(struct nnadapt_controller *c,
 int nnadapt_controller_reset(struct nnadapt_controller *c);
 
 /**
- * Copies the adaptive state into out; len must equal nnadapt_controller_state_len (out may be NULL when it is 0). Real-time safe.
+ * Copies the adaptive state into out; len must equal nnadapt_controller_state_len (out may be NULL when it is 0).
+ * Reads the handle only. Real-time safe.
  */
 int nnadapt_controller_get_state(const struct nnadapt_controller *c,
                                  double *out,

@@ -20,6 +20,10 @@ CASES = {i: [] for i in nnadapt.PAPER_IDS}
 CASES["3b_sampled"] = ['sim.loop="sampled"', "sim.control_period=0.005"]
 
 
+def test_golden_file_records_the_old_code():
+    assert str(GOLDEN["made_by"]) == "ea58493"
+
+
 @pytest.mark.parametrize("case", list(CASES))
 def test_nn_adaptive_unchanged(case):
     sc = nnadapt.load_scenario(case.split("_")[0], overrides=CASES[case])

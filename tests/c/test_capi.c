@@ -92,15 +92,16 @@ static void test_scenario(const char *path) {
     CHECK(nnadapt_controller_step(c, 0, q, qd, zero, zero, zero, 1e-3, NULL) == NNADAPT_ERR_NULL, "%s: NULL tau", kind);
     double nanq[2] = {NAN, 0.0}, infr[2] = {0.0, INFINITY};
     nnadapt_controller_get_state(c, state, n);
+    tau[0] = 123.0;
+    tau[1] = -456.0;
     CHECK(nnadapt_controller_step(c, 0, nanq, qd, zero, zero, zero, 1e-3, tau) == NNADAPT_ERR_NONFINITE_INPUT, "%s: NaN q", kind);
+    CHECK(tau[0] == 123.0 && tau[1] == -456.0, "%s: a failed step wrote tau", kind);
     CHECK(nnadapt_controller_step(c, 0, q, qd, zero, zero, infr, 1e-3, tau) == NNADAPT_ERR_NONFINITE_INPUT, "%s: inf qdd_ref", kind);
     CHECK(nnadapt_controller_step(c, 0, q, qd, zero, zero, zero, NAN, tau) == NNADAPT_ERR_NONFINITE_INPUT, "%s: NaN dt", kind);
     CHECK(nnadapt_controller_step(c, 0, q, qd, zero, zero, zero, -1e-3, tau) == NNADAPT_ERR_NONFINITE_INPUT, "%s: dt < 0", kind);
     nnadapt_controller_get_state(c, again, n);
     CHECK(n == 0 || memcmp(state, again, n * sizeof(double)) == 0, "%s: a failed step changed the state", kind);
-    double huge[2] = {1e308, -1e308};
-    s = nnadapt_controller_step(c, 0, q, huge, zero, zero, zero, 1e-3, tau);
-    CHECK(s == NNADAPT_ERR_NONFINITE_RESULT || s == NNADAPT_OK, "%s: huge velocity gives %d", kind, s);
+    CHECK(tau[0] == 123.0 && tau[1] == -456.0, "%s: a failed step wrote tau", kind);
     CHECK(nnadapt_controller_get_state(c, state, n + 1) == NNADAPT_ERR_LENGTH, "%s: get_state wrong len", kind);
     CHECK(nnadapt_controller_set_state(c, state, n + 1) == NNADAPT_ERR_LENGTH, "%s: set_state wrong len", kind);
     if (n > 0) {
@@ -157,8 +158,10 @@ static void test_result_statuses(void) {
     double zero[2] = {0, 0}, tau[2];
     CHECK(nnadapt_controller_from_toml("[controller]\nkind = \"pd\"\n", &c, err, sizeof err) == NNADAPT_OK, "pd: %s", err);
     double far[2] = {-1e308, 0.0}, ref[2] = {1e308, 0.0};
-    /* k_p (q_r - q) overflows to inf from finite inputs. */
+    /* k_p (q_r - q) overflows to inf from finite inputs; tau keeps its values. */
+    tau[0] = tau[1] = 7.0;
     CHECK(nnadapt_controller_step(c, 0, far, zero, ref, zero, zero, 1e-3, tau) == NNADAPT_ERR_NONFINITE_RESULT, "pd overflow");
+    CHECK(tau[0] == 7.0 && tau[1] == 7.0, "pd overflow wrote tau");
     nnadapt_controller_free(c);
     /* Plain Gaussians far from every centre: psi underflows to 0, so g_hat = 0 and law (8) is undefined. */
     CHECK(nnadapt_controller_from_toml("[controller.rbf]\nnormalized = false\n", &c, err, sizeof err) == NNADAPT_OK, "nn: %s", err);
@@ -167,6 +170,7 @@ static void test_result_statuses(void) {
     nnadapt_controller_get_state(c, before, n);
     double q[2] = {1e3, -1e3};
     CHECK(nnadapt_controller_step(c, 0, q, zero, zero, zero, zero, 1e-3, tau) == NNADAPT_ERR_CONTROLLER, "g_hat = 0");
+    CHECK(tau[0] == 7.0 && tau[1] == 7.0, "g_hat = 0 wrote tau");
     nnadapt_controller_get_state(c, after, n);
     CHECK(memcmp(before, after, n * sizeof(double)) == 0, "a failed step changed the state");
     CHECK(strstr(nnadapt_status_message(NNADAPT_ERR_CONTROLLER), "g_hat") != NULL, "message of CONTROLLER");

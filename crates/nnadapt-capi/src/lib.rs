@@ -141,6 +141,7 @@ pub unsafe extern "C" fn nnadapt_controller_state_len(c: *const nnadapt_controll
 pub unsafe extern "C" fn nnadapt_controller_kind(c: *const nnadapt_controller) -> *const c_char {
     // SAFETY: a non-NULL handle is valid.
     let kind = unsafe { c.as_ref() }.map_or("", |h| h.stepper.kind());
+    // The kinds' names as static C strings (the Rust names come from AnyController::kind).
     match kind {
         "nn_adaptive" => c"nn_adaptive",
         "pd" => c"pd",
@@ -156,8 +157,9 @@ pub unsafe extern "C" fn nnadapt_controller_kind(c: *const nnadapt_controller) -
 /// measured q, qd and the reference q_ref, qd_ref, qdd_ref (each nq values),
 /// writes it to tau (nq values), then advances the state by dt (explicit
 /// Euler, put back on its constraint set), as the simulator's sampled-data
-/// loop does. On any error the state is unchanged. Real-time safe: no
-/// allocation, lock, I/O or panic.
+/// loop does. On any error neither tau nor the state changes (a loop can
+/// keep sending the last good torque). tau must not overlap an input.
+/// Real-time safe: no allocation, lock, I/O or panic.
 #[no_mangle]
 pub unsafe extern "C" fn nnadapt_controller_step(
     c: *mut nnadapt_controller,
@@ -198,26 +200,28 @@ pub unsafe extern "C" fn nnadapt_controller_reset(c: *mut nnadapt_controller) ->
     }
 }
 
-/// Copies the adaptive state into out; len must equal nnadapt_controller_state_len (out may be NULL when it is 0). Real-time safe.
+/// Copies the adaptive state into out; len must equal nnadapt_controller_state_len (out may be NULL when it is 0).
+/// Reads the handle only. Real-time safe.
 #[no_mangle]
 pub unsafe extern "C" fn nnadapt_controller_get_state(c: *const nnadapt_controller, out: *mut f64, len: usize) -> c_int {
-    unsafe {
-        with_handle(c.cast_mut(), |h| {
-            let s = h.stepper.state();
-            if len != s.len() {
-                return NNADAPT_ERR_LENGTH;
-            }
-            if s.is_empty() {
-                return NNADAPT_OK;
-            }
-            if out.is_null() {
-                return NNADAPT_ERR_NULL;
-            }
-            // SAFETY: the caller gives len writable values at out.
-            std::slice::from_raw_parts_mut(out, len).copy_from_slice(s);
-            NNADAPT_OK
-        })
+    // SAFETY: a non-NULL handle is valid; nothing below can panic (lengths are checked).
+    let Some(h) = (unsafe { c.as_ref() }) else { return NNADAPT_ERR_NULL };
+    if h.poisoned {
+        return NNADAPT_ERR_POISONED;
     }
+    let s = h.stepper.state();
+    if len != s.len() {
+        return NNADAPT_ERR_LENGTH;
+    }
+    if s.is_empty() {
+        return NNADAPT_OK;
+    }
+    if out.is_null() {
+        return NNADAPT_ERR_NULL;
+    }
+    // SAFETY: the caller gives len writable values at out.
+    unsafe { std::slice::from_raw_parts_mut(out, len) }.copy_from_slice(s);
+    NNADAPT_OK
 }
 
 /// Sets the adaptive state (e.g. what a simulation learned) from len values,

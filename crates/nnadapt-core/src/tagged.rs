@@ -6,7 +6,12 @@
 //! and whose other keys are the variant's. Deserialisation is derived, with the
 //! container renamed to its tag key (`#[serde(rename = "kind")]`), which
 //! `nnadapt-sim`'s deserializer reads; serialisation writes the tag first and
-//! the variant's keys after it, through [`serialize_tagged!`].
+//! the variant's keys after it, through [`serialize_tagged!`]. (`kind!`: the
+//! tag is required rather than defaulting to the first variant.)
+//!
+//! These derives read the scenario format only through `nnadapt-sim`'s
+//! deserializer: another serde deserializer sees externally tagged enums,
+//! and so does not read what `serialize_tagged!` writes.
 
 /// `kind = "…"` followed by the variant's own keys.
 #[derive(serde::Serialize)]

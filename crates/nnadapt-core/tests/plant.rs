@@ -197,3 +197,32 @@ fn regressor_reproduces_the_dynamics() {
         }
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 200, rng_seed: proptest::test_runner::RngSeed::Fixed(11), ..ProptestConfig::default() })]
+
+    /// Y(q, q̇, v, a) p = M(q) a + C(q, q̇) v + g(q) for any v ≠ q̇ (the term Slotine–Li needs),
+    /// with C = m2 l1 l2 sin δ [[0, q̇2], [−q̇1, 0]]; and Ṁ − 2C is skew (Ṁ by central differences).
+    #[test]
+    fn regressor_with_any_v_and_skew_symmetry(q1 in -4.0..4.0f64, q2 in -4.0..4.0f64, w1 in -3.0..3.0f64, w2 in -3.0..3.0f64,
+                                              v1 in -3.0..3.0f64, v2 in -3.0..3.0f64, a1 in -5.0..5.0f64, a2 in -5.0..5.0f64) {
+        let a = TwoLinkArm { m1: 1.3, m2: 0.7, l1: 0.9, l2: 1.1, gravity: 9.81 };
+        let (q, qd, v, acc) = ([q1, q2], [w1, w2], [v1, v2], [a1, a2]);
+        let p = a.base_params();
+        let mut y = [0.0; 10];
+        TwoLinkArm::regressor(&q, &qd, &v, &acc, &mut y);
+        let k = a.m2 * a.l1 * a.l2 * (q1 - q2).sin();
+        let c = [0.0, k * w2, -k * w1, 0.0];
+        let (m, mut g) = (mass(&a, &q), [0.0; 2]);
+        a.gravity_torques(&q, &mut g);
+        for i in 0..2 {
+            let yp: f64 = (0..5).map(|j| y[5 * i + j] * p[j]).sum();
+            let rhs = m[2 * i] * acc[0] + m[2 * i + 1] * acc[1] + c[2 * i] * v[0] + c[2 * i + 1] * v[1] + g[i];
+            prop_assert!((yp - rhs).abs() < 1e-11, "row {}: {} vs {}", i, yp, rhs);
+        }
+        let h = 1e-6;
+        let (mp, mm) = (mass(&a, &[q1 + h * w1, q2 + h * w2]), mass(&a, &[q1 - h * w1, q2 - h * w2]));
+        let n: Vec<f64> = (0..4).map(|j| (mp[j] - mm[j]) / (2.0 * h) - 2.0 * c[j]).collect();
+        prop_assert!((n[1] + n[2]).abs() < 1e-6 && n[0].abs() < 1e-6 && n[3].abs() < 1e-6, "Ṁ − 2C = {:?}", n);
+    }
+}

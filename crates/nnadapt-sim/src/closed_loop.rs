@@ -47,8 +47,9 @@ pub struct Setup<'a, P: Plant, C: Controller> {
     pub q0: &'a [f64],
     pub qd0: &'a [f64],
     pub sim: &'a SimSettings,
-    /// The adaptive state to start from instead of the controller's own (checked: `state_len` finite values).
-    pub initial_state: Option<&'a [f64]>,
+    /// The adaptive state to start from instead of the controller's own;
+    /// set through [`Experiment::set_initial_state`], which checks it.
+    pub(crate) initial_state: Option<&'a [f64]>,
 }
 
 impl<P: Plant, C: Controller> Clone for Setup<'_, P, C> {
@@ -274,6 +275,7 @@ impl<'a, P: Plant, C: Controller> ClosedLoop<'a, P, C> {
                 rk.step(x, t, dt, true, #[inline(always)] |t, x, dx| closed_loop_rate(s, pdata, cdata, r, u, t, x, dx))?;
                 s.controller.put_back(&mut x[2 * nq..]);
                 check_state(t + dt, &x[..nq], &x[nq..2 * nq])?;
+                check_adaptive_state(t + dt, &x[2 * nq..])?;
             }
             LoopKind::Sampled => {
                 if control::advance_state(s.controller, &mut self.state, &self.rate, s.sim.control_period) != StepStatus::Ok {
@@ -387,6 +389,16 @@ fn check_state(t: f64, q: &[f64], qd: &[f64]) -> Result<(), SimError> {
     }
 }
 
+/// The continuous loop's adaptive state x_c, after each step (one branch-free sum).
+#[inline(always)]
+fn check_adaptive_state(t: f64, xc: &[f64]) -> Result<(), SimError> {
+    if xc.iter().map(|x| x - x).sum::<f64>() == 0.0 {
+        return Ok(());
+    }
+    let i = xc.iter().position(|x| !x.is_finite()).unwrap_or(0);
+    Err(SimError { time: t, signal: format!("state{}", i + 1), reason: format!("is not finite ({}): the controller's adaptive state diverged", xc[i]) })
+}
+
 fn mass_error(t: f64) -> SimError {
     SimError { time: t, signal: "M(q)".into(), reason: "is not positive definite: the plant model is broken".into() }
 }
@@ -401,7 +413,8 @@ mod tests {
     #[test]
     fn instruction_sets_agree() {
         if !nnadapt_core::cpu::has_avx2_fma() {
-            return; // nothing to compare on this CPU
+            eprintln!("instruction_sets_agree: skipped, this CPU has no AVX2/FMA to compare with");
+            return;
         }
         let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper/3c.toml")).unwrap();
         for kind in ["nn_adaptive", "pd", "computed_torque", "slotine_li", "lewis_nn"] {

@@ -8,8 +8,10 @@
 //! asked for), so no message of serde's is parsed or shown.
 //!
 //! A tagged table (an enum of newtype variants whose container is renamed to
-//! its tag key, see `nnadapt_core::tagged`) reads the tag from that key; a
-//! table without it takes the enum's first variant, its documented default.
+//! its tag key, see `nnadapt_core::tagged` and [`tagged`]) reads the tag from
+//! that key; a table without it takes the enum's first variant, its
+//! documented default, unless the tag is required (`kind!`). Plain enums take
+//! a string only.
 
 use std::fmt;
 
@@ -124,7 +126,7 @@ impl de::Error for DeError {
     }
 
     fn unknown_variant(variant: &str, expected: &'static [&'static str]) -> Self {
-        DeError::new(format!("unknown value \"{variant}\"{}, expected one of: {}", hint(variant, expected), expected.join(", ")))
+        DeError::new(format!("unknown value \"{variant}\" (expected one of: {}){}", expected.join(", "), hint(variant, expected)))
     }
 
     fn missing_field(field: &'static str) -> Self {
@@ -146,7 +148,7 @@ fn describe_unexpected(u: &de::Unexpected<'_>) -> String {
         Bool(b) => format!("{b}"),
         Unsigned(x) => format!("{x}"),
         Signed(x) => format!("{x}"),
-        Float(x) => format!("{x}"),
+        Float(x) => format!("{x:?}"),
         Str(s) => format!("\"{s}\""),
         Seq => "a list".into(),
         Map => "a table".into(),
@@ -159,7 +161,7 @@ fn describe(v: &Value) -> String {
     match v {
         Value::String(s) => format!("\"{s}\""),
         Value::Integer(i) => format!("{i}"),
-        Value::Float(f) => format!("{f}"),
+        Value::Float(f) => format!("{f:?}"),
         Value::Boolean(b) => format!("{b}"),
         Value::Datetime(d) => format!("the date {d}"),
         Value::Array(_) => "a list".into(),
@@ -169,6 +171,18 @@ fn describe(v: &Value) -> String {
 
 fn expected(what: &str, v: &Value) -> DeError {
     DeError::new(format!("expected {what}, got {}", describe(v)))
+}
+
+/// The tag key of a tagged-table enum, and whether a table without it takes
+/// the first variant: the container is renamed to `kind` or `model` (a
+/// documented default) or to `kind!` (the tag is required).
+fn tagged(container: &str) -> Option<(&'static str, bool)> {
+    match container {
+        "kind" => Some(("kind", true)),
+        "model" => Some(("model", true)),
+        "kind!" => Some(("kind", false)),
+        _ => None,
+    }
 }
 
 /// Deserializes `T` from a TOML value; errors carry the key path.
@@ -297,20 +311,28 @@ impl<'de> de::Deserializer<'de> for ValueDe {
         v.visit_newtype_struct(self)
     }
 
-    fn deserialize_enum<V: Visitor<'de>>(self, tag: &'static str, variants: &'static [&'static str], v: V) -> Result<V::Value, DeError> {
-        match self.0 {
+    fn deserialize_enum<V: Visitor<'de>>(self, name: &'static str, variants: &'static [&'static str], v: V) -> Result<V::Value, DeError> {
+        match (self.0, tagged(name)) {
             // A plain choice: `projection = "box"`.
-            Value::String(s) => v.visit_enum(s.into_deserializer()),
+            (Value::String(s), None) => v.visit_enum(s.into_deserializer()),
             // A tagged table: `[controller] kind = "pd"`.
-            Value::Table(mut t) => {
+            (Value::Table(mut t), Some((tag, has_default))) => {
                 let variant = match t.remove(tag) {
                     Some(Value::String(s)) => s,
                     Some(other) => return Err(expected("a string", &other).at(Seg::Key(tag.into()))),
-                    None => variants.first().copied().unwrap_or_default().to_string(),
+                    None if has_default => variants.first().copied().unwrap_or_default().to_string(),
+                    None => {
+                        let e = DeError::new(format!("required (one of: {})", variants.join(", ")));
+                        return Err(e.at(Seg::Key(tag.into())));
+                    }
                 };
                 v.visit_enum(Tagged { tag, variant, rest: t })
             }
-            other => Err(expected(&format!("one of {}", variants.join(", ")), &other)),
+            (other, Some((tag, _))) => {
+                let first = variants.first().copied().unwrap_or_default();
+                Err(expected(&format!("a table such as {{{tag} = \"{first}\"}}"), &other))
+            }
+            (other, None) => Err(expected(&format!("one of {}", variants.join(", ")), &other)),
         }
     }
 

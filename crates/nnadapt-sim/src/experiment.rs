@@ -90,10 +90,29 @@ pub struct Experiment {
     pub qd0: Vec<f64>,
     pub sim: SimSettings,
     /// The adaptive state to start from (`--initial-state`); the controller's own when `None`.
-    pub initial_state: Option<Vec<f64>>,
+    /// Private: [`Experiment::set_initial_state`] checks it.
+    pub(crate) initial_state: Option<Vec<f64>>,
+}
+
+impl AnyController {
+    /// The kind's name as in a scenario file (`kind = "…"`).
+    pub fn kind(&self) -> &'static str {
+        match self {
+            AnyController::NnAdaptive(_) => "nn_adaptive",
+            AnyController::Pd(_) => "pd",
+            AnyController::ComputedTorque(_) => "computed_torque",
+            AnyController::SlotineLi(_) => "slotine_li",
+            AnyController::LewisNn(_) => "lewis_nn",
+        }
+    }
 }
 
 impl Experiment {
+    /// The checked initial state, if one was set.
+    pub fn initial_state(&self) -> Option<&[f64]> {
+        self.initial_state.as_deref()
+    }
+
     /// Length of the controller's adaptive state.
     pub fn state_len(&self) -> usize {
         with_controller!(&self.controller, |c| nnadapt_core::control::Controller::state_len(c))

@@ -5,7 +5,7 @@
 use nnadapt_core::control::{self, Controller, RefSample};
 use nnadapt_core::{ConfigError, StepStatus};
 
-use crate::experiment::{AnyController, Experiment};
+use crate::experiment::Experiment;
 use crate::scenario::Scenario;
 use crate::with_controller;
 
@@ -30,6 +30,8 @@ struct Bound<C: Controller> {
     d: C::Data,
     state: Vec<f64>,
     rate: Vec<f64>,
+    /// u of the step in progress; copied to the caller's `tau` only on success.
+    u: Vec<f64>,
 }
 
 impl<C: Controller + 'static> Steps for Bound<C>
@@ -40,7 +42,11 @@ where
         self.c.nq()
     }
     fn step(&mut self, t: f64, q: &[f64], qd: &[f64], r: RefSample<'_>, dt: f64, tau: &mut [f64]) -> StepStatus {
-        control::step(&self.c, &mut self.d, t, q, qd, r, &mut self.state, &mut self.rate, dt, tau)
+        let status = control::step(&self.c, &mut self.d, t, q, qd, r, &mut self.state, &mut self.rate, dt, &mut self.u);
+        if status == StepStatus::Ok {
+            tau.copy_from_slice(&self.u);
+        }
+        status
     }
     fn reset(&mut self) {
         self.c.initial_state(&mut self.state);
@@ -60,7 +66,7 @@ where
 {
     let mut state = vec![0.0; c.state_len()];
     c.initial_state(&mut state);
-    Box::new(Bound { d: c.make_data(), rate: vec![0.0; state.len()], state, c })
+    Box::new(Bound { d: c.make_data(), rate: vec![0.0; state.len()], u: vec![0.0; c.nq()], state, c })
 }
 
 /// Why a state could not be set.
@@ -82,16 +88,15 @@ impl std::fmt::Display for StateError {
 impl std::error::Error for StateError {}
 
 impl Stepper {
-    /// The experiment's controller (the rest of the experiment is dropped).
+    /// The experiment's controller, from the experiment's initial state (the rest of the experiment is dropped).
     pub fn from_experiment(exp: Experiment) -> Self {
-        let kind = match &exp.controller {
-            AnyController::NnAdaptive(_) => "nn_adaptive",
-            AnyController::Pd(_) => "pd",
-            AnyController::ComputedTorque(_) => "computed_torque",
-            AnyController::SlotineLi(_) => "slotine_li",
-            AnyController::LewisNn(_) => "lewis_nn",
-        };
-        let inner = with_controller!(exp.controller, |c| bind(c));
+        let kind = exp.controller.kind();
+        let initial = exp.initial_state().map(<[f64]>::to_vec);
+        let mut inner = with_controller!(exp.controller, |c| bind(c));
+        if let Some(s) = initial {
+            // Checked by Experiment::set_initial_state.
+            inner.set_state(&s);
+        }
         Self { inner, kind }
     }
 
@@ -118,7 +123,8 @@ impl Stepper {
     }
 
     /// u at the current state into `tau` (nq), then the state advanced by
-    /// `dt` (Euler, put back on its set). Every slice has nq values; callers check.
+    /// `dt` (Euler, put back on its set). On failure neither `tau` nor the
+    /// state changes. Every slice has nq values; callers check.
     /// Real-time safe: no allocation, lock or I/O.
     #[allow(clippy::too_many_arguments)]
     #[inline]

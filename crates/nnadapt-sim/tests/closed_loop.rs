@@ -90,11 +90,9 @@ fn divergence_stops_with_time_and_signal() {
 /// SPEC §2 the loop cannot balance the arm; the run shows large regulation errors.
 #[test]
 fn plain_gaussians_cannot_balance_the_arm() {
-    let m = run(&paper("2a", &["controller.rbf.normalized=false"]).build().unwrap(), false);
-    match m {
-        Ok(r) => assert!(r.metrics.max_abs_e_last5[0] > 0.5, "{:?}", r.metrics.max_abs_e_last5),
-        Err(e) => assert!(!e.signal.is_empty()),
-    }
+    // The run completes (measured: max |e| over the last 5 s ≈ [1.9, 1.1] rad).
+    let r = run(&paper("2a", &["controller.rbf.normalized=false"]).build().unwrap(), false).unwrap();
+    assert!(r.metrics.max_abs_e_last5[0] > 0.5, "{:?}", r.metrics.max_abs_e_last5);
 }
 
 /// Batches give the same bits whatever the thread count, and repeated runs too.

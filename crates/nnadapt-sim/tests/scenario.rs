@@ -33,10 +33,19 @@ fn schema_errors_name_the_key() {
     );
     assert_eq!(parse_err("[sim]\nhorizon = \"long\""), "sim.horizon: expected a number, got \"long\"");
     assert_eq!(parse_err("[sim]\ntrace_every = -2"), "sim.trace_every: expected a whole number >= 0, got -2");
+    assert_eq!(parse_err("[sim]\ntrace_every = 2.0"), "sim.trace_every: expected a whole number >= 0, got 2.0");
+    // A table where a plain choice goes, a string where a tagged table goes, a term without its kind.
+    assert_eq!(parse_err("[controller]\nprojection = {}"), "controller.projection: expected one of per_joint, stacked, box, got a table");
+    assert_eq!(parse_err("[sim]\nloop = {}"), "sim.loop: expected one of continuous, sampled, got a table");
+    assert_eq!(parse_err("controller = \"pd\""), "controller: expected a table such as {kind = \"nn_adaptive\"}, got \"pd\"");
+    assert_eq!(
+        parse_err("[[uncertainty]]\ncoeff = [1.0, 1.0]"),
+        "uncertainty[0].kind: required (one of: viscous, coulomb, position_sine, disturbance)"
+    );
     assert_eq!(parse_err("[controller]\ngains = [[1.0, 2.0, 3.0], [1.0, 2.0]]"), "controller.gains[0]: expected a list of 2 entries, got 3");
     assert_eq!(
         parse_err("[controller]\nkind = \"pid\""),
-        "controller.kind: unknown value \"pid\"; did you mean `pd`?, expected one of: nn_adaptive, pd, computed_torque, slotine_li, lewis_nn"
+        "controller.kind: unknown value \"pid\" (expected one of: nn_adaptive, pd, computed_torque, slotine_li, lewis_nn); did you mean `pd`?"
     );
     assert_eq!(
         parse_err("[controller]\nkind = \"pd\"\ngamma_f = 0.1"),
@@ -48,14 +57,14 @@ fn schema_errors_name_the_key() {
     );
     assert_eq!(
         parse_err("[[events]]\nt = 1.0\nparam = \"m3\"\nvalue = 2.0"),
-        "events[0].param: unknown value \"m3\"; did you mean `m1`?, expected one of: l1, l2, m1, m2, gravity"
+        "events[0].param: unknown value \"m3\" (expected one of: l1, l2, m1, m2, gravity); did you mean `m1`?"
     );
-    assert_eq!(parse_err("[plant]\nmodel = \"three_link\""), "plant.model: unknown value \"three_link\"; did you mean `two_link`?, expected one of: two_link");
+    assert_eq!(parse_err("[plant]\nmodel = \"three_link\""), "plant.model: unknown value \"three_link\" (expected one of: two_link); did you mean `two_link`?");
     assert_eq!(parse_err("[sim\n"), "TOML syntax error at line 1, column 5: unclosed table, expected `]`");
     assert_eq!(parse_err("  \n"), "the scenario is empty (expected TOML tables such as [plant], [controller], [sim])");
     assert_eq!(
         parse_err("[sim]\nloop = \"discrete\""),
-        "sim.loop: unknown value \"discrete\", expected one of: continuous, sampled"
+        "sim.loop: unknown value \"discrete\" (expected one of: continuous, sampled)"
     );
 }
 

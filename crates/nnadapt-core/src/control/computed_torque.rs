@@ -40,6 +40,10 @@ pub struct ComputedTorqueData {
 
 impl ComputedTorque {
     pub fn build(nq: usize, c: &ComputedTorqueConfig, plant: &TwoLinkArm) -> Result<Self, ConfigError> {
+        if nq != 2 {
+            // The nominal model is the two-link arm (the chain plant comes with issue 10).
+            return Err(ConfigError::size("nq", 2, nq));
+        }
         let mut c = c.clone();
         c.resolve(nq, plant);
         let gains = c.gains.unwrap_or_default();

@@ -704,3 +704,64 @@ impl Controller for NnAdaptive {
         Some((format!("g_hat{}", i + 1), format!("= {} is not positive: the control law (8) divides by it", d.out.g_hat[i])))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    /// The paper's controller (SPEC §3–§4 defaults: (27, 9) weights per joint).
+    fn paper() -> NnAdaptive {
+        let pos = Axis { min: -PI, max: PI, centres: 3, width: 2.0 * PI / 3.0 };
+        let vel = Axis { min: -2.0 * PI, max: 2.0 * PI, centres: 3, width: 4.0 * PI / 3.0 };
+        let s = NnAdaptiveSettings {
+            gains: vec![[16.0, 8.0]; 2],
+            q_lyap: vec![[[100.0, 0.0], [0.0, 100.0]]; 2],
+            gamma_f: 0.01,
+            gamma_g: 0.001,
+            f_max: 20.0,
+            g_min: 0.5,
+            g_max: 2.5,
+            projection: ProjectionKind::PerJoint,
+            theta_f0: 0.0,
+            theta_g0: 0.5,
+            law_sign: 1.0,
+            f_inputs: vec![vec![Signal::Q(0), Signal::Q(1), Signal::Qd(0)], vec![Signal::Q(0), Signal::Q(1), Signal::Qd(1)]],
+            g_inputs: vec![vec![Signal::Q(0), Signal::Q(1)]; 2],
+            position_axis: pos,
+            velocity_axis: vel,
+            input_axes: vec![],
+            normalized: true,
+        };
+        NnAdaptive::build(2, &s).unwrap()
+    }
+
+    /// The compile-time-sized instance of `compute` (the paper's sizes) and the
+    /// run-time-sized one agree to 1e-12 relative on random states and weights.
+    #[test]
+    fn fixed_and_dynamic_sizes_agree() {
+        let m = paper();
+        assert_eq!(m.uniform, Some((27, 9)));
+        let (mut d1, mut d2) = (m.data(), m.data());
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut rnd = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        for _ in 0..200 {
+            let tf: Vec<f64> = (0..m.nf()).map(|_| 0.5 * rnd()).collect();
+            let tg: Vec<f64> = (0..m.ng()).map(|_| 0.6 + 0.1 * rnd()).collect();
+            let (q, qd) = ([3.0 * rnd(), 3.0 * rnd()], [5.0 * rnd(), 5.0 * rnd()]);
+            let (a, b, c) = ([rnd(), rnd()], [rnd(), rnd()], [rnd(), rnd()]);
+            let r = RefSample { q: &a, qd: &b, qdd: &c };
+            let (mut yf1, mut yg1, mut yf2, mut yg2) = (vec![0.0; m.nf()], vec![0.0; m.ng()], vec![0.0; m.nf()], vec![0.0; m.ng()]);
+            let s1 = compute_with(&m, Const::<27>, Const::<9>, &mut d1.ws, &tf, &tg, &q, &qd, r, &mut d1.out, &mut yf1, &mut yg1);
+            let s2 = compute_with(&m, Dyn, Dyn, &mut d2.ws, &tf, &tg, &q, &qd, r, &mut d2.out, &mut yf2, &mut yg2);
+            assert_eq!(s1, s2);
+            let close = |x: &[f64], y: &[f64]| x.iter().zip(y).all(|(a, b)| (a - b).abs() <= 1e-12 * a.abs().max(b.abs()).max(1.0));
+            assert!(close(&d1.out.tau, &d2.out.tau) && close(&yf1, &yf2) && close(&yg1, &yg2));
+        }
+    }
+}

@@ -24,25 +24,26 @@ pub struct NominalModel {
 }
 
 impl NominalModel {
-    /// Fills every key left out from the plant's arm at t = 0.
-    pub fn resolve(&mut self, plant: &TwoLinkArm) {
-        self.l1.get_or_insert(plant.l1);
-        self.l2.get_or_insert(plant.l2);
-        self.m1.get_or_insert(plant.m1);
-        self.m2.get_or_insert(plant.m2);
-        self.gravity.get_or_insert(plant.gravity);
+    /// The nominal arm, keys left out taken from the plant's arm at t = 0 (unchecked).
+    fn filled(&self, plant: &TwoLinkArm) -> TwoLinkArm {
+        TwoLinkArm {
+            l1: self.l1.unwrap_or(plant.l1),
+            l2: self.l2.unwrap_or(plant.l2),
+            m1: self.m1.unwrap_or(plant.m1),
+            m2: self.m2.unwrap_or(plant.m2),
+            gravity: self.gravity.unwrap_or(plant.gravity),
+        }
     }
 
-    /// The nominal arm (keys left out: the plant's values), checked as a plant's.
+    /// Fills every key left out (what `nnadapt show` prints).
+    pub fn resolve(&mut self, plant: &TwoLinkArm) {
+        let a = self.filled(plant);
+        *self = Self { l1: Some(a.l1), l2: Some(a.l2), m1: Some(a.m1), m2: Some(a.m2), gravity: Some(a.gravity) };
+    }
+
+    /// The nominal arm, checked as a plant's.
     pub fn arm(&self, plant: &TwoLinkArm) -> Result<TwoLinkArm, ConfigError> {
-        let m = self;
-        let a = TwoLinkArm {
-            l1: m.l1.unwrap_or(plant.l1),
-            l2: m.l2.unwrap_or(plant.l2),
-            m1: m.m1.unwrap_or(plant.m1),
-            m2: m.m2.unwrap_or(plant.m2),
-            gravity: m.gravity.unwrap_or(plant.gravity),
-        };
+        let a = self.filled(plant);
         a.validate().map_err(|e| e.within("model"))?;
         Ok(a)
     }

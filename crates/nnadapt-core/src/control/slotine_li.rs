@@ -142,6 +142,10 @@ fn array<const N: usize>(path: &str, v: &[f64]) -> Result<[f64; N], ConfigError>
 
 impl SlotineLi {
     pub fn build(nq: usize, c: &SlotineLiConfig, plant: &TwoLinkArm) -> Result<Self, ConfigError> {
+        if nq != 2 {
+            // The regressor is the two-link arm's (the chain plant comes with issue 10).
+            return Err(ConfigError::size("nq", 2, nq));
+        }
         let mut c = c.clone();
         c.model.arm(plant)?;
         c.resolve(nq, plant);
@@ -149,7 +153,7 @@ impl SlotineLi {
         let kd = c.kd.unwrap_or_default();
         check_positive_list("lambda", &lambda, nq)?;
         check_positive_list("kd", &kd, nq)?;
-        let gamma = c.gamma.unwrap_or(ScalarOrList::Scalar(1.0)).expand(NP);
+        let gamma = c.gamma.as_ref().map_or_else(Vec::new, |g| g.expand(NP)); // resolved above
         let gamma: [f64; NP] = array("gamma", &gamma)?;
         if let Some((k, g)) = gamma.iter().enumerate().find(|(_, g)| !(g.is_finite() && **g >= 0.0)) {
             return Err(ConfigError::new(format!("gamma[{k}]"), format!("expected a finite value >= 0, got {g}")));

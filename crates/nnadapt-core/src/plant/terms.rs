@@ -4,9 +4,9 @@
 use crate::error::ConfigError;
 
 /// One unmodelled torque term, added on the left of eq. (1)
-/// (it opposes the actuator torque when positive). Scenario: `[[uncertainty]]`, tagged by `kind`.
+/// (it opposes the actuator torque when positive). Scenario: `[[uncertainty]]`, tagged by `kind` (required).
 #[derive(Debug, Clone, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Deserialize), serde(rename = "kind", rename_all = "snake_case"))]
+#[cfg_attr(feature = "serde", derive(serde::Deserialize), serde(rename = "kind!", rename_all = "snake_case"))]
 pub enum Term {
     /// τ_i = coeff_i · q̇_i (viscous friction, part of τ_c) \[N·m·s/rad\].
     Viscous(Coeffs),
