@@ -75,43 +75,6 @@ proptest! {
     }
 }
 
-/// Uncontrolled, frictionless arm: T + V is conserved. RK4 at 1e-4 s over 10 s;
-/// the global error of RK4 is O(h⁴), so the drift must be far below 1e-8.
-#[test]
-fn energy_conserved_without_control_or_friction() {
-    let plant = TwoLinkPlant::build(arm(), vec![]).unwrap();
-    let mut data = plant.make_data();
-    let (mut q, mut qd) = ([0.5, -0.5], [2.0, 1.0]);
-    let e0 = plant.energy(&mut data, &q, &qd);
-    let h = 1e-4;
-    let u = [0.0; 2];
-    let f = |q: &[f64; 2], qd: &[f64; 2], d: &mut <TwoLinkPlant as Plant>::Data| {
-        let mut a = [0.0; 2];
-        assert!(plant.forward_dynamics(d, 0.0, q, qd, &u, &mut a));
-        a
-    };
-    let mut max_drift: f64 = 0.0;
-    for _ in 0..100_000 {
-        let k1v = f(&q, &qd, &mut data);
-        let k1q = qd;
-        let q2 = [q[0] + 0.5 * h * k1q[0], q[1] + 0.5 * h * k1q[1]];
-        let v2 = [qd[0] + 0.5 * h * k1v[0], qd[1] + 0.5 * h * k1v[1]];
-        let k2v = f(&q2, &v2, &mut data);
-        let q3 = [q[0] + 0.5 * h * v2[0], q[1] + 0.5 * h * v2[1]];
-        let v3 = [qd[0] + 0.5 * h * k2v[0], qd[1] + 0.5 * h * k2v[1]];
-        let k3v = f(&q3, &v3, &mut data);
-        let q4 = [q[0] + h * v3[0], q[1] + h * v3[1]];
-        let v4 = [qd[0] + h * k3v[0], qd[1] + h * k3v[1]];
-        let k4v = f(&q4, &v4, &mut data);
-        for i in 0..2 {
-            q[i] += h / 6.0 * (k1q[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i]);
-            qd[i] += h / 6.0 * (k1v[i] + 2.0 * k2v[i] + 2.0 * k3v[i] + k4v[i]);
-        }
-        max_drift = max_drift.max(((plant.energy(&mut data, &q, &qd) - e0) / e0).abs());
-    }
-    assert!(max_drift < 1e-8, "relative energy drift {max_drift:e}");
-}
-
 #[test]
 fn coulomb_sign_of_zero_is_zero() {
     use nnadapt_core::plant::Term;

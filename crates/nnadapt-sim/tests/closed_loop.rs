@@ -126,3 +126,28 @@ fn a_run_starts_from_a_saved_state() {
     let err = next.set_initial_state(vec![0.0; 3]).unwrap_err();
     assert_eq!(err.to_string(), "state: expected 72 values, got 3");
 }
+
+/// The passive arm (no torque, no friction) conserves ½q̇ᵀMq̇ + V under the
+/// simulator's RK4 at h = 1e-4 s over 10 s: relative drift < 1e-8 (RK4's
+/// energy error is O(h⁴) per unit time; measured ≈ 1e-11).
+#[test]
+fn passive_arm_conserves_energy_under_rk4() {
+    use nnadapt_core::plant::{Plant, TwoLinkArm, TwoLinkPlant};
+    let plant = TwoLinkPlant::build(TwoLinkArm::default(), vec![]).unwrap();
+    let mut data = plant.make_data();
+    let mut x = [0.5, -0.5, 2.0, 1.0];
+    let e0 = plant.energy(&mut data, &x[..2], &x[2..]);
+    let mut rk = nnadapt_sim::rk4::Rk4::new(4);
+    let mut drift: f64 = 0.0;
+    for k in 0..100_000 {
+        rk.step(&mut x, k as f64 * 1e-4, 1e-4, false, |t, x, dx| {
+            let (q, qd) = x.split_at(2);
+            let (dq, dqd) = dx.split_at_mut(2);
+            dq.copy_from_slice(qd);
+            if plant.forward_dynamics(&mut data, t, q, qd, &[0.0, 0.0], dqd) { Ok(()) } else { Err(()) }
+        })
+        .unwrap();
+        drift = drift.max(((plant.energy(&mut data, &x[..2], &x[2..]) - e0) / e0).abs());
+    }
+    assert!(drift < 1e-8, "relative energy drift {drift:e}");
+}
