@@ -103,6 +103,9 @@ def simulate_many(scenarios: Sequence[Scenario], *, trace: bool = False, threads
             (with ``batch_index``) once all runs are done; if False, failed runs
             appear in the list as exception objects.
     """
+    if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or threads < 1):
+        raise ConfigError(f"threads: expected an integer >= 1 or None, got {threads!r}", "threads",
+                          f"expected an integer >= 1 or None, got {threads!r}")
     scs = list(scenarios)
     for i, s in enumerate(scs):
         if not isinstance(s, Scenario):

@@ -47,10 +47,14 @@ class Scenario:
         if name is not None:
             d["name"] = name
         try:
-            text = json.dumps(d, allow_nan=False)
+            text = json.dumps(d, allow_nan=False, default=_plain)
         except (TypeError, ValueError) as e:
             raise ScenarioError(f"scenario dict: {e}", "", str(e)) from None
         return cls(_core.Scenario.from_json(text))
+
+    def __reduce__(self):
+        # Pickling and deep copies (Dask ships scenarios): the scenario as given, re-read.
+        return (_restore, (self._inner.to_json(), self.source))
 
     @property
     def name(self) -> str:
@@ -119,6 +123,17 @@ class Scenario:
     def __repr__(self) -> str:
         src = f", source={self.source!r}" if self.source else ""
         return f"Scenario(name={self.name!r}, nq={self.nq}{src})"
+
+
+def _plain(v: Any) -> Any:
+    """numpy scalars and arrays as plain numbers and lists (for JSON)."""
+    if hasattr(v, "tolist"):
+        return v.tolist()
+    raise TypeError(f"{type(v).__name__} is not a number, string, list or dict")
+
+
+def _restore(text: str, source: str | None) -> "Scenario":
+    return Scenario(_core.Scenario.from_json(text), source)
 
 
 def _toml_literal(v: Any) -> str:

@@ -31,6 +31,7 @@ impl Resolved {
     /// Checks every setting and builds the experiment.
     pub fn build(&self) -> Result<Experiment, ConfigError> {
         let s = self.scenario();
+        check_name(&s.name)?;
         let nq = s.nq();
         let arm = s.arm();
 
@@ -77,6 +78,34 @@ impl Resolved {
 
         Ok(Experiment { name: s.name.clone(), plant, events, controller, reference, q0, qd0, sim: sim_settings(self)?, initial_state: None })
     }
+}
+
+/// Longest scenario name: the output folder's name stays well within file-system limits.
+pub const MAX_NAME_LEN: usize = 100;
+
+/// A scenario's name becomes its output folder `DIR/<name>/`: one path
+/// component, so that nothing is ever written outside `--out`.
+fn check_name(name: &str) -> Result<(), ConfigError> {
+    let bad = |why: &str| Err(ConfigError::new("name", format!("{why}, got {name:?} (it names the output folder DIR/<name>/)")));
+    if name.is_empty() {
+        return bad("expected a non-empty name");
+    }
+    if name.len() > MAX_NAME_LEN {
+        return bad(&format!("expected at most {MAX_NAME_LEN} bytes"));
+    }
+    if name == "." || name == ".." {
+        return bad("expected a folder name, not . or ..");
+    }
+    if name.contains(['/', '\\']) {
+        return bad("expected one path component (no / or \\)");
+    }
+    if name.chars().any(char::is_control) {
+        return bad("expected no control characters");
+    }
+    if name.trim() != name {
+        return bad("expected no leading or trailing spaces");
+    }
+    Ok(())
 }
 
 fn build_controller(c: &ControllerConfig, nq: usize, arm: &TwoLinkArm) -> Result<AnyController, ConfigError> {

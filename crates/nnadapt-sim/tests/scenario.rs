@@ -178,3 +178,23 @@ fn per_input_rbf_axes() {
         "controller.rbf.inputs.q1.min: expected finite min < max, got [1, -1]"
     );
 }
+
+/// A scenario's name is its output folder: one path component, or `check` refuses it.
+#[test]
+fn names_cannot_escape_the_output_folder() {
+    for (name, why) in [
+        ("../x", "expected one path component (no / or \\)"),
+        ("/tmp/x", "expected one path component (no / or \\)"),
+        ("a/", "expected one path component (no / or \\)"),
+        ("..", "expected a folder name, not . or .."),
+        ("a\u{7}b", "expected no control characters"),
+        (" a", "expected no leading or trailing spaces"),
+    ] {
+        let text = format!("name = {}\n", toml::Value::String(name.into()));
+        let err = build_err(&text);
+        assert_eq!(err, format!("name: {why}, got {name:?} (it names the output folder DIR/<name>/)"));
+    }
+    let long = "x".repeat(101);
+    assert!(build_err(&format!("name = \"{long}\"\n")).starts_with("name: expected at most 100 bytes"));
+    assert!(Scenario::from_toml("name = \"ok-name_2\"\n", &[], "t").unwrap().build().is_ok());
+}
