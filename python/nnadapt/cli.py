@@ -261,8 +261,28 @@ COMMANDS = {"run": cmd_run, "compare": cmd_compare, "reproduce": cmd_reproduce, 
             "montecarlo": cmd_montecarlo}
 
 
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread like KeyboardInterrupt for SIGINT."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
+def _interrupted(what: str, code: int) -> int:
+    from .results import COMPLETED
+
+    done = f"{len(COMPLETED)} run folder(s) were complete, the last {COMPLETED[-1]}" if COMPLETED else "no run folder was complete"
+    print(f"nnadapt: interrupted by {what}: {done}; no file is half-written", file=sys.stderr)
+    return code
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    import signal
+
     args = _parser().parse_args(argv)
+    # SIGTERM stops the core's runs (its own handler) and then ends the command cleanly here.
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         return COMMANDS[args.command](args)
     except (NnadaptError, BadInput) as e:
@@ -272,8 +292,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"nnadapt: error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
-        print("nnadapt: interrupted", file=sys.stderr)
-        return 130
+        return _interrupted("Ctrl-C (SIGINT)", 130)
+    except Terminated:
+        return _interrupted("SIGTERM", 143)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

@@ -74,6 +74,10 @@ def write_parquet(path: str | os.PathLike[str], trace: Trace) -> None:
         pq.write_table(table, tmp)
 
 
+#: Run folders completed by this process, in order (what an interrupted command reports).
+COMPLETED: list[Path] = []
+
+
 def write_run(folder: str | os.PathLike[str], result: Result, *, parquet: bool = True) -> list[Path]:
     """Writes ``trace.csv``, ``metrics.json`` and, when pyarrow is installed,
     ``trace.parquet`` into ``folder``. Returns the paths written."""
@@ -87,4 +91,5 @@ def write_run(folder: str | os.PathLike[str], result: Result, *, parquet: bool =
             written.append(d / "trace.parquet")
     write_metrics(d / "metrics.json", result)
     written.append(d / "metrics.json")
+    COMPLETED.append(d)
     return written

@@ -25,6 +25,35 @@ fn config_err(e: ConfigError) -> PyErr {
     PyConfigError::new_err((e.to_string(), e.path, e.message))
 }
 
+/// Ctrl-C and SIGTERM request that the core's runs stop (the core polls once
+/// per control period while the GIL is released); Python's own handlers
+/// still run after ours, so KeyboardInterrupt (or the CLI's SIGTERM handler)
+/// follows once the call returns. Registered on the first run.
+fn watch_signals() {
+    #[cfg(unix)]
+    {
+        static ONCE: std::sync::Once = std::sync::Once::new();
+        ONCE.call_once(|| {
+            for sig in [libc::SIGINT, libc::SIGTERM] {
+                // SAFETY: the action is one atomic store, which is async-signal-safe.
+                let _ = unsafe { signal_hook_registry::register(sig, nnadapt_sim::cancel::request) };
+            }
+        });
+    }
+    nnadapt_sim::cancel::clear();
+}
+
+/// After a run returns: a signal that arrived meanwhile is raised now
+/// (Python's handler: KeyboardInterrupt; else KeyboardInterrupt ourselves).
+fn raise_if_cancelled(py: Python<'_>) -> PyResult<()> {
+    if nnadapt_sim::cancel::requested() {
+        nnadapt_sim::cancel::clear();
+        py.check_signals()?;
+        return Err(pyo3::exceptions::PyKeyboardInterrupt::new_err("interrupted by a signal"));
+    }
+    Ok(())
+}
+
 fn sim_err(e: SimError, index: Option<usize>) -> PyErr {
     SimulationDiverged::new_err((e.to_string(), e.time, e.signal, e.reason, index))
 }
@@ -127,7 +156,10 @@ fn simulate<'py>(py: Python<'py>, sc: &PyScenario, trace: bool, initial_state: O
     if let Some(state) = initial_state {
         exp.set_initial_state(state).map_err(|e| PyConfigError::new_err((e.to_string(), "initial_state".to_string(), e.to_string())))?;
     }
-    let res = py.detach(|| nnadapt_sim::run(&exp, trace)).map_err(|e| sim_err(e, None))?;
+    watch_signals();
+    let res = py.detach(|| nnadapt_sim::run(&exp, trace));
+    raise_if_cancelled(py)?;
+    let res = res.map_err(|e| sim_err(e, None))?;
     to_py(py, res)
 }
 
@@ -146,7 +178,10 @@ fn simulate_many<'py>(
     for (i, s) in scenarios.iter().enumerate() {
         exps.push(s.inner.build().map_err(|e| config_err(ConfigError::new(e.path, format!("{} (scenario {i}, {:?})", e.message, s.inner.name))))?);
     }
-    let results = py.detach(|| nnadapt_sim::batch::run_many_with_threads(&exps, trace, threads)).map_err(|e| PyConfigError::new_err((e.clone(), "threads".to_string(), e)))?;
+    watch_signals();
+    let results = py.detach(|| nnadapt_sim::batch::run_many_with_threads(&exps, trace, threads));
+    raise_if_cancelled(py)?;
+    let results = results.map_err(|e| PyConfigError::new_err((e.clone(), "threads".to_string(), e)))?;
     let mut out = Vec::with_capacity(results.len());
     for (i, r) in results.into_iter().enumerate() {
         match r {

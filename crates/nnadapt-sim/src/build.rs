@@ -7,6 +7,8 @@ use nnadapt_core::reference::{Reference, Sines};
 use nnadapt_core::ConfigError;
 
 use crate::experiment::{AnyController, Event, Experiment, LoopKind, SimSettings};
+use crate::with_controller;
+use nnadapt_core::control::Controller;
 use crate::scenario::{AxisConfig, ControllerConfig, LoopConfig, NnAdaptiveConfig, ProjectionConfig, ReferenceConfig, Resolved};
 
 fn finite_n(path: &str, v: &[f64], nq: usize) -> Result<(), ConfigError> {
@@ -36,6 +38,9 @@ impl Resolved {
         let arm = s.arm();
 
         // Plant and its unmodelled terms.
+        if s.sim.check_plausibility {
+            plausible(&arm, "plant")?;
+        }
         let plant = TwoLinkPlant::build(arm, s.uncertainty.clone()).map_err(|e| {
             if e.path.starts_with("terms[") {
                 ConfigError::new(e.path.replacen("terms[", "uncertainty[", 1), e.message)
@@ -53,6 +58,9 @@ impl Resolved {
                 return Err(ConfigError::new(format!("{at}.t"), format!("expected a finite time >= 0, got {}", ev.t)));
             }
             plant.set_param(&mut probe, ev.param, ev.value).map_err(|e| ConfigError::new(format!("{at}.value"), e.message))?;
+            if s.sim.check_plausibility {
+                plausible(&probe.arm, &format!("{at} ({:?})", ev.param))?;
+            }
             events.push(Event { t: ev.t, param: ev.param, value: ev.value });
         }
         events.sort_by(|a, b| a.t.total_cmp(&b.t));
@@ -76,8 +84,52 @@ impl Resolved {
         // Controller.
         let controller = build_controller(&s.controller, nq, &arm).map_err(|e| e.within("controller"))?;
 
-        Ok(Experiment { name: s.name.clone(), plant, events, controller, reference, q0, qd0, sim: sim_settings(self)?, initial_state: None })
+        let sim = sim_settings(self)?;
+        let obs = with_controller!(&controller, |c| c.observables().iter().map(|o| o.len(nq)).sum::<usize>());
+        check_budgets(&s.sim, &sim, 1 + 5 * nq + obs)?;
+        Ok(Experiment { name: s.name.clone(), plant, events, controller, reference, q0, qd0, sim, initial_state: None })
     }
+}
+
+/// Plausible ranges of an arm's parameters (`sim.check_plausibility = false` widens them to any
+/// finite positive value): values outside them are typos that would fail mid-run.
+pub const PLAUSIBLE: [(&str, f64, f64); 3] = [("length", 1e-3, 100.0), ("mass", 1e-6, 1e5), ("gravity", 0.0, 100.0)];
+
+fn plausible(a: &TwoLinkArm, at: &str) -> Result<(), ConfigError> {
+    for (key, kind, v) in [("l1", 0, a.l1), ("l2", 0, a.l2), ("m1", 1, a.m1), ("m2", 1, a.m2), ("gravity", 2, a.gravity)] {
+        let (what, lo, hi) = PLAUSIBLE[kind];
+        if !(lo..=hi).contains(&v) {
+            return Err(ConfigError::new(
+                format!("{at}.{key}"),
+                format!("{v:e} is outside the plausible {what} range [{lo:e}, {hi:e}] (set sim.check_plausibility = false to allow it)"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The run's size, checked before any work (the allocation of the trace
+/// would otherwise abort, and a run too long would never end).
+fn check_budgets(c: &crate::scenario::SimConfig, s: &SimSettings, ncol: usize) -> Result<(), ConfigError> {
+    let steps = s.horizon / s.dt;
+    if !(steps <= c.max_steps as f64) {
+        return Err(ConfigError::new(
+            "sim.horizon",
+            format!("the run takes {steps:.3e} RK4 steps (horizon / dt), more than sim.max_steps = {}; raise sim.max_steps or sim.dt", c.max_steps),
+        ));
+    }
+    let rows = (s.horizon / s.control_period) / s.trace_every as f64 + 2.0;
+    let bytes = rows * ncol as f64 * 8.0;
+    if !(bytes <= c.max_trace_bytes as f64) {
+        return Err(ConfigError::new(
+            "sim.trace_every",
+            format!(
+                "the trace would take {:.3e} bytes ({rows:.3e} rows of {ncol} columns), more than sim.max_trace_bytes = {}; raise sim.trace_every or sim.max_trace_bytes",
+                bytes, c.max_trace_bytes
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Longest scenario name: the output folder's name stays well within file-system limits.

@@ -85,6 +85,9 @@ fn run_inline<P: Plant, C: Controller>(s: Setup<'_, P, C>, record_trace: bool) -
         if k == n {
             break;
         }
+        if crate::cancel::requested() {
+            return Err(SimError { time: lp.time(), signal: crate::cancel::SIGNAL.into(), reason: "by a request to stop (Ctrl-C or SIGTERM)".into() });
+        }
         lp.advance()?;
     }
     Ok(RunResult { metrics: rec.acc.finish(), trace: rec.trace, final_state: lp.state().to_vec() })

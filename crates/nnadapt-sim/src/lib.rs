@@ -20,6 +20,7 @@
 
 pub mod batch;
 mod build;
+pub mod cancel;
 pub mod closed_loop;
 pub mod de;
 pub mod error;

@@ -270,11 +270,28 @@ pub struct SimConfig {
     pub control_period: Option<f64>,
     pub trace_every: usize,
     pub metrics_window: f64,
+    /// Budget: the most RK4 steps a run may take (horizon / dt), checked before it starts.
+    pub max_steps: u64,
+    /// Budget: the most bytes a run's trace may take, checked before it starts.
+    pub max_trace_bytes: u64,
+    /// Refuse plant parameters outside the plausible ranges (docs/scenarios.md); false widens them to any finite value.
+    pub check_plausibility: bool,
 }
 
 impl Default for SimConfig {
     fn default() -> Self {
-        Self { horizon: 30.0, dt: 1e-3, loop_kind: LoopConfig::Continuous, control_period: None, trace_every: 1, metrics_window: 5.0 }
+        Self {
+            horizon: 30.0,
+            dt: 1e-3,
+            loop_kind: LoopConfig::Continuous,
+            control_period: None,
+            trace_every: 1,
+            metrics_window: 5.0,
+            // ≈ 2 minutes of the paper's loop on one core; 4 GiB of trace (this machine has 24 GiB, 2 cores).
+            max_steps: 100_000_000,
+            max_trace_bytes: 4 << 30,
+            check_plausibility: true,
+        }
     }
 }
 

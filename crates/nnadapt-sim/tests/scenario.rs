@@ -29,7 +29,7 @@ fn build_err(text: &str) -> String {
 fn schema_errors_name_the_key() {
     assert_eq!(
         parse_err("[sim]\nhorzon = 3.0"),
-        "sim.horzon: unknown key `horzon`; did you mean `horizon`? (valid keys: horizon, dt, loop, control_period, trace_every, metrics_window)"
+        "sim.horzon: unknown key `horzon`; did you mean `horizon`? (valid keys: horizon, dt, loop, control_period, trace_every, metrics_window, max_steps, max_trace_bytes, check_plausibility)"
     );
     assert_eq!(parse_err("[sim]\nhorizon = \"long\""), "sim.horizon: expected a number, got \"long\"");
     assert_eq!(parse_err("[sim]\ntrace_every = -2"), "sim.trace_every: expected a whole number >= 0, got -2");
@@ -197,4 +197,33 @@ fn names_cannot_escape_the_output_folder() {
     let long = "x".repeat(101);
     assert!(build_err(&format!("name = \"{long}\"\n")).starts_with("name: expected at most 100 bytes"));
     assert!(Scenario::from_toml("name = \"ok-name_2\"\n", &[], "t").unwrap().build().is_ok());
+}
+
+/// What cannot fit in memory or time, or no arm has, is refused before any work, naming the key and the size.
+#[test]
+fn budgets_and_plausibility_are_checked_at_build() {
+    assert_eq!(
+        build_err("[sim]\nhorizon = 1e6\ndt = 1e-3"),
+        "sim.horizon: the run takes 1.000e9 RK4 steps (horizon / dt), more than sim.max_steps = 100000000; raise sim.max_steps or sim.dt"
+    );
+    assert!(Scenario::from_toml("[sim]\nhorizon = 1e6\ndt = 1e-3\nmax_steps = 2000000000\ntrace_every = 1000", &[], "t").unwrap().build().is_ok());
+    assert!(build_err("[sim]\nhorizon = 50000.0").starts_with("sim.trace_every: the trace would take 8.400e9 bytes (5.000e7 rows of 21 columns)"));
+    // A grid whose size would wrap around (3^60 basis functions) or allocate terabytes.
+    assert_eq!(
+        build_err("[controller.rbf.position]\ncentres = 100000000000"),
+        "controller.rbf.position.centres: expected at most 1000000 centres, got 100000000000"
+    );
+    assert_eq!(
+        build_err("[controller.rbf.position]\ncentres = 1000\n[controller.rbf.velocity]\ncentres = 1000"),
+        "controller.f_inputs[0]: the grid has more than 1000000 basis functions (the product of its inputs' centres); use fewer centres or inputs"
+    );
+    assert_eq!(
+        build_err("[plant]\nl1 = 1e308"),
+        "plant.l1: 1e308 is outside the plausible length range [1e-3, 1e2] (set sim.check_plausibility = false to allow it)"
+    );
+    assert_eq!(
+        build_err("[[events]]\nt = 1.0\nparam = \"m2\"\nvalue = 1e9"),
+        "events[0] (M2).m2: 1e9 is outside the plausible mass range [1e-6, 1e5] (set sim.check_plausibility = false to allow it)"
+    );
+    assert!(Scenario::from_toml("[plant]\nm2 = 1e6\n[sim]\ncheck_plausibility = false", &[], "t").unwrap().build().is_ok());
 }

@@ -197,7 +197,15 @@ impl NnAdaptive {
                 nets.push(list.iter().map(|&sig| (sig.index(nq), axis_of(sig))).collect::<Vec<_>>());
             }
         }
-        let bank = RbfBank::build(&nets, s.normalized)?;
+        // The bank names a network by its index; the scenario names it by its inputs' key.
+        let bank = RbfBank::build(&nets, s.normalized).map_err(|e| {
+            let k: Option<usize> = e.path.strip_prefix('[').and_then(|r| r.split(']').next()).and_then(|n| n.parse().ok());
+            match k {
+                Some(k) if k < nq => ConfigError::new(format!("f_inputs[{k}]"), e.message),
+                Some(k) => ConfigError::new(format!("g_inputs[{}]", k - nq), e.message),
+                None => e,
+            }
+        })?;
 
         let ranges = |first: usize| {
             let mut out = Vec::with_capacity(nq);

@@ -52,6 +52,10 @@ impl Signal {
     }
 }
 
+/// The most basis functions one network may have (a budget: 10⁶ weights per
+/// network is 8 MB and already ≈ 1 ms per evaluation).
+pub const MAX_BASIS: usize = 1_000_000;
+
 /// Centres and width along one input: `centres` points at the midpoints of
 /// `centres` equal sub-domains of [min, max], Gaussian standard deviation `width`.
 #[derive(Debug, Clone, PartialEq)]
@@ -69,6 +73,9 @@ impl Axis {
         }
         if self.centres == 0 {
             return Err(ConfigError::new("centres", "expected at least 1 centre, got 0"));
+        }
+        if self.centres > MAX_BASIS {
+            return Err(ConfigError::new("centres", format!("expected at most {MAX_BASIS} centres, got {}", self.centres)));
         }
         if !(self.width.is_finite() && self.width > 0.0) {
             return Err(ConfigError::new("width", format!("expected a finite width > 0, got {}", self.width)));
@@ -150,7 +157,13 @@ impl RbfBank {
                     }
                 };
                 idx.push(pos);
-                size *= axis.centres;
+                // Checked: a product that wrapped would silently give an empty network.
+                size = size.checked_mul(axis.centres).filter(|&n| n <= MAX_BASIS).ok_or_else(|| {
+                    ConfigError::new(
+                        format!("[{k}]"),
+                        format!("the grid has more than {MAX_BASIS} basis functions (the product of its inputs' centres); use fewer centres or inputs"),
+                    )
+                })?;
             }
             out_nets.push(Net { factors: idx, size });
         }
