@@ -101,3 +101,115 @@ def test_ctrl_c_stops_a_batch_and_reproduce(tmp_path):
     assert rc == 130 and dt < 0.5, (rc, dt, err)
     assert "Traceback" not in err
     _no_partial_files(tmp_path)
+
+
+def _cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "nnadapt.cli", *map(str, args)], capture_output=True, text=True, cwd=cwd)
+
+
+SHORT = "[sim]\nhorizon = 0.5\n"
+
+
+def test_a_file_where_a_folder_should_be_is_one_line_before_any_run(tmp_path):
+    sc = tmp_path / "s.toml"
+    sc.write_text(SHORT)
+    (tmp_path / "afile").write_text("x")
+    p = _cli("run", sc, "--out", tmp_path / "afile" / "out")
+    assert p.returncode == 1 and "Traceback" not in p.stderr
+    assert p.stderr.strip() == f"nnadapt: error: cannot write {tmp_path / 'afile' / 'out'}: {tmp_path / 'afile'} is a file, not a folder"
+
+
+def test_a_name_too_long_is_one_line(tmp_path):
+    sc = tmp_path / "s.toml"
+    sc.write_text(SHORT)
+    out = tmp_path / ("x" * 300)
+    p = _cli("run", sc, "--out", out)
+    assert p.returncode == 1 and "Traceback" not in p.stderr
+    assert p.stderr.startswith(f"nnadapt: error: cannot write {out}") and "File name too long" in p.stderr
+
+
+@pytest.mark.skipif(__import__("os").geteuid() == 0, reason="root writes into read-only folders")
+def test_a_read_only_folder_is_refused_before_any_run(tmp_path):
+    sc = tmp_path / "s.toml"
+    sc.write_text(SHORT)
+    ro = tmp_path / "ro"
+    ro.mkdir(mode=0o500)
+    p = _cli("run", sc, "--out", ro / "out")
+    assert p.returncode == 1 and p.stderr.strip() == f"nnadapt: error: cannot write {ro / 'out'}: {ro} is not writable"
+
+
+def test_not_enough_space_is_refused_before_writing(tmp_path, monkeypatch):
+    from collections import namedtuple
+
+    from nnadapt import results
+    from nnadapt.exceptions import OutputError
+
+    usage = namedtuple("usage", "total used free")
+    monkeypatch.setattr(results.shutil, "disk_usage", lambda p: usage(10**9, 10**9 - 1000, 1000))
+    res = nnadapt.simulate(nnadapt.load_scenario("2a").set(sim__horizon=1.0))
+    with pytest.raises(OutputError, match=r"cannot write .*: about \d+ MB needed, 0 MB free"):
+        results.ensure_space(tmp_path, results.estimated_bytes([res]))
+
+
+def test_a_full_file_system_is_one_line(tmp_path):
+    """A 1-MB tmpfs (where the test may mount one) cannot hold a 40-s trace: exit 1, one line."""
+    import shutil as sh
+
+    mnt = tmp_path / "small"
+    mnt.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(mnt)], capture_output=True).returncode != 0:
+        pytest.skip("cannot mount a small file system here")
+    try:
+        p = _cli("run", ROOT_3B, "--out", mnt / "out")
+        assert p.returncode == 1 and "Traceback" not in p.stderr
+        assert p.stderr.startswith(f"nnadapt: error: cannot write {mnt / 'out'}") and "MB needed" in p.stderr
+    finally:
+        subprocess.run(["umount", str(mnt)], capture_output=True)
+        sh.rmtree(mnt, ignore_errors=True)
+
+
+ROOT_3B = __import__("pathlib").Path(__file__).resolve().parent.parent / "scenarios" / "paper" / "3b.toml"
+
+
+def test_force_replaces_what_nnadapt_wrote_and_nothing_else(tmp_path):
+    sc = tmp_path / "r.toml"
+    sc.write_text(SHORT)
+    d = tmp_path / "out" / "r"
+    d.mkdir(parents=True)
+    for name in ("FAILED.txt", "figure.png", ".trace.csv.x1y2.part", "INCOMPLETE"):
+        (d / name).write_text("old")
+    (d / "notes.txt").write_text("mine")
+    p = _cli("run", sc, "--out", tmp_path / "out", "--force")
+    assert p.returncode == 0, p.stderr
+    names = sorted(f.name for f in d.iterdir())
+    assert "notes.txt" in names and "metrics.json" in names and "trace.csv" in names
+    assert not {"FAILED.txt", "figure.png", "INCOMPLETE", ".trace.csv.x1y2.part"} & set(names)
+
+
+def test_kill_9_then_rerun_completes(tmp_path):
+    """kill -9 at random moments: the folder is absent, marked INCOMPLETE or complete;
+    a rerun with --force leaves a complete folder and no temporary file."""
+    import os
+    import random
+    import signal
+    import time
+
+    sc = tmp_path / "k.toml"
+    sc.write_text("[sim]\nhorizon = 40.0\n")
+    out = tmp_path / "out"
+    rnd = random.Random(7)
+    for _ in range(3):
+        p = subprocess.Popen([sys.executable, "-m", "nnadapt.cli", "run", str(sc), "--out", str(out), "--force"],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        time.sleep(rnd.uniform(0.5, 2.5))
+        os.kill(p.pid, signal.SIGKILL)
+        p.wait()
+        d = out / "k"
+        if d.exists():
+            files = {f.name for f in d.iterdir()}
+            assert "INCOMPLETE" in files or {"trace.csv", "metrics.json"} <= files, files
+    p = _cli("run", sc, "--out", out, "--force")
+    assert p.returncode == 0, p.stderr
+    files = {f.name for f in (out / "k").iterdir()}
+    assert {"trace.csv", "metrics.json"} <= files and "INCOMPLETE" not in files
+    assert not [f for f in files if f.endswith(".part")]

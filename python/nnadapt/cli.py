@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Sequence
 
 from . import __version__
-from .exceptions import NnadaptError, SimulationDiverged
+from .exceptions import InternalError, NnadaptError, OutputError, SimulationDiverged
 from .scenario import CONTROLLER_KINDS
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
@@ -113,10 +113,16 @@ def _check_threads(threads: int | None) -> None:
 
 
 def _check_out(out: Path, force: bool) -> None:
-    if out.exists() and not out.is_dir():
-        raise BadInput(f"--out {out}: exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()) and not force:
-        raise BadInput(f"--out {out}: folder is not empty (use --force to write into it)")
+    from .results import check_writable
+
+    try:
+        if out.exists() and not out.is_dir():
+            raise BadInput(f"--out {out}: exists and is not a folder")
+        if out.is_dir() and any(out.iterdir()) and not force:
+            raise BadInput(f"--out {out}: folder is not empty (use --force to write into it)")
+    except OSError as e:
+        raise OutputError(f"cannot write {out}: {e.strerror or e}") from None
+    check_writable(out)  # an OutputError (exit 1) before any simulation
 
 
 def _say(msg: str) -> None:
@@ -139,7 +145,7 @@ def _load(files: Sequence[str], sets: Sequence[str], only: str | None):
 def cmd_run(a) -> int:
     from . import plots
     from .api import simulate_many
-    from .results import write_bytes, write_run, write_text
+    from .results import ensure_space, estimated_bytes, run_folder, write_bytes, write_run, write_text
 
     _check_threads(a.threads)
     scs = _load(a.files, a.sets, a.only)
@@ -168,15 +174,18 @@ def cmd_run(a) -> int:
         # All scenarios at once, in parallel inside the core; a failed run does not stop the others.
         results = simulate_many(scs, trace=True, threads=a.threads, raise_on_failure=False)
     status = EXIT_OK
+    ensure_space(a.out, estimated_bytes(results))
     for s, res in zip(scs, results):
         if isinstance(res, SimulationDiverged):
             print(f"nnadapt: run failed: {s.source}: {res}", file=sys.stderr)
-            write_text(a.out / s.name / "FAILED.txt", f"{res}\n")
+            with run_folder(a.out / s.name) as d:
+                write_text(d / "FAILED.txt", f"{res}\n")
             status = EXIT_FAILED
             continue
-        write_run(a.out / s.name, res)
-        if a.plot:
-            write_bytes(a.out / s.name / "figure.png", plots.experiment_figure(res))
+        with run_folder(a.out / s.name) as d:
+            write_run(d, res)
+            if a.plot:
+                write_bytes(d / "figure.png", plots.experiment_figure(res))
         if a.save_state:
             from .state import save_state
 
@@ -289,8 +298,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         if isinstance(e, SimulationDiverged):
             print(f"nnadapt: run failed: {e}", file=sys.stderr)
             return EXIT_FAILED
+        if isinstance(e, (OutputError, InternalError)):
+            print(f"nnadapt: error: {e}", file=sys.stderr)
+            return EXIT_FAILED
         print(f"nnadapt: error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except OSError as e:  # any other OS error on output: one line, no traceback
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"nnadapt: error: {where}{e.strerror or e}", file=sys.stderr)
+        return EXIT_FAILED
     except KeyboardInterrupt:
         return _interrupted("Ctrl-C (SIGINT)", 130)
     except Terminated:

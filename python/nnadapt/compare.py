@@ -22,7 +22,7 @@ from . import plots
 from .api import Result, simulate_many
 from .exceptions import SimulationDiverged
 from .report import Best, Block, Figure, Heading, Para, Table, to_html, to_markdown
-from .results import write_bytes, write_run, write_text
+from .results import ensure_space, estimated_bytes, run_folder, write_bytes, write_run, write_text
 from .scenario import CONTROLLER_KINDS, Scenario
 
 #: Metrics every controller reports; the first five have one value per joint.
@@ -79,14 +79,15 @@ def run_comparison(runs: Sequence[Run], out: Path, *, threads: int | None = None
     steps = len(runs) + len(experiments) + 1
     progress(0, steps, f"running {len(runs)} simulations in parallel")
     results = simulate_many([r.scenario for r in runs], trace=True, threads=threads, raise_on_failure=False)
+    ensure_space(out, estimated_bytes(results))
     for k, (r, res) in enumerate(zip(runs, results)):
         r.result = res
         progress(k + 1, steps, f"writing {r.label}")
-        folder = out / r.experiment / r.controller
-        if r.ok:
-            write_run(folder, res)
-        else:
-            write_text(folder / "FAILED.txt", f"{res}\n")
+        with run_folder(out / r.experiment / r.controller) as folder:
+            if r.ok:
+                write_run(folder, res)
+            else:
+                write_text(folder / "FAILED.txt", f"{res}\n")
         if say:
             say(f"{r.label}: {_line(r)} -> {folder}")
     figures: dict[str, bytes] = {}

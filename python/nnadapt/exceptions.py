@@ -46,3 +46,13 @@ class StepError(NnadaptError, RuntimeError):
     def __init__(self, text: str, status: str = "") -> None:
         super().__init__(text)
         self.status = status
+
+
+class OutputError(NnadaptError, OSError):
+    """A result that cannot be written: the message names the path and the cause
+    (a read-only or missing folder, a full disk, a name too long, a file where a
+    folder should be). Raised before any simulation where it can be foreseen."""
+
+
+class InternalError(NnadaptError):
+    """A bug in nnadapt (a panic in the Rust core, caught at the boundary). Please report it."""

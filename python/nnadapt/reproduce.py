@@ -14,7 +14,7 @@ from . import compare, plots
 from .api import Result, simulate
 from .exceptions import ConfigError, SimulationDiverged
 from .report import Block, Bullets, Figure, Heading, Para, Table, to_html, to_markdown
-from .results import write_bytes, write_run, write_text
+from .results import ensure_space, estimated_bytes, run_folder, write_bytes, write_run, write_text
 from .scenario import PAPER_DIR, PAPER_IDS, Scenario, load_scenario
 
 #: Readings of SPEC §2 and §4 compared on 2b and 3b: label → overrides.
@@ -91,12 +91,14 @@ def reproduce(out: Path, *, ids: Sequence[str] = PAPER_IDS, overrides: Iterable[
     progress(len(jobs), len(jobs), "writing figures and report")
 
     results = {i: runs[("main", i)] for i in ids}
+    ensure_space(out, estimated_bytes(results.values()))
     for i, r in results.items():
-        if isinstance(r, Result):
-            write_run(out / i, r)
-            write_bytes(out / i / "figure.png", plots.experiment_figure(r, r.scenario.to_dict()["description"] or i))
-        else:
-            write_text(out / i / "FAILED.txt", f"{r}\n")
+        with run_folder(out / i) as d:
+            if isinstance(r, Result):
+                write_run(d, r)
+                write_bytes(d / "figure.png", plots.experiment_figure(r, r.scenario.to_dict()["description"] or i))
+            else:
+                write_text(d / "FAILED.txt", f"{r}\n")
 
     compared = compare.run_comparison(comparison, out / "comparison", progress=progress)
     blocks = _report(out, main, runs, results, comparison)

@@ -1,5 +1,7 @@
 """Writing results: every file appears whole or not at all (written to a
-temporary name in the same folder, then renamed over the final name)."""
+temporary name in the same folder, then renamed over the final name); a run
+folder is complete or says it is not (``INCOMPLETE``); an OS error is one
+:class:`~nnadapt.exceptions.OutputError` naming the path and the cause."""
 
 from __future__ import annotations
 
@@ -7,6 +9,7 @@ import contextlib
 import io
 import json
 import os
+import shutil
 import tempfile
 from pathlib import Path
 from typing import Iterator
@@ -14,6 +17,45 @@ from typing import Iterator
 import numpy as np
 
 from .api import Result, Trace
+from .exceptions import OutputError
+
+#: The files nnadapt writes in a run folder: what ``--force`` replaces there (and nothing else).
+RUN_FILES = ("trace.csv", "trace.parquet", "metrics.json", "FAILED.txt", "figure.png", "comparison.png", "INCOMPLETE")
+INCOMPLETE = "INCOMPLETE"
+
+
+def _os_error(path, e: OSError) -> OutputError:
+    return OutputError(f"cannot write {path}: {e.strerror or e}")
+
+
+def nearest_existing(path: Path) -> Path:
+    """``path`` or its nearest ancestor that exists."""
+    p = Path(os.path.abspath(path))
+    while not os.path.lexists(p) and p != p.parent:  # lexists: False, not an error, for a name too long
+        p = p.parent
+    return p
+
+
+def check_writable(out: Path) -> None:
+    """Refuses, before any work, an output folder that cannot be made or written."""
+    base = nearest_existing(out)
+    if not base.is_dir():
+        raise OutputError(f"cannot write {out}: {base} is a file, not a folder")
+    if not os.access(base, os.W_OK | os.X_OK):
+        raise OutputError(f"cannot write {out}: {base} is not writable")
+
+
+def ensure_space(out: Path, nbytes: float) -> None:
+    """Refuses a write of about ``nbytes`` that the file system cannot hold."""
+    free = shutil.disk_usage(nearest_existing(out)).free
+    if nbytes > free:
+        raise OutputError(f"cannot write {out}: about {nbytes / 1e6:.0f} MB needed, {free / 1e6:.0f} MB free")
+
+
+def estimated_bytes(results) -> float:
+    """Disk use of writing these runs: ≈ 20 bytes per traced value in CSV, 9 in Parquet, 64 kB of the rest."""
+    per_value = 20 + (9 if have_parquet() else 0)
+    return sum(r.trace.array.size * per_value + 65536 for r in results if isinstance(r, Result) and r.trace is not None)
 
 
 @contextlib.contextmanager
@@ -21,8 +63,11 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     """Yields a temporary path beside ``path``; on success renames it to
     ``path``, on any error removes it, so ``path`` never holds a partial file."""
     final = Path(path)
-    final.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".part", dir=final.parent)
+    try:
+        final.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".part", dir=final.parent)
+    except OSError as e:
+        raise _os_error(final, e) from None
     os.close(fd)
     umask = os.umask(0)
     os.umask(umask)
@@ -30,9 +75,11 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     try:
         yield Path(tmp)
         os.replace(tmp, final)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
+    except BaseException as e:
+        with contextlib.suppress(OSError):
             os.unlink(tmp)
+        if isinstance(e, OSError) and not isinstance(e, OutputError):
+            raise _os_error(final, e) from None
         raise
 
 
@@ -78,6 +125,28 @@ def write_parquet(path: str | os.PathLike[str], trace: Trace) -> None:
 COMPLETED: list[Path] = []
 
 
+@contextlib.contextmanager
+def run_folder(folder: str | os.PathLike[str]) -> Iterator[Path]:
+    """A run folder being written: stray temporary files of an earlier killed
+    run and the files nnadapt wrote there before are removed (nothing else),
+    ``INCOMPLETE`` marks it until every file is in place."""
+    d = Path(folder)
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        for f in d.iterdir():
+            if f.is_file() and (f.name in RUN_FILES or (f.name.startswith(".") and f.name.endswith(".part"))):
+                f.unlink()
+    except OSError as e:
+        raise _os_error(d, e) from None
+    write_text(d / INCOMPLETE, "this run's files were being written when nnadapt stopped; they are not complete\n")
+    yield d
+    try:
+        (d / INCOMPLETE).unlink()
+    except OSError as e:
+        raise _os_error(d / INCOMPLETE, e) from None
+    COMPLETED.append(d)
+
+
 def write_run(folder: str | os.PathLike[str], result: Result, *, parquet: bool = True) -> list[Path]:
     """Writes ``trace.csv``, ``metrics.json`` and, when pyarrow is installed,
     ``trace.parquet`` into ``folder``. Returns the paths written."""
@@ -91,5 +160,4 @@ def write_run(folder: str | os.PathLike[str], result: Result, *, parquet: bool =
             written.append(d / "trace.parquet")
     write_metrics(d / "metrics.json", result)
     written.append(d / "metrics.json")
-    COMPLETED.append(d)
     return written
