@@ -213,3 +213,19 @@ def test_kill_9_then_rerun_completes(tmp_path):
     files = {f.name for f in (out / "k").iterdir()}
     assert {"trace.csv", "metrics.json"} <= files and "INCOMPLETE" not in files
     assert not [f for f in files if f.endswith(".part")]
+
+
+def test_a_panic_is_an_internal_error():
+    from nnadapt import _core
+
+    with pytest.raises(nnadapt.InternalError, match=r"internal error \(a bug; please report it\): the test of the panic mapping"):
+        _core._panic_for_test()
+    assert issubclass(nnadapt.InternalError, nnadapt.NnadaptError) and issubclass(nnadapt.InternalError, Exception)
+
+
+def test_show_validates(tmp_path):
+    sc = tmp_path / "bad.toml"
+    sc.write_text("[controller]\ng_min = 3.0\n")
+    p = _cli("show", sc)
+    assert p.returncode == 2 and p.stdout == ""
+    assert f"{sc}: controller.g_min: expected g_min < g_max" in p.stderr

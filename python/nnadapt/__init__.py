@@ -15,7 +15,7 @@ Rust core::
 from ._core import __version__
 from .api import Result, Trace, simulate, simulate_many
 from .controller import Controller
-from .exceptions import ConfigError, NnadaptError, ScenarioError, SimulationDiverged, StepError
+from .exceptions import ConfigError, InternalError, NnadaptError, OutputError, ScenarioError, SimulationDiverged, StepError
 from .state import load_state, save_state
 from .scenario import CONTROLLER_KINDS, PAPER_IDS, Scenario, load_scenario, paper_scenarios
 
@@ -24,7 +24,9 @@ __all__ = [
     "CONTROLLER_KINDS",
     "ConfigError",
     "Controller",
+    "InternalError",
     "NnadaptError",
+    "OutputError",
     "PAPER_IDS",
     "Result",
     "Scenario",

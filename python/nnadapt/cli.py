@@ -239,6 +239,7 @@ def cmd_show(a) -> int:
     from .scenario import load_scenario
 
     sc = load_scenario(a.file, overrides=a.sets)
+    sc.check()  # show what would run: an invalid scenario is exit 2, as check says
     sys.stdout.write(sc.to_toml())
     return EXIT_OK
 

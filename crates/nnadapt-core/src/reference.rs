@@ -56,7 +56,7 @@ impl Sines {
 
 fn finite(name: &str, v: &[f64]) -> Result<(), ConfigError> {
     match v.iter().find(|x| !x.is_finite()) {
-        Some(x) => Err(ConfigError::new(name, format!("expected finite values, got {x}"))),
+        Some(x) => Err(ConfigError::new(name, format!("expected finite values, got {}", crate::error::num(*x)))),
         None => Ok(()),
     }
 }

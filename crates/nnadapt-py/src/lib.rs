@@ -14,8 +14,21 @@ mod exc {
     pyo3::import_exception!(nnadapt.exceptions, ConfigError);
     pyo3::import_exception!(nnadapt.exceptions, SimulationDiverged);
     pyo3::import_exception!(nnadapt.exceptions, StepError);
+    pyo3::import_exception!(nnadapt.exceptions, InternalError);
 }
-use exc::{ConfigError as PyConfigError, ScenarioError, SimulationDiverged, StepError};
+use exc::{ConfigError as PyConfigError, InternalError, ScenarioError, SimulationDiverged, StepError};
+
+/// A panic (a bug) becomes `nnadapt.InternalError`, never pyo3's
+/// `PanicException` (which `except Exception` does not catch).
+fn guard<T>(f: impl FnOnce() -> PyResult<T>) -> PyResult<T> {
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)) {
+        Ok(r) => r,
+        Err(p) => {
+            let what = p.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| p.downcast_ref::<String>().cloned()).unwrap_or_default();
+            Err(InternalError::new_err(format!("internal error (a bug; please report it): {what}")))
+        }
+    }
+}
 
 fn scenario_err(e: ConfigError) -> PyErr {
     ScenarioError::new_err((e.to_string(), e.path, e.message))
@@ -71,17 +84,23 @@ impl PyScenario {
     #[staticmethod]
     #[pyo3(signature = (text, overrides, default_name))]
     fn from_toml(text: &str, overrides: Vec<String>, default_name: &str) -> PyResult<Self> {
+        guard(|| {
         Scenario::from_toml(text, &overrides, default_name).map(|inner| Self { inner }).map_err(scenario_err)
+        })
     }
 
     /// Parses JSON text against the same schema.
     #[staticmethod]
     fn from_json(text: &str) -> PyResult<Self> {
+        guard(|| {
         scenario::from_json_str(text).map(|inner| Self { inner }).map_err(scenario_err)
+        })
     }
 
     fn with_overrides(&self, overrides: Vec<String>) -> PyResult<Self> {
+        guard(|| {
         self.inner.with_overrides(&overrides).map(|inner| Self { inner }).map_err(scenario_err)
+        })
     }
 
     fn with_name(&self, name: &str) -> Self {
@@ -123,7 +142,9 @@ impl PyScenario {
 
     /// Checks every invariant (raises ConfigError); runs nothing.
     fn check(&self) -> PyResult<()> {
+        guard(|| {
         self.inner.build().map(|_| ()).map_err(config_err)
+        })
     }
 
     fn __repr__(&self) -> String {
@@ -152,6 +173,7 @@ fn to_py<'py>(py: Python<'py>, r: RunResult) -> PyResult<PyRun<'py>> {
 #[pyfunction]
 #[pyo3(signature = (sc, trace = true, initial_state = None))]
 fn simulate<'py>(py: Python<'py>, sc: &PyScenario, trace: bool, initial_state: Option<Vec<f64>>) -> PyResult<PyRun<'py>> {
+        guard(|| {
     let mut exp = sc.inner.build().map_err(config_err)?;
     if let Some(state) = initial_state {
         exp.set_initial_state(state).map_err(|e| PyConfigError::new_err((e.to_string(), "initial_state".to_string(), e.to_string())))?;
@@ -161,7 +183,8 @@ fn simulate<'py>(py: Python<'py>, sc: &PyScenario, trace: bool, initial_state: O
     raise_if_cancelled(py)?;
     let res = res.map_err(|e| sim_err(e, None))?;
     to_py(py, res)
-}
+        })
+    }
 
 /// Builds every scenario, then runs them in parallel (rayon) with the GIL
 /// released. Returns, per scenario, (metrics JSON, trace, columns) or a
@@ -174,6 +197,7 @@ fn simulate_many<'py>(
     trace: bool,
     threads: Option<usize>,
 ) -> PyResult<Vec<Bound<'py, PyAny>>> {
+        guard(|| {
     let mut exps = Vec::with_capacity(scenarios.len());
     for (i, s) in scenarios.iter().enumerate() {
         exps.push(s.inner.build().map_err(|e| config_err(ConfigError::new(e.path, format!("{} (scenario {i}, {:?})", e.message, s.inner.name))))?);
@@ -190,7 +214,8 @@ fn simulate_many<'py>(
         }
     }
     Ok(out)
-}
+        })
+    }
 
 /// A controller for the caller's own loop: `step` computes u at the current
 /// adaptive state and advances the state by dt, as the sampled-data loop and
@@ -213,7 +238,9 @@ impl PyController {
     /// Builds the scenario's controller (raises ConfigError).
     #[staticmethod]
     fn from_scenario(sc: &PyScenario) -> PyResult<Self> {
+        guard(|| {
         Stepper::from_scenario(&sc.inner).map(|inner| Self { inner }).map_err(config_err)
+        })
     }
 
     #[getter]
@@ -244,6 +271,7 @@ impl PyController {
         qdd_ref: PyReadonlyArray1<'py, f64>,
         dt: f64,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        guard(|| {
         let n = self.inner.nq();
         let (q, qd) = (vec_arg("q", &q, n)?, vec_arg("qd", &qd, n)?);
         let (r, rd, rdd) = (vec_arg("q_ref", &q_ref, n)?, vec_arg("qd_ref", &qd_ref, n)?, vec_arg("qdd_ref", &qdd_ref, n)?);
@@ -262,6 +290,7 @@ impl PyController {
                 Err(StepError::new_err((format!("step at t = {t}: {what}; the state was not advanced"), code)))
             }
         }
+        })
     }
 
     /// Back to the initial adaptive state.
@@ -281,8 +310,15 @@ impl PyController {
     }
 }
 
+/// Panics on purpose: exists only so that the test of the panic mapping has a panic to map.
+#[pyfunction]
+fn _panic_for_test() -> PyResult<()> {
+    guard(|| panic!("the test of the panic mapping"))
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(_panic_for_test, m)?)?;
     m.add_class::<PyScenario>()?;
     m.add_class::<PyController>()?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;

@@ -4,6 +4,7 @@ use nnadapt_core::control::{ComputedTorque, LewisNn, NnAdaptive, NnAdaptiveSetti
 use nnadapt_core::nn::{Axis, Signal};
 use nnadapt_core::plant::{Plant, TwoLinkArm, TwoLinkPlant};
 use nnadapt_core::reference::{Reference, Sines};
+use nnadapt_core::error::num;
 use nnadapt_core::ConfigError;
 
 use crate::experiment::{AnyController, Event, Experiment, LoopKind, SimSettings};
@@ -16,7 +17,7 @@ fn finite_n(path: &str, v: &[f64], nq: usize) -> Result<(), ConfigError> {
         return Err(ConfigError::size(path, nq, v.len()));
     }
     match v.iter().find(|x| !x.is_finite()) {
-        Some(x) => Err(ConfigError::new(path, format!("expected finite values, got {x}"))),
+        Some(x) => Err(ConfigError::new(path, format!("expected finite values, got {}", num(*x)))),
         None => Ok(()),
     }
 }
@@ -25,7 +26,7 @@ fn positive(path: &str, v: f64) -> Result<(), ConfigError> {
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
-        Err(ConfigError::new(path, format!("expected a finite value > 0, got {v}")))
+        Err(ConfigError::new(path, format!("expected a finite value > 0, got {}", num(v))))
     }
 }
 
@@ -55,7 +56,7 @@ impl Resolved {
         for (k, ev) in s.events.iter().enumerate() {
             let at = format!("events[{k}]");
             if !(ev.t.is_finite() && ev.t >= 0.0) {
-                return Err(ConfigError::new(format!("{at}.t"), format!("expected a finite time >= 0, got {}", ev.t)));
+                return Err(ConfigError::new(format!("{at}.t"), format!("expected a finite time >= 0, got {}", num(ev.t))));
             }
             plant.set_param(&mut probe, ev.param, ev.value).map_err(|e| ConfigError::new(format!("{at}.value"), e.message))?;
             if s.sim.check_plausibility {
@@ -175,7 +176,7 @@ fn sim_settings(r: &Resolved) -> Result<SimSettings, ConfigError> {
     positive("sim.horizon", t.horizon)?;
     positive("sim.dt", t.dt)?;
     if t.dt > t.horizon {
-        return Err(ConfigError::new("sim.dt", format!("expected dt <= horizon = {}, got {}", t.horizon, t.dt)));
+        return Err(ConfigError::new("sim.dt", format!("expected dt <= horizon = {}, got {}", num(t.horizon), num(t.dt))));
     }
     let control_period = t.control_period.unwrap_or(t.dt);
     let loop_kind = match t.loop_kind {

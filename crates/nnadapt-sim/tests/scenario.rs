@@ -227,3 +227,10 @@ fn budgets_and_plausibility_are_checked_at_build() {
     );
     assert!(Scenario::from_toml("[plant]\nm2 = 1e6\n[sim]\ncheck_plausibility = false", &[], "t").unwrap().build().is_ok());
 }
+
+/// Numbers in messages read as numbers: 1e308, not 309 digits.
+#[test]
+fn huge_numbers_print_short() {
+    assert_eq!(build_err("[sim]\ndt = -1e308"), "sim.dt: expected a finite value > 0, got -1e308");
+    assert_eq!(build_err("[controller]\ngamma_f = -1e300"), "controller.gamma_f: expected a finite value >= 0, got -1e300");
+}

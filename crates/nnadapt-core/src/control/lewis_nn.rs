@@ -106,7 +106,7 @@ impl LewisNn {
         check_positive_list("kv", &kv, nq)?;
         for (name, v) in [("f", c.f), ("g", c.g), ("kappa", c.kappa), ("robust_gain", c.robust_gain), ("z_max", c.z_max), ("init_scale", c.init_scale)] {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(ConfigError::new(name, format!("expected a finite value >= 0, got {v}")));
+                return Err(ConfigError::new(name, format!("expected a finite value >= 0, got {}", crate::error::num(v))));
             }
         }
         let nx = 5 * nq + 1;

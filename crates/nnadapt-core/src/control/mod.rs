@@ -214,7 +214,7 @@ pub(crate) fn check_positive_list(path: &str, v: &[f64], n: usize) -> Result<(),
     }
     for (i, x) in v.iter().enumerate() {
         if !(x.is_finite() && *x > 0.0) {
-            return Err(crate::ConfigError::new(format!("{path}[{i}]"), format!("expected a finite value > 0, got {x}")));
+            return Err(crate::ConfigError::new(format!("{path}[{i}]"), format!("expected a finite value > 0, got {}", crate::error::num(*x))));
         }
     }
     Ok(())

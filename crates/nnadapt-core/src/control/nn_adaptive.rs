@@ -13,7 +13,7 @@ use std::ops::Range;
 use nalgebra::DMatrix;
 
 use super::{projection, Controller, Observable, RefSample, Summary, Width};
-use crate::error::{ConfigError, StepStatus};
+use crate::error::{num, ConfigError, StepStatus};
 use crate::lanes::dot_and_norm2;
 use crate::lyap::solve_lyapunov;
 use crate::nn::rbf::{Axis, RbfBank, RbfWorkspace, Signal};
@@ -114,7 +114,7 @@ fn positive(path: &str, v: f64) -> Result<(), ConfigError> {
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
-        Err(ConfigError::new(path, format!("expected a finite value > 0, got {v}")))
+        Err(ConfigError::new(path, format!("expected a finite value > 0, got {}", num(v))))
     }
 }
 
@@ -132,10 +132,10 @@ impl NnAdaptive {
             }
         }
         if !(s.gamma_f.is_finite() && s.gamma_f >= 0.0) {
-            return Err(ConfigError::new("gamma_f", format!("expected a finite value >= 0, got {}", s.gamma_f)));
+            return Err(ConfigError::new("gamma_f", format!("expected a finite value >= 0, got {}", num(s.gamma_f))));
         }
         if !(s.gamma_g.is_finite() && s.gamma_g >= 0.0) {
-            return Err(ConfigError::new("gamma_g", format!("expected a finite value >= 0, got {}", s.gamma_g)));
+            return Err(ConfigError::new("gamma_g", format!("expected a finite value >= 0, got {}", num(s.gamma_g))));
         }
         positive("f_max", s.f_max)?;
         positive("g_min", s.g_min)?;
@@ -234,7 +234,7 @@ impl NnAdaptive {
             ));
         }
         if !s.theta_f0.is_finite() {
-            return Err(ConfigError::new("theta_f0", format!("expected a finite value, got {}", s.theta_f0)));
+            return Err(ConfigError::new("theta_f0", format!("expected a finite value, got {}", num(s.theta_f0))));
         }
         match s.projection {
             ProjectionKind::Box => {

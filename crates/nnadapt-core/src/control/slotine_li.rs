@@ -156,11 +156,11 @@ impl SlotineLi {
         let gamma = c.gamma.as_ref().map_or_else(Vec::new, |g| g.expand(NP)); // resolved above
         let gamma: [f64; NP] = array("gamma", &gamma)?;
         if let Some((k, g)) = gamma.iter().enumerate().find(|(_, g)| !(g.is_finite() && **g >= 0.0)) {
-            return Err(ConfigError::new(format!("gamma[{k}]"), format!("expected a finite value >= 0, got {g}")));
+            return Err(ConfigError::new(format!("gamma[{k}]"), format!("expected a finite value >= 0, got {}", crate::error::num(*g))));
         }
         let p_hat0: [f64; NP] = array("p_hat0", &c.p_hat0.unwrap_or_default())?;
         if let Some(x) = p_hat0.iter().find(|x| !x.is_finite()) {
-            return Err(ConfigError::new("p_hat0", format!("expected finite values, got {x}")));
+            return Err(ConfigError::new("p_hat0", format!("expected finite values, got {}", crate::error::num(*x))));
         }
         let bounds = match (&c.p_min, &c.p_max) {
             (None, None) => None,

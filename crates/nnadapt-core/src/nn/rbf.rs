@@ -69,7 +69,7 @@ pub struct Axis {
 impl Axis {
     pub fn validate(&self) -> Result<(), ConfigError> {
         if !(self.min.is_finite() && self.max.is_finite() && self.min < self.max) {
-            return Err(ConfigError::new("min", format!("expected finite min < max, got [{}, {}]", self.min, self.max)));
+            return Err(ConfigError::new("min", format!("expected finite min < max, got [{}, {}]", crate::error::num(self.min), crate::error::num(self.max))));
         }
         if self.centres == 0 {
             return Err(ConfigError::new("centres", "expected at least 1 centre, got 0"));
@@ -78,7 +78,7 @@ impl Axis {
             return Err(ConfigError::new("centres", format!("expected at most {MAX_BASIS} centres, got {}", self.centres)));
         }
         if !(self.width.is_finite() && self.width > 0.0) {
-            return Err(ConfigError::new("width", format!("expected a finite width > 0, got {}", self.width)));
+            return Err(ConfigError::new("width", format!("expected a finite width > 0, got {}", crate::error::num(self.width))));
         }
         Ok(())
     }

@@ -80,7 +80,7 @@ impl Term {
                 return Err(ConfigError::size(name, nq, v.len()));
             }
             if let Some(x) = v.iter().find(|x| !x.is_finite()) {
-                return Err(ConfigError::new(name, format!("expected finite values, got {x}")));
+                return Err(ConfigError::new(name, format!("expected finite values, got {}", crate::error::num(*x))));
             }
             Ok(())
         };

@@ -2,7 +2,7 @@
 //! the upward vertical, point masses m1, m2 at the ends of massless links.
 
 use super::{Plant, Term};
-use crate::error::ConfigError;
+use crate::error::{num, ConfigError};
 
 /// Parameters of the two-link arm. Defaults are the paper's Sec. 5 values.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -32,7 +32,7 @@ impl TwoLinkArm {
             check_param(name, v)?;
         }
         if !self.gravity.is_finite() || self.gravity < 0.0 {
-            return Err(ConfigError::new("gravity", format!("expected a finite value >= 0, got {}", self.gravity)));
+            return Err(ConfigError::new("gravity", format!("expected a finite value >= 0, got {}", num(self.gravity))));
         }
         Ok(())
     }
@@ -99,7 +99,7 @@ impl TwoLinkArm {
 
 fn check_param(name: &str, v: f64) -> Result<(), ConfigError> {
     if !v.is_finite() || v <= 0.0 {
-        return Err(ConfigError::new(name, format!("expected a finite value > 0, got {v}")));
+        return Err(ConfigError::new(name, format!("expected a finite value > 0, got {}", num(v))));
     }
     Ok(())
 }
