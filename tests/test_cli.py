@@ -122,10 +122,10 @@ def test_missing_file_and_bad_set(tmp_path):
     assert p.returncode == 2 and "nope.toml: no such file" in p.stderr and "Traceback" not in p.stderr
     p = nnadapt_cmd("show", PAPER_DIR / "3b.toml", "--set", "sim.horizon")
     assert p.returncode == 2 and "--set sim.horizon: expected key.path=value" in p.stderr
-    p = nnadapt_cmd("show", PAPER_DIR / "3b.toml", "--set", "sim.horizon=inf")
-    assert p.returncode == 0  # parses; the invariant is checked by check/run:
-    p = nnadapt_cmd("check", PAPER_DIR / "3b.toml", "--set", "sim.horizon=inf")
-    assert p.returncode == 2 and "sim.horizon: expected a finite value > 0, got inf" in p.stderr
+    # It parses, but show, check and run all check the invariants.
+    for cmd in ("show", "check"):
+        p = nnadapt_cmd(cmd, PAPER_DIR / "3b.toml", "--set", "sim.horizon=inf")
+        assert p.returncode == 2 and "sim.horizon: expected a finite value > 0, got inf" in p.stderr
     p = nnadapt_cmd("reproduce", "--out", tmp_path / "r", "--only", "2a,9z")
     assert p.returncode == 2 and "--only: unknown '9z'" in p.stderr
 
