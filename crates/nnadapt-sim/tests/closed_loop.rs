@@ -151,3 +151,17 @@ fn passive_arm_conserves_energy_under_rk4() {
     }
     assert!(drift < 1e-8, "relative energy drift {drift:e}");
 }
+
+/// A reference that is not finite is named as such, not as the state (q̈_r = −a ω² sin ωt overflows here).
+#[test]
+fn a_non_finite_reference_is_named() {
+    let sc = nnadapt_sim::Scenario::from_toml(
+        "[reference]\nkind = \"sines\"\namplitude = [[1e300], [0.0]]\nfrequency = [[1e10], [1.0]]\n[sim]\nhorizon = 1.0",
+        &[],
+        "r",
+    )
+    .unwrap();
+    let err = run(&sc.build().unwrap(), false).unwrap_err();
+    assert_eq!(err.signal, "qd_ref1", "{err}");
+    assert!(err.reason.contains("the reference is not defined here"), "{err}");
+}
