@@ -171,18 +171,13 @@ def test_from_toml_takes_any_text(text, sets):
         holds_up(sc)
 
 
-# Found by these tests and reported, not fixed here (python/nnadapt/scenario.py,
-# crates/nnadapt-py): strict xfails, so that a fix shows up as XPASS and removes them.
+# Found by these tests (and fixed): regression tests.
 
-@pytest.mark.xfail(raises=nnadapt.ScenarioError, strict=True,
-                   reason="known: Scenario pickles through JSON, which has no nan/inf (ScenarioError on unpickling)")
 def test_a_scenario_with_nan_pickles():
     sc = nnadapt.Scenario.from_toml("[controller]\ngamma_f = nan\n")
     assert pickle.loads(pickle.dumps(sc)).to_toml() == sc.to_toml()
 
 
-@pytest.mark.xfail(raises=UnicodeEncodeError, strict=True,
-                   reason="known: a str with a lone surrogate escapes as UnicodeEncodeError, not ScenarioError")
 @pytest.mark.parametrize("call", ["text", "override", "name"])
 def test_a_lone_surrogate_is_a_scenario_error(call):
     args = {"text": ("x = '\ud800'", (), "s"), "override": ("", ["sim.dt=\ud800"], "s"), "name": ("", (), "\ud800")}[call]
@@ -190,14 +185,10 @@ def test_a_lone_surrogate_is_a_scenario_error(call):
         nnadapt.Scenario.from_toml(args[0] or "[sim]", overrides=args[1], name=args[2])
 
 
-@pytest.mark.xfail(raises=nnadapt.ConfigError, strict=True,
-                   reason="known: from_dict without a name gives name '', which check() refuses (name: expected a non-empty name)")
 def test_a_dict_without_a_name_runs():
     nnadapt.Scenario.from_dict({"sim": {"horizon": 0.1}}).check()
 
 
-@pytest.mark.xfail(strict=True, reason="known: serde_json without its float_roundtrip feature reads some floats 1 ULP off "
-                                       "(from_dict, pickle, deepcopy: 8% of uniform random floats)")
 def test_from_dict_keeps_every_float():
     x = 1.3079175442809081
     assert nnadapt.Scenario.from_dict({"name": "a", "sim": {"horizon": x}}).to_dict()["sim"]["horizon"] == x

@@ -34,8 +34,11 @@ class Scenario:
     def from_toml(cls, text: str, *, name: str = "scenario", overrides: Iterable[str] = (),
                   source: str | None = None) -> "Scenario":
         """Parses TOML text. ``overrides`` are ``key.path=value`` strings."""
+        overrides = list(overrides)
+        for what, v in [("the scenario text", text), ("name", name), *(("an override", o) for o in overrides)]:
+            _utf8(what, v, source)
         try:
-            inner = _core.Scenario.from_toml(text, list(overrides), name)
+            inner = _core.Scenario.from_toml(text, overrides, name)
         except ScenarioError as e:
             raise _with_source(e, source) from None
         return cls(inner, source)
@@ -46,6 +49,7 @@ class Scenario:
         d = dict(data)
         if name is not None:
             d["name"] = name
+        d.setdefault("name", "scenario")  # as from_toml's default: a name is an output folder
         try:
             text = json.dumps(d, allow_nan=False, default=_plain)
         except (TypeError, ValueError) as e:
@@ -53,8 +57,9 @@ class Scenario:
         return cls(_core.Scenario.from_json(text))
 
     def __reduce__(self):
-        # Pickling and deep copies (Dask ships scenarios): the scenario as given, re-read.
-        return (_restore, (self._inner.to_json(), self.source))
+        # Pickling and deep copies (Dask ships scenarios): the scenario as given, as TOML
+        # (which, unlike JSON, holds nan and inf), re-read.
+        return (_restore, (self._inner.given_toml(), self.source))
 
     @property
     def name(self) -> str:
@@ -72,8 +77,11 @@ class Scenario:
 
     def with_overrides(self, overrides: Iterable[str]) -> "Scenario":
         """A copy with ``key.path=value`` overrides applied."""
+        overrides = list(overrides)
+        for o in overrides:
+            _utf8("an override", o, self.source)
         try:
-            return Scenario(self._inner.with_overrides(list(overrides)), self.source)
+            return Scenario(self._inner.with_overrides(overrides), self.source)
         except ScenarioError as e:
             raise _with_source(e, self.source) from None
 
@@ -133,7 +141,16 @@ def _plain(v: Any) -> Any:
 
 
 def _restore(text: str, source: str | None) -> "Scenario":
-    return Scenario(_core.Scenario.from_json(text), source)
+    return Scenario(_core.Scenario.from_toml(text, [], ""), source)  # "": the name as it was
+
+
+def _utf8(what: str, v: Any, source: str | None) -> None:
+    """A str that cannot be UTF-8 (a lone surrogate) is a ScenarioError, not a UnicodeEncodeError."""
+    try:
+        str(v).encode("utf-8")
+    except UnicodeEncodeError as e:
+        msg = f"{what} is not valid text: {e.reason} at position {e.start}"
+        raise ScenarioError(f"{source}: {msg}" if source else msg, "", msg) from None
 
 
 def _toml_literal(v: Any) -> str:

@@ -129,6 +129,11 @@ impl PyScenario {
         self.inner.resolve().to_json()
     }
 
+    /// The scenario as given (defaults not filled in) as TOML (for pickling: TOML holds nan and inf).
+    fn given_toml(&self) -> String {
+        self.inner.given_toml()
+    }
+
     /// The scenario as given (defaults not filled in) as JSON.
     fn to_json(&self) -> String {
         self.inner.to_json()

@@ -112,7 +112,8 @@ fn plausible(a: &TwoLinkArm, at: &str) -> Result<(), ConfigError> {
 /// The run's size, checked before any work (the allocation of the trace
 /// would otherwise abort, and a run too long would never end).
 fn check_budgets(c: &crate::scenario::SimConfig, s: &SimSettings, ncol: usize) -> Result<(), ConfigError> {
-    let steps = s.horizon / s.dt;
+    // The loop's own count: whole control periods of whole substeps.
+    let steps = (s.nperiods() as f64) * (s.substeps() as f64);
     if !(steps <= c.max_steps as f64) {
         return Err(ConfigError::new(
             "sim.horizon",
@@ -191,6 +192,12 @@ fn sim_settings(r: &Resolved) -> Result<SimSettings, ConfigError> {
         }
         LoopConfig::Sampled => {
             positive("sim.control_period", control_period)?;
+            if control_period > t.horizon {
+                return Err(ConfigError::new(
+                    "sim.control_period",
+                    format!("expected control_period <= horizon = {}, got {}", num(t.horizon), num(control_period)),
+                ));
+            }
             let ratio = control_period / t.dt;
             if ratio.round() < 1.0 || (ratio - ratio.round()).abs() > 1e-9 * ratio {
                 return Err(ConfigError::new("sim.control_period", format!("expected a whole multiple of sim.dt = {}, got {control_period}", t.dt)));

@@ -351,7 +351,11 @@ pub fn from_json_str(text: &str) -> Result<Scenario, ConfigError> {
 }
 
 fn syntax_error(text: &str, e: &toml::de::Error) -> ConfigError {
-    let msg = e.message().trim().to_string();
+    let mut msg = e.message().trim().to_string();
+    // The one toml message in a Rust type's words: a whole number past 64 bits.
+    if msg.contains("too large") || msg.contains("as i128") {
+        msg = format!("a whole number too large (at most {}); write a float such as 1e19", i64::MAX);
+    }
     match e.span() {
         Some(span) => {
             let before = &text[..span.start.min(text.len())];
@@ -362,6 +366,9 @@ fn syntax_error(text: &str, e: &toml::de::Error) -> ConfigError {
         None => ConfigError::new("", format!("TOML syntax error: {msg}")),
     }
 }
+
+/// The deepest key path an override may have (the schema's deepest is 5).
+pub const MAX_KEY_DEPTH: usize = 32;
 
 /// Applies one `key.path=value` override. The value is read as a TOML value
 /// (`0.5`, `true`, `[1, 2]`, `"text"`); anything else is taken as a string.
@@ -378,6 +385,9 @@ pub fn apply_override(table: &mut toml::Table, spec: &str) -> Result<(), ConfigE
         Err(_) => toml::Value::String(raw.to_string()),
     };
     let segs: Vec<&str> = key.split('.').map(str::trim).collect();
+    if segs.len() > MAX_KEY_DEPTH {
+        return Err(bad(format!("expected a key path of at most {MAX_KEY_DEPTH} parts, got {}", segs.len())));
+    }
     let (first, rest) = segs.split_first().expect("non-empty key");
     if rest.is_empty() {
         table.insert(first.to_string(), value);
@@ -497,6 +507,11 @@ impl Scenario {
     /// The resolved scenario as TOML text.
     pub fn to_toml(&self) -> String {
         self.resolve().to_toml()
+    }
+
+    /// The scenario as TOML text, exactly as given (defaults not filled in).
+    pub fn given_toml(&self) -> String {
+        toml::to_string(self).expect("a scenario always serialises")
     }
 
     /// The scenario as JSON text (exactly as given, defaults not filled in).

@@ -745,7 +745,6 @@ fn literal(text: &str, overrides: &[&str]) -> Input {
 }
 
 #[test]
-#[ignore = "known, not fixed here: src/scenario.rs `syntax_error` shows the toml crate's `u64 value was too large` / `invalid type: integer ... as i128`"]
 fn an_integer_past_i64_is_worded_plainly() {
     for text in ["x = 9223372036854775808", "x = 18446744073709551616"] {
         assert_eq!(harness::check(&literal(text, &[])).map(|r| r.outcome), Ok(Outcome::ParseError));
@@ -753,7 +752,6 @@ fn an_integer_past_i64_is_worded_plainly() {
 }
 
 #[test]
-#[ignore = "known, not fixed here: src/build.rs accepts a control_period longer than the horizon, and the sampled loop then runs a whole period (10000 steps for horizon / dt = 1000), past max_steps"]
 fn a_control_period_past_the_horizon_is_refused() {
     let input = literal("[sim]\nhorizon = 1.0\nloop = \"sampled\"\ncontrol_period = 10.0\n", &[]);
     assert_eq!(harness::check(&input).map(|r| r.outcome), Ok(Outcome::BuildError));
@@ -765,7 +763,6 @@ fn a_control_period_past_the_horizon_is_refused() {
 /// so a key path of ~30,000 segments overflows an 8 MiB stack, which aborts
 /// the process (no panic to catch), and takes O(n²) memory (0.5 GB at 20,000).
 #[test]
-#[ignore = "known, not fixed here: aborts the test binary (stack overflow in src/scenario.rs set_path)"]
 fn a_very_long_override_key_path_is_an_error() {
     let path = format!("sim.{}=1", vec!["a"; 100_000].join("."));
     let input = literal("[sim]\nhorizon = 1.0\n", &[&path]);
