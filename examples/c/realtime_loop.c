@@ -23,6 +23,7 @@
 #include <time.h>
 
 #include "nnadapt.h"
+#include "read_file.h"
 
 static double now_ns(void) {
     struct timespec ts;
@@ -39,19 +40,6 @@ static void report(const char *what, double *v, long n) {
     qsort(v, (size_t)n, sizeof *v, cmp);
     printf("%-22s p50 %8.0f ns  p99 %8.0f ns  p99.9 %8.0f ns  max %8.0f ns  (%ld samples)\n", what, v[n / 2],
            v[(long)(0.99 * (n - 1))], v[(long)(0.999 * (n - 1))], v[n - 1], n);
-}
-
-static char *read_file(const char *path) {
-    FILE *f = fopen(path, "rb");
-    if (!f) return NULL;
-    fseek(f, 0, SEEK_END);
-    long n = ftell(f);
-    rewind(f);
-    char *s = malloc((size_t)n + 1);
-    if (s && fread(s, 1, (size_t)n, f) != (size_t)n) { free(s); s = NULL; }
-    if (s) s[n] = 0;
-    fclose(f);
-    return s;
 }
 
 /* The nominal two-link arm (SPEC §1.1), one explicit Euler step per period: a stand-in for the robot. */

@@ -17,6 +17,7 @@
 #include <string.h>
 
 #include "nnadapt.h"
+#include "read_file.h"
 
 /* SPEC §1.1: absolute angles from the upward vertical, point masses. */
 static const double L1 = 1.0, L2 = 1.0, M1 = 1.0, M2 = 1.0, G = 9.81;
@@ -60,19 +61,6 @@ static void reference(double t, double q[2], double qd[2], double qdd[2]) {
     qd[1] = -sin(t) - 2 * sin(2 * t);
     qdd[0] = -sin(t) - 4 * sin(2 * t);
     qdd[1] = -cos(t) - 4 * cos(2 * t);
-}
-
-static char *read_file(const char *path) {
-    FILE *f = fopen(path, "rb");
-    if (!f) return NULL;
-    fseek(f, 0, SEEK_END);
-    long n = ftell(f);
-    rewind(f);
-    char *s = malloc((size_t)n + 1);
-    if (s && fread(s, 1, (size_t)n, f) != (size_t)n) { free(s); s = NULL; }
-    if (s) s[n] = 0;
-    fclose(f);
-    return s;
 }
 
 int main(int argc, char **argv) {

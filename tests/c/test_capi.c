@@ -10,6 +10,7 @@
 #include <string.h>
 
 #include "nnadapt.h"
+#include "../../examples/c/read_file.h"
 
 /* --- counting allocator (glibc's own entry points underneath) --- */
 extern void *__libc_malloc(size_t);
@@ -32,19 +33,6 @@ void *aligned_alloc(size_t align, size_t n) { if (counting) n_allocs++; return _
 
 static int passed, failed;
 #define CHECK(cond, ...) do { if (cond) passed++; else { failed++; printf("FAIL %s:%d: ", __FILE__, __LINE__); printf(__VA_ARGS__); printf("\n"); } } while (0)
-
-static char *read_file(const char *path) {
-    FILE *f = fopen(path, "rb");
-    if (!f) return NULL;
-    fseek(f, 0, SEEK_END);
-    long n = ftell(f);
-    rewind(f);
-    char *s = malloc((size_t)n + 1);
-    if (s && fread(s, 1, (size_t)n, f) != (size_t)n) { free(s); s = NULL; }
-    if (s) s[n] = 0;
-    fclose(f);
-    return s;
-}
 
 static void test_scenario(const char *path) {
     char *text = read_file(path);

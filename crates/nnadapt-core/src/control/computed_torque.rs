@@ -20,7 +20,7 @@ pub struct ComputedTorqueConfig {
 
 impl ComputedTorqueConfig {
     pub fn resolve(&mut self, nq: usize, plant: &TwoLinkArm) {
-        self.gains.get_or_insert_with(|| vec![[16.0, 8.0]; nq]);
+        self.gains.get_or_insert_with(|| super::default_gains(nq));
         self.model.resolve(plant);
     }
 }
@@ -40,10 +40,7 @@ pub struct ComputedTorqueData {
 
 impl ComputedTorque {
     pub fn build(nq: usize, c: &ComputedTorqueConfig, plant: &TwoLinkArm) -> Result<Self, ConfigError> {
-        if nq != 2 {
-            // The nominal model is the two-link arm (the chain plant comes with issue 10).
-            return Err(ConfigError::size("nq", 2, nq));
-        }
+        super::two_link_only(nq)?;
         let mut c = c.clone();
         c.resolve(nq, plant);
         let gains = c.gains.unwrap_or_default();

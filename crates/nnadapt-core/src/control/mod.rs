@@ -194,6 +194,20 @@ pub(crate) fn torque_status(u: &[f64]) -> StepStatus {
     }
 }
 
+/// K_i = [16, 8] per joint: the paper's gains, the default of every PD-type law.
+pub(crate) fn default_gains(nq: usize) -> Vec<[f64; 2]> {
+    vec![[16.0, 8.0]; nq]
+}
+
+/// The model-based baselines' nominal model is the two-link arm (a chain plant comes with issue 10).
+pub(crate) fn two_link_only(nq: usize) -> Result<(), crate::ConfigError> {
+    if nq == 2 {
+        Ok(())
+    } else {
+        Err(crate::ConfigError::size("nq", 2, nq))
+    }
+}
+
 /// K = [k_p, k_d] per joint, checked finite and ≥ 0.
 pub(crate) fn check_gains(path: &str, gains: &[[f64; 2]], nq: usize) -> Result<(), crate::ConfigError> {
     if gains.len() != nq {

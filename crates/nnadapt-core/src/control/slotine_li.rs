@@ -142,10 +142,7 @@ fn array<const N: usize>(path: &str, v: &[f64]) -> Result<[f64; N], ConfigError>
 
 impl SlotineLi {
     pub fn build(nq: usize, c: &SlotineLiConfig, plant: &TwoLinkArm) -> Result<Self, ConfigError> {
-        if nq != 2 {
-            // The regressor is the two-link arm's (the chain plant comes with issue 10).
-            return Err(ConfigError::size("nq", 2, nq));
-        }
+        super::two_link_only(nq)?;
         let mut c = c.clone();
         c.model.arm(plant)?;
         c.resolve(nq, plant);
