@@ -4,10 +4,12 @@
 //! buffers forward dynamics writes *and* the parameters a timed event may
 //! change (a payload), so an event changes the data, never the shared model.
 
+pub mod chain;
 pub mod terms;
 pub mod two_link;
 
 use crate::error::ConfigError;
+pub use chain::{ChainData, ChainDescription, ChainModel, ChainOptions, ChainParam, ChainPlant, JointKind, LinkDescription};
 pub use terms::Term;
 pub use two_link::{TwoLinkArm, TwoLinkParam, TwoLinkPlant};
 

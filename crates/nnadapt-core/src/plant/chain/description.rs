@@ -1,0 +1,103 @@
+//! What a URDF or MJCF loader produces: links joined by joints, in the
+//! file's names and frames, before locking and merging. `[plant] model =
+//! "chain"` reads it directly (tests, the MJCF bridge).
+
+use crate::error::{num, ConfigError};
+
+/// The kind of a joint between a link and its parent.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(rename_all = "snake_case"))]
+pub enum JointKind {
+    /// Rotation about `axis` (URDF's revolute and continuous).
+    #[default]
+    Revolute,
+    /// Translation along `axis`.
+    Prismatic,
+    /// Rigidly attached (merged into the parent).
+    Fixed,
+}
+
+/// One link and the joint that attaches it to its parent.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(deny_unknown_fields))]
+pub struct LinkDescription {
+    /// The link's name.
+    pub name: String,
+    /// The parent link's name; empty for the root (fixed to the world).
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub parent: String,
+    /// The joint's name (used by `joints`, `locked_q`, traces).
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub joint: String,
+    #[cfg_attr(feature = "serde", serde(default, rename = "type"))]
+    pub kind: JointKind,
+    /// The joint axis in the link's frame (normalised at build).
+    #[cfg_attr(feature = "serde", serde(default = "z_axis"))]
+    pub axis: [f64; 3],
+    /// The link frame's origin and roll–pitch–yaw in the parent's frame at q = 0.
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub xyz: [f64; 3],
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub rpy: [f64; 3],
+    /// Mass \[kg\], centre of mass in the link frame \[m\].
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub mass: f64,
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub com: [f64; 3],
+    /// Inertia about the centre of mass in the link frame: [ixx, ixy, ixz, iyy, iyz, izz] \[kg m²\].
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub inertia: [f64; 6],
+}
+
+#[cfg(feature = "serde")]
+fn z_axis() -> [f64; 3] {
+    [0.0, 0.0, 1.0]
+}
+
+/// A kinematic tree. Links may come in any order; the root is the one without parent.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ChainDescription {
+    pub links: Vec<LinkDescription>,
+}
+
+impl LinkDescription {
+    /// Checks this link's own numbers (mass ≥ 0, inertia positive semi-definite, finite).
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let finite = |key: &str, v: &[f64]| -> Result<(), ConfigError> {
+            match v.iter().find(|x| !x.is_finite()) {
+                Some(x) => Err(ConfigError::new(key, format!("expected finite values, got {}", num(*x)))),
+                None => Ok(()),
+            }
+        };
+        finite("axis", &self.axis)?;
+        finite("xyz", &self.xyz)?;
+        finite("rpy", &self.rpy)?;
+        finite("com", &self.com)?;
+        finite("inertia", &self.inertia)?;
+        if !(self.mass.is_finite() && self.mass >= 0.0) {
+            return Err(ConfigError::new("mass", format!("expected a finite mass >= 0, got {}", num(self.mass))));
+        }
+        if self.kind != JointKind::Fixed && self.axis.iter().map(|a| a * a).sum::<f64>().sqrt() < 1e-9 {
+            return Err(ConfigError::new("axis", "expected a non-zero joint axis"));
+        }
+        let [ixx, ixy, ixz, iyy, iyz, izz] = self.inertia;
+        let m = nalgebra::Matrix3::new(ixx, ixy, ixz, ixy, iyy, iyz, ixz, iyz, izz);
+        let ev = m.symmetric_eigenvalues();
+        let (lo, hi) = (ev.min(), ev.max());
+        if lo < -1e-12 * hi.abs().max(1e-300) {
+            return Err(ConfigError::new("inertia", format!("expected a positive semi-definite inertia, got eigenvalue {}", num(lo))));
+        }
+        if self.mass > 0.0 && hi > 0.0 {
+            // The principal moments of a real body obey the triangle inequality.
+            let mut p = [ev[0], ev[1], ev[2]];
+            p.sort_by(f64::total_cmp);
+            if p[0] + p[1] < p[2] * (1.0 - 1e-6) {
+                return Err(ConfigError::new(
+                    "inertia",
+                    format!("principal moments {}, {}, {} break the triangle inequality (no rigid body has them)", num(p[0]), num(p[1]), num(p[2])),
+                ));
+            }
+        }
+        Ok(())
+    }
+}

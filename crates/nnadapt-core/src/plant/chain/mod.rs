@@ -1,0 +1,429 @@
+//! Any serial (or tree-shaped) arm of revolute and prismatic joints:
+//! Featherstone's recursive algorithms on a model/data split.
+//!
+//! [`ChainModel`] is built once from a [`ChainDescription`] (what URDF and
+//! MJCF loaders produce): links attached by fixed joints, and moving joints
+//! that are not actuated (locked at `locked_q`), are merged into the moving
+//! body that carries them, so the model holds one body per actuated joint.
+//! [`ChainData`] holds every buffer and the current inertias (a payload
+//! event changes the data, never the model); no algorithm allocates.
+//!
+//! - [`ChainModel::rnea`]: inverse dynamics M q̈ + c + g (`rnea.rs`)
+//! - [`ChainModel::crba`]: the mass matrix M(q) (`crba.rs`)
+//! - [`ChainModel::aba`]: forward dynamics in O(n) (`aba.rs`)
+//! - [`ChainModel::regressor`]: Y with Y π = M a + C(q, q̇) v + g, π the
+//!   ten inertial parameters per body (`regressor.rs`)
+
+mod aba;
+mod crba;
+pub mod description;
+mod regressor;
+mod rnea;
+pub mod spatial;
+
+use std::sync::Arc;
+
+pub use description::{ChainDescription, JointKind, LinkDescription};
+use spatial::{axis_angle, rpy, Inertia6, RigidInertia, Sv, Xform, M3, V3};
+
+use super::{Plant, Term};
+use crate::error::{num, ConfigError};
+
+/// How a chain is cut from its description.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ChainOptions {
+    /// The actuated joints, by name; `None` = every revolute and prismatic joint.
+    pub joints: Option<Vec<String>>,
+    /// Positions of the moving joints left out of `joints` (default 0).
+    pub locked_q: Vec<(String, f64)>,
+    /// Gravity in the root link's frame \[m/s²\].
+    pub gravity: [f64; 3],
+}
+
+/// A link's place in the merged model: the body that carries it (`None`:
+/// the fixed base) and the transform from that body's frame to the link's.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Site {
+    pub link: String,
+    pub body: Option<usize>,
+    pub x: Xform,
+}
+
+/// A kinematic tree with one body per actuated joint; parents come first.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ChainModel {
+    pub joint_names: Vec<String>,
+    /// The link moved by each joint.
+    pub link_names: Vec<String>,
+    /// `parent[i] < i`, or `usize::MAX` for a body on the fixed base.
+    pub parent: Vec<usize>,
+    /// Parent body frame → joint frame at q = 0.
+    pub tree: Vec<Xform>,
+    pub axis: Vec<V3>,
+    pub prismatic: Vec<bool>,
+    /// Each body's inertia (everything merged into it), about its frame's origin.
+    pub inertia: Vec<RigidInertia>,
+    /// The base's spatial acceleration that stands for gravity: (0, −g).
+    pub a0: Sv,
+    /// Every link of the description (payload sites).
+    pub sites: Vec<Site>,
+}
+
+pub const ROOT: usize = usize::MAX;
+
+/// Buffers of the recursive algorithms, and the current inertias.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ChainData {
+    /// The bodies' inertias now (the model's plus payloads).
+    pub inertia: Vec<RigidInertia>,
+    x: Vec<Xform>,
+    v: Vec<Sv>,
+    a: Vec<Sv>,
+    f: Vec<Sv>,
+    c: Vec<Sv>,
+    ia: Vec<Inertia6>,
+    pa: Vec<Sv>,
+    u6: Vec<Sv>,
+    dd: Vec<f64>,
+    uu: Vec<f64>,
+    /// (nq) forward dynamics' effective torque.
+    tau: Vec<f64>,
+    /// Per body, the 10 columns of its force regressor (6 × 10).
+    k: Vec<[Sv; 10]>,
+}
+
+impl ChainModel {
+    /// Merges fixed and locked joints, checks the tree. Errors name the link
+    /// (`links[3]` or the key of `options`).
+    pub fn build(desc: &ChainDescription, options: &ChainOptions) -> Result<Self, ConfigError> {
+        let links = &desc.links;
+        let n = links.len();
+        if n == 0 {
+            return Err(ConfigError::new("links", "expected at least one link"));
+        }
+        let at = |k: usize| format!("links[{k}] ({})", links[k].name);
+        let mut index = std::collections::HashMap::new();
+        for (k, l) in links.iter().enumerate() {
+            l.validate().map_err(|e| e.within(&at(k)))?;
+            if l.name.is_empty() {
+                return Err(ConfigError::new(format!("links[{k}].name"), "expected a non-empty name"));
+            }
+            if index.insert(l.name.as_str(), k).is_some() {
+                return Err(ConfigError::new(format!("{}.name", at(k)), "this link name appears twice"));
+            }
+        }
+        let mut parent = vec![ROOT; n];
+        let mut roots = Vec::new();
+        for (k, l) in links.iter().enumerate() {
+            if l.parent.is_empty() {
+                roots.push(k);
+            } else {
+                parent[k] = *index.get(l.parent.as_str()).ok_or_else(|| {
+                    ConfigError::new(format!("{}.parent", at(k)), format!("no link is named '{}'", l.parent))
+                })?;
+            }
+        }
+        let root = match roots[..] {
+            [r] => r,
+            [] => return Err(ConfigError::new("links", "every link has a parent: the links form a loop (a serial arm needs one root link)")),
+            _ => {
+                let names: Vec<_> = roots.iter().map(|&k| links[k].name.as_str()).collect();
+                return Err(ConfigError::new("links", format!("expected one root link (without parent), found {}: {}", roots.len(), names.join(", "))));
+            }
+        };
+        // Depth-first order from the root, children in file order; links not reached are on a loop.
+        let mut children = vec![Vec::new(); n];
+        for k in 0..n {
+            if parent[k] != ROOT {
+                children[parent[k]].push(k);
+            }
+        }
+        let mut order = Vec::with_capacity(n);
+        let mut stack = vec![root];
+        while let Some(k) = stack.pop() {
+            order.push(k);
+            stack.extend(children[k].iter().rev());
+        }
+        if order.len() != n {
+            let k = (0..n).find(|k| !order.contains(k)).unwrap_or(0);
+            return Err(ConfigError::new(format!("{}.parent", at(k)), "this link is on a loop of parents (a kinematic loop is not a serial arm)"));
+        }
+
+        let moving = |k: usize| k != root && links[k].kind != JointKind::Fixed;
+        let actuated: Vec<bool> = match &options.joints {
+            None => (0..n).map(moving).collect(),
+            Some(names) => {
+                let mut act = vec![false; n];
+                for (j, name) in names.iter().enumerate() {
+                    let k = (0..n).find(|&k| k != root && links[k].joint == *name).ok_or_else(|| {
+                        let known: Vec<_> = (0..n).filter(|&k| moving(k)).map(|k| links[k].joint.as_str()).collect();
+                        ConfigError::new(format!("joints[{j}]"), format!("no joint is named '{name}' (moving joints: {})", known.join(", ")))
+                    })?;
+                    if !moving(k) {
+                        return Err(ConfigError::new(format!("joints[{j}]"), format!("joint '{name}' is fixed; only revolute and prismatic joints can be actuated")));
+                    }
+                    if act[k] {
+                        return Err(ConfigError::new(format!("joints[{j}]"), format!("joint '{name}' is listed twice")));
+                    }
+                    act[k] = true;
+                }
+                act
+            }
+        };
+        let mut locked = vec![0.0; n];
+        for (name, value) in &options.locked_q {
+            let k = (0..n).find(|&k| k != root && links[k].joint == *name && moving(k)).ok_or_else(|| {
+                ConfigError::new(format!("locked_q.{name}"), "no revolute or prismatic joint has this name")
+            })?;
+            if actuated[k] {
+                return Err(ConfigError::new(format!("locked_q.{name}"), "this joint is actuated (listed in joints); it cannot be locked"));
+            }
+            if !value.is_finite() {
+                return Err(ConfigError::new(format!("locked_q.{name}"), format!("expected a finite position, got {}", num(*value))));
+            }
+            locked[k] = *value;
+        }
+        if !actuated.iter().any(|&a| a) {
+            return Err(ConfigError::new("joints", "no joint is actuated: the arm has no revolute or prismatic joint"));
+        }
+
+        let mut m = ChainModel {
+            joint_names: Vec::new(),
+            link_names: Vec::new(),
+            parent: Vec::new(),
+            tree: Vec::new(),
+            axis: Vec::new(),
+            prismatic: Vec::new(),
+            inertia: Vec::new(),
+            a0: Sv::new(V3::zeros(), -V3::from(options.gravity)),
+            sites: Vec::new(),
+        };
+        let mut site_of = vec![(None::<usize>, Xform::IDENTITY); n];
+        for &k in &order {
+            let l = &links[k];
+            if k != root {
+                let (carrier, xp) = site_of[parent[k]];
+                let origin = xp.then(&Xform::from_pose(&rpy(l.rpy), &V3::from(l.xyz)));
+                let axis = V3::from(l.axis).normalize();
+                site_of[k] = if actuated[k] {
+                    m.joint_names.push(l.joint.clone());
+                    m.link_names.push(l.name.clone());
+                    m.parent.push(carrier.unwrap_or(ROOT));
+                    m.tree.push(origin);
+                    m.axis.push(axis);
+                    m.prismatic.push(l.kind == JointKind::Prismatic);
+                    m.inertia.push(RigidInertia::ZERO);
+                    (Some(m.tree.len() - 1), Xform::IDENTITY)
+                } else {
+                    let motion = joint_motion(l.kind == JointKind::Prismatic, &axis, locked[k]);
+                    (carrier, origin.then(&motion))
+                };
+            }
+            let (carrier, x) = site_of[k];
+            let [ixx, ixy, ixz, iyy, iyz, izz] = l.inertia;
+            let ic = M3::new(ixx, ixy, ixz, ixy, iyy, iyz, ixz, iyz, izz);
+            if let Some(b) = carrier {
+                let own = RigidInertia::from_com(l.mass, &V3::from(l.com), &ic);
+                m.inertia[b] = m.inertia[b].add(&own.to_parent(&x));
+            }
+            m.sites.push(Site { link: l.name.clone(), body: carrier, x });
+        }
+        // A body that carries nothing and has nothing beyond it makes M singular.
+        let mut d = m.make_data();
+        let nq = m.nq();
+        let mut mm = vec![0.0; nq * nq];
+        m.crba(&mut d, &vec![0.0; nq], &mut mm);
+        let mut b = vec![1.0; nq];
+        if !super::cholesky_solve_in_place(&mut mm, nq, &mut b) || b.iter().any(|x| !x.is_finite()) {
+            let weak = (0..nq).find(|&i| m.subtree_mass(i) <= 0.0).unwrap_or(0);
+            return Err(ConfigError::new(
+                "links",
+                format!("the mass matrix is not positive definite at q = 0: joint '{}' moves no mass or inertia", m.joint_names[weak]),
+            ));
+        }
+        Ok(m)
+    }
+
+    pub fn nq(&self) -> usize {
+        self.tree.len()
+    }
+
+    fn subtree_mass(&self, i: usize) -> f64 {
+        let i0 = &self.inertia[i];
+        let own = i0.m + i0.i.trace();
+        own + (i + 1..self.nq()).filter(|&j| self.parent[j] == i).map(|j| self.subtree_mass(j)).sum::<f64>()
+    }
+
+    pub fn make_data(&self) -> ChainData {
+        let n = self.nq();
+        ChainData {
+            inertia: self.inertia.clone(),
+            x: vec![Xform::IDENTITY; n],
+            v: vec![Sv::ZERO; n],
+            a: vec![Sv::ZERO; n],
+            f: vec![Sv::ZERO; n],
+            c: vec![Sv::ZERO; n],
+            ia: vec![Inertia6::default(); n],
+            pa: vec![Sv::ZERO; n],
+            u6: vec![Sv::ZERO; n],
+            dd: vec![0.0; n],
+            uu: vec![0.0; n],
+            tau: vec![0.0; n],
+            k: vec![[Sv::ZERO; 10]; n],
+        }
+    }
+
+    /// The motion subspace of joint i, S_i (a unit axis, angular or linear).
+    #[inline(always)]
+    fn s(&self, i: usize) -> Sv {
+        if self.prismatic[i] {
+            Sv::new(V3::zeros(), self.axis[i])
+        } else {
+            Sv::new(self.axis[i], V3::zeros())
+        }
+    }
+
+    /// Parent → body transforms at q into `d.x`.
+    #[inline(always)]
+    fn kinematics(&self, d: &mut ChainData, q: &[f64]) {
+        for i in 0..self.nq() {
+            let t = &self.tree[i];
+            d.x[i] = if self.prismatic[i] {
+                Xform { e: t.e, r: t.r + t.e.tr_mul(&(self.axis[i] * q[i])) }
+            } else {
+                // E = R_j(q)ᵀ E_tree, r unchanged.
+                Xform { e: axis_angle(&self.axis[i], q[i]).tr_mul(&t.e), r: t.r }
+            };
+        }
+    }
+
+    /// Where a payload on `link` at `com` (link frame) sits: the carrying body and the point in its frame.
+    pub fn payload_site(&self, link: &str, com: [f64; 3]) -> Result<(usize, [f64; 3]), String> {
+        let s = self.sites.iter().find(|s| s.link == link).ok_or_else(|| {
+            let names: Vec<_> = self.sites.iter().map(|s| s.link.as_str()).collect();
+            format!("no link is named '{link}' (links: {})", names.join(", "))
+        })?;
+        let Some(b) = s.body else {
+            return Err(format!("link '{link}' is fixed to the base: a payload there moves nothing"));
+        };
+        // The point in the link's frame, seen in the carrier's: p = r + Eᵀ c.
+        let p = s.x.r + s.x.rot() * V3::from(com);
+        Ok((b, [p.x, p.y, p.z]))
+    }
+
+    /// World (root-frame) pose of every body at q: (rotation, origin), into `out`.
+    pub fn body_poses(&self, d: &mut ChainData, q: &[f64], out: &mut [(M3, V3)]) {
+        self.kinematics(d, q);
+        for i in 0..self.nq() {
+            let (rot, pos) = (d.x[i].rot(), d.x[i].r);
+            out[i] = match self.parent[i] {
+                ROOT => (rot, pos),
+                p => {
+                    let (rp, pp) = out[p];
+                    (rp * rot, pp + rp * pos)
+                }
+            };
+        }
+    }
+
+    /// Kinetic plus potential energy of the bodies at the data's inertias.
+    pub fn energy(&self, d: &mut ChainData, q: &[f64], qd: &[f64]) -> f64 {
+        let n = self.nq();
+        let mut poses = vec![(M3::identity(), V3::zeros()); n];
+        self.body_poses(d, q, &mut poses);
+        let g = -self.a0.lin;
+        let mut e = 0.0;
+        for i in 0..n {
+            let vp = match self.parent[i] {
+                ROOT => Sv::ZERO,
+                p => d.v[p],
+            };
+            let v = d.x[i].apply_motion(&vp) + self.s(i).scale(qd[i]);
+            d.v[i] = v;
+            let inertia = &d.inertia[i];
+            e += 0.5 * v.dot(&inertia.mul(&v));
+            let (rot, pos) = poses[i];
+            e -= g.dot(&(pos * inertia.m + rot * inertia.h));
+        }
+        e
+    }
+}
+
+/// The joint's own motion at position `q`: rotation about or translation along `axis`.
+fn joint_motion(prismatic: bool, axis: &V3, q: f64) -> Xform {
+    if prismatic {
+        Xform::from_pose(&M3::identity(), &(axis * q))
+    } else {
+        Xform::from_pose(&axis_angle(axis, q), &V3::zeros())
+    }
+}
+
+/// A parameter of a chain that a timed event may change.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ChainParam {
+    /// A point mass (the event's value, kg) at `com` in body `body`'s frame,
+    /// replacing any earlier payload on that body.
+    Payload { body: usize, com: [f64; 3] },
+}
+
+/// The complete plant of eq. (1) for a chain: the model plus the unmodelled terms.
+#[derive(Debug, Clone)]
+pub struct ChainPlant {
+    pub model: Arc<ChainModel>,
+    pub terms: Vec<Term>,
+}
+
+impl ChainPlant {
+    pub fn build(model: Arc<ChainModel>, mut terms: Vec<Term>) -> Result<Self, ConfigError> {
+        for (k, t) in terms.iter_mut().enumerate() {
+            t.validate(model.nq()).map_err(|e| e.within(&format!("terms[{k}]")))?;
+        }
+        Ok(Self { model, terms })
+    }
+}
+
+impl Plant for ChainPlant {
+    type Data = ChainData;
+    type Param = ChainParam;
+
+    fn nq(&self) -> usize {
+        self.model.nq()
+    }
+    fn make_data(&self) -> ChainData {
+        self.model.make_data()
+    }
+    fn set_param(&self, d: &mut ChainData, p: ChainParam, value: f64) -> Result<(), ConfigError> {
+        let ChainParam::Payload { body, com } = p;
+        if !(value.is_finite() && value >= 0.0) {
+            return Err(ConfigError::new("mass", format!("expected a finite payload mass >= 0, got {}", num(value))));
+        }
+        d.inertia[body] = self.model.inertia[body].add(&RigidInertia::point(value, &V3::from(com)));
+        Ok(())
+    }
+    fn mass_matrix(&self, d: &mut ChainData, q: &[f64], m: &mut [f64]) {
+        self.model.crba(d, q, m);
+    }
+    fn bias(&self, d: &mut ChainData, q: &[f64], qd: &[f64], out: &mut [f64]) {
+        self.model.rnea(d, q, qd, None, true, out);
+    }
+    fn gravity(&self, d: &mut ChainData, q: &[f64], out: &mut [f64]) {
+        self.model.gravity(d, q, out);
+    }
+    #[inline(always)]
+    fn forward_dynamics(&self, d: &mut ChainData, t: f64, q: &[f64], qd: &[f64], u: &[f64], qdd: &mut [f64]) -> bool {
+        let mut tau = std::mem::take(&mut d.tau);
+        tau.fill(0.0);
+        for term in &self.terms {
+            term.add_into(t, q, qd, &mut tau);
+        }
+        for i in 0..tau.len() {
+            tau[i] = u[i] - tau[i];
+        }
+        let ok = self.model.aba(d, q, qd, &tau, qdd);
+        d.tau = tau;
+        ok
+    }
+    fn energy(&self, d: &mut ChainData, q: &[f64], qd: &[f64]) -> f64 {
+        self.model.energy(d, q, qd)
+    }
+}
