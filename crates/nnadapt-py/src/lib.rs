@@ -114,19 +114,20 @@ impl PyScenario {
         self.inner.name.clone()
     }
 
+    /// Number of joints (reads the plant's file; raises ScenarioError).
     #[getter]
-    fn nq(&self) -> usize {
-        self.inner.nq()
+    fn nq(&self) -> PyResult<usize> {
+        guard(|| self.inner.nq().map_err(scenario_err))
     }
 
     /// The resolved scenario (every default filled in) as TOML.
-    fn to_toml(&self) -> String {
-        self.inner.to_toml()
+    fn to_toml(&self) -> PyResult<String> {
+        guard(|| self.inner.to_toml().map_err(scenario_err))
     }
 
     /// The resolved scenario as JSON.
-    fn resolved_json(&self) -> String {
-        self.inner.resolve().to_json()
+    fn resolved_json(&self) -> PyResult<String> {
+        guard(|| self.inner.resolve().map(|r| r.to_json()).map_err(scenario_err))
     }
 
     /// The scenario as given (defaults not filled in) as TOML (for pickling: TOML holds nan and inf).
@@ -153,7 +154,10 @@ impl PyScenario {
     }
 
     fn __repr__(&self) -> String {
-        format!("Scenario(name={:?}, nq={})", self.inner.name, self.inner.nq())
+        match self.inner.nq() {
+            Ok(n) => format!("Scenario(name={:?}, nq={n})", self.inner.name),
+            Err(_) => format!("Scenario(name={:?})", self.inner.name),
+        }
     }
 }
 
@@ -315,6 +319,181 @@ impl PyController {
     }
 }
 
+/// A rigid arm's dynamics, numpy in and out: the scenario's `[plant]` at t = 0, without
+/// its unmodelled terms. Not shared between threads at once.
+#[pyclass(name = "Plant", module = "nnadapt._core")]
+struct PyPlant {
+    model: nnadapt_core::control::Nominal,
+    data: Option<nnadapt_core::plant::ChainData>,
+}
+
+impl PyPlant {
+    fn nq_(&self) -> usize {
+        self.model.nq()
+    }
+    fn chain(&mut self) -> Option<(&nnadapt_core::plant::ChainModel, &mut nnadapt_core::plant::ChainData)> {
+        match (&self.model, &mut self.data) {
+            (nnadapt_core::control::Nominal::Chain(m), Some(d)) => Some((m, d)),
+            _ => None,
+        }
+    }
+    fn arm(&self) -> nnadapt_core::plant::TwoLinkArm {
+        match &self.model {
+            nnadapt_core::control::Nominal::TwoLink(a) => *a,
+            _ => unreachable!("chain handled first"),
+        }
+    }
+}
+
+#[pymethods]
+impl PyPlant {
+    /// The plant of a scenario (raises ScenarioError naming the file and element).
+    #[staticmethod]
+    fn from_scenario(sc: &PyScenario) -> PyResult<Self> {
+        guard(|| {
+            let model = sc.inner.rigid_model().map_err(scenario_err)?;
+            let data = match &model {
+                nnadapt_core::control::Nominal::Chain(m) => Some(m.make_data()),
+                _ => None,
+            };
+            if let nnadapt_core::control::Nominal::TwoLink(a) = &model {
+                a.validate().map_err(|e| scenario_err(e.within("plant")))?;
+            }
+            Ok(Self { model, data })
+        })
+    }
+
+    #[getter]
+    fn nq(&self) -> usize {
+        self.nq_()
+    }
+
+    #[getter]
+    fn joint_names(&self) -> Vec<String> {
+        match &self.model {
+            nnadapt_core::control::Nominal::Chain(m) => m.joint_names.clone(),
+            _ => vec!["q1".into(), "q2".into()],
+        }
+    }
+
+    /// The link each joint moves (chains), for payload events.
+    #[getter]
+    fn link_names(&self) -> Vec<String> {
+        match &self.model {
+            nnadapt_core::control::Nominal::Chain(m) => m.sites.iter().map(|s| s.link.clone()).collect(),
+            _ => vec![],
+        }
+    }
+
+    /// M(q), nq × nq.
+    fn mass_matrix<'py>(&mut self, py: Python<'py>, q: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyAny>> {
+        let n = self.nq_();
+        let q = vec_arg("q", &q, n)?;
+        let mut m = vec![0.0; n * n];
+        match self.chain() {
+            Some((c, d)) => c.crba(d, q, &mut m),
+            None => self.arm().mass_matrix(q, &mut m),
+        }
+        Ok(PyArray1::from_vec(py, m).reshape([n, n])?.into_any())
+    }
+
+    /// c(q, q̇) + g(q).
+    fn bias<'py>(&mut self, py: Python<'py>, q: PyReadonlyArray1<'py, f64>, qd: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let n = self.nq_();
+        let (q, qd) = (vec_arg("q", &q, n)?, vec_arg("qd", &qd, n)?);
+        let mut out = vec![0.0; n];
+        match self.chain() {
+            Some((c, d)) => c.rnea(d, q, qd, None, true, &mut out),
+            None => self.arm().bias(q, qd, &mut out),
+        }
+        Ok(PyArray1::from_vec(py, out))
+    }
+
+    /// g(q).
+    fn gravity<'py>(&mut self, py: Python<'py>, q: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let n = self.nq_();
+        let q = vec_arg("q", &q, n)?;
+        let mut out = vec![0.0; n];
+        match self.chain() {
+            Some((c, d)) => c.gravity(d, q, &mut out),
+            None => self.arm().gravity_torques(q, &mut out),
+        }
+        Ok(PyArray1::from_vec(py, out))
+    }
+
+    /// M(q) q̈ + c(q, q̇) + g(q) (RNEA).
+    fn inverse_dynamics<'py>(&mut self, py: Python<'py>, q: PyReadonlyArray1<'py, f64>, qd: PyReadonlyArray1<'py, f64>, qdd: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let n = self.nq_();
+        let (q, qd, qdd) = (vec_arg("q", &q, n)?, vec_arg("qd", &qd, n)?, vec_arg("qdd", &qdd, n)?);
+        let mut out = vec![0.0; n];
+        match self.chain() {
+            Some((c, d)) => c.rnea(d, q, qd, Some(qdd), true, &mut out),
+            None => {
+                let nominal = nnadapt_core::control::Nominal::TwoLink(self.arm());
+                nominal.inverse_dynamics(&mut nominal.make_data(), q, qd, qdd, &mut out)
+            }
+        }
+        Ok(PyArray1::from_vec(py, out))
+    }
+
+    /// q̈ = M⁻¹(τ − c − g) (ABA for chains). Raises ValueError if M is not positive definite.
+    fn forward_dynamics<'py>(&mut self, py: Python<'py>, q: PyReadonlyArray1<'py, f64>, qd: PyReadonlyArray1<'py, f64>, tau: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        use nnadapt_core::plant::Plant;
+        let n = self.nq_();
+        let (q, qd, tau) = (vec_arg("q", &q, n)?, vec_arg("qd", &qd, n)?, vec_arg("tau", &tau, n)?);
+        let mut out = vec![0.0; n];
+        let ok = match self.chain() {
+            Some((c, d)) => c.aba(d, q, qd, tau, &mut out),
+            None => {
+                let p = nnadapt_core::plant::TwoLinkPlant::build(self.arm(), vec![]).map_err(config_err)?;
+                p.forward_dynamics(&mut p.make_data(), 0.0, q, qd, tau, &mut out)
+            }
+        };
+        if !ok {
+            return Err(PyValueError::new_err("forward dynamics failed: M(q) is not positive definite or the result is not finite"));
+        }
+        Ok(PyArray1::from_vec(py, out))
+    }
+
+    /// Chains: Y (nq × 10 nq) with Y π = RNEA(q, q̇, q̈), π = `params()` (Pinocchio's order).
+    fn regressor<'py>(&mut self, py: Python<'py>, q: PyReadonlyArray1<'py, f64>, qd: PyReadonlyArray1<'py, f64>, qdd: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyAny>> {
+        let n = self.nq_();
+        let (q, qd, qdd) = (vec_arg("q", &q, n)?, vec_arg("qd", &qd, n)?, vec_arg("qdd", &qdd, n)?);
+        let (c, d) = self.chain().ok_or_else(|| PyValueError::new_err("regressor: the two-link arm's is the 5-parameter one of Slotine-Li; this is for chains"))?;
+        let mut y = vec![0.0; n * 10 * n];
+        c.regressor(d, q, qd, qd, qdd, true, &mut y);
+        Ok(PyArray1::from_vec(py, y).reshape([n, 10 * n])?.into_any())
+    }
+
+    /// Chains: the ten inertial parameters of every body (after merging fixed links), 10 nq.
+    fn params<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let (c, d) = self.chain().ok_or_else(|| PyValueError::new_err("params: for chains"))?;
+        let mut p = vec![0.0; 10 * c.nq()];
+        c.params(d, &mut p);
+        Ok(PyArray1::from_vec(py, p))
+    }
+
+    /// Kinetic plus potential energy.
+    fn energy(&mut self, q: PyReadonlyArray1<'_, f64>, qd: PyReadonlyArray1<'_, f64>) -> PyResult<f64> {
+        use nnadapt_core::plant::Plant;
+        let n = self.nq_();
+        let (q, qd) = (vec_arg("q", &q, n)?, vec_arg("qd", &qd, n)?);
+        Ok(match self.chain() {
+            Some((c, d)) => c.energy(d, q, qd),
+            None => {
+                let p = nnadapt_core::plant::TwoLinkPlant::build(self.arm(), vec![]).map_err(config_err)?;
+                p.energy(&mut p.make_data(), q, qd)
+            }
+        })
+    }
+}
+
+/// A bundled model's text (`name`: panda, ur5, two_link; `format`: urdf or mjcf), or None.
+#[pyfunction]
+fn bundled_model(name: &str, format: &str) -> Option<&'static str> {
+    nnadapt_sim::chain_load::bundled(name, format)
+}
+
 /// Panics on purpose: exists only so that the test of the panic mapping has a panic to map.
 #[pyfunction]
 fn _panic_for_test() -> PyResult<()> {
@@ -326,6 +505,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(_panic_for_test, m)?)?;
     m.add_class::<PyScenario>()?;
     m.add_class::<PyController>()?;
+    m.add_class::<PyPlant>()?;
+    m.add_function(wrap_pyfunction!(bundled_model, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_many, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

@@ -8,7 +8,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use nnadapt_core::control::{self, Controller, RefSample};
 use nnadapt_core::plant::Plant;
 use nnadapt_sim::closed_loop::ClosedLoop;
-use nnadapt_sim::{with_controller, AnyController, Experiment, Scenario};
+use nnadapt_sim::{with_controller, with_setup, AnyController, Experiment, Scenario};
 
 const KINDS: [&str; 5] = ["nn_adaptive", "pd", "computed_torque", "slotine_li", "lewis_nn"];
 
@@ -23,8 +23,7 @@ fn paper(id: &str, kind: &str, sets: &[&str]) -> Experiment {
 
 /// `sample()` + `advance()` of one closed loop, restarted every `every` periods to stay on the run's trajectory.
 fn bench_loop(c: &mut Criterion, name: &str, exp: &Experiment, every: usize) {
-    with_controller!(&exp.controller, |ctl| {
-        let setup = exp.setup(ctl);
+    with_setup!(exp, |setup| {
         let mut lp = ClosedLoop::new(setup);
         let mut n = 0;
         c.bench_function(name, |b| {
@@ -76,10 +75,11 @@ fn benches(c: &mut Criterion) {
         });
     }
 
-    let mut pdata = exp.plant.make_data();
+    let nnadapt_sim::experiment::AnyPlant::TwoLink(plant, _) = &exp.plant else { unreachable!("3b is the two-link arm") };
+    let mut pdata = plant.make_data();
     let mut qdd = [0.0; 2];
     c.bench_function("plant/two_link_forward_dynamics_3b_terms", |b| {
-        b.iter(|| exp.plant.forward_dynamics(&mut pdata, 0.1, black_box(&[0.3, -0.2]), black_box(&[0.5, -1.1]), &[1.0, 2.0], &mut qdd))
+        b.iter(|| plant.forward_dynamics(&mut pdata, 0.1, black_box(&[0.3, -0.2]), black_box(&[0.5, -1.1]), &[1.0, 2.0], &mut qdd))
     });
 
     bench_loop(c, "loop/continuous_rk4_step_3a", &paper("3a", "nn_adaptive", &[]), 30_000);

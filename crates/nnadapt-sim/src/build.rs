@@ -1,16 +1,16 @@
 //! [`Resolved::build`]: every invariant of a scenario checked once, before any work.
 
-use nnadapt_core::control::{ComputedTorque, LewisNn, NnAdaptive, NnAdaptiveSettings, Pd, ProjectionKind, SlotineLi};
+use nnadapt_core::control::{ComputedTorque, LewisNn, NnAdaptive, NnAdaptiveSettings, Nominal, Pd, ProjectionKind, SlotineLi};
 use nnadapt_core::nn::{Axis, Signal};
-use nnadapt_core::plant::{Plant, TwoLinkArm, TwoLinkPlant};
+use nnadapt_core::plant::{ChainModel, ChainParam, ChainPlant, Plant, TwoLinkArm, TwoLinkParam, TwoLinkPlant};
 use nnadapt_core::reference::{Reference, Sines};
 use nnadapt_core::error::num;
 use nnadapt_core::ConfigError;
 
-use crate::experiment::{AnyController, Event, Experiment, LoopKind, SimSettings};
+use crate::experiment::{AnyController, AnyPlant, Event, Experiment, LoopKind, SimSettings};
 use crate::with_controller;
 use nnadapt_core::control::Controller;
-use crate::scenario::{AxisConfig, ControllerConfig, LoopConfig, NnAdaptiveConfig, ProjectionConfig, ReferenceConfig, Resolved};
+use crate::scenario::{AxisConfig, ControllerConfig, EventConfig, EventParam, LoopConfig, NnAdaptiveConfig, ProjectionConfig, ReferenceConfig, Resolved};
 
 fn finite_n(path: &str, v: &[f64], nq: usize) -> Result<(), ConfigError> {
     if v.len() != nq {
@@ -35,36 +35,12 @@ impl Resolved {
     pub fn build(&self) -> Result<Experiment, ConfigError> {
         let s = self.scenario();
         check_name(&s.name)?;
-        let nq = s.nq();
-        let arm = s.arm();
-
-        // Plant and its unmodelled terms.
-        if s.sim.check_plausibility {
-            plausible(&arm, "plant")?;
-        }
-        let plant = TwoLinkPlant::build(arm, s.uncertainty.clone()).map_err(|e| {
-            if e.path.starts_with("terms[") {
-                ConfigError::new(e.path.replacen("terms[", "uncertainty[", 1), e.message)
-            } else {
-                e.within("plant")
-            }
-        })?;
-
-        // Events: each value checked on the plant's data, as the run will apply it.
-        let mut events = Vec::with_capacity(s.events.len());
-        let mut probe = plant.make_data();
-        for (k, ev) in s.events.iter().enumerate() {
-            let at = format!("events[{k}]");
-            if !(ev.t.is_finite() && ev.t >= 0.0) {
-                return Err(ConfigError::new(format!("{at}.t"), format!("expected a finite time >= 0, got {}", num(ev.t))));
-            }
-            plant.set_param(&mut probe, ev.param, ev.value).map_err(|e| ConfigError::new(format!("{at}.value"), e.message))?;
-            if s.sim.check_plausibility {
-                plausible(&probe.arm, &format!("{at} ({:?})", ev.param))?;
-            }
-            events.push(Event { t: ev.t, param: ev.param, value: ev.value });
-        }
-        events.sort_by(|a, b| a.t.total_cmp(&b.t));
+        let model = self.rigid_model();
+        let nq = model.nq();
+        let plant = match model {
+            Nominal::TwoLink(arm) => two_link_plant(s, *arm)?,
+            Nominal::Chain(m) => chain_plant(s, m)?,
+        };
 
         // Initial state.
         let q0 = s.initial.q.clone().unwrap_or_default();
@@ -83,13 +59,104 @@ impl Resolved {
         reference.validate(nq).map_err(|e| e.within("reference"))?;
 
         // Controller.
-        let controller = build_controller(&s.controller, nq, &arm).map_err(|e| e.within("controller"))?;
+        let controller = build_controller(&s.controller, nq, model).map_err(|e| e.within("controller"))?;
 
         let sim = sim_settings(self)?;
         let obs = with_controller!(&controller, |c| c.observables().iter().map(|o| o.len(nq)).sum::<usize>());
         check_budgets(&s.sim, &sim, 1 + 5 * nq + obs)?;
-        Ok(Experiment { name: s.name.clone(), plant, events, controller, reference, q0, qd0, sim, initial_state: None })
+        Ok(Experiment { name: s.name.clone(), plant, controller, reference, q0, qd0, sim, initial_state: None })
     }
+}
+
+/// The uncertainty terms' errors at the scenario's keys.
+fn terms_error(e: ConfigError) -> ConfigError {
+    if e.path.starts_with("terms[") {
+        ConfigError::new(e.path.replacen("terms[", "uncertainty[", 1), e.message)
+    } else {
+        e.within("plant")
+    }
+}
+
+/// An event's time, checked.
+fn event_time(ev: &EventConfig, at: &str) -> Result<(), ConfigError> {
+    if !(ev.t.is_finite() && ev.t >= 0.0) {
+        return Err(ConfigError::new(format!("{at}.t"), format!("expected a finite time >= 0, got {}", num(ev.t))));
+    }
+    Ok(())
+}
+
+/// A key an event of this plant does not take.
+fn unused(at: &str, key: &str, present: bool, why: &str) -> Result<(), ConfigError> {
+    if present {
+        Err(ConfigError::new(format!("{at}.{key}"), why.to_string()))
+    } else {
+        Ok(())
+    }
+}
+
+fn two_link_plant(s: &crate::Scenario, arm: TwoLinkArm) -> Result<AnyPlant, ConfigError> {
+    if s.sim.check_plausibility {
+        plausible(&arm, "plant")?;
+    }
+    let plant = TwoLinkPlant::build(arm, s.uncertainty.clone()).map_err(terms_error)?;
+    // Events: each value checked on the plant's data, as the run will apply it.
+    let mut events = Vec::with_capacity(s.events.len());
+    let mut probe = plant.make_data();
+    for (k, ev) in s.events.iter().enumerate() {
+        let at = format!("events[{k}]");
+        event_time(ev, &at)?;
+        let param = match ev.param {
+            EventParam::L1 => TwoLinkParam::L1,
+            EventParam::L2 => TwoLinkParam::L2,
+            EventParam::M1 => TwoLinkParam::M1,
+            EventParam::M2 => TwoLinkParam::M2,
+            EventParam::Gravity => TwoLinkParam::Gravity,
+            EventParam::Payload => {
+                return Err(ConfigError::new(format!("{at}.param"), "\"payload\" is for chain plants; the two-link arm's payload is param = \"m2\""))
+            }
+        };
+        let why = "only for param = \"payload\" (a chain plant)";
+        unused(&at, "link", ev.link.is_some(), why)?;
+        unused(&at, "mass", ev.mass.is_some(), why)?;
+        unused(&at, "com", ev.com.is_some(), why)?;
+        let value = ev.value.ok_or_else(|| ConfigError::new(format!("{at}.value"), "expected the parameter's new value"))?;
+        plant.set_param(&mut probe, param, value).map_err(|e| ConfigError::new(format!("{at}.value"), e.message))?;
+        if s.sim.check_plausibility {
+            plausible(&probe.arm, &format!("{at} ({param:?})"))?;
+        }
+        events.push(Event { t: ev.t, param, value });
+    }
+    events.sort_by(|a, b| a.t.total_cmp(&b.t));
+    Ok(AnyPlant::TwoLink(plant, events))
+}
+
+fn chain_plant(s: &crate::Scenario, model: &std::sync::Arc<ChainModel>) -> Result<AnyPlant, ConfigError> {
+    let plant = ChainPlant::build(model.clone(), s.uncertainty.clone()).map_err(terms_error)?;
+    let mut events = Vec::with_capacity(s.events.len());
+    let mut probe = plant.make_data();
+    for (k, ev) in s.events.iter().enumerate() {
+        let at = format!("events[{k}]");
+        event_time(ev, &at)?;
+        if ev.param != EventParam::Payload {
+            return Err(ConfigError::new(format!("{at}.param"), format!("a chain plant's events are param = \"payload\" (with link, mass, com), got {:?}", ev.param)));
+        }
+        unused(&at, "value", ev.value.is_some(), "a payload event takes mass (kg), not value")?;
+        let link = ev.link.as_deref().ok_or_else(|| ConfigError::new(format!("{at}.link"), "expected the name of the link that carries the payload"))?;
+        let mass = ev.mass.ok_or_else(|| ConfigError::new(format!("{at}.mass"), "expected the payload's mass (kg)"))?;
+        if s.sim.check_plausibility && !(mass <= PLAUSIBLE[1].2) {
+            return Err(ConfigError::new(format!("{at}.mass"), format!("{} is outside the plausible mass range [0, {:e}] (set sim.check_plausibility = false to allow it)", num(mass), PLAUSIBLE[1].2)));
+        }
+        let com = ev.com.unwrap_or([0.0; 3]);
+        if let Some(x) = com.iter().find(|x| !x.is_finite()) {
+            return Err(ConfigError::new(format!("{at}.com"), format!("expected finite values, got {}", num(*x))));
+        }
+        let (body, com) = model.payload_site(link, com).map_err(|m| ConfigError::new(format!("{at}.link"), m))?;
+        let param = ChainParam::Payload { body, com };
+        plant.set_param(&mut probe, param, mass).map_err(|e| ConfigError::new(format!("{at}.mass"), e.message))?;
+        events.push(Event { t: ev.t, param, value: mass });
+    }
+    events.sort_by(|a, b| a.t.total_cmp(&b.t));
+    Ok(AnyPlant::Chain(plant, events))
 }
 
 /// Plausible ranges of an arm's parameters (`sim.check_plausibility = false` widens them to any
@@ -162,7 +229,7 @@ fn check_name(name: &str) -> Result<(), ConfigError> {
     Ok(())
 }
 
-fn build_controller(c: &ControllerConfig, nq: usize, arm: &TwoLinkArm) -> Result<AnyController, ConfigError> {
+fn build_controller(c: &ControllerConfig, nq: usize, arm: &Nominal) -> Result<AnyController, ConfigError> {
     Ok(match c {
         ControllerConfig::NnAdaptive(c) => AnyController::NnAdaptive(NnAdaptive::build(nq, &nn_settings(c, nq)?)?),
         ControllerConfig::Pd(c) => AnyController::Pd(Pd::build(nq, c, arm)?),

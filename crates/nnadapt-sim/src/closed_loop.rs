@@ -22,7 +22,7 @@ use crate::experiment::{Event, Experiment, LoopKind, SimSettings};
 use crate::metrics::{Accumulator, Metrics};
 use crate::rk4::Rk4;
 use crate::trace::Trace;
-use crate::with_controller;
+use crate::with_setup;
 
 /// What a run returns.
 #[derive(Debug, Clone)]
@@ -62,9 +62,7 @@ impl<P: Plant, C: Controller> Copy for Setup<'_, P, C> {}
 /// Runs one experiment. Stops with a [`SimError`] naming the time and the
 /// signal on a non-finite state, input or torque, or a failed controller step.
 pub fn run(exp: &Experiment, record_trace: bool) -> Result<RunResult, SimError> {
-    with_controller!(&exp.controller, |c| {
-        run_setup(exp.setup(c), record_trace)
-    })
+    with_setup!(exp, |s| run_setup(s, record_trace))
 }
 
 /// [`run`] for any plant and controller; compiled a second time for
@@ -426,10 +424,7 @@ mod tests {
                 sets.push(format!("controller={{kind = \"{kind}\"}}"));
             }
             let exp = Scenario::from_toml(&text, &sets, "3c").unwrap().build().unwrap();
-            let (wide, base) = with_controller!(&exp.controller, |c| {
-                let s = exp.setup(c);
-                (run_setup(s, true).unwrap(), run_inline(s, true).unwrap())
-            });
+            let (wide, base) = with_setup!(&exp, |s| (run_setup(s, true).unwrap(), run_inline(s, true).unwrap()));
             let (a, b) = (wide.trace.unwrap().data, base.trace.unwrap().data);
             let worst = a.iter().zip(&b).map(|(x, y)| (x - y).abs() / x.abs().max(y.abs()).max(1.0)).fold(0.0, f64::max);
             assert!(worst <= 1e-12, "{kind}: AVX2 and baseline builds differ by {worst:e} (relative)");

@@ -2,7 +2,7 @@
 //! across the runs of a batch.
 
 use nnadapt_core::control::{ComputedTorque, LewisNn, NnAdaptive, Pd, SlotineLi};
-use nnadapt_core::plant::{TwoLinkParam, TwoLinkPlant};
+use nnadapt_core::plant::{ChainParam, ChainPlant, TwoLinkParam, TwoLinkPlant};
 use nnadapt_core::reference::Reference;
 
 /// How controller and plant are integrated.
@@ -77,13 +77,55 @@ macro_rules! with_controller {
     };
 }
 
+/// Every plant kind, built, with its events (sorted by time). The loop is
+/// monomorphised per kind ([`with_setup!`](crate::with_setup)).
+#[derive(Debug, Clone)]
+pub enum AnyPlant {
+    TwoLink(TwoLinkPlant, Vec<Event<TwoLinkParam>>),
+    Chain(ChainPlant, Vec<Event<ChainParam>>),
+}
+
+impl AnyPlant {
+    pub fn nq(&self) -> usize {
+        use nnadapt_core::plant::Plant;
+        match self {
+            AnyPlant::TwoLink(p, _) => p.nq(),
+            AnyPlant::Chain(p, _) => p.nq(),
+        }
+    }
+    /// The joints' names (trace columns use 1…nq; these label plots and reports).
+    pub fn joint_names(&self) -> Vec<String> {
+        match self {
+            AnyPlant::TwoLink(..) => vec!["q1".into(), "q2".into()],
+            AnyPlant::Chain(p, _) => p.model.joint_names.clone(),
+        }
+    }
+}
+
+/// `with_setup!(exp, |s| body)`: `body` with `s` bound to the run's
+/// [`Setup`](crate::closed_loop::Setup), concretely typed for the experiment's plant and controller.
+#[macro_export]
+macro_rules! with_setup {
+    ($exp:expr, |$s:ident| $body:expr) => {{
+        let exp: &$crate::Experiment = $exp;
+        match &exp.plant {
+            $crate::experiment::AnyPlant::TwoLink(p, ev) => $crate::with_controller!(&exp.controller, |c| {
+                let $s = exp.setup(p, ev, c);
+                $body
+            }),
+            $crate::experiment::AnyPlant::Chain(p, ev) => $crate::with_controller!(&exp.controller, |c| {
+                let $s = exp.setup(p, ev, c);
+                $body
+            }),
+        }
+    }};
+}
+
 /// Everything a run needs, validated.
 #[derive(Debug, Clone)]
 pub struct Experiment {
     pub name: String,
-    pub plant: TwoLinkPlant,
-    /// Sorted by time.
-    pub events: Vec<Event<TwoLinkParam>>,
+    pub plant: AnyPlant,
     pub controller: AnyController,
     pub reference: Reference,
     pub q0: Vec<f64>,
@@ -132,11 +174,14 @@ impl Experiment {
         Ok(())
     }
 
-    /// The run's fixed parts for controller `c` (this experiment's, concretely typed).
-    pub fn setup<'a, C: nnadapt_core::control::Controller>(&'a self, c: &'a C) -> crate::closed_loop::Setup<'a, TwoLinkPlant, C> {
+    /// The run's fixed parts for plant `p` and controller `c` (this experiment's, concretely typed;
+    /// see [`with_setup!`](crate::with_setup)).
+    pub fn setup<'a, P: nnadapt_core::plant::Plant, C: nnadapt_core::control::Controller>(
+        &'a self, plant: &'a P, events: &'a [Event<P::Param>], c: &'a C,
+    ) -> crate::closed_loop::Setup<'a, P, C> {
         crate::closed_loop::Setup {
-            plant: &self.plant,
-            events: &self.events,
+            plant,
+            events,
             controller: c,
             reference: &self.reference,
             q0: &self.q0,

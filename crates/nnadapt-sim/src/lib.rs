@@ -21,6 +21,7 @@
 pub mod batch;
 mod build;
 pub mod cancel;
+pub mod chain_load;
 pub mod closed_loop;
 pub mod de;
 pub mod error;
@@ -30,6 +31,7 @@ pub mod rk4;
 pub mod scenario;
 pub mod stepper;
 pub mod trace;
+pub mod urdf;
 
 pub use closed_loop::{run, RunResult};
 pub use error::{ConfigError, Error, SimError};

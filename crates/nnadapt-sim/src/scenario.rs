@@ -13,8 +13,8 @@ use std::f64::consts::PI;
 
 use serde::{Deserialize, Serialize};
 
-use nnadapt_core::control::{ComputedTorqueConfig, LewisNnConfig, PdConfig, SlotineLiConfig};
-use nnadapt_core::plant::{Term, TwoLinkArm, TwoLinkParam};
+use nnadapt_core::control::{ComputedTorqueConfig, LewisNnConfig, Nominal, PdConfig, SlotineLiConfig};
+use nnadapt_core::plant::{LinkDescription, Term, TwoLinkArm};
 use nnadapt_core::nn::Axis;
 use nnadapt_core::ConfigError;
 
@@ -45,8 +45,51 @@ pub struct Scenario {
 pub enum PlantConfig {
     /// The paper's two-link arm (SPEC §1.1).
     TwoLink(TwoLinkArm),
+    /// A serial arm from a URDF file, or a bundled model by name (`panda`, `ur5`, `two_link`).
+    Urdf(ChainFile),
+    /// A serial arm from an MJCF file; the Python front end reads it (with `mujoco`) into `chain`.
+    Mjcf(ChainFile),
+    /// A serial arm given link by link (what the loaders produce).
+    Chain(InlineChain),
 }
-nnadapt_core::serialize_tagged!(PlantConfig, model, { TwoLink => "two_link" });
+nnadapt_core::serialize_tagged!(PlantConfig, model, { TwoLink => "two_link", Urdf => "urdf", Mjcf => "mjcf", Chain => "chain" });
+
+fn default_gravity() -> [f64; 3] {
+    [0.0, 0.0, -9.81]
+}
+
+/// `[plant]` with `model = "urdf"` or `"mjcf"`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ChainFile {
+    /// A path (relative to the scenario file when loaded from one), or a bundled model's name.
+    pub file: String,
+    /// The actuated joints by name; every revolute and prismatic joint by default.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joints: Option<Vec<String>>,
+    /// Positions of the moving joints left out of `joints` \[rad or m\]; 0 by default.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub locked_q: BTreeMap<String, f64>,
+    /// Gravity in the base link's frame \[m/s²\].
+    #[serde(default = "default_gravity")]
+    pub gravity: [f64; 3],
+}
+
+/// `[plant]` with `model = "chain"`: `[[plant.links]]` tables.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InlineChain {
+    pub links: Vec<LinkDescription>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joints: Option<Vec<String>>,
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub locked_q: BTreeMap<String, f64>,
+    #[serde(default = "default_gravity")]
+    pub gravity: [f64; 3],
+    /// Where the links came from (`mjcf:<path>`), for messages.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub source: String,
+}
 
 impl Default for PlantConfig {
     fn default() -> Self {
@@ -54,13 +97,37 @@ impl Default for PlantConfig {
     }
 }
 
-/// `[[events]]`: `param` of the plant becomes `value` at the first step boundary at or after `t`.
+/// `[[events]]`: at the first step boundary at or after `t`, `param` of the
+/// plant becomes `value` (two-link arm), or a payload of `mass` at `com` is
+/// put on `link` (any chain; `param = "payload"`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EventConfig {
     pub t: f64,
-    pub param: TwoLinkParam,
-    pub value: f64,
+    pub param: EventParam,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub value: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub link: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mass: Option<f64>,
+    /// The payload's centre of mass in the link's frame \[m\]; the link's origin by default.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub com: Option<[f64; 3]>,
+}
+
+/// What an event changes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EventParam {
+    L1,
+    L2,
+    M1,
+    /// The payload at the end of link 2 of the two-link arm (3c: 1 → 3 kg).
+    M2,
+    Gravity,
+    /// A point mass on a chain's link.
+    Payload,
 }
 
 /// `[initial]`: x(0); zeros by default.
@@ -311,12 +378,16 @@ impl Default for MetricsConfig {
 
 /// A scenario with every default that depends on the number of joints (or
 /// on the plant) filled in: what `nnadapt show` prints and what [`Resolved::build`] checks.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Resolved(Scenario);
+#[derive(Debug, Clone)]
+pub struct Resolved(Scenario, Nominal);
 
 impl Resolved {
     pub fn scenario(&self) -> &Scenario {
         &self.0
+    }
+    /// The rigid arm at t = 0, loaded once.
+    pub fn rigid_model(&self) -> &Nominal {
+        &self.1
     }
 
     /// As TOML text.
@@ -448,24 +519,23 @@ impl Scenario {
         de::from_value(toml::Value::Table(table))
     }
 
-    pub fn nq(&self) -> usize {
-        match self.plant {
-            PlantConfig::TwoLink(_) => 2,
-        }
+    /// The number of joints (reads the plant's file).
+    pub fn nq(&self) -> Result<usize, ConfigError> {
+        Ok(self.rigid_model()?.nq())
     }
 
-    /// The rigid arm at t = 0 (before events), as the scenario gives it.
-    pub fn arm(&self) -> TwoLinkArm {
-        match &self.plant {
-            PlantConfig::TwoLink(a) => *a,
-        }
+    /// The rigid arm at t = 0 (before events): the two-link arm, or the chain
+    /// read from its file and cut to its joints.
+    pub fn rigid_model(&self) -> Result<Nominal, ConfigError> {
+        crate::chain_load::rigid_model(&self.plant).map_err(|e| e.within("plant"))
     }
 
     /// A copy with every default that depends on the number of joints or on the plant filled in.
-    pub fn resolve(&self) -> Resolved {
+    pub fn resolve(&self) -> Result<Resolved, ConfigError> {
         let mut s = self.clone();
-        let nq = s.nq();
-        let arm = s.arm();
+        let model = s.rigid_model()?;
+        let nq = model.nq();
+        let arm = &model;
         let zeros = vec![0.0; nq];
         s.initial.q.get_or_insert_with(|| zeros.clone());
         s.initial.qd.get_or_insert_with(|| zeros.clone());
@@ -490,23 +560,23 @@ impl Scenario {
         }
         match &mut s.controller {
             ControllerConfig::NnAdaptive(c) => c.resolve(nq),
-            ControllerConfig::Pd(c) => c.resolve(nq, &arm),
-            ControllerConfig::ComputedTorque(c) => c.resolve(nq, &arm),
-            ControllerConfig::SlotineLi(c) => c.resolve(nq, &arm),
+            ControllerConfig::Pd(c) => c.resolve(nq, arm),
+            ControllerConfig::ComputedTorque(c) => c.resolve(nq, arm),
+            ControllerConfig::SlotineLi(c) => c.resolve(nq, arm),
             ControllerConfig::LewisNn(c) => c.resolve(nq),
         }
         s.sim.control_period.get_or_insert(s.sim.dt);
-        Resolved(s)
+        Ok(Resolved(s, model))
     }
 
     /// Checks every setting and builds the experiment.
     pub fn build(&self) -> Result<crate::Experiment, ConfigError> {
-        self.resolve().build()
+        self.resolve()?.build()
     }
 
     /// The resolved scenario as TOML text.
-    pub fn to_toml(&self) -> String {
-        self.resolve().to_toml()
+    pub fn to_toml(&self) -> Result<String, ConfigError> {
+        Ok(self.resolve()?.to_toml())
     }
 
     /// The scenario as TOML text, exactly as given (defaults not filled in).
@@ -526,8 +596,16 @@ impl NnAdaptiveConfig {
         self.gains.get_or_insert_with(|| vec![[16.0, 8.0]; nq]);
         self.q_lyap.get_or_insert_with(|| vec![[[100.0, 0.0], [0.0, 100.0]]; nq]);
         let positions: Vec<String> = (1..=nq).map(|i| format!("q{i}")).collect();
-        self.f_inputs.get_or_insert_with(|| (1..=nq).map(|i| positions.iter().cloned().chain([format!("qd{i}")]).collect()).collect());
-        self.g_inputs.get_or_insert_with(|| vec![positions.clone(); nq]);
+        if nq <= 2 {
+            // The paper's coupled grid: f_i(q, q̇_i), g_ii(q) (3^(nq+1) and 3^nq basis functions).
+            self.f_inputs.get_or_insert_with(|| (1..=nq).map(|i| positions.iter().cloned().chain([format!("qd{i}")]).collect()).collect());
+            self.g_inputs.get_or_insert_with(|| vec![positions.clone(); nq]);
+        } else {
+            // Beyond two joints, each network sees its own joint: f_i(q_i, q̇_i), g_ii(q_i),
+            // so the cost grows linearly in nq (the coupled grid grows as 3^nq).
+            self.f_inputs.get_or_insert_with(|| (1..=nq).map(|i| vec![format!("q{i}"), format!("qd{i}")]).collect());
+            self.g_inputs.get_or_insert_with(|| (1..=nq).map(|i| vec![format!("q{i}")]).collect());
+        }
         self.rbf.position.resolve((-PI, PI, 3));
         self.rbf.velocity.resolve((-2.0 * PI, 2.0 * PI, 3));
         let (pos, vel) = (self.rbf.position.base(), self.rbf.velocity.base());

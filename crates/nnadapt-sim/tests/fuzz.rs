@@ -608,8 +608,11 @@ pub mod harness {
             Err(e) => return config_error_ok(&e, "from_toml").and(report(Outcome::ParseError, None)),
         };
         // `show` prints what reads back: the same resolved scenario (NaN equal to NaN, hence Debug).
-        let shown = sc.to_toml();
-        let resolved = sc.resolve();
+        let resolved = match sc.resolve() {
+            Ok(r) => r,
+            Err(e) => return config_error_ok(&e, "resolve").and(report(Outcome::BuildError, None)),
+        };
+        let shown = resolved.to_toml();
         let again = Scenario::from_toml(&shown, &[], "other").map_err(|e| format!("to_toml() does not read back: {e}\n--- to_toml():\n{shown}"))?;
         if &again != resolved.scenario() && format!("{again:?}") != format!("{:?}", resolved.scenario()) {
             return Err(format!("to_toml() reads back to another scenario\n--- to_toml():\n{shown}\n--- read back:\n{again:?}"));

@@ -41,7 +41,7 @@ static GLOBAL: Counting = Counting;
 
 use nnadapt_core::control::{step, Controller, RefSample};
 use nnadapt_sim::closed_loop::ClosedLoop;
-use nnadapt_sim::{with_controller, Experiment, Scenario};
+use nnadapt_sim::{with_controller, with_setup, Experiment, Scenario};
 
 const KINDS: [&str; 5] = ["nn_adaptive", "pd", "computed_torque", "slotine_li", "lewis_nn"];
 
@@ -102,8 +102,7 @@ fn closed_loop_allocates_nothing() {
     for kind in KINDS {
         for sets in [&[][..], &["sim.loop=\"sampled\"", "sim.control_period=0.005"][..]] {
             let exp = experiment(kind, sets);
-            with_controller!(&exp.controller, |c| {
-                let setup = exp.setup(c);
+            with_setup!(&exp, |setup| {
                 let mut lp = ClosedLoop::new(setup);
                 for _ in 0..10 {
                     lp.sample().unwrap();

@@ -57,9 +57,9 @@ fn schema_errors_name_the_key() {
     );
     assert_eq!(
         parse_err("[[events]]\nt = 1.0\nparam = \"m3\"\nvalue = 2.0"),
-        "events[0].param: unknown value \"m3\" (expected one of: l1, l2, m1, m2, gravity); did you mean `m1`?"
+        "events[0].param: unknown value \"m3\" (expected one of: l1, l2, m1, m2, gravity, payload); did you mean `m1`?"
     );
-    assert_eq!(parse_err("[plant]\nmodel = \"three_link\""), "plant.model: unknown value \"three_link\" (expected one of: two_link); did you mean `two_link`?");
+    assert_eq!(parse_err("[plant]\nmodel = \"three_link\""), "plant.model: unknown value \"three_link\" (expected one of: two_link, urdf, mjcf, chain); did you mean `two_link`?");
     assert_eq!(parse_err("[sim\n"), "TOML syntax error at line 1, column 5: unclosed table, expected `]`");
     assert_eq!(parse_err("  \n"), "the scenario is empty (expected TOML tables such as [plant], [controller], [sim])");
     assert_eq!(
@@ -131,7 +131,7 @@ fn partial_rbf_axes_take_defaults() {
     use std::f64::consts::PI;
     let text = "[controller.rbf.velocity]\ncentres = 4\n[controller.rbf.inputs.qd2]\nmax = 8.0\n";
     let sc = Scenario::from_toml(text, &["controller.rbf.position.width=1.5".into()], "t").unwrap();
-    let resolved = sc.resolve();
+    let resolved = sc.resolve().unwrap();
     let r = &nn(resolved.scenario()).rbf;
     assert_eq!((r.velocity.min, r.velocity.max, r.velocity.centres), (Some(-2.0 * PI), Some(2.0 * PI), Some(4)));
     assert_eq!(r.velocity.width, Some(PI), "the default width is the spacing 4π/4");
@@ -151,10 +151,10 @@ fn resolved_toml_round_trips() {
         let sets = if kind == "nn_adaptive" { vec![] } else { vec![format!("controller={{kind = \"{kind}\"}}")] };
         let sc = Scenario::from_toml(&text, &sets, "3c").unwrap();
         assert_eq!(sc.controller.tag(), kind);
-        let shown = sc.to_toml();
+        let shown = sc.to_toml().unwrap();
         assert!(shown.contains(&format!("kind = \"{kind}\"")), "{shown}");
         let again = Scenario::from_toml(&shown, &[], "x").unwrap();
-        assert_eq!(&again, sc.resolve().scenario(), "{kind}");
+        assert_eq!(&again, sc.resolve().unwrap().scenario(), "{kind}");
         // Each kind builds with its defaults and the JSON form (the Python dicts) reads back too.
         sc.build().unwrap();
         assert_eq!(&nnadapt_sim::scenario::from_json_str(&sc.to_json()).unwrap(), &sc, "{kind}");
@@ -168,7 +168,7 @@ fn per_input_rbf_axes() {
     let exp = sc.build().unwrap();
     // f_1 reads (q1, q2, qd1): 3 · 3 · 5 basis functions; f_2 keeps 27.
     assert_eq!(bank_sizes(&exp), (45, 27));
-    assert!(sc.to_toml().contains("[controller.rbf.inputs.qd1]"));
+    assert!(sc.to_toml().unwrap().contains("[controller.rbf.inputs.qd1]"));
     assert_eq!(
         build_err("[controller.rbf.inputs.qd9]\nmin = -1.0\nmax = 1.0\ncentres = 3"),
         "controller.rbf.inputs.qd9: expected a signal q1..q2 or qd1..qd2, got \"qd9\""

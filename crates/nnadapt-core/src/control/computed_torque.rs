@@ -4,9 +4,9 @@
 //! With the exact model on the nominal plant the error obeys
 //! ë + K_d ė + K_p e = 0 per joint (a linear, decoupled closed loop).
 
-use super::{check_gains, inputs_finite, nominal::NominalModel, torque_status, Controller, RefSample};
+use super::nominal::{Nominal, NominalData, NominalModel};
+use super::{check_gains, inputs_finite, torque_status, Controller, RefSample};
 use crate::error::{ConfigError, StepStatus};
-use crate::plant::TwoLinkArm;
 
 /// `[controller]` with `kind = "computed_torque"`.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -19,7 +19,7 @@ pub struct ComputedTorqueConfig {
 }
 
 impl ComputedTorqueConfig {
-    pub fn resolve(&mut self, nq: usize, plant: &TwoLinkArm) {
+    pub fn resolve(&mut self, nq: usize, plant: &Nominal) {
         self.gains.get_or_insert_with(|| super::default_gains(nq));
         self.model.resolve(plant);
     }
@@ -28,24 +28,23 @@ impl ComputedTorqueConfig {
 #[derive(Debug, Clone)]
 pub struct ComputedTorque {
     gains: Vec<[f64; 2]>,
-    model: TwoLinkArm,
+    model: Nominal,
 }
 
-/// M̂ (2 × 2) and ĉ + ĝ (2) of the last `compute`.
-#[derive(Debug, Clone, Default)]
+/// The commanded acceleration of the last `compute` and the nominal model's buffers.
+#[derive(Debug, Clone)]
 pub struct ComputedTorqueData {
-    pub m: [f64; 4],
-    pub bias: [f64; 2],
+    pub a: Vec<f64>,
+    model: NominalData,
 }
 
 impl ComputedTorque {
-    pub fn build(nq: usize, c: &ComputedTorqueConfig, plant: &TwoLinkArm) -> Result<Self, ConfigError> {
-        super::two_link_only(nq)?;
+    pub fn build(nq: usize, c: &ComputedTorqueConfig, plant: &Nominal) -> Result<Self, ConfigError> {
         let mut c = c.clone();
         c.resolve(nq, plant);
         let gains = c.gains.unwrap_or_default();
         check_gains("gains", &gains, nq)?;
-        Ok(Self { gains, model: c.model.arm(plant)? })
+        Ok(Self { gains, model: c.model.build(plant)? })
     }
 }
 
@@ -53,13 +52,13 @@ impl Controller for ComputedTorque {
     type Data = ComputedTorqueData;
 
     fn nq(&self) -> usize {
-        2
+        self.gains.len()
     }
     fn state_len(&self) -> usize {
         0
     }
     fn make_data(&self) -> ComputedTorqueData {
-        ComputedTorqueData::default()
+        ComputedTorqueData { a: vec![0.0; self.gains.len()], model: self.model.make_data() }
     }
     fn initial_state(&self, _state: &mut [f64]) {}
 
@@ -68,13 +67,10 @@ impl Controller for ComputedTorque {
         if !inputs_finite(q, qd, r) {
             return StepStatus::NonFiniteInput;
         }
-        self.model.mass_and_bias(q, qd, &mut d.m, &mut d.bias);
-        let mut a = [0.0; 2];
         for (i, [kp, kd]) in self.gains.iter().enumerate() {
-            a[i] = r.qdd[i] + kd * (r.qd[i] - qd[i]) + kp * (r.q[i] - q[i]);
+            d.a[i] = r.qdd[i] + kd * (r.qd[i] - qd[i]) + kp * (r.q[i] - q[i]);
         }
-        u[0] = d.m[0] * a[0] + d.m[1] * a[1] + d.bias[0];
-        u[1] = d.m[2] * a[0] + d.m[3] * a[1] + d.bias[1];
+        self.model.inverse_dynamics(&mut d.model, q, qd, &d.a, u);
         torque_status(u)
     }
 }

@@ -28,7 +28,7 @@ use crate::error::StepStatus;
 pub use computed_torque::{ComputedTorque, ComputedTorqueConfig};
 pub use lewis_nn::{LewisNn, LewisNnConfig};
 pub use nn_adaptive::{NnAdaptive, NnAdaptiveSettings, ProjectionKind};
-pub use nominal::NominalModel;
+pub use nominal::{Nominal, NominalModel};
 pub use pd::{Pd, PdConfig};
 pub use slotine_li::{ScalarOrList, SlotineLi, SlotineLiConfig};
 
@@ -60,6 +60,8 @@ pub enum Width {
     PerJoint,
     /// A fixed number (1: a scalar).
     N(usize),
+    /// A fixed number per joint (the ten inertial parameters of each body).
+    PerJointTimes(usize),
 }
 
 /// A named controller-specific signal: trace columns `name1..name<len>`
@@ -77,6 +79,7 @@ impl Observable {
         match self.width {
             Width::PerJoint => nq,
             Width::N(n) => n,
+            Width::PerJointTimes(k) => k * nq,
         }
     }
 }
@@ -197,15 +200,6 @@ pub(crate) fn torque_status(u: &[f64]) -> StepStatus {
 /// K_i = [16, 8] per joint: the paper's gains, the default of every PD-type law.
 pub(crate) fn default_gains(nq: usize) -> Vec<[f64; 2]> {
     vec![[16.0, 8.0]; nq]
-}
-
-/// The model-based baselines' nominal model is the two-link arm (a chain plant comes with issue 10).
-pub(crate) fn two_link_only(nq: usize) -> Result<(), crate::ConfigError> {
-    if nq == 2 {
-        Ok(())
-    } else {
-        Err(crate::ConfigError::size("nq", 2, nq))
-    }
 }
 
 /// K = [k_p, k_d] per joint, checked finite and ≥ 0.

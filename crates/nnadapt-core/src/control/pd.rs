@@ -5,9 +5,9 @@
 //! K_p (q_r − q*) = g(q*) (the torque balances gravity); with exact
 //! compensation at q* = q_r.
 
-use super::{check_gains, inputs_finite, nominal::NominalModel, torque_status, Controller, RefSample};
+use super::nominal::{Nominal, NominalData, NominalModel};
+use super::{check_gains, inputs_finite, torque_status, Controller, RefSample};
 use crate::error::{ConfigError, StepStatus};
-use crate::plant::TwoLinkArm;
 
 /// `[controller]` with `kind = "pd"`.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -23,7 +23,7 @@ pub struct PdConfig {
 }
 
 impl PdConfig {
-    pub fn resolve(&mut self, nq: usize, plant: &TwoLinkArm) {
+    pub fn resolve(&mut self, nq: usize, plant: &Nominal) {
         self.gains.get_or_insert_with(|| super::default_gains(nq));
         self.model.resolve(plant);
     }
@@ -33,23 +33,29 @@ impl PdConfig {
 pub struct Pd {
     gains: Vec<[f64; 2]>,
     /// The nominal arm when gravity is compensated.
-    gravity: Option<TwoLinkArm>,
+    gravity: Option<Nominal>,
+}
+
+/// ĝ(q) of the last `compute` and the nominal model's buffers.
+#[derive(Debug, Clone)]
+pub struct PdData {
+    pub g: Vec<f64>,
+    model: Option<NominalData>,
 }
 
 impl Pd {
-    pub fn build(nq: usize, c: &PdConfig, plant: &TwoLinkArm) -> Result<Self, ConfigError> {
-        super::two_link_only(nq)?;
+    pub fn build(nq: usize, c: &PdConfig, plant: &Nominal) -> Result<Self, ConfigError> {
         let mut c = c.clone();
         c.resolve(nq, plant);
         let gains = c.gains.unwrap_or_default();
         check_gains("gains", &gains, nq)?;
-        let gravity = if c.gravity_compensation { Some(c.model.arm(plant)?) } else { None };
+        let gravity = if c.gravity_compensation { Some(c.model.build(plant)?) } else { None };
         Ok(Self { gains, gravity })
     }
 }
 
 impl Controller for Pd {
-    type Data = [f64; 2];
+    type Data = PdData;
 
     fn nq(&self) -> usize {
         self.gains.len()
@@ -57,22 +63,22 @@ impl Controller for Pd {
     fn state_len(&self) -> usize {
         0
     }
-    fn make_data(&self) -> [f64; 2] {
-        [0.0; 2]
+    fn make_data(&self) -> PdData {
+        PdData { g: vec![0.0; self.gains.len()], model: self.gravity.as_ref().map(Nominal::make_data) }
     }
     fn initial_state(&self, _state: &mut [f64]) {}
 
     #[inline(always)]
-    fn compute(&self, g: &mut [f64; 2], _t: f64, q: &[f64], qd: &[f64], r: RefSample<'_>, _state: &[f64], u: &mut [f64], _rate: &mut [f64]) -> StepStatus {
+    fn compute(&self, d: &mut PdData, _t: f64, q: &[f64], qd: &[f64], r: RefSample<'_>, _state: &[f64], u: &mut [f64], _rate: &mut [f64]) -> StepStatus {
         if !inputs_finite(q, qd, r) {
             return StepStatus::NonFiniteInput;
         }
-        match &self.gravity {
-            Some(arm) => arm.gravity_torques(q, g),
-            None => *g = [0.0; 2],
+        match (&self.gravity, &mut d.model) {
+            (Some(model), Some(md)) => model.gravity(md, q, &mut d.g),
+            _ => d.g.fill(0.0),
         }
         for (i, [kp, kd]) in self.gains.iter().enumerate() {
-            u[i] = kp * (r.q[i] - q[i]) + kd * (r.qd[i] - qd[i]) + g[i];
+            u[i] = kp * (r.q[i] - q[i]) + kd * (r.qd[i] - qd[i]) + d.g[i];
         }
         torque_status(u)
     }

@@ -7,12 +7,15 @@
 //!
 //! optionally projected onto a box p_min ≤ p̂ ≤ p_max. For the two-link arm
 //! p = [(m1+m2) l1², m2 l1 l2, m2 l2², (m1+m2) g l1, m2 g l2]
-//! ([`TwoLinkArm::regressor`]); p̂(0) from the nominal model. On the nominal
-//! plant V = ½ sᵀM s + ½ p̃ᵀΓ⁻¹p̃ has V̇ = −sᵀK_D s ≤ 0.
+//! ([`TwoLinkArm::regressor`](crate::plant::TwoLinkArm::regressor)); for a
+//! chain the ten inertial parameters of every body
+//! ([`ChainModel::regressor`](crate::plant::ChainModel::regressor)); p̂(0)
+//! from the nominal model. On the nominal plant V = ½ sᵀM s + ½ p̃ᵀΓ⁻¹p̃ has
+//! V̇ = −sᵀK_D s ≤ 0.
 
-use super::{check_positive_list, inputs_finite, nominal::NominalModel, torque_status, Controller, Observable, RefSample, Summary, Width};
+use super::nominal::{Nominal, NominalData, NominalModel};
+use super::{check_positive_list, inputs_finite, torque_status, Controller, Observable, RefSample, Summary, Width};
 use crate::error::{ConfigError, StepStatus};
-use crate::plant::TwoLinkArm;
 
 /// Number of base parameters of the two-link arm.
 pub const NP: usize = 5;
@@ -104,14 +107,14 @@ pub struct SlotineLiConfig {
 }
 
 impl SlotineLiConfig {
-    pub fn resolve(&mut self, nq: usize, plant: &TwoLinkArm) {
+    pub fn resolve(&mut self, nq: usize, plant: &Nominal) {
         self.lambda.get_or_insert_with(|| vec![5.0; nq]);
         self.kd.get_or_insert_with(|| vec![20.0; nq]);
         self.gamma.get_or_insert(ScalarOrList::Scalar(1.0));
         self.model.resolve(plant);
         if self.p_hat0.is_none() {
-            if let Ok(arm) = self.model.arm(plant) {
-                self.p_hat0 = Some(arm.base_params().to_vec());
+            if let Ok(model) = self.model.build(plant) {
+                self.p_hat0 = Some(model.params());
             }
         }
     }
@@ -119,51 +122,60 @@ impl SlotineLiConfig {
 
 #[derive(Debug, Clone)]
 pub struct SlotineLi {
-    lambda: [f64; 2],
-    kd: [f64; 2],
-    gamma: [f64; NP],
-    p_hat0: [f64; NP],
+    lambda: Vec<f64>,
+    kd: Vec<f64>,
+    gamma: Vec<f64>,
+    p_hat0: Vec<f64>,
     /// (p_min, p_max) when projected.
-    bounds: Option<([f64; NP], [f64; NP])>,
+    bounds: Option<(Vec<f64>, Vec<f64>)>,
+    /// The structure of the regressor (its parameters are the adaptive state's).
+    model: Nominal,
 }
 
 /// Buffers of the last `compute`.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct SlotineLiData {
-    /// (2 × 5) Y(q, q̇, v, a).
-    pub y: [f64; 10],
-    /// (2) s = ė + Λe.
-    pub s: [f64; 2],
+    /// (nq × np) Y(q, q̇, v, a).
+    pub y: Vec<f64>,
+    /// (nq) s = ė + Λe, v, a.
+    pub s: Vec<f64>,
+    v: Vec<f64>,
+    a: Vec<f64>,
+    model: NominalData,
 }
 
-fn array<const N: usize>(path: &str, v: &[f64]) -> Result<[f64; N], ConfigError> {
-    v.try_into().map_err(|_| ConfigError::size(path, N, v.len()))
+fn array(path: &str, v: &[f64], n: usize) -> Result<Vec<f64>, ConfigError> {
+    if v.len() == n {
+        Ok(v.to_vec())
+    } else {
+        Err(ConfigError::size(path, n, v.len()))
+    }
 }
 
 impl SlotineLi {
-    pub fn build(nq: usize, c: &SlotineLiConfig, plant: &TwoLinkArm) -> Result<Self, ConfigError> {
-        super::two_link_only(nq)?;
+    pub fn build(nq: usize, c: &SlotineLiConfig, plant: &Nominal) -> Result<Self, ConfigError> {
         let mut c = c.clone();
-        c.model.arm(plant)?;
+        let model = c.model.build(plant)?;
+        let np = model.nparams();
         c.resolve(nq, plant);
         let lambda = c.lambda.unwrap_or_default();
         let kd = c.kd.unwrap_or_default();
         check_positive_list("lambda", &lambda, nq)?;
         check_positive_list("kd", &kd, nq)?;
-        let gamma = c.gamma.as_ref().map_or_else(Vec::new, |g| g.expand(NP)); // resolved above
-        let gamma: [f64; NP] = array("gamma", &gamma)?;
+        let gamma = c.gamma.as_ref().map_or_else(Vec::new, |g| g.expand(np)); // resolved above
+        let gamma = array("gamma", &gamma, np)?;
         if let Some((k, g)) = gamma.iter().enumerate().find(|(_, g)| !(g.is_finite() && **g >= 0.0)) {
             return Err(ConfigError::new(format!("gamma[{k}]"), format!("expected a finite value >= 0, got {}", crate::error::num(*g))));
         }
-        let p_hat0: [f64; NP] = array("p_hat0", &c.p_hat0.unwrap_or_default())?;
+        let p_hat0 = array("p_hat0", &c.p_hat0.unwrap_or_default(), np)?;
         if let Some(x) = p_hat0.iter().find(|x| !x.is_finite()) {
             return Err(ConfigError::new("p_hat0", format!("expected finite values, got {}", crate::error::num(*x))));
         }
         let bounds = match (&c.p_min, &c.p_max) {
             (None, None) => None,
             (Some(lo), Some(hi)) => {
-                let (lo, hi): ([f64; NP], [f64; NP]) = (array("p_min", lo)?, array("p_max", hi)?);
-                for k in 0..NP {
+                let (lo, hi) = (array("p_min", lo, np)?, array("p_max", hi, np)?);
+                for k in 0..np {
                     if !(lo[k].is_finite() && hi[k].is_finite() && lo[k] <= p_hat0[k] && p_hat0[k] <= hi[k]) {
                         return Err(ConfigError::new(
                             format!("p_min[{k}]"),
@@ -176,28 +188,30 @@ impl SlotineLi {
             (Some(_), None) => return Err(ConfigError::new("p_max", "required with p_min (the box needs both)")),
             (None, Some(_)) => return Err(ConfigError::new("p_min", "required with p_max (the box needs both)")),
         };
-        Ok(Self { lambda: array("lambda", &lambda)?, kd: array("kd", &kd)?, gamma, p_hat0, bounds })
+        Ok(Self { lambda, kd, gamma, p_hat0, bounds, model })
     }
 
     /// Λ, K_D and Γ, for tests of the Lyapunov function.
-    pub fn gains(&self) -> ([f64; 2], [f64; 2], [f64; NP]) {
-        (self.lambda, self.kd, self.gamma)
+    pub fn gains(&self) -> (&[f64], &[f64], &[f64]) {
+        (&self.lambda, &self.kd, &self.gamma)
     }
 }
 
 static OBSERVABLES: [Observable; 1] = [Observable { name: "p_hat", width: Width::N(NP), summary: Summary::Final }];
+static OBSERVABLES_CHAIN: [Observable; 1] = [Observable { name: "p_hat", width: Width::PerJointTimes(10), summary: Summary::Final }];
 
 impl Controller for SlotineLi {
     type Data = SlotineLiData;
 
     fn nq(&self) -> usize {
-        2
+        self.lambda.len()
     }
     fn state_len(&self) -> usize {
-        NP
+        self.p_hat0.len()
     }
     fn make_data(&self) -> SlotineLiData {
-        SlotineLiData::default()
+        let (nq, np) = (self.lambda.len(), self.p_hat0.len());
+        SlotineLiData { y: vec![0.0; nq * np], s: vec![0.0; nq], v: vec![0.0; nq], a: vec![0.0; nq], model: self.model.make_data() }
     }
     fn initial_state(&self, state: &mut [f64]) {
         state.copy_from_slice(&self.p_hat0);
@@ -208,24 +222,29 @@ impl Controller for SlotineLi {
         if !inputs_finite(q, qd, r) {
             return StepStatus::NonFiniteInput;
         }
-        let (mut v, mut a) = ([0.0; 2], [0.0; 2]);
-        for i in 0..2 {
+        let (nq, np) = (self.lambda.len(), self.p_hat0.len());
+        for i in 0..nq {
             let (e, ed) = (r.q[i] - q[i], r.qd[i] - qd[i]);
             d.s[i] = ed + self.lambda[i] * e;
-            v[i] = r.qd[i] + self.lambda[i] * e;
-            a[i] = r.qdd[i] + self.lambda[i] * ed;
+            d.v[i] = r.qd[i] + self.lambda[i] * e;
+            d.a[i] = r.qdd[i] + self.lambda[i] * ed;
         }
-        TwoLinkArm::regressor(q, qd, &v, &a, &mut d.y);
-        for i in 0..2 {
-            let row = &d.y[NP * i..NP * (i + 1)];
+        self.model.regressor(&mut d.model, q, qd, &d.v, &d.a, &mut d.y);
+        for i in 0..nq {
+            let row = &d.y[np * i..np * (i + 1)];
             u[i] = row.iter().zip(p).map(|(y, p)| y * p).sum::<f64>() + self.kd[i] * d.s[i];
         }
-        for k in 0..NP {
-            rate[k] = self.gamma[k] * (d.y[k] * d.s[0] + d.y[NP + k] * d.s[1]);
+        for k in 0..np {
+            // (Yᵀ s)_k, summed in joint order.
+            let mut ys = d.y[k] * d.s[0];
+            for i in 1..nq {
+                ys += d.y[np * i + k] * d.s[i];
+            }
+            rate[k] = self.gamma[k] * ys;
         }
         if let Some((lo, hi)) = &self.bounds {
             // Projection onto the box: no motion outward through a face.
-            for k in 0..NP {
+            for k in 0..np {
                 if (p[k] >= hi[k] && rate[k] > 0.0) || (p[k] <= lo[k] && rate[k] < 0.0) {
                     rate[k] = 0.0;
                 }
@@ -236,20 +255,23 @@ impl Controller for SlotineLi {
 
     fn put_back(&self, p: &mut [f64]) {
         if let Some((lo, hi)) = &self.bounds {
-            for k in 0..NP {
+            for k in 0..p.len() {
                 p[k] = p[k].clamp(lo[k], hi[k]);
             }
         }
     }
 
     fn observables(&self) -> &'static [Observable] {
-        &OBSERVABLES
+        match self.model {
+            Nominal::TwoLink(_) => &OBSERVABLES,
+            Nominal::Chain(_) => &OBSERVABLES_CHAIN,
+        }
     }
 
     fn observe(&self, _d: &SlotineLiData, p: &[f64], out: &mut [f64]) -> bool {
         out.copy_from_slice(p);
         match &self.bounds {
-            Some((lo, hi)) => (0..NP).all(|k| lo[k] <= p[k] && p[k] <= hi[k]),
+            Some((lo, hi)) => (0..p.len()).all(|k| lo[k] <= p[k] && p[k] <= hi[k]),
             None => true,
         }
     }

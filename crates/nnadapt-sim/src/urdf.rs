@@ -1,0 +1,77 @@
+//! URDF → [`ChainDescription`], with urdf-rs. Errors name the file and the
+//! element (`link 'panda_link3'`, `joint 'panda_joint2'`).
+
+use nnadapt_core::plant::chain::spatial::rpy;
+use nnadapt_core::plant::{ChainDescription, JointKind, LinkDescription};
+use nnadapt_core::ConfigError;
+
+/// The links of a URDF document, each with the joint that attaches it to its parent.
+pub fn parse(text: &str, file: &str) -> Result<ChainDescription, ConfigError> {
+    let bad = |m: String| ConfigError::new("file", format!("{file}: {m}"));
+    let robot = urdf_rs::read_from_string(text).map_err(|e| bad(format!("not a valid URDF document: {e}")))?;
+    let mut links: Vec<LinkDescription> = robot
+        .links
+        .iter()
+        .map(|l| {
+            let inertial = &l.inertial;
+            let i = &inertial.inertia;
+            // The inertia is given in the inertial frame (rpy): I_link = R I Rᵀ.
+            let r = rpy(inertial.origin.rpy.0);
+            let ic = r * nnadapt_core::plant::chain::spatial::M3::new(i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz) * r.transpose();
+            LinkDescription {
+                name: l.name.clone(),
+                parent: String::new(),
+                joint: String::new(),
+                kind: JointKind::Fixed,
+                axis: [0.0, 0.0, 1.0],
+                xyz: [0.0; 3],
+                rpy: [0.0; 3],
+                mass: inertial.mass.value,
+                com: inertial.origin.xyz.0,
+                inertia: [ic[(0, 0)], ic[(0, 1)], ic[(0, 2)], ic[(1, 1)], ic[(1, 2)], ic[(2, 2)]],
+            }
+        })
+        .collect();
+    for j in &robot.joints {
+        let kind = match j.joint_type {
+            urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => JointKind::Revolute,
+            urdf_rs::JointType::Prismatic => JointKind::Prismatic,
+            urdf_rs::JointType::Fixed => JointKind::Fixed,
+            ref other => {
+                return Err(bad(format!(
+                    "joint '{}' is of type {other:?}; a serial arm has revolute, continuous, prismatic and fixed joints",
+                    j.name
+                )))
+            }
+        };
+        let child = links.iter_mut().find(|l| l.name == j.child.link).ok_or_else(|| bad(format!("joint '{}': its child link '{}' is not defined", j.name, j.child.link)))?;
+        if !child.parent.is_empty() {
+            return Err(bad(format!("link '{}' is the child of two joints ('{}' and '{}'): a kinematic loop", child.name, child.joint, j.name)));
+        }
+        child.parent = j.parent.link.clone();
+        child.joint = j.name.clone();
+        child.kind = kind;
+        child.axis = j.axis.xyz.0;
+        child.xyz = j.origin.xyz.0;
+        child.rpy = j.origin.rpy.0;
+    }
+    Ok(ChainDescription { links })
+}
+
+/// A [`ChainModel`](nnadapt_core::plant::ChainModel) error in the URDF's words.
+pub fn in_file_terms(e: ConfigError, desc: &ChainDescription, file: &str) -> ConfigError {
+    // Paths are `links[k] (name).field` for a link's own numbers and joint.
+    let msg = match e.path.strip_prefix("links[").and_then(|r| r.split_once(']')) {
+        Some((k, rest)) => {
+            let field = rest.rsplit('.').next().unwrap_or("");
+            let link = k.parse::<usize>().ok().and_then(|k| desc.links.get(k));
+            match link {
+                Some(l) if ["parent", "axis", "xyz", "rpy"].contains(&field) => format!("joint '{}' (of link '{}'), {field}: {}", l.joint, l.name, e.message),
+                Some(l) => format!("link '{}', {}: {}", l.name, if field == "com" { "inertial origin" } else { field }, e.message),
+                None => e.to_string(),
+            }
+        }
+        None => e.to_string(),
+    };
+    ConfigError::new("file", format!("{file}: {msg}"))
+}
