@@ -32,7 +32,7 @@ sys.path.insert(0, str(ROOT / "benches"))
 import baselines  # noqa: E402
 
 import nnadapt  # noqa: E402
-from nnadapt.montecarlo import perturbed_scenarios  # noqa: E402
+from nnadapt.study_spec import load_study  # noqa: E402
 
 RK4_TOL = 1e-9  # same algorithm, same step: only rounding differs
 IVP_TOL = 1e-4  # adaptive RK45 at rtol 1e-8 against RK4 at 1 ms
@@ -144,9 +144,9 @@ def main() -> int:
 
     # Monte Carlo of 3c.
     n_mc = 50 if args.quick else args.mc_runs
-    base = nnadapt.load_scenario("3c")
     t = time.perf_counter()
-    scs = perturbed_scenarios(base, runs=n_mc, seed=0)
+    spec = load_study(Path(__file__).resolve().parents[1] / "studies" / "montecarlo_3c.toml", runs=n_mc)
+    scs = [spec.scenario(r)[0] for r in range(n_mc)]
     results = nnadapt.simulate_many(scs, raise_on_failure=False)
     t_mc = time.perf_counter() - t
     failed = sum(isinstance(r, Exception) for r in results)

@@ -5,7 +5,8 @@
     nnadapt reproduce --out DIR [--set ...] [--only 3b,3c] [--force]
     nnadapt show FILE [--set ...]
     nnadapt check FILE... [--set ...]
-    nnadapt montecarlo [FILE] --runs N --seed S [--threads T] --out DIR
+    nnadapt study FILE --out DIR [--runs N] [--scheduler ADDRESS] [--workers N] [--force]
+    nnadapt tune FILE --out DIR [--trials N] [--scheduler ADDRESS] [--workers N] [--force]
 
 Exit codes: 0 success, 1 a run failed, 2 bad input (the message names the
 file, the key path and what was expected).
@@ -76,14 +77,23 @@ def _parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("check", help="validate scenario files without running them")
     common(sp, "+")
 
-    sp = sub.add_parser("montecarlo", help="Monte Carlo over payload, friction and initial state (parallel)")
-    sp.add_argument("file", nargs="?", default="3c", metavar="FILE", help="base scenario (default: the paper's 3c)")
-    sp.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY.PATH=VALUE")
-    sp.add_argument("--runs", type=int, default=1000, help="number of perturbed runs (default 1000)")
-    sp.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    sp.add_argument("--threads", type=int, default=None, help="worker threads (default: all cores)")
-    sp.add_argument("--out", required=True, type=Path, metavar="DIR")
-    sp.add_argument("--force", action="store_true")
+    def dask(sp):
+        sp.add_argument("--out", required=True, type=Path, metavar="DIR",
+                        help="output folder; the same command on the same folder continues where it stopped")
+        sp.add_argument("--force", action="store_true", help="replace the results of a different study in DIR")
+        sp.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://10.0.0.5:8786 "
+                        "(default: a local cluster on this machine)")
+        sp.add_argument("--workers", type=int, default=None, help="local cluster size (default: one per core)")
+
+    sp = sub.add_parser("study", help="a sweep or Monte Carlo on Dask (docs/studies.md); resumes after a crash")
+    sp.add_argument("file", metavar="FILE", help="a study TOML file, e.g. studies/montecarlo_3c.toml")
+    sp.add_argument("--runs", type=int, default=None, help="number of runs (default: the file's study.runs)")
+    dask(sp)
+
+    sp = sub.add_parser("tune", help="tune a controller with Optuna on Dask (docs/studies.md); resumes after a crash")
+    sp.add_argument("file", metavar="FILE", help="a tune TOML file, e.g. studies/tune_paper.toml")
+    sp.add_argument("--trials", type=int, default=None, help="number of finished trials to reach (default: the file's tune.trials)")
+    dask(sp)
     return p
 
 
@@ -254,21 +264,40 @@ def cmd_check(a) -> int:
     return EXIT_OK
 
 
-def cmd_montecarlo(a) -> int:
-    from .montecarlo import run_montecarlo
-    from .scenario import load_scenario
+def _check_dask(a) -> None:
+    if a.workers is not None and a.workers < 1:
+        raise BadInput(f"--workers: expected an integer >= 1, got {a.workers}")
+    if a.scheduler and a.workers is not None:
+        raise BadInput("--workers: sizes a local cluster; an existing --scheduler has its own workers")
+    if a.scheduler and "://" not in a.scheduler:
+        raise BadInput(f"--scheduler: expected an address such as tcp://host:8786, got {a.scheduler!r}")
 
-    if a.runs < 1:
-        raise BadInput(f"--runs: expected an integer >= 1, got {a.runs}")
-    _check_threads(a.threads)
-    base = load_scenario(a.file, overrides=a.sets)
-    base.check()
-    _check_out(a.out, a.force)
-    return run_montecarlo(base, runs=a.runs, seed=a.seed, threads=a.threads, out=a.out)
+
+def cmd_study(a) -> int:
+    from . import study
+    from .study_spec import load_study
+
+    _check_dask(a)
+    spec = load_study(a.file, runs=a.runs)
+    try:
+        return study.run_study(spec, a.out, scheduler=a.scheduler, workers=a.workers, force=a.force, say=_say)
+    except study.StudyRefused as e:
+        raise BadInput(str(e)) from None
+
+
+def cmd_tune(a) -> int:
+    from . import study, tune
+
+    _check_dask(a)
+    spec = tune.load_tune(a.file, trials=a.trials)
+    try:
+        return tune.run_tune(spec, a.out, scheduler=a.scheduler, workers=a.workers, force=a.force, say=_say)
+    except study.StudyRefused as e:
+        raise BadInput(str(e)) from None
 
 
 COMMANDS = {"run": cmd_run, "compare": cmd_compare, "reproduce": cmd_reproduce, "show": cmd_show, "check": cmd_check,
-            "montecarlo": cmd_montecarlo}
+            "study": cmd_study, "tune": cmd_tune}
 
 
 class Terminated(BaseException):
@@ -283,6 +312,9 @@ def _interrupted(what: str, code: int) -> int:
     from .results import COMPLETED
 
     done = f"{len(COMPLETED)} run folder(s) were complete, the last {COMPLETED[-1]}" if COMPLETED else "no run folder was complete"
+    saved = sys.modules.get("nnadapt.study") and sys.modules["nnadapt.study"].STATE
+    if saved:  # a study or a tune: what is saved, and how to go on
+        done = f"{saved['what']()}; rerun the same command to continue"
     print(f"nnadapt: interrupted by {what}: {done}; no file is half-written", file=sys.stderr)
     return code
 

@@ -1,0 +1,125 @@
+"""The Dask side of studies and tuning: a cluster (a ``LocalCluster`` on this
+machine, or an existing scheduler), tasks kept few in flight so the driver's
+memory stays flat, and the tasks themselves (run on the workers)."""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import time
+from typing import Any, Callable, Iterable, Iterator, Sequence
+
+import numpy as np
+
+from .exceptions import ConfigError, SimulationDiverged
+
+
+@contextlib.contextmanager
+def cluster(scheduler: str | None, workers: int | None) -> Iterator[Any]:
+    """A ``distributed.Client``: on ``scheduler`` (``tcp://host:port``) if given, else on a
+    ``LocalCluster`` of ``workers`` single-threaded processes (default: one per core) on
+    127.0.0.1, dashboard off."""
+    import distributed
+
+    if scheduler:
+        with distributed.Client(scheduler, timeout="20s") as client:
+            yield client
+        return
+    n = workers or os.cpu_count() or 1
+    with distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None, silence_logs=logging.ERROR) as lc, \
+            distributed.Client(lc) as client:
+        yield client
+
+
+def nworkers(client) -> int:
+    return max(1, sum(w.get("nthreads", 1) for w in client.scheduler_info(n_workers=-1)["workers"].values()))
+
+
+def bounded_map(client, fn: Callable, payload: Any, jobs: Iterable[Any], *, in_flight: int) -> Iterator[tuple[Any, Any]]:
+    """Submits ``fn(payload, job)`` for each job with at most ``in_flight`` pending and yields
+    ``(job, result)`` as each completes; Dask reruns a task whose worker died, and a task that still
+    fails yields ``(job, the exception)``. The payload travels with each task (a few kB), not scattered:
+    scattered data dies with its worker."""
+    import distributed
+
+    jobs = iter(jobs)
+    data = payload
+    pending = distributed.as_completed()
+    keys: dict[str, Any] = {}
+
+    def submit() -> bool:
+        job = next(jobs, None)
+        if job is None:
+            return False
+        f = client.submit(fn, data, job, pure=False, retries=3)
+        keys[f.key] = job
+        pending.add(f)
+        return True
+
+    for _ in range(in_flight):
+        if not submit():
+            break
+    try:
+        for f in pending:
+            job = keys.pop(f.key)
+            try:
+                result = f.result()
+            except Exception as e:  # noqa: BLE001 -- the study goes on; the caller reports the lost task
+                result = e
+            yield job, result
+            del f
+            submit()
+    finally:
+        for f in list(pending.futures):
+            f.cancel()
+
+
+# --- tasks (run on workers) -------------------------------------------------
+
+
+def run_batch(scenarios: Sequence, *, trace: bool = False) -> tuple[list[tuple[str, str, object]], float]:
+    """Runs scenarios through the core's batch runner on one thread. Returns, per scenario,
+    ``(status, message, Result or None)`` (status ``ok``, ``diverged`` or ``invalid``) and the wall time."""
+    from .api import simulate_many
+
+    t0 = time.perf_counter()
+    out: list[tuple[str, str, object]] = [("", "", None)] * len(scenarios)
+    valid = []
+    for i, sc in enumerate(scenarios):
+        if isinstance(sc, Exception):
+            out[i] = ("invalid", str(sc), None)
+            continue
+        try:
+            sc.check()  # one invalid scenario would refuse the whole batch
+            valid.append(i)
+        except ConfigError as e:
+            out[i] = ("invalid", str(e), None)
+    results = simulate_many([scenarios[i] for i in valid], trace=trace, threads=1, raise_on_failure=False)
+    for i, r in zip(valid, results):
+        out[i] = ("diverged", str(r), None) if isinstance(r, SimulationDiverged) else ("ok", "", r)
+    return out, time.perf_counter() - t0
+
+
+def metric_columns(metrics: dict[str, object]) -> list[tuple[str, str, int | None]]:
+    """``(column, metric, element)`` for every metric: per-joint ones as ``name_1``, ``name_2`` …"""
+    cols = []
+    for k, v in metrics.items():
+        if isinstance(v, np.ndarray):
+            cols += [(f"{k}_{j + 1}", k, j) for j in range(v.size)]
+        else:
+            cols.append((k, k, None))
+    return cols
+
+
+def metric_value(metrics: dict[str, object] | None, name: str, element: int | None) -> float | bool | None:
+    if metrics is None or name not in metrics:
+        return None
+    v = metrics[name]
+    if element is not None:
+        v = np.asarray(v).ravel()
+        return float(v[element]) if element < v.size else None
+    if v is None or isinstance(v, bool):
+        return v
+    return float(v) if isinstance(v, (int, float)) else None

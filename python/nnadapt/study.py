@@ -1,0 +1,318 @@
+"""``nnadapt study``: sweeps and Monte Carlo on Dask that resume after a crash (docs/studies.md).
+
+The dataset is ``DIR/runs/part-<first>-<last>.parquet``, one row per run, each
+part written whole by the driver (temporary name, then rename) once its
+chunk has come back. ``DIR/study.json`` holds the study's identity: rerunning
+the same study on the same ``DIR`` reads the parts there and runs only the
+run_ids that no part holds, so every run_id ends in the dataset exactly once,
+after a killed worker (Dask reruns its task; only the driver writes) or a
+``kill -9`` of the driver (a part is either all there or not there).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Iterator
+
+from . import __version__
+from .dask_runner import bounded_map, cluster, metric_columns, metric_value, nworkers, run_batch
+from .exceptions import OutputError
+from .results import atomic_path, check_writable, ensure_space, write_text
+from .study_spec import StudySpec
+
+PART = re.compile(r"^part-(\d{8})-(\d{8})\.parquet$")
+#: What nnadapt writes in a study folder: what ``--force`` removes (and nothing else).
+STUDY_FILES = ("study.json", "summary.json", "study.html", "study.md")
+
+
+class StudyRefused(OutputError):
+    """A study folder that holds another study (exit 2 unless ``--force``)."""
+
+
+# --- the rows --------------------------------------------------------------
+
+
+def schema(spec: StudySpec):
+    """The dataset's columns, fixed before anything runs (every part has exactly these): run_id, base,
+    the varied values, every metric (from a 5-step probe run of each base), status, message, wall_s."""
+    import pyarrow as pa
+
+    from .api import simulate
+
+    metrics: dict[str, tuple[str, int | None]] = {}
+    for b in spec.bases:
+        dt = b.to_dict()["sim"]["dt"]
+        probe = simulate(b.set(sim__horizon=5 * dt, sim__control_period=dt), trace=False)
+        for col, name, j in metric_columns(probe.metrics):
+            metrics.setdefault(col, (name, j))
+    fields = [pa.field("run_id", pa.int64()), pa.field("base", pa.string())]
+    fields += [pa.field(c, pa.float64()) for c in spec.varied_columns]
+    fields += [pa.field(c, pa.bool_() if name == "bounds_held" else pa.float64()) for c, (name, _) in metrics.items()]
+    fields += [pa.field("status", pa.string()), pa.field("message", pa.string()), pa.field("wall_s", pa.float64())]
+    return pa.schema(fields), metrics
+
+
+def run_chunk(payload: tuple[StudySpec, dict], run_ids: tuple[int, int]) -> dict[str, list]:
+    """One task: runs ``first … last`` of the study (on one thread) and returns their rows by column."""
+    spec, metrics = payload
+    ids = list(range(run_ids[0], run_ids[1] + 1))
+    scenarios, values, bases = [], [], []
+    for r in ids:
+        b, vals, overrides = spec.run(r)
+        bases.append(spec.bases[b].name)
+        values.append(vals)
+        try:
+            scenarios.append(spec.bases[b].with_overrides(overrides).with_name(f"{spec.bases[b].name}-{r}"))
+        except Exception as e:  # noqa: BLE001 -- a drawn value the schema refuses is this run's row, not the study's end
+            scenarios.append(e)
+    outs, wall = run_batch(scenarios)
+    cols: dict[str, list] = {"run_id": ids, "base": bases}
+    for c in spec.varied_columns:
+        cols[c] = [v.get(c) for v in values]
+    for c, (name, j) in metrics.items():
+        cols[c] = [metric_value(res.metrics if res is not None else None, name, j) for _, _, res in outs]
+    cols["status"] = [s for s, _, _ in outs]
+    cols["message"] = [m for _, m, _ in outs]
+    cols["wall_s"] = [wall / len(ids)] * len(ids)  # the chunk's batch time, shared equally
+    return cols
+
+
+# --- the folder ------------------------------------------------------------
+
+
+def done_ranges(runs_dir: Path) -> list[tuple[int, int]]:
+    """The run_id ranges of the complete parts in ``runs_dir``."""
+    if not runs_dir.is_dir():
+        return []
+    out = []
+    for f in runs_dir.iterdir():
+        m = PART.match(f.name)
+        if m:
+            out.append((int(m.group(1)), int(m.group(2))))
+    return sorted(out)
+
+
+def todo_chunks(runs: int, chunk: int, done: list[tuple[int, int]]) -> list[tuple[int, int]]:
+    """The run_ids no part holds, as chunks that never cross a multiple of ``chunk``."""
+    have = bytearray(runs)
+    for a, b in done:
+        have[a:min(b, runs - 1) + 1] = b"\x01" * (min(b, runs - 1) + 1 - a)
+    out = []
+    r = 0
+    while r < runs:
+        if have[r]:
+            r += 1
+            continue
+        end = min(runs, (r // chunk + 1) * chunk)
+        s = r
+        while r < end and not have[r]:
+            r += 1
+        out.append((s, r - 1))
+    return out
+
+
+def prepare(out: Path, spec: StudySpec, *, force: bool) -> list[tuple[int, int]]:
+    """Makes ``out`` ready: refuses a folder of another study (unless ``force``, which removes
+    nnadapt's files there), removes stray temporary files, writes ``study.json``. Returns the done ranges."""
+    check_writable(out)
+    runs_dir = out / "runs"
+    meta = out / "study.json"
+    try:
+        existing = json.loads(meta.read_text(encoding="utf-8")) if meta.is_file() else None
+        foreign = out.is_dir() and any(out.iterdir()) and existing is None
+    except (OSError, ValueError) as e:
+        raise OutputError(f"cannot read {meta}: {e}") from None
+    if existing is not None and existing.get("digest") != spec.digest() and not force:
+        raise StudyRefused(f"--out {out}: holds a different study ({existing.get('study_file')}, {existing.get('runs')} runs); "
+                           "use another folder, or --force to replace its results")
+    if foreign and not force:
+        raise StudyRefused(f"--out {out}: folder is not empty and holds no study (use --force to write into it)")
+    try:
+        if force and (existing is None or existing.get("digest") != spec.digest()):
+            for a, b in done_ranges(runs_dir):
+                (runs_dir / f"part-{a:08d}-{b:08d}.parquet").unlink()
+            for name in STUDY_FILES:
+                (out / name).unlink(missing_ok=True)
+        if runs_dir.is_dir():
+            for f in runs_dir.iterdir():  # a killed driver's temporary part files
+                if f.name.startswith(".part-") and f.name.endswith(".part"):
+                    f.unlink()
+    except OSError as e:
+        raise OutputError(f"cannot write {out}: {e.strerror or e}") from None
+    done = done_ranges(runs_dir)
+    write_text(meta, json.dumps({"study_file": spec.source, "digest": spec.digest(), "runs": spec.runs,
+                                 "chunk": spec.chunk, "nnadapt": __version__, "identity": spec.identity()},
+                                indent=1) + "\n")
+    (runs_dir).mkdir(parents=True, exist_ok=True)
+    return done
+
+
+def write_part(runs_dir: Path, cols: dict[str, list], schema) -> Path:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    first, last = cols["run_id"][0], cols["run_id"][-1]
+    path = runs_dir / f"part-{first:08d}-{last:08d}.parquet"
+    table = pa.table({f.name: pa.array(cols[f.name], type=f.type) for f in schema}, schema=schema)
+    with atomic_path(path) as tmp:
+        pq.write_table(table, tmp)
+    return path
+
+
+def load_runs(out: Path, runs: int | None = None):
+    """The study's dataset as one pyarrow Table sorted by run_id (the first ``runs`` run_ids if given)."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
+    runs_dir = Path(out) / "runs"
+    parts = [runs_dir / f"part-{a:08d}-{b:08d}.parquet" for a, b in done_ranges(runs_dir)]
+    if not parts:
+        raise OutputError(f"{runs_dir}: no results")
+    table = pa.concat_tables([pq.read_table(p) for p in parts], promote_options="default")
+    if runs is not None:
+        table = table.filter(pc.less(table["run_id"], runs))
+    return table.sort_by("run_id")
+
+
+# --- progress --------------------------------------------------------------
+
+
+@dataclass
+class Tally:
+    total: int
+    done: int = 0
+    failed: int = 0
+    started: float = 0.0
+    at_start: int = 0
+
+    def eta(self) -> float | None:
+        ran = self.done - self.at_start
+        if ran <= 0:
+            return None
+        return (time.perf_counter() - self.started) / ran * (self.total - self.done)
+
+
+@dataclass
+class Progress:
+    """A rich bar (runs done, failures, ETA) on a terminal; a plain line every ``every`` seconds otherwise."""
+
+    tally: Tally
+    label: str
+    unit: str = "runs"
+    stream: object = None
+    every: float = 10.0
+
+    def __enter__(self) -> "Progress":
+        self.stream = self.stream or sys.stderr
+        self._last = 0.0
+        self._bar = None
+        if self.stream.isatty():
+            from rich.console import Console
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress as Bar, TextColumn, TimeRemainingColumn
+
+            self._bar = Bar(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                            TextColumn("[red]{task.fields[failed]} failed"), TimeRemainingColumn(),
+                            console=Console(file=self.stream), transient=False)
+            self._bar.__enter__()
+            self._task = self._bar.add_task(self.label, total=self.tally.total, completed=self.tally.done,
+                                            failed=self.tally.failed)
+        else:
+            self.line(force=True)
+        return self
+
+    def update(self) -> None:
+        if self._bar is not None:
+            self._bar.update(self._task, completed=self.tally.done, failed=self.tally.failed)
+        else:
+            self.line()
+
+    def line(self, force: bool = False) -> None:
+        now = time.perf_counter()
+        if not force and now - self._last < self.every:
+            return
+        self._last = now
+        t = self.tally
+        eta = t.eta()
+        eta_s = f", ETA {eta:.0f} s" if eta is not None and t.done < t.total else ""
+        print(f"{self.label}: {t.done}/{t.total} {self.unit} done, {t.failed} failed{eta_s}", file=self.stream, flush=True)
+
+    def __exit__(self, *exc) -> None:
+        if self._bar is not None:
+            self._bar.__exit__(*exc)
+        elif exc[0] is None:
+            self.line(force=True)
+
+
+# --- the study -------------------------------------------------------------
+
+
+#: Set while a study runs: what an interrupted command says was saved.
+STATE: dict[str, object] = {}
+
+
+def run_study(spec: StudySpec, out: Path, *, scheduler: str | None = None, workers: int | None = None,
+              force: bool = False, progress: Callable[[Tally], Progress] | None = None,
+              say: Callable[[str], None] = print) -> int:
+    """Runs (or continues) the study into ``out``; writes the dataset, ``summary.json``, figures and
+    ``study.html``. Returns 0, or 1 if a run failed (each failed run is a row with its status and message)."""
+    from . import study_report
+
+    sch, metrics = schema(spec)
+    done = prepare(out, spec, force=force)
+    todo = todo_chunks(spec.runs, spec.chunk, done)
+    ndone = spec.runs - sum(b - a + 1 for a, b in todo)
+    # Parquet rows are ≈ 8 bytes per column; refuse a study the disk cannot hold before it starts.
+    ensure_space(out, (spec.runs - ndone) * len(sch) * 10 + 1e6)
+    runs_dir = out / "runs"
+    tally = Tally(spec.runs, done=ndone, started=time.perf_counter(), at_start=ndone)
+    STATE["what"] = lambda: f"{tally.done} of {tally.total} runs are saved in {runs_dir}"
+    if ndone:
+        tally.failed = _failed_so_far(out, spec.runs)
+        say(f"{out}: {ndone} of {spec.runs} runs already done; running the other {spec.runs - ndone}")
+    lost: list[str] = []
+    if todo:
+        with cluster(scheduler, workers) as client, (progress or _default_progress)(tally) as bar:
+            for (a, b), cols in bounded_map(client, run_chunk, (spec, metrics), todo, in_flight=2 * nworkers(client)):
+                if isinstance(cols, Exception):
+                    lost.append(f"runs {a}-{b}: {type(cols).__name__}: {cols}")
+                    continue
+                write_part(runs_dir, cols, sch)
+                tally.done += b - a + 1
+                tally.failed += sum(s != "ok" for s in cols["status"])
+                bar.update()
+    if lost:
+        STATE.clear()
+        for line in lost[:5]:
+            print(f"nnadapt: task lost: {line}", file=sys.stderr)
+        say(f"{len(lost)} chunk(s) could not be run (the cluster lost them); rerun the same command to run them")
+        return 1
+    table = load_runs(out, spec.runs)
+    ids = table["run_id"].to_pylist()
+    if ids != list(range(spec.runs)):
+        raise OutputError(f"{runs_dir}: the dataset holds {len(ids)} rows for {spec.runs} runs "
+                          "(a part from another study? rerun with --force)")
+    STATE.clear()
+    summary = study_report.write(out, spec, table)
+    say(f"{spec.runs} runs ({summary['failed']} failed) -> {runs_dir} ; report {out / 'study.html'}")
+    return 0 if summary["failed"] == 0 else 1
+
+
+def _failed_so_far(out: Path, runs: int) -> int:
+    t = load_runs(out, runs)
+    return sum(s != "ok" for s in t["status"].to_pylist())
+
+
+def _default_progress(tally: Tally) -> Progress:
+    return Progress(tally, "study")
+
+
+def iter_rows(table) -> Iterator[dict]:
+    cols = table.column_names
+    for row in zip(*(table[c].to_pylist() for c in cols)):
+        yield dict(zip(cols, row))

@@ -1,0 +1,108 @@
+"""A study's summary (``summary.json``), its figures and ``study.html``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from . import plots
+from .report import Figure, Heading, Para, Table, to_html, to_markdown
+from .results import write_bytes, write_text
+from .study_spec import StudySpec
+
+#: Metrics drawn against every varied key (per joint), and shown as histograms.
+FIGURE_METRICS = ("rms_e_last5", "max_abs_e_last5", "max_abs_u", "recovery_time")
+QUANTILES = (0.05, 0.5, 0.95)
+
+
+def column(table, name: str) -> np.ndarray:
+    return np.array([np.nan if v is None else float(v) for v in table[name].to_pylist()])
+
+
+def metric_columns(table, spec: StudySpec) -> list[str]:
+    fixed = {"run_id", "base", "status", "message", "wall_s", *spec.varied_columns}
+    return [c for c in table.column_names if c not in fixed]
+
+
+def summarize(spec: StudySpec, table) -> dict:
+    """Counts by status and, per metric column, the mean and quantiles over the runs that finished."""
+    status = table["status"].to_pylist()
+    ok = np.array([s == "ok" for s in status])
+    stats = {}
+    for c in metric_columns(table, spec):
+        v = column(table, c)[ok]
+        v = v[np.isfinite(v)]
+        stats[c] = ({"n": int(v.size), "mean": float(v.mean()), "min": float(v.min()), "max": float(v.max()),
+                     **{f"q{int(q * 100):02d}": float(np.quantile(v, q)) for q in QUANTILES}} if v.size else {"n": 0})
+    counts = {s: status.count(s) for s in sorted(set(status))}
+    first_failures = [{"run_id": r, "status": s, "message": m} for r, s, m in
+                      zip(table["run_id"].to_pylist(), status, table["message"].to_pylist()) if s != "ok"][:20]
+    return {"study_file": spec.source, "description": spec.description, "runs": spec.runs, "seed": spec.seed,
+            "sampling": spec.sampling, "bases": [b.name for b in spec.bases], "varied": spec.varied_columns,
+            "status": counts, "failed": int((~ok).sum()), "first_failures": first_failures,
+            "wall_s_total": float(column(table, "wall_s").sum()), "metrics": stats}
+
+
+def _figures(spec: StudySpec, table) -> list[tuple[str, bytes, str]]:
+    plt = plots._plt()
+    ok = np.array([s == "ok" for s in table["status"].to_pylist()])
+    names = [c for c in metric_columns(table, spec) if c.rsplit("_", 1)[0] in FIGURE_METRICS]
+    out = []
+    for key in spec.varied_columns:
+        x = column(table, key)
+        fig, axes = plt.subplots(1, len(names), figsize=(2.6 * len(names), 2.6), squeeze=False)
+        for ax, m in zip(axes[0], names):
+            y = column(table, m)
+            ax.plot(x[ok], y[ok], ".", ms=2, alpha=0.5)
+            if (~ok).any():
+                ax.plot(x[~ok], np.full((~ok).sum(), np.nanmax(y[ok]) if ok.any() else 0.0), "x", color="red", ms=4)
+            if np.all(x[ok] > 0) and ok.any() and x[ok].max() > 20 * x[ok].min():
+                ax.set_xscale("log")
+            ax.set_title(m, fontsize=8)
+            ax.set_xlabel(key, fontsize=8)
+            ax.tick_params(labelsize=7)
+            ax.grid(alpha=0.3)
+        fig.tight_layout()
+        safe = "".join(ch if ch.isalnum() else "_" for ch in key)
+        out.append((f"figures/vs_{safe}.png", plots._png(fig), f"each metric against {key} (red x: failed runs)"))
+    if any(v.dist is not None for v in spec.vary):
+        fig, axes = plt.subplots(1, len(names), figsize=(2.6 * len(names), 2.4), squeeze=False)
+        for ax, m in zip(axes[0], names):
+            y = column(table, m)[ok]
+            y = y[np.isfinite(y)]
+            if y.size:
+                ax.hist(y, bins=40)
+                ax.axvline(np.quantile(y, 0.95), color="k", ls="--", lw=1)
+            ax.set_title(m, fontsize=8)
+            ax.tick_params(labelsize=7)
+        fig.tight_layout()
+        out.append(("figures/histograms.png", plots._png(fig), "histograms over the runs that finished (dashed: 95th percentile)"))
+    return out
+
+
+def write(out: Path, spec: StudySpec, table) -> dict:
+    """Writes ``summary.json``, ``figures/*.png``, ``study.md`` and ``study.html``; returns the summary."""
+    s = summarize(spec, table)
+    write_text(out / "summary.json", json.dumps(s, indent=1) + "\n")
+    figs = _figures(spec, table)
+    for path, png, _ in figs:
+        write_bytes(out / path, png)
+    rows = [[c, str(v["n"]), *(f"{v[k]:.4g}" for k in ("mean", "q05", "q50", "q95", "max"))]
+            for c, v in s["metrics"].items() if v["n"]]
+    blocks = [Heading(f"Study: {spec.source}", 1),
+              Para(f"{spec.description} {spec.runs} runs of {', '.join(s['bases'])} (seed {spec.seed}, "
+                   f"{spec.sampling} sampling); status: " + ", ".join(f"{k} {v}" for k, v in s["status"].items()) + "."),
+              Para("Dataset: `runs/part-*.parquet` (one row per run: run_id, base, every varied value, every metric per "
+                   "joint, status, message, wall_s); `summary.json`."),
+              Heading("Metrics over the runs that finished"),
+              Table(["metric", "n", "mean", "5 %", "median", "95 %", "max"], rows)]
+    if s["first_failures"]:
+        blocks += [Heading("Failed runs (first 20)"),
+                   Table(["run_id", "status", "message"], [[str(f["run_id"]), f["status"], f["message"]] for f in s["first_failures"]])]
+    blocks.append(Heading("Figures"))
+    blocks += [Figure(p, png, cap) for p, png, cap in figs]
+    write_text(out / "study.md", to_markdown(blocks))
+    write_text(out / "study.html", to_html(blocks, f"nnadapt study: {spec.source}"))
+    return s

@@ -1,0 +1,289 @@
+"""Studies (nnadapt study): settings from (seed, run_id) alone, bad files answered like bad
+scenarios, failed runs as rows, the same rows for any worker count, resume after a kill -9
+of the driver and after a killed worker, a scheduler and workers started here on 127.0.0.1."""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from nnadapt.study import load_runs, todo_chunks
+from nnadapt.study_spec import SpecError, load_study
+
+from test_cli import nnadapt_cmd
+
+ROOT = Path(__file__).resolve().parents[1]
+DASK = Path(sys.executable).with_name("dask")
+
+# 3c shortened to 2 s (change at 1 s) so that a run takes ≈ 2 ms: the drawn settings, not the
+# physics, are under test here.
+SHORT_3C = f"""
+[study]
+description = "short 3c"
+scenarios = ["{ROOT / 'scenarios/paper/3c.toml'}"]
+set = ["sim.horizon=2.0", "events.0.t=1.0", "sim.metrics_window=0.5"]
+runs = RUNS
+seed = 11
+chunk = CHUNK
+
+[[vary]]
+key = "events.0.value"
+dist = "uniform"
+low = 2.0
+high = 4.0
+
+[[vary]]
+key = "uncertainty.0.coeff"
+dist = "uniform"
+low = 0.5
+high = 1.5
+op = "scale"
+
+[[vary]]
+key = "initial.q"
+dist = "normal"
+std = 0.1
+op = "add"
+"""
+
+
+def study_file(tmp_path: Path, runs: int = 40, chunk: int = 5, extra: str = "", horizon: float = 2.0) -> Path:
+    p = tmp_path / "s.toml"
+    text = SHORT_3C.replace("RUNS", str(runs)).replace("CHUNK", str(chunk))
+    p.write_text(text.replace("sim.horizon=2.0", f"sim.horizon={horizon}") + extra)
+    return p
+
+
+def rows(out: Path) -> list[dict]:
+    t = load_runs(out).drop_columns(["wall_s"])
+    return [dict(zip(t.column_names, r)) for r in zip(*(t[c].to_pylist() for c in t.column_names))]
+
+
+# --- settings ---------------------------------------------------------------
+
+
+def test_settings_derive_from_seed_and_run_id_alone(tmp_path):
+    spec = load_study(study_file(tmp_path, runs=50))
+    forward = [spec.run(r) for r in range(50)]
+    backward = [spec.run(r) for r in reversed(range(50))][::-1]
+    assert forward == backward  # order (and so chunking and retries) cannot change a run's settings
+    longer = load_study(study_file(tmp_path, runs=500))
+    assert [longer.run(r) for r in range(50)] == forward  # nor the number of runs (random sampling)
+    m2 = np.array([v["events.0.value"] for _, v, _ in forward])
+    assert m2.min() >= 2.0 and m2.max() <= 4.0 and m2.std() > 0.3  # U(2, 4): std 0.577
+    visc = np.array([[v["uncertainty.0.coeff[0]"], v["uncertainty.0.coeff[1]"]] for _, v, _ in forward])
+    assert np.all(visc >= 0.5 * np.array([2.0, 1.2])) and np.all(visc <= 1.5 * np.array([2.0, 1.2]))
+    # The overrides put exactly the drawn values into the scenario.
+    sc, values = spec.scenario(7)
+    d = sc.to_dict()
+    assert d["events"][0]["value"] == values["events.0.value"]
+    assert d["initial"]["q"] == [values["initial.q[0]"], values["initial.q[1]"]]
+
+
+def test_latin_hypercube_puts_one_run_in_every_stratum(tmp_path):
+    spec = load_study(study_file(tmp_path, runs=64))
+    spec_lhs = load_study(_write(tmp_path / "l.toml", study_file(tmp_path, runs=64).read_text()
+                                 .replace("seed = 11", "seed = 11\nsampling = \"lhs\"")))
+    for s, expect_all in ((spec_lhs, True), (spec, False)):
+        m2 = np.array([s.run(r)[1]["events.0.value"] for r in range(64)])
+        strata = np.floor((m2 - 2.0) / 2.0 * 64).astype(int)
+        assert (len(set(strata)) == 64) is expect_all
+
+
+def test_grid_runs_every_cell_once():
+    spec = load_study(ROOT / "studies/gains_3b.toml")
+    cells = {(v["controller.gamma_f"], v["controller.gamma_g"]) for _, v, _ in (spec.run(r) for r in range(spec.runs))}
+    assert spec.runs == 35 and len(cells) == 35
+
+
+def test_shipped_study_files_load():
+    mc = load_study(ROOT / "studies/montecarlo_3c.toml")
+    assert mc.runs == 1000 and mc.bases[0].name == "3c"
+    assert mc.varied_columns[:2] == ["events.0.value", "events.0.t"]
+
+
+def _write(p: Path, text: str) -> Path:
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.parametrize("edit, match", [
+    (lambda s: s.replace('dist = "normal"', 'dist = "gaussian"'), r"vary\.2\.dist: expected one of 'uniform'"),
+    (lambda s: s.replace('key = "initial.q"', 'key = "initial.qq"'), r"vary\.2\.key: 'initial\.qq' is not a key"),
+    (lambda s: s.replace("runs = 40\n", ""), r"study\.runs: required"),
+    (lambda s: s.replace("low = 2.0\nhigh = 4.0", "low = 2.0\nhigh = 1.0"), r"vary\.0\.high: expected a number > low"),
+    (lambda s: s.replace("seed = 11", "seed = 11\nsed = 3"), r"study\.sed: unknown key"),
+    (lambda s: s.replace("runs = 40", "runs = 0"), r"study\.runs: expected an integer >= 1"),
+    (lambda s: s.replace('op = "add"', 'op = "times"'), r"vary\.2\.op: expected one of 'set'"),
+    (lambda s: s.replace("[study]", "[study\n"), r"TOML syntax error"),
+])
+def test_bad_study_files_name_the_file_and_key(tmp_path, edit, match):
+    p = _write(tmp_path / "bad.toml", edit(study_file(tmp_path).read_text()))
+    with pytest.raises(SpecError, match=match) as e:
+        load_study(p)
+    assert str(e.value).startswith(str(p))
+    r = nnadapt_cmd("study", p, "--out", tmp_path / "out")
+    assert r.returncode == 2 and r.stderr.startswith(f"nnadapt: error: {p}") and "Traceback" not in r.stderr
+    assert not (tmp_path / "out").exists()  # refused before anything was written
+
+
+def test_bad_override_in_a_study_is_exit_2(tmp_path):
+    p = _write(tmp_path / "bad.toml", study_file(tmp_path).read_text().replace("sim.horizon=2.0", "sim.horizon=-2.0"))
+    r = nnadapt_cmd("study", p, "--out", tmp_path / "out")
+    assert r.returncode == 2 and "sim.horizon" in r.stderr, r.stderr
+
+
+def test_todo_chunks_skip_done_runs_and_stay_aligned():
+    assert todo_chunks(12, 5, []) == [(0, 4), (5, 9), (10, 11)]
+    assert todo_chunks(12, 5, [(0, 4), (10, 11)]) == [(5, 9)]
+    assert todo_chunks(14, 5, [(0, 4), (5, 9), (10, 11)]) == [(12, 13)]  # --runs raised after a run of 12
+
+
+# --- running ----------------------------------------------------------------
+
+
+def test_failed_and_invalid_runs_are_rows_not_the_end(tmp_path):
+    # γ2 = 1e7 makes ĝ negative within the first steps (SimulationDiverged); θ_g(0) = 0.1 < g_min an
+    # invalid setting (ConfigError); 0.001 runs. All three are rows.
+    extra = '\n[[vary]]\nkey = "controller.gamma_g"\ngrid = [0.001, 1e7]\n\n[[vary]]\nkey = "controller.theta_g0"\ngrid = [0.5, 0.1]\n'
+    p = study_file(tmp_path, runs=8, chunk=8, extra=extra)
+    r = nnadapt_cmd("study", p, "--out", tmp_path / "out", "--workers", "1")
+    assert r.returncode == 1, r.stderr  # some runs failed; the study completed
+    got = rows(tmp_path / "out")
+    assert [x["run_id"] for x in got] == list(range(8))
+    by = {(x["controller.gamma_g"], x["controller.theta_g0"]): x for x in got}
+    assert by[(0.001, 0.5)]["status"] == "ok" and by[(0.001, 0.5)]["rms_e_1"] > 0
+    assert by[(1e7, 0.5)]["status"] == "diverged" and "g_hat" in by[(1e7, 0.5)]["message"]
+    assert by[(1e7, 0.5)]["rms_e_1"] is None
+    assert by[(0.001, 0.1)]["status"] == "invalid" and "theta_g0" in by[(0.001, 0.1)]["message"]
+    summary = json.loads((tmp_path / "out/summary.json").read_text())
+    assert summary["failed"] == 6 and summary["status"] == {"diverged": 2, "invalid": 4, "ok": 2}  # 4 cells, twice
+    assert (tmp_path / "out/study.html").stat().st_size > 10_000  # self-contained: figures inline
+
+
+def test_one_and_two_workers_give_the_same_rows_and_a_rerun_runs_nothing(tmp_path):
+    p = study_file(tmp_path, runs=30, chunk=4)
+    a = nnadapt_cmd("study", p, "--out", tmp_path / "a", "--workers", "1")
+    b = nnadapt_cmd("study", p, "--out", tmp_path / "b", "--workers", "2")
+    assert a.returncode == 0 and b.returncode == 0, a.stderr + b.stderr
+    assert rows(tmp_path / "a") == rows(tmp_path / "b")
+    assert "30/30 runs done, 0 failed" in a.stderr  # plain progress lines when not a terminal
+    parts = sorted((tmp_path / "a/runs").iterdir())
+    c = nnadapt_cmd("study", p, "--out", tmp_path / "a")
+    assert c.returncode == 0 and "30 of 30 runs already done" in c.stdout
+    assert sorted((tmp_path / "a/runs").iterdir()) == parts
+
+
+def test_another_study_on_the_same_folder_is_refused_unless_force(tmp_path):
+    p = study_file(tmp_path, runs=6, chunk=3)
+    assert nnadapt_cmd("study", p, "--out", tmp_path / "o", "--workers", "1").returncode == 0
+    q = _write(tmp_path / "q.toml", p.read_text().replace("seed = 11", "seed = 12"))
+    r = nnadapt_cmd("study", q, "--out", tmp_path / "o", "--workers", "1")
+    assert r.returncode == 2 and "holds a different study" in r.stderr
+    r = nnadapt_cmd("study", q, "--out", tmp_path / "o", "--workers", "1", "--force")
+    assert r.returncode == 0, r.stderr
+    assert json.loads((tmp_path / "o/study.json").read_text())["identity"]["seed"] == 12
+    (tmp_path / "x").mkdir()
+    (tmp_path / "x/mine.txt").write_text("not a study")
+    r = nnadapt_cmd("study", q, "--out", tmp_path / "x")
+    assert r.returncode == 2 and "holds no study" in r.stderr
+
+
+def _wait_parts(folder: Path, n: int, proc, timeout: float = 60.0) -> None:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        if folder.is_dir() and len(list(folder.glob("part-*.parquet"))) >= n:
+            return
+        if proc.poll() is not None:
+            raise AssertionError("the study ended before the kill")
+        time.sleep(0.02)
+    raise AssertionError(f"no {n} parts in {timeout} s")
+
+
+def _kill_group(proc) -> None:
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)  # the driver's own cluster, orphaned by its kill -9
+    except ProcessLookupError:
+        pass
+    proc.wait()
+
+
+def test_resume_after_kill_9_of_the_driver_equals_an_uninterrupted_run(tmp_path):
+    p = study_file(tmp_path, runs=300, chunk=5, horizon=6.0)  # ≈ 7 ms a run: 60 parts in ≈ 1.5 s
+    exe = Path(sys.executable).with_name("nnadapt")
+    ref = nnadapt_cmd("study", p, "--out", tmp_path / "ref", "--workers", "2")
+    assert ref.returncode == 0, ref.stderr
+    out = tmp_path / "killed"
+    rng = random.Random()
+    for attempt in range(2):  # killed twice, at a random moment once parts are being written
+        proc = subprocess.Popen([str(exe), "study", str(p), "--out", str(out), "--workers", "2"],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+        _wait_parts(out / "runs", 1 + 20 * attempt, proc)
+        time.sleep(rng.uniform(0.0, 0.5))
+        os.kill(proc.pid, signal.SIGKILL)
+        _kill_group(proc)
+        parts = list((out / "runs").glob("part-*.parquet"))
+        assert 0 < len(parts) < 60, "the kill came too late to test anything"
+    r = nnadapt_cmd("study", p, "--out", out, "--workers", "2")
+    assert r.returncode == 0, r.stderr
+    assert "runs already done" in r.stdout
+    assert rows(out) == rows(tmp_path / "ref")  # every run_id exactly once, row for row
+    assert not list((out / "runs").glob(".*")), "a temporary part file was left"
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_a_scheduler_and_workers_started_here_and_a_killed_worker(tmp_path):
+    """`dask scheduler` and two `dask worker`s on 127.0.0.1; one worker is killed (kill -9) mid-study:
+    Dask reruns its tasks on the other, and the dataset equals a local run's, each run_id once."""
+    p = study_file(tmp_path, runs=300, chunk=5, horizon=6.0)
+    port = _free_port()
+    addr = f"tcp://127.0.0.1:{port}"
+    env = {**os.environ, "DASK_DISTRIBUTED__LOGGING__DISTRIBUTED": "error"}
+    procs = [subprocess.Popen([str(DASK), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env, start_new_session=True)]
+    try:
+        for _ in range(2):
+            procs.append(subprocess.Popen([str(DASK), "worker", addr, "--nthreads", "1", "--no-nanny", "--no-dashboard",
+                                           "--host", "127.0.0.1"], stdout=subprocess.DEVNULL,
+                                          stderr=subprocess.DEVNULL, env=env, start_new_session=True))
+        exe = Path(sys.executable).with_name("nnadapt")
+        out = tmp_path / "remote"
+        proc = subprocess.Popen([str(exe), "study", str(p), "--out", str(out), "--scheduler", addr],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        _wait_parts(out / "runs", 3, proc)
+        os.kill(procs[1].pid, signal.SIGKILL)  # a worker dies with tasks in hand
+        at_kill = len(list((out / "runs").glob("part-*.parquet")))
+        so, se = proc.communicate(timeout=120)
+        assert proc.returncode == 0, se
+        assert at_kill < 60  # it died before the end
+        local = nnadapt_cmd("study", p, "--out", tmp_path / "local", "--workers", "1")
+        assert local.returncode == 0, local.stderr
+        assert rows(out) == rows(tmp_path / "local")
+    finally:
+        for q in procs:
+            _kill_group(q)
+
+
+def test_bad_dask_arguments_are_exit_2(tmp_path):
+    p = study_file(tmp_path, runs=2)
+    r = nnadapt_cmd("study", p, "--out", tmp_path / "o", "--workers", "0")
+    assert r.returncode == 2 and "--workers: expected an integer >= 1" in r.stderr
+    r = nnadapt_cmd("study", p, "--out", tmp_path / "o", "--scheduler", "localhost")
+    assert r.returncode == 2 and "--scheduler: expected an address" in r.stderr
+    r = nnadapt_cmd("study", p, "--out", tmp_path / "o", "--runs", "0")
+    assert r.returncode == 2 and "--runs: expected an integer >= 1" in r.stderr
