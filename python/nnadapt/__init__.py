@@ -15,6 +15,7 @@ Rust core::
 from ._core import __version__
 from .api import Result, Trace, simulate, simulate_many
 from .controller import Controller
+from .plant import Plant, load_plant
 from .exceptions import ConfigError, InternalError, NnadaptError, OutputError, ScenarioError, SimulationDiverged, StepError
 from .state import load_state, save_state
 from .scenario import CONTROLLER_KINDS, PAPER_IDS, Scenario, load_scenario, paper_scenarios
@@ -28,12 +29,14 @@ __all__ = [
     "NnadaptError",
     "OutputError",
     "PAPER_IDS",
+    "Plant",
     "Result",
     "Scenario",
     "ScenarioError",
     "SimulationDiverged",
     "StepError",
     "Trace",
+    "load_plant",
     "load_scenario",
     "load_state",
     "paper_scenarios",

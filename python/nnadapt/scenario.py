@@ -39,6 +39,7 @@ class Scenario:
             _utf8(what, v, source)
         try:
             inner = _core.Scenario.from_toml(text, overrides, name)
+            inner = _expand_plant(inner, Path(source).parent if source else Path.cwd())
         except ScenarioError as e:
             raise _with_source(e, source) from None
         return cls(inner, source)
@@ -54,7 +55,7 @@ class Scenario:
             text = json.dumps(d, allow_nan=False, default=_plain)
         except (TypeError, ValueError) as e:
             raise ScenarioError(f"scenario dict: {e}", "", str(e)) from None
-        return cls(_core.Scenario.from_json(text))
+        return cls(_expand_plant(_core.Scenario.from_json(text), Path.cwd()))
 
     def __reduce__(self):
         # Pickling and deep copies (Dask ships scenarios): the scenario as given, as TOML
@@ -81,7 +82,10 @@ class Scenario:
         for o in overrides:
             _utf8("an override", o, self.source)
         try:
-            return Scenario(self._inner.with_overrides(overrides), self.source)
+            inner = self._inner.with_overrides(overrides)
+            if any(o.split("=", 1)[0].strip().startswith("plant") for o in overrides):
+                inner = _expand_plant(inner, Path.cwd())
+            return Scenario(inner, self.source)
         except ScenarioError as e:
             raise _with_source(e, self.source) from None
 
@@ -131,6 +135,30 @@ class Scenario:
     def __repr__(self) -> str:
         src = f", source={self.source!r}" if self.source else ""
         return f"Scenario(name={self.name!r}, nq={self.nq}{src})"
+
+
+def _expand_plant(inner: _core.Scenario, base: Path) -> _core.Scenario:
+    """A plant file relative to ``base`` (the scenario file's folder) made absolute,
+    and an MJCF file read with ``mujoco`` into ``model = "chain"``."""
+    plant = json.loads(inner.to_json()).get("plant", {})
+    model, file = plant.get("model"), plant.get("file")
+    if model not in ("urdf", "mjcf") or not isinstance(file, str):
+        return inner
+    bundled = _core.bundled_model(file, model) is not None
+    if not bundled and not os.path.isabs(file):
+        file = str((base / file).resolve())
+        inner = inner.with_overrides([f"plant.file={json.dumps(file)}"])
+    if model == "mjcf":
+        from .mjcf import chain_table
+
+        table = chain_table(file)
+        for key in ("joints", "locked_q"):
+            if key in plant:
+                table[key] = plant[key]
+        if plant.get("gravity") not in (None, [0.0, 0.0, -9.81]):
+            table["gravity"] = plant["gravity"]
+        inner = inner.with_overrides([f"plant={_toml_literal(table)}"])
+    return inner
 
 
 def _plain(v: Any) -> Any:

@@ -1,0 +1,100 @@
+"""MJCF → the links of ``[plant] model = "chain"``: MuJoCo (the ``mujoco``
+package) compiles the file, and its body tree, joints and inertias are read
+back in URDF's terms (a link frame per body, one joint per body, the joint
+axis through the link frame's origin)."""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+from .exceptions import ScenarioError
+
+
+def _rpy(r: np.ndarray) -> list[float]:
+    """URDF roll-pitch-yaw of a rotation matrix (R = Rz(y) Ry(p) Rx(r))."""
+    pitch = math.asin(max(-1.0, min(1.0, -r[2, 0])))
+    if abs(r[2, 0]) < 1 - 1e-12:
+        roll = math.atan2(r[2, 1], r[2, 2])
+        yaw = math.atan2(r[1, 0], r[0, 0])
+    else:  # gimbal lock: put everything in yaw
+        roll = 0.0
+        yaw = math.atan2(-r[0, 1], r[1, 1])
+    return [roll, pitch, yaw]
+
+
+def _quat_mat(q) -> np.ndarray:
+    w, x, y, z = (float(v) for v in q)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def load_model(path: str):
+    """The compiled MuJoCo model of an MJCF file (ScenarioError naming the file otherwise)."""
+    try:
+        import mujoco
+    except ImportError:
+        raise ScenarioError(f"{path}: reading MJCF needs the mujoco package (pip install 'nnadapt[engines]')",
+                            "plant.file", "mujoco is not installed") from None
+    from ._core import bundled_model
+
+    text = bundled_model(path, "mjcf")
+    try:
+        if text is not None:
+            return mujoco.MjModel.from_xml_string(text)
+        if not os.path.exists(path):
+            raise ScenarioError(f"plant.file: {path}: no such file", "plant.file", "no such file")
+        return mujoco.MjModel.from_xml_path(path)
+    except ValueError as e:  # MuJoCo's compiler errors name the element and line
+        msg = " ".join(str(e).split())
+        raise ScenarioError(f"plant.file: {path}: not a valid MJCF model: {msg}", "plant.file", msg) from None
+
+
+def chain_table(path: str) -> dict:
+    """``{"model": "chain", "links": [...], "gravity": [...], "source": "mjcf:<path>"}`` of an MJCF file."""
+    import mujoco
+
+    m = load_model(path)
+    bad = lambda msg: ScenarioError(f"plant.file: {path}: {msg}", "plant.file", msg)  # noqa: E731
+    name = lambda kind, i: mujoco.mj_id2name(m, kind, i) or f"{'body' if kind == mujoco.mjtObj.mjOBJ_BODY else 'joint'}{i}"  # noqa: E731
+    links = [{"name": "world", "mass": 0.0}]
+    shift = {0: np.zeros(3)}  # per body: its joint's anchor in the body frame (our link frame's origin)
+    for b in range(1, m.nbody):
+        bname = name(mujoco.mjtObj.mjOBJ_BODY, b)
+        nj = int(m.body_jntnum[b])
+        if nj > 1:
+            raise bad(f"body '{bname}' has {nj} joints; a serial arm has at most one per body (split it into bodies)")
+        parent = int(m.body_parentid[b])
+        rot = _quat_mat(m.body_quat[b])
+        link = {"name": bname, "parent": name(mujoco.mjtObj.mjOBJ_BODY, parent), "type": "fixed"}
+        anchor = np.zeros(3)
+        if nj == 1:
+            j = int(m.body_jntadr[b])
+            jt = int(m.jnt_type[j])
+            if jt == mujoco.mjtJoint.mjJNT_HINGE:
+                link["type"] = "revolute"
+            elif jt == mujoco.mjtJoint.mjJNT_SLIDE:
+                link["type"] = "prismatic"
+            else:
+                kind = {mujoco.mjtJoint.mjJNT_FREE: "free", mujoco.mjtJoint.mjJNT_BALL: "ball"}.get(jt, str(jt))
+                raise bad(f"joint '{name(mujoco.mjtObj.mjOBJ_JOINT, j)}' is a {kind} joint; a serial arm has hinge and slide joints")
+            link["joint"] = name(mujoco.mjtObj.mjOBJ_JOINT, j)
+            link["axis"] = [float(x) for x in m.jnt_axis[j]]
+            anchor = np.array(m.jnt_pos[j], dtype=float)
+        # Our link frame is MuJoCo's body frame moved to the joint's anchor.
+        origin = np.array(m.body_pos[b], dtype=float) - shift[parent] + rot @ anchor
+        link["xyz"] = [float(x) for x in origin]
+        link["rpy"] = _rpy(rot)
+        ri = _quat_mat(m.body_iquat[b])
+        ic = ri @ np.diag(m.body_inertia[b]) @ ri.T
+        link["mass"] = float(m.body_mass[b])
+        link["com"] = [float(x) for x in np.array(m.body_ipos[b]) - anchor]
+        link["inertia"] = [float(ic[0, 0]), float(ic[0, 1]), float(ic[0, 2]), float(ic[1, 1]), float(ic[1, 2]), float(ic[2, 2])]
+        shift[b] = anchor
+        links.append(link)
+    return {"model": "chain", "links": links, "gravity": [float(x) for x in m.opt.gravity], "source": f"mjcf:{path}"}
