@@ -163,3 +163,51 @@ def evaluate(results: Mapping[str, Result | Exception], th: Mapping[str, float] 
                             for k in needed if ok(k) is None)
             out.append(Claim(eid, claim, test, None, why))
     return out
+
+
+#: The tuned preset's bounds (issue 11, item 7) [rad, s, N·m]: tighter than the paper's claims.
+PRESET_BOUNDS: dict[str, float] = {
+    "regulation_max_e": 1e-3,    # 2a-2c: max |e_i| over the last 5 s
+    "tracking_rms_e": 0.02,      # 3a-3c: RMS e_i over the last 5 s
+    "recovery_time": 3.0,        # 3c: every |e_i| back below metrics.threshold (0.05 rad) after the change
+    "max_u": 100.0,              # all six: max |u_i|
+    "montecarlo_p95": 0.05,      # 95th percentile over the Monte Carlo of 3c of the worst joint's RMS e last 5 s
+}
+
+
+@dataclass
+class Bound:
+    what: str
+    test: str
+    value: float | None  # None: not measured (a run failed or was not made)
+    held: bool | None
+
+
+def preset_bounds(results: Mapping[str, Result | Exception], montecarlo_p95: float | None = None,
+                  b: Mapping[str, float] | None = None) -> list[Bound]:
+    """The preset's bounds on the six runs (keys ``2a`` … ``3c``) and, if given, the Monte Carlo's 95th percentile."""
+    b = {**PRESET_BOUNDS, **(b or {})}
+    ok = {k: r for k, r in results.items() if isinstance(r, Result)}
+    out = []
+
+    def worst(ids, metric):
+        if not all(i in ok for i in ids):
+            return None
+        return float(max(np.max(ok[i].metrics[metric]) for i in ids))
+
+    for ids, metric, key, test in (
+        (["2a", "2b", "2c"], "max_abs_e_last5", "regulation_max_e", "max |e_i| over the last 5 s, 2a–2c"),
+        (["3a", "3b", "3c"], "rms_e_last5", "tracking_rms_e", "RMS e_i over the last 5 s, 3a–3c"),
+        (["2a", "2b", "2c", "3a", "3b", "3c"], "max_abs_u", "max_u", "max |u_i|, all six"),
+    ):
+        v = worst(ids, metric)
+        out.append(Bound(test, f"≤ {b[key]:g}", v, None if v is None else v <= b[key]))
+    rec = ok["3c"].metrics["recovery_time"] if "3c" in ok else None
+    out.append(Bound("3c: recovery after the payload change (every |e_i| < 0.05 rad)", f"≤ {b['recovery_time']:g} s",
+                     rec, None if "3c" not in ok else rec is not None and rec <= b["recovery_time"]))
+    held = [bool(ok[i].metrics["bounds_held"]) for i in ok]
+    out.append(Bound("Theorem-1 bounds held at every step, all six", "yes", float(all(held)) if len(ok) == 6 else None,
+                     all(held) if len(ok) == 6 else None))
+    out.append(Bound("Monte Carlo of 3c: 95th percentile of the worst joint's RMS e last 5 s", f"≤ {b['montecarlo_p95']:g}",
+                     montecarlo_p95, None if montecarlo_p95 is None else montecarlo_p95 <= b["montecarlo_p95"]))
+    return out

@@ -362,7 +362,7 @@ def replace_controller(text: str, table_text: str, comment: str) -> str:
 
 def write_best(out: Path, spec: TuneSpec, values: dict[str, float]) -> list[Path]:
     """``out/<name>.toml`` for every scenario: its own file, with the tuned ``[controller]`` table."""
-    comment = f"# Tuned by `nnadapt tune {Path(spec.source).name}` (docs/studies.md); the same table in every file.\n"
+    comment = f"# Tuned by `nnadapt tune {spec.source}` (docs/studies.md); the same table in every file.\n"
     paths = []
     for i, b in enumerate(spec.bases):
         table = toml_table("controller", controller_table(spec, values, i))
