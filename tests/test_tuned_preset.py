@@ -104,3 +104,23 @@ def test_tuned_preset_is_robust_over_1000_monte_carlo_runs():
     # agrees to ~1e-12 across instruction sets, so 1e-6 relative allows for a different machine).
     assert p95 == pytest.approx(RECORDED_MC["worst_joint_rms_e_last5"]["q95"], rel=1e-6)
     assert all(r.metrics["bounds_held"] for r in results)
+
+
+def test_reproduce_shows_both_settings_and_compare_runs_the_tuned_controller(tmp_path):
+    from test_cli import nnadapt_cmd
+
+    out = tmp_path / "rep"
+    p = nnadapt_cmd("reproduce", "--out", out, "--only", "2b,3b", "--set", "sim.horizon=6.0")
+    assert p.returncode == 0, p.stderr
+    md = (out / "report.md").read_text()
+    assert "| experiment | paper's claim | numeric test | paper's setting | numbers | tuned preset | numbers (tuned) |" in md
+    assert "## The tuned preset's bounds (scenarios/tuned/)" in md and "| RMS e_i over the last 5 s, 3a–3c |" in md
+    tuned = nnadapt.simulate(nnadapt.load_scenario(TUNED / "3b.toml").set(sim__horizon=6.0), trace=False)
+    assert json.loads((out / "tuned/3b/metrics.json").read_text()) == tuned.metrics_json()
+    # The comparison has the tuned controller beside the baselines; on 3b it is the same run.
+    assert json.loads((out / "comparison/3b/nn_adaptive_tuned/metrics.json").read_text()) == tuned.metrics_json()
+    assert "nn_adaptive_tuned" in (out / "comparison/comparison.md").read_text()
+    p = nnadapt_cmd("compare", "2a", "--controllers", "pd,nn_adaptive_tuned", "--out", tmp_path / "c", "--set", "sim.horizon=2.0")
+    assert p.returncode == 0, p.stderr
+    ref = nnadapt.simulate(nnadapt.load_scenario(TUNED / "2a.toml").set(sim__horizon=2.0), trace=False)
+    assert json.loads((tmp_path / "c/2a/nn_adaptive_tuned/metrics.json").read_text()) == ref.metrics_json()

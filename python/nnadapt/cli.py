@@ -64,7 +64,8 @@ def _parser() -> argparse.ArgumentParser:
                     help="override a setting of every scenario before its controller is switched (repeatable), e.g. --set sim.horizon=10")
     outputs(sp)
     sp.add_argument("--controllers", default=",".join(CONTROLLER_KINDS), metavar="KINDS",
-                    help=f"comma-separated controllers (default: {','.join(CONTROLLER_KINDS)})")
+                    help=f"comma-separated controllers (default: {','.join(CONTROLLER_KINDS)}; "
+                    "nn_adaptive_tuned: the paper's controller with the tuned preset's table)")
     sp.add_argument("--threads", type=int, default=None, help="worker threads (default: all cores)")
 
     sp = sub.add_parser("reproduce", help="reproduce the paper's six experiments with figures and a report")
@@ -109,11 +110,13 @@ def _only(arg: str | None, available: Sequence[str]) -> list[str]:
 
 
 def _controllers(arg: str) -> list[str]:
+    from .compare import CONTROLLERS
+
     want = list(dict.fromkeys(x.strip() for x in arg.split(",") if x.strip()))
-    unknown = [w for w in want if w not in CONTROLLER_KINDS]
+    unknown = [w for w in want if w not in CONTROLLERS]
     if not want or unknown:
         raise BadInput(f"--controllers: unknown {', '.join(repr(u) for u in unknown) or 'empty list'}; "
-                       f"expected a comma-separated subset of {', '.join(CONTROLLER_KINDS)}")
+                       f"expected a comma-separated subset of {', '.join(CONTROLLERS)}")
     return want
 
 

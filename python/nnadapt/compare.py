@@ -23,7 +23,13 @@ from .api import Result, simulate_many
 from .exceptions import SimulationDiverged
 from .report import Best, Block, Figure, Heading, Para, Table, to_html, to_markdown
 from .results import ensure_space, estimated_bytes, run_folder, write_bytes, write_run, write_text
-from .scenario import CONTROLLER_KINDS, Scenario
+from .scenario import CONTROLLER_KINDS, PAPER_DIR, Scenario, _toml_literal
+
+#: The paper's controller with the tuned preset's table (scenarios/tuned/, docs/studies.md), a
+#: controller of ``nnadapt compare --controllers`` beside the kinds.
+TUNED = "nn_adaptive_tuned"
+TUNED_DIR = PAPER_DIR.parent / "tuned"
+CONTROLLERS = (*CONTROLLER_KINDS, TUNED)
 
 #: Metrics every controller reports; the first five have one value per joint.
 PER_JOINT_METRICS = ("rms_e", "max_abs_e", "rms_e_last5", "max_abs_e_last5", "max_abs_u")
@@ -50,8 +56,18 @@ class Run:
         return f"{self.experiment}/{self.controller}"
 
 
+def tuned_table() -> dict:
+    """The tuned preset's ``[controller]`` table (the same in all six files of scenarios/tuned/)."""
+    import tomllib
+
+    return tomllib.loads((TUNED_DIR / "3a.toml").read_text(encoding="utf-8"))["controller"]
+
+
 def for_controller(sc: Scenario, kind: str) -> Scenario:
-    """``sc`` run by ``kind``: its own table if it already is of that kind, else that kind's defaults."""
+    """``sc`` run by ``kind``: its own table if it already is of that kind, else that kind's defaults;
+    :data:`TUNED`: the tuned preset's table."""
+    if kind == TUNED:
+        return sc.with_overrides([f"controller={_toml_literal(tuned_table())}"])
     return sc if sc.controller_kind == kind else sc.with_controller(kind)
 
 
@@ -210,7 +226,9 @@ def report_blocks(runs: Sequence[Run], figures: dict[str, bytes]) -> list[Block]
              "uncertainty, payload events, reference, x(0) and timing for every controller; only the `[controller]` table "
              "differs. A controller of the experiment's own kind keeps the experiment's table (so `nn_adaptive` runs the "
              "paper's settings on the paper's files); every other controller runs with its kind's defaults "
-             "(docs/comparison.md), which are our choices, not tuned for these experiments."),
+             "(docs/comparison.md), which are our choices, not tuned for these experiments"
+             + (f"; `{TUNED}` is the paper's controller with the tuned preset's table (scenarios/tuned/, found by "
+                "`nnadapt tune studies/tune_paper.toml`, docs/studies.md)." if TUNED in controllers else ".")),
         Heading("Summary"),
         Para(f"Lowest RMS error over the last {window:g} s, |e| over both joints (sqrt(Σ_i RMS e_i²)): "
              f"{summary_sentence(runs)}."),

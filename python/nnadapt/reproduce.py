@@ -15,7 +15,10 @@ from .api import Result, simulate
 from .exceptions import ConfigError, SimulationDiverged
 from .report import Block, Bullets, Figure, Heading, Para, Table, to_html, to_markdown
 from .results import ensure_space, estimated_bytes, run_folder, write_bytes, write_run, write_text
-from .scenario import PAPER_DIR, PAPER_IDS, Scenario, load_scenario
+from .scenario import CONTROLLER_KINDS, PAPER_DIR, PAPER_IDS, Scenario, load_scenario
+
+#: The tuned preset's Monte Carlo of 3c as recorded (in a source checkout; docs/studies.md says how it was made).
+RECORDED_MC = Path(__file__).resolve().parents[2] / "studies" / "montecarlo_3c_tuned.summary.json"
 
 #: Readings of SPEC §2 and §4 compared on 2b and 3b: label → overrides.
 READINGS: dict[str, list[str]] = {
@@ -57,12 +60,16 @@ def _vec(v) -> str:
 
 
 def reproduce(out: Path, *, ids: Sequence[str] = PAPER_IDS, overrides: Iterable[str] = (),
-              progress: Progress | None = None, scenario_dir: Path = PAPER_DIR) -> int:
+              progress: Progress | None = None, scenario_dir: Path = PAPER_DIR,
+              tuned_dir: Path = compare.TUNED_DIR) -> int:
     """Runs the experiments ``ids`` and writes ``out/<id>/`` (trace.csv,
-    metrics.json, trace.parquet when pyarrow is there, figure.png), summary
-    figures, ``report.md`` and ``report.html``, and the same experiments under
-    every controller of :data:`CONTROLLER_KINDS` into ``out/comparison/`` (as
-    ``nnadapt compare``). Returns 0, or 1 if a run failed.
+    metrics.json, trace.parquet when pyarrow is there, figure.png), the same
+    experiments with the tuned preset (``tuned_dir``, when it has them) into
+    ``out/tuned/<id>/``, summary figures, ``report.md`` and ``report.html``
+    (the paper's and the tuned setting side by side, claim by claim), and the
+    experiments under every controller of :data:`CONTROLLER_KINDS` and the
+    tuned one into ``out/comparison/`` (as ``nnadapt compare``). ``overrides``
+    apply to both settings. Returns 0, or 1 if a run failed.
 
     Raises:
         ScenarioError, ConfigError: before anything runs or is written.
@@ -70,13 +77,15 @@ def reproduce(out: Path, *, ids: Sequence[str] = PAPER_IDS, overrides: Iterable[
     progress = progress or (lambda k, n, label: None)
     overrides = list(overrides)
     main = {i: load_scenario(scenario_dir / f"{i}.toml", overrides=overrides) for i in ids}
-    for i, sc in main.items():
+    tuned = {i: load_scenario(tuned_dir / f"{i}.toml", overrides=overrides) for i in ids if (tuned_dir / f"{i}.toml").is_file()}
+    for i, sc in [*main.items(), *tuned.items()]:
         if sc.controller_kind != "nn_adaptive":  # the claims and tables read the paper controller's signals
             raise ConfigError(f"{sc.source}: controller.kind: expected \"nn_adaptive\" (the paper's controller) for "
                               f"reproduce, got \"{sc.controller_kind}\"; compare controllers with `nnadapt compare`",
                               "controller.kind", "expected nn_adaptive")
-    comparison = compare.plan(list(main.values()))
+    comparison = compare.plan(list(main.values()), (*CONTROLLER_KINDS, compare.TUNED) if tuned else CONTROLLER_KINDS)
     jobs: list[tuple[str, str, Scenario]] = [("main", i, sc) for i, sc in main.items()]
+    jobs += [("tuned", i, sc) for i, sc in tuned.items()]
     jobs += [("no_adaptation", i, sc.with_overrides(NO_ADAPTATION)) for i, sc in main.items()]
     for i in ("2b", "3b"):
         if i in main:
@@ -100,15 +109,71 @@ def reproduce(out: Path, *, ids: Sequence[str] = PAPER_IDS, overrides: Iterable[
             else:
                 write_text(d / "FAILED.txt", f"{r}\n")
 
+    tuned_results = {i: runs[("tuned", i)] for i in tuned}
+    for i, r in tuned_results.items():
+        with run_folder(out / "tuned" / i) as d:
+            if isinstance(r, Result):
+                write_run(d, r)
+            else:
+                write_text(d / "FAILED.txt", f"{r}\n")
+
     compared = compare.run_comparison(comparison, out / "comparison", progress=progress)
-    blocks = _report(out, main, runs, results, comparison)
+    blocks = _report(out, main, runs, results, comparison, tuned_results)
     write_text(out / "report.md", to_markdown(blocks))
     write_text(out / "report.html", to_html(blocks, "nnadapt: reproduction of Debbache, Bennia & Goléa (2007)"))
-    return 0 if compared == 0 and all(isinstance(r, Result) for r in results.values()) else 1
+    return 0 if compared == 0 and all(isinstance(r, Result) for r in [*results.values(), *tuned_results.values()]) else 1
 
 
-def _report(out: Path, main: dict[str, Scenario], runs, results, comparison: list[compare.Run]) -> list[Block]:
+_HELD = {True: "held", False: "not held", None: "not tested"}
+
+
+def _claims_blocks(cl: list[claims_mod.Claim], tuned_results: dict) -> list[Block]:
+    """The claims, the paper's setting and (when run) the tuned preset side by side."""
+    if not tuned_results:
+        return [Heading("Claims"), Table(["experiment", "paper's claim", "numeric test", "result", "numbers"],
+                                         [[c.experiment, c.claim, c.test, _HELD[c.held], c.numbers] for c in cl])]
+    ct = {c.experiment: c for c in claims_mod.evaluate(tuned_results)}
+    rows = [[c.experiment, c.claim, c.test, _HELD[c.held], c.numbers, _HELD[ct[c.experiment].held], ct[c.experiment].numbers]
+            for c in cl]
+    return [Heading("Claims: the paper's setting and the tuned preset"),
+            Table(["experiment", "paper's claim", "numeric test", "paper's setting", "numbers",
+                   "tuned preset", "numbers (tuned)"], rows)]
+
+
+def _preset_blocks(results: dict, tuned_results: dict, paper: Scenario) -> list[Block]:
+    """The tuned preset's bounds (claims.PRESET_BOUNDS), met or not by either setting."""
+    import json
+
+    p95 = None
+    if RECORDED_MC.is_file():
+        p95 = json.loads(RECORDED_MC.read_text(encoding="utf-8"))["worst_joint_rms_e_last5"]["q95"]
+    pc = paper.to_dict()["controller"]
+    paper_b = claims_mod.preset_bounds(results)
+    tuned = claims_mod.preset_bounds(tuned_results, montecarlo_p95=p95)
+
+    def cell(b: claims_mod.Bound) -> str:
+        return "not measured" if b.value is None else f"{b.value:.3g} ({_HELD[b.held]})"
+
+    rows = [[t.what, t.test, cell(p), cell(t)] for p, t in zip(paper_b, tuned)]
+    mc = ("recorded in `studies/montecarlo_3c_tuned.summary.json` (1,000 runs; `nnadapt study "
+          "studies/montecarlo_3c_tuned.toml` remakes it)" if p95 is not None else
+          "not recorded here; run `nnadapt study studies/montecarlo_3c_tuned.toml`")
+    c = compare.tuned_table()
+    return [Heading("The tuned preset's bounds (scenarios/tuned/)"),
+            Para("One `[controller]` table for all six experiments, found by `nnadapt tune studies/tune_paper.toml` "
+                 "(docs/studies.md) under the paper's structure (normalised RBFs on the same grids, per-joint projection "
+                 f"(10), (11), (13)): K_1 = {c['gains'][0]}, K_2 = {c['gains'][1]}, γ1 = {c['gamma_f']:g}, "
+                 f"γ2 = {c['gamma_g']:g}, f_M = {c['f_max']:g}, g_m = {c['g_min']:g}, g_M = {c['g_max']:g}, "
+                 f"θ_g(0) = {c['theta_g0']:g}. The learning rates are {c['gamma_f'] / pc['gamma_f']:.2g} and "
+                 f"{c['gamma_g'] / pc['gamma_g']:.2g} times the ones in use for the paper's setting here: the networks "
+                 f"adapt within tens of milliseconds, which the paper's rates do not do in 40 s. Monte Carlo: {mc}."),
+            Table(["bound", "test", "paper's setting", "tuned preset"], rows)]
+
+
+def _report(out: Path, main: dict[str, Scenario], runs, results, comparison: list[compare.Run],
+            tuned_results: dict | None = None) -> list[Block]:
     ids = list(main)
+    tuned_results = tuned_results or {}
     cl = claims_mod.evaluate(results)
     n_held = sum(c.held is True for c in cl)
     b: list[Block] = [
@@ -117,12 +182,12 @@ def _report(out: Path, main: dict[str, Scenario], runs, results, comparison: lis
              "control law (8), projected Lyapunov adaptation (10)–(13)), simulated by nnadapt. "
              f"{n_held} of the {len(cl)} claims hold under the numeric tests below."),
     ]
-    b += [Heading("Claims"), Table(["experiment", "paper's claim", "numeric test", "result", "numbers"],
-                                   [[c.experiment, c.claim, c.test,
-                                     {True: "held", False: "not held", None: "not tested"}[c.held], c.numbers] for c in cl])]
+    b += _claims_blocks(cl, tuned_results)
     b.append(Para("What to expect (SPEC §5): with the paper's γ1 = 0.01 and γ2 = 0.001 the weights move little in 40 s and the "
                   "loop behaves much like PD control with gain 1/ĝ; the regulation claims hold, the tracking claims hold only "
                   "qualitatively, and the payload change of 3c is not compensated. The table above measures exactly that."))
+    if tuned_results:
+        b += _preset_blocks(results, tuned_results, next(iter(main.values())))
 
     # Summary figures.
     for task, group in (("regulation", ["2a", "2b", "2c"]), ("tracking", ["3a", "3b", "3c"])):
@@ -191,8 +256,11 @@ def _report(out: Path, main: dict[str, Scenario], runs, results, comparison: lis
     b += [Heading("Against classic controllers"),
           Para(f"[comparison/comparison.html](comparison/comparison.html) (also `comparison/comparison.md`, "
                f"`comparison/comparison.csv`) runs these {len(ids)} experiments under PD, computed torque, Slotine–Li "
-               "adaptive and Lewis NN control beside the paper's controller, each baseline with our untuned defaults, and "
-               "shows per experiment every common metric (best marked) and e(t), u(t) of all five; lowest RMS error over "
+               "adaptive and Lewis NN control beside the paper's controller"
+               + (f" with the paper's and with the tuned setting (`{compare.TUNED}`)" if tuned_results else "")
+               + ", each baseline with our untuned defaults, and "
+               f"shows per experiment every common metric (best marked) and e(t), u(t) of all {len({r.controller for r in comparison})}; "
+               "lowest RMS error over "
                f"the last {next(iter(main.values())).to_dict()['sim']['metrics_window']:g} s: "
                f"{compare.summary_sentence(comparison)}.")]
     b += [Heading("Settings: every ambiguity of the paper and the reading used"), Bullets(_settings(next(iter(main.values()))))]

@@ -51,6 +51,7 @@ class Measure:
     scenarios: tuple[str, ...]
     max: float | None = None  # constraints: value <= max
     min: float | None = None  # constraints: value >= min
+    relative_to: str | None = None  # the metric divided, joint by joint, by its value in this scenario
 
 
 @dataclass
@@ -106,7 +107,10 @@ def _measure(raw, source: str, where: str, names: list[str], constraint: bool) -
     hi = t.number("max", None) if constraint else None
     if constraint and (lo is None) == (hi is None):
         raise fail(source, where, "expected exactly one of `max` (metric <= max) or `min` (metric >= min)")
-    m = Measure(t.take("name", str, metric), metric, tuple(sc), hi, lo)
+    rel = t.take("relative_to", str, None)
+    if rel is not None and rel not in names:
+        raise fail(source, t.at("relative_to"), f"expected one of {', '.join(names)}, got {rel!r}")
+    m = Measure(t.take("name", str, metric), metric, tuple(sc), hi, lo, rel)
     t.done()
     return m
 
@@ -188,13 +192,22 @@ def evaluate_trial(bases_payload, values: tuple[int, dict[str, float]]) -> dict[
 
 
 def reduce(m: Measure, runs: dict[str, dict]) -> float:
-    """The worst value of ``m.metric`` over joints and scenarios (``PENALTY`` if a run failed or it is missing)."""
+    """The worst value of ``m.metric`` (divided by its value in ``m.relative_to``) over joints and scenarios
+    (``PENALTY`` if a run failed or it is missing)."""
     worst = -math.inf if m.min is None else math.inf
-    for name in m.scenarios:
+
+    def value(name: str):
         r = runs.get(name)
         if r is None or r["status"] != "ok" or r["metrics"].get(m.metric) is None:
+            return None
+        return np.asarray(r["metrics"][m.metric], dtype=float).ravel()
+
+    for name in m.scenarios:
+        v = value(name)
+        ref = value(m.relative_to) if m.relative_to else 1.0
+        if v is None or ref is None:
             return PENALTY if m.min is None else -PENALTY
-        v = np.asarray(r["metrics"][m.metric], dtype=float).ravel()
+        v = v / ref
         worst = max(worst, float(v.max())) if m.min is None else min(worst, float(v.min()))
     return worst
 
