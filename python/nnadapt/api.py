@@ -66,6 +66,10 @@ def _result(sc: Scenario, out: tuple) -> Result:
     return Result(sc, _metrics(metrics), None if array is None else Trace(array, columns), state)
 
 
+def _engine(sc: Scenario) -> str:
+    return json.loads(sc._inner.to_json()).get("sim", {}).get("engine", "native")
+
+
 def simulate(scenario: Scenario, *, trace: bool = True, initial_state=None) -> Result:
     """Runs one scenario in the Rust core (the GIL is released meanwhile).
 
@@ -81,6 +85,13 @@ def simulate(scenario: Scenario, *, trace: bool = True, initial_state=None) -> R
     """
     if not isinstance(scenario, Scenario):
         raise TypeError(f"simulate expects a nnadapt.Scenario, got {type(scenario).__name__}")
+    if _engine(scenario) == "mujoco":
+        from .mujoco_engine import run
+
+        try:
+            return run(scenario, trace=trace, initial_state=initial_state)
+        except ConfigError as e:
+            raise _with_source(e, scenario.source) from None
     try:
         init = None if initial_state is None else [float(x) for x in np.asarray(initial_state, dtype=float).ravel()]
         out = _core.simulate(scenario._inner, trace, init)
@@ -110,9 +121,21 @@ def simulate_many(scenarios: Sequence[Scenario], *, trace: bool = False, threads
     for i, s in enumerate(scs):
         if not isinstance(s, Scenario):
             raise TypeError(f"simulate_many expects nnadapt.Scenario objects; item {i} is {type(s).__name__}")
-    outs = _core.simulate_many([s._inner for s in scs], trace, threads)
+    mj = [i for i, s in enumerate(scs) if _engine(s) == "mujoco"]
+    outs = _core.simulate_many([s._inner for i, s in enumerate(scs) if i not in set(mj)], trace, threads)
+    native = iter(outs)
     results: list[Result | SimulationDiverged] = []
-    for s, o in zip(scs, outs):
+    for i, s in enumerate(scs):
+        if i in set(mj):  # MuJoCo runs from Python, one after another
+            try:
+                results.append(simulate(s, trace=trace))
+            except SimulationDiverged as e:
+                e.batch_index = i
+                results.append(e)
+            continue
+        o = next(native)
+        if isinstance(o, SimulationDiverged) and o.batch_index is not None:
+            o.batch_index = i
         results.append(o if isinstance(o, SimulationDiverged) else _result(s, o))
     if raise_on_failure:
         for r in results:

@@ -488,6 +488,80 @@ impl PyPlant {
     }
 }
 
+/// What a loop around an external engine (MuJoCo) needs of a built scenario:
+/// the reference, the unmodelled torques, the events, the timing, and the
+/// replay that turns its measurements into the simulator's trace and metrics.
+#[pyclass(name = "External", module = "nnadapt._core")]
+struct PyExternal {
+    exp: nnadapt_sim::Experiment,
+}
+
+#[pymethods]
+impl PyExternal {
+    #[staticmethod]
+    fn from_scenario(sc: &PyScenario) -> PyResult<Self> {
+        guard(|| Ok(Self { exp: sc.inner.build().map_err(config_err)? }))
+    }
+
+    /// (control period, plant substeps per period, number of periods, dt).
+    fn timing(&self) -> (f64, usize, usize, f64) {
+        let s = &self.exp.sim;
+        (s.control_period, s.substeps(), s.nperiods(), s.dt)
+    }
+
+    /// (q0, qd0).
+    fn initial(&self) -> (Vec<f64>, Vec<f64>) {
+        (self.exp.q0.clone(), self.exp.qd0.clone())
+    }
+
+    /// q_r, q̇_r, q̈_r at t.
+    fn reference(&self, t: f64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let n = self.exp.plant.nq();
+        let (mut q, mut qd, mut qdd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        self.exp.reference.eval(t, &mut q, &mut qd, &mut qdd);
+        (q, qd, qdd)
+    }
+
+    /// τ_c + τ_d at (t, q, q̇): the scenario's unmodelled torques.
+    fn unmodelled(&self, t: f64, q: Vec<f64>, qd: Vec<f64>) -> Vec<f64> {
+        use nnadapt_sim::experiment::AnyPlant;
+        let terms = match &self.exp.plant {
+            AnyPlant::TwoLink(p, _) => &p.terms,
+            AnyPlant::Chain(p, _) => &p.terms,
+        };
+        let mut out = vec![0.0; q.len()];
+        for term in terms {
+            term.add_into(t, &q, &qd, &mut out);
+        }
+        out
+    }
+
+    /// The events, sorted: (t, what, values). Two-link: (t, "m2", [value]) etc.;
+    /// chains: (t, link name of the body, the body's ten inertial parameters afterwards).
+    fn events(&self) -> Vec<(f64, String, Vec<f64>)> {
+        use nnadapt_sim::experiment::AnyPlant;
+        match &self.exp.plant {
+            AnyPlant::TwoLink(_, ev) => ev.iter().map(|e| (e.t, format!("{:?}", e.param).to_lowercase(), vec![e.value])).collect(),
+            AnyPlant::Chain(p, ev) => ev
+                .iter()
+                .map(|e| {
+                    let nnadapt_core::plant::ChainParam::Payload { body, com } = e.param;
+                    let total = p.model.inertia[body].add(&nnadapt_core::plant::chain::spatial::RigidInertia::point(e.value, &com.into()));
+                    (e.t, p.model.link_names[body].clone(), total.params().to_vec())
+                })
+                .collect(),
+        }
+    }
+
+    /// The trace and metrics of the measured run (see nnadapt_sim::closed_loop::replay).
+    fn replay<'py>(&self, py: Python<'py>, q: Vec<f64>, qd: Vec<f64>, u: Vec<f64>, trace: bool) -> PyResult<PyRun<'py>> {
+        guard(|| {
+            let res = py.detach(|| nnadapt_sim::closed_loop::replay(&self.exp, &q, &qd, &u, trace));
+            to_py(py, res.map_err(|e| sim_err(e, None))?)
+        })
+    }
+}
+
 /// A bundled model's text (`name`: panda, ur5, two_link; `format`: urdf or mjcf), or None.
 #[pyfunction]
 fn bundled_model(name: &str, format: &str) -> Option<&'static str> {
@@ -506,6 +580,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyScenario>()?;
     m.add_class::<PyController>()?;
     m.add_class::<PyPlant>()?;
+    m.add_class::<PyExternal>()?;
     m.add_function(wrap_pyfunction!(bundled_model, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_many, m)?)?;

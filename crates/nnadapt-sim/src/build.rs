@@ -10,7 +10,7 @@ use nnadapt_core::ConfigError;
 use crate::experiment::{AnyController, AnyPlant, Event, Experiment, LoopKind, SimSettings};
 use crate::with_controller;
 use nnadapt_core::control::Controller;
-use crate::scenario::{AxisConfig, ControllerConfig, EventConfig, EventParam, LoopConfig, NnAdaptiveConfig, ProjectionConfig, ReferenceConfig, Resolved};
+use crate::scenario::{AxisConfig, ControllerConfig, EngineConfig, EventConfig, EventParam, LoopConfig, NnAdaptiveConfig, ProjectionConfig, ReferenceConfig, Resolved};
 
 fn finite_n(path: &str, v: &[f64], nq: usize) -> Result<(), ConfigError> {
     if v.len() != nq {
@@ -276,6 +276,13 @@ fn sim_settings(r: &Resolved) -> Result<SimSettings, ConfigError> {
         return Err(ConfigError::new("sim.trace_every", "expected an integer >= 1, got 0"));
     }
     positive("sim.metrics_window", t.metrics_window)?;
+    let external_engine = t.engine == EngineConfig::Mujoco;
+    if external_engine && loop_kind != LoopKind::Sampled {
+        return Err(ConfigError::new(
+            "sim.engine",
+            "engine = \"mujoco\" steps the plant between control samples: set sim.loop = \"sampled\" (and sim.control_period)",
+        ));
+    }
     let threshold = r.scenario().metrics.threshold;
     positive("metrics.threshold", threshold)?;
     Ok(SimSettings {
@@ -287,6 +294,7 @@ fn sim_settings(r: &Resolved) -> Result<SimSettings, ConfigError> {
         // A window longer than the run covers the whole run.
         metrics_window: t.metrics_window.min(t.horizon),
         threshold,
+        external_engine,
     })
 }
 

@@ -62,6 +62,9 @@ impl<P: Plant, C: Controller> Copy for Setup<'_, P, C> {}
 /// Runs one experiment. Stops with a [`SimError`] naming the time and the
 /// signal on a non-finite state, input or torque, or a failed controller step.
 pub fn run(exp: &Experiment, record_trace: bool) -> Result<RunResult, SimError> {
+    if exp.sim.external_engine {
+        return Err(SimError { time: 0.0, signal: "sim.engine".into(), reason: "is \"mujoco\": MuJoCo runs from the Python package (nnadapt.simulate); the native simulator and the C ABI run engine = \"native\"".into() });
+    }
     with_setup!(exp, |s| run_setup(s, record_trace))
 }
 
@@ -118,21 +121,85 @@ impl Recorder {
     /// Sample number k, right after [`ClosedLoop::sample`].
     #[inline(always)]
     fn sample<P: Plant, C: Controller>(&mut self, k: usize, lp: &ClosedLoop<'_, P, C>) {
-        let (t, q, qd) = (lp.time(), lp.q(), lp.qd());
+        self.record(k, lp.time(), lp.q(), lp.qd(), &lp.r.q, &lp.r.qd, &lp.u, lp.s.controller, &lp.cdata, lp.state());
+    }
+
+    /// Sample number k from its values: time, measurement, reference, torque, and the
+    /// controller's data and state right after the `compute` that gave u.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn record<C: Controller>(&mut self, k: usize, t: f64, q: &[f64], qd: &[f64], rq: &[f64], rqd: &[f64], u: &[f64], c: &C, cdata: &C::Data, state: &[f64]) {
         for i in 0..self.e.len() {
-            self.e[i] = lp.r.q[i] - q[i];
+            self.e[i] = rq[i] - q[i];
         }
-        let ok = lp.s.controller.observe(&lp.cdata, lp.state(), &mut self.obs);
-        self.acc.add(t, &self.e, &lp.u, &self.obs, ok);
+        let ok = c.observe(cdata, state, &mut self.obs);
+        self.acc.add(t, &self.e, u, &self.obs, ok);
         if let Some(tr) = self.trace.as_mut() {
             if k % self.every == 0 {
                 tr.data.push(t);
-                for v in [q, qd, &lp.r.q, &lp.r.qd, &lp.u, &self.obs] {
+                for v in [q, qd, rq, rqd, u, &self.obs] {
                     tr.data.extend_from_slice(v);
                 }
             }
         }
     }
+}
+
+/// The trace and metrics of a sampled-data run whose plant someone else
+/// integrated (MuJoCo, a robot): `q`, `qd` (row-major, one row of nq per
+/// control sample, `nperiods() + 1` rows) were measured while this
+/// experiment's controller, stepped from its initial state, applied `u`.
+/// The controller is replayed on the measurements — the same code, so the
+/// same torques, which are checked against `u` — and recorded as the
+/// simulator records its own runs.
+pub fn replay(exp: &Experiment, q: &[f64], qd: &[f64], u: &[f64], record_trace: bool) -> Result<RunResult, SimError> {
+    with_setup!(exp, |s| replay_setup(s, q, qd, u, record_trace))
+}
+
+fn replay_setup<P: Plant, C: Controller>(s: Setup<'_, P, C>, q: &[f64], qd: &[f64], u_applied: &[f64], record_trace: bool) -> Result<RunResult, SimError> {
+    let (nq, n) = (s.plant.nq(), s.sim.nperiods());
+    let rows = n + 1;
+    let shape = |name: &str, v: &[f64]| {
+        if v.len() == rows * nq {
+            Ok(())
+        } else {
+            Err(SimError { time: 0.0, signal: name.into(), reason: format!("expected {} values ({rows} samples of {nq}), got {}", rows * nq, v.len()) })
+        }
+    };
+    shape("q", q)?;
+    shape("qd", qd)?;
+    shape("u", u_applied)?;
+    let mut rec = Recorder::new(s, record_trace, rows);
+    let mut cdata = s.controller.make_data();
+    let mut state = vec![0.0; s.controller.state_len()];
+    match s.initial_state {
+        Some(init) => {
+            state.copy_from_slice(init);
+            s.controller.put_back(&mut state);
+        }
+        None => s.controller.initial_state(&mut state),
+    }
+    let mut rate = vec![0.0; state.len()];
+    let mut r = RefBuf { t: f64::NAN, q: vec![0.0; nq], qd: vec![0.0; nq], qdd: vec![0.0; nq] };
+    let mut u = vec![0.0; nq];
+    for k in 0..rows {
+        let t = k as f64 * s.sim.control_period;
+        let (qk, qdk) = (&q[k * nq..(k + 1) * nq], &qd[k * nq..(k + 1) * nq]);
+        check_state(t, qk, qdk)?;
+        let rs = r.at(s.reference, t);
+        let status = s.controller.compute(&mut cdata, t, qk, qdk, rs, &state, &mut u, &mut rate);
+        if status != StepStatus::Ok {
+            return Err(status_error(s.controller, &cdata, t, status, qk, qdk, &r, &u));
+        }
+        if let Some(i) = (0..nq).find(|&i| u[i].to_bits() != u_applied[k * nq + i].to_bits()) {
+            return Err(SimError { time: t, signal: format!("u{}", i + 1), reason: format!("the replayed torque {} is not the applied {}: the measurements do not belong to this controller", u[i], u_applied[k * nq + i]) });
+        }
+        rec.record(k, t, qk, qdk, &r.q, &r.qd, &u, s.controller, &cdata, &state);
+        if k < n && control::advance_state(s.controller, &mut state, &rate, s.sim.control_period) != StepStatus::Ok {
+            return Err(SimError { time: t, signal: "state_rate".into(), reason: "is not finite: the controller's adaptive state diverged".into() });
+        }
+    }
+    Ok(RunResult { metrics: rec.acc.finish(), trace: rec.trace, final_state: state })
 }
 
 /// q_r, q̇_r, q̈_r at time `t` (NaN: none yet).

@@ -31,6 +31,8 @@ pub struct SimSettings {
     pub metrics_window: f64,
     /// |e_i| threshold of `settle_time` and `recovery_time` \[rad\].
     pub threshold: f64,
+    /// MuJoCo integrates the plant (from Python); [`crate::run`] refuses it.
+    pub external_engine: bool,
 }
 
 impl SimSettings {

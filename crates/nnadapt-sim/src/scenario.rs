@@ -324,6 +324,18 @@ pub enum LoopConfig {
     Sampled,
 }
 
+/// Who integrates the plant.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum EngineConfig {
+    /// nnadapt's own RK4 on its own dynamics.
+    #[default]
+    Native,
+    /// MuJoCo's RK4 at `dt` on its compiled model of the same file (the Python
+    /// package runs it; the sampled loop only).
+    Mujoco,
+}
+
 /// `[sim]`: timing and recording.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -332,6 +344,7 @@ pub struct SimConfig {
     pub dt: f64,
     #[serde(rename = "loop")]
     pub loop_kind: LoopConfig,
+    pub engine: EngineConfig,
     /// Sampled loop: the control period (a multiple of dt); equals dt by default.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub control_period: Option<f64>,
@@ -351,6 +364,7 @@ impl Default for SimConfig {
             horizon: 30.0,
             dt: 1e-3,
             loop_kind: LoopConfig::Continuous,
+            engine: EngineConfig::Native,
             control_period: None,
             trace_every: 1,
             metrics_window: 5.0,

@@ -1,0 +1,203 @@
+"""``sim.engine = "mujoco"``: MuJoCo integrates the plant (its RK4 at
+``sim.dt``, no contacts, limits, damping or armature: the rigid arm of eq. 1),
+nnadapt's controller computes u once per control period (held over the
+period), and the simulator replays the controller on MuJoCo's measurements to
+write the same trace and metrics as the native engine
+(``nnadapt_sim::closed_loop::replay``).
+
+Differences from the native engine, by construction:
+- the unmodelled torques (friction, disturbances) are evaluated once per
+  MuJoCo step, at its start, and held over it (the native RK4 evaluates them
+  in every stage): an O(dt) difference where they are present;
+- the paper's two-link arm (absolute angles q) runs as the bundled MJCF in
+  relative angles θ = (q1, q2 − q1); states and torques are mapped exactly
+  (crates/nnadapt-sim/models/README.md), and its point masses carry
+  1e-9 kg m² of rotational inertia, which MuJoCo requires."""
+
+from __future__ import annotations
+
+import os
+import xml.etree.ElementTree as ET
+
+import numpy as np
+
+from . import _core
+from .exceptions import ConfigError, SimulationDiverged
+
+EVENT_SLACK = 1e-9
+
+
+def _need_mujoco():
+    try:
+        import mujoco
+    except ImportError:
+        raise ConfigError("sim.engine: \"mujoco\" needs the mujoco package (pip install 'nnadapt[engines]')",
+                          "sim.engine", "mujoco is not installed") from None
+    return mujoco
+
+
+def _urdf_for_mujoco(text: str) -> str:
+    """The URDF without visuals or collisions (MuJoCo would look for their meshes), static links fused."""
+    root = ET.fromstring(text)
+    for parent in list(root.iter()):
+        for child in list(parent):
+            if child.tag in ("visual", "collision", "transmission", "gazebo", "mujoco"):
+                parent.remove(child)
+    ext = ET.SubElement(root, "mujoco")
+    ET.SubElement(ext, "compiler", {"discardvisual": "true", "fusestatic": "true", "balanceinertia": "false", "strippath": "false"})
+    return ET.tostring(root, encoding="unicode")
+
+
+def _rigid_only(mujoco, m) -> None:
+    """Eq. (1)'s rigid arm: no contacts, joint limits, damping, stiffness, friction loss or armature."""
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(mujoco.mjtDisableBit.mjDSBL_LIMIT)
+    m.dof_damping[:] = 0.0
+    m.dof_armature[:] = 0.0
+    m.dof_frictionloss[:] = 0.0
+    m.jnt_stiffness[:] = 0.0
+    m.opt.integrator = int(mujoco.mjtIntegrator.mjINT_RK4)
+
+
+class _Arm:
+    """A MuJoCo model of the scenario's plant and the map between its joints and nnadapt's."""
+
+    def __init__(self, mujoco, plant: dict, joint_names: list[str]) -> None:
+        self.mj = mujoco
+        self.two_link = plant["model"] == "two_link"
+        if self.two_link:
+            m = mujoco.MjModel.from_xml_string(_core.bundled_model("two_link", "mjcf"))
+            self._set_two_link(m, plant)
+        elif plant["model"] == "urdf":
+            text = _core.bundled_model(plant["file"], "urdf")
+            if text is None:
+                with open(plant["file"], encoding="utf-8") as f:
+                    text = f.read()
+            m = mujoco.MjModel.from_xml_string(_urdf_for_mujoco(text))
+            m.opt.gravity[:] = plant.get("gravity", [0.0, 0.0, -9.81])
+        elif plant["model"] == "chain" and str(plant.get("source", "")).startswith("mjcf:"):
+            from .mjcf import load_model
+
+            m = load_model(plant["source"][5:])
+            m.opt.gravity[:] = plant.get("gravity", [0.0, 0.0, -9.81])
+        else:
+            raise ConfigError("sim.engine: \"mujoco\" needs the plant as a URDF or MJCF file (or model = \"two_link\")",
+                              "sim.engine", "the plant has no file for MuJoCo")
+        _rigid_only(mujoco, m)
+        self.m = m
+        if self.two_link:
+            ids = [0, 1]
+        else:
+            ids = []
+            for name in joint_names:
+                j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
+                if j < 0:
+                    raise ConfigError(f"sim.engine: MuJoCo's model has no joint '{name}'", "sim.engine", "joint missing")
+                ids.append(j)
+            moving = [j for j in range(m.njnt) if int(m.jnt_type[j]) in (2, 3)]
+            if sorted(ids) != sorted(moving):
+                extra = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in moving if j not in ids]
+                raise ConfigError(f"sim.engine: \"mujoco\" needs every moving joint actuated; locked joints {extra} would move in MuJoCo",
+                                  "plant.joints", "locked joints are not supported with engine = mujoco")
+        self.qadr = np.array([m.jnt_qposadr[j] for j in ids])
+        self.vadr = np.array([m.jnt_dofadr[j] for j in ids])
+        self.d = mujoco.MjData(m)
+
+    def _set_two_link(self, m, a: dict) -> None:
+        l1, l2, m1, m2, g = (float(a[k]) for k in ("l1", "l2", "m1", "m2", "gravity"))
+        b1 = self.mj.mj_name2id(m, self.mj.mjtObj.mjOBJ_BODY, "link1")
+        b2 = self.mj.mj_name2id(m, self.mj.mjtObj.mjOBJ_BODY, "link2")
+        m.body_ipos[b1] = [0, 0, l1]
+        m.body_mass[b1] = m1
+        m.body_pos[b2] = [0, 0, l1]
+        m.body_ipos[b2] = [0, 0, l2]
+        m.body_mass[b2] = m2
+        m.opt.gravity[:] = [0.0, 0.0, -g]
+        self.arm = dict(l1=l1, l2=l2, m1=m1, m2=m2, gravity=g)
+
+    def set_state(self, q, qd) -> None:
+        if self.two_link:  # θ = (q1, q2 − q1)
+            q = [q[0], q[1] - q[0]]
+            qd = [qd[0], qd[1] - qd[0]]
+        self.d.qpos[self.qadr] = q
+        self.d.qvel[self.vadr] = qd
+        self.mj.mj_forward(self.m, self.d)
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        q, qd = self.d.qpos[self.qadr].copy(), self.d.qvel[self.vadr].copy()
+        if self.two_link:  # q = (θ1, θ1 + θ2)
+            q[1] += q[0]
+            qd[1] += qd[0]
+        return q, qd
+
+    def step(self, tau: np.ndarray) -> None:
+        if self.two_link:  # τ_θ = T⁻ᵀ τ_q = (τ1 + τ2, τ2)
+            tau = np.array([tau[0] + tau[1], tau[1]])
+        self.d.qfrc_applied[:] = 0.0
+        self.d.qfrc_applied[self.vadr] = tau
+        self.mj.mj_step(self.m, self.d)
+
+    def event(self, what: str, values: list[float]) -> None:
+        mj, m = self.mj, self.m
+        if self.two_link:
+            self.arm[what] = values[0]
+            self._set_two_link(m, self.arm)
+            return
+        b = mj.mj_name2id(m, mj.mjtObj.mjOBJ_BODY, what)
+        if b < 0:
+            raise ConfigError(f"events: MuJoCo's model has no body '{what}'", "events", "body missing")
+        p = np.asarray(values)
+        mass, h = p[0], p[1:4]
+        ibar = np.array([[p[4], p[5], p[7]], [p[5], p[6], p[8]], [p[7], p[8], p[9]]])
+        c = h / mass
+        ic = ibar - mass * (c @ c * np.eye(3) - np.outer(c, c))
+        w, v = np.linalg.eigh(ic)
+        if np.linalg.det(v) < 0:
+            v[:, 0] = -v[:, 0]
+        quat = np.zeros(4)
+        mj.mju_mat2Quat(quat, v.ravel())
+        m.body_mass[b], m.body_ipos[b], m.body_iquat[b], m.body_inertia[b] = mass, c, quat, np.maximum(w, 0.0)
+
+
+def run(scenario, *, trace: bool = True, initial_state=None):
+    """One scenario with MuJoCo as the plant (see the module's notes)."""
+    from .api import _result
+    from .controller import Controller
+
+    mujoco = _need_mujoco()
+    ext = _core.External.from_scenario(scenario._inner)
+    d = scenario.to_dict()
+    arm = _Arm(mujoco, d["plant"], _core.Plant.from_scenario(scenario._inner).joint_names)
+    cp, sub, nper, dt = ext.timing()
+    arm.m.opt.timestep = dt
+    ctl = Controller.from_scenario(scenario)
+    if initial_state is not None:
+        ctl.set_state(initial_state)
+    q0, qd0 = ext.initial()
+    arm.set_state(q0, qd0)
+    events = ext.events()
+    nq = len(q0)
+    Q, QD, U = (np.zeros((nper + 1, nq)) for _ in range(3))
+    nxt = 0
+    for k in range(nper + 1):
+        t = k * cp
+        for j in range(sub if k < nper else 1):
+            ts = t + j * dt
+            while nxt < len(events) and ts >= events[nxt][0] - EVENT_SLACK:
+                arm.event(events[nxt][1], events[nxt][2])
+                nxt += 1
+            q, qd = arm.state()
+            if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+                raise SimulationDiverged(f"{scenario.name}: simulation stopped at t = {ts:.6f} s: the MuJoCo state is not finite",
+                                         ts, "q", "is not finite: the closed loop diverged")
+            if j == 0:
+                r, rd, rdd = ext.reference(t)
+                u = ctl.step(t, q, qd, r, rd, rdd, cp)
+                Q[k], QD[k], U[k] = q, qd, u
+                if k == nper:
+                    break
+            arm.step(u - np.asarray(ext.unmodelled(ts, list(q), list(qd))))
+    try:
+        out = ext.replay(Q.ravel().tolist(), QD.ravel().tolist(), U.ravel().tolist(), trace)
+    except SimulationDiverged as e:
+        raise type(e)(f"{scenario.name}: {e}", e.time, e.signal, e.reason) from None
+    return _result(scenario, out)
