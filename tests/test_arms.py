@@ -1,0 +1,217 @@
+"""Any serial arm: the chain dynamics against Pinocchio (an independent
+implementation of the same algorithms), the MuJoCo engine against the native
+one, the bundled two-link URDF against the paper's arm, loading errors, and
+Panda/UR5 scenarios from the CLI."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import nnadapt
+
+ROOT = Path(__file__).resolve().parents[1]
+MODELS = ROOT / "crates" / "nnadapt-sim" / "models"
+pin = pytest.importorskip("pinocchio")  # the `pin` package; CI installs it (test extra)
+
+
+def _rel(a, b):
+    return np.max(np.abs(a - b)) / max(1.0, np.max(np.abs(b)))
+
+
+@pytest.mark.oracle
+@pytest.mark.parametrize("name", ["panda", "ur5"])
+def test_dynamics_agree_with_pinocchio(name):
+    """M, c + g, g, RNEA, ABA and the regressor at 100 random states each, ≤ 1e-9 relative."""
+    ours = nnadapt.load_plant(name)
+    model = pin.buildModelFromUrdf(str(MODELS / f"{name}.urdf"))
+    data = model.createData()
+    assert model.nq == ours.nq
+    assert [model.names[i] for i in range(1, model.njoints)] == ours.joint_names
+    rng = np.random.default_rng(7)
+    worst = {}
+    for _ in range(100):
+        q = rng.uniform(-np.pi, np.pi, ours.nq)
+        qd = rng.uniform(-3, 3, ours.nq)
+        qdd = rng.uniform(-10, 10, ours.nq)
+        tau = rng.uniform(-20, 20, ours.nq)
+        m = pin.crba(model, data, q)
+        m = np.triu(m) + np.triu(m, 1).T
+        y = pin.computeJointTorqueRegressor(model, data, q, qd, qdd)
+        checks = {
+            "M": (ours.mass_matrix(q), m),
+            "bias": (ours.bias(q, qd), pin.nonLinearEffects(model, data, q, qd)),
+            "g": (ours.gravity(q), pin.computeGeneralizedGravity(model, data, q)),
+            "rnea": (ours.inverse_dynamics(q, qd, qdd), pin.rnea(model, data, q, qd, qdd)),
+            "aba": (ours.forward_dynamics(q, qd, tau), pin.aba(model, data, q, qd, tau)),
+            "regressor": (ours.regressor(q, qd, qdd), y),
+            "Y pi": (ours.regressor(q, qd, qdd) @ ours.params(), pin.rnea(model, data, q, qd, qdd)),
+        }
+        for k, (a, b) in checks.items():
+            worst[k] = max(worst.get(k, 0.0), _rel(a, b))
+    assert all(v <= 1e-9 for v in worst.values()), worst
+
+
+@pytest.mark.oracle
+def test_inertial_parameters_match_pinocchio_after_merging_fixed_links():
+    ours = nnadapt.load_plant("panda")
+    model = pin.buildModelFromUrdf(str(MODELS / "panda.urdf"))
+    theirs = np.concatenate([model.inertias[i].toDynamicParameters() for i in range(1, model.njoints)])
+    assert _rel(ours.params(), theirs) <= 1e-12
+
+
+def test_bundled_two_link_urdf_is_the_papers_arm_under_the_angle_map():
+    """θ = T q with T = [[1, 0], [−1, 1]]: M_q = Tᵀ M_θ T and c_q + g_q = Tᵀ (c_θ + g_θ)
+    (crates/nnadapt-sim/models/README.md)."""
+    native = nnadapt.load_plant("two_link")
+    urdf = nnadapt.load_plant(MODELS / "two_link.urdf")
+    T = np.array([[1.0, 0.0], [-1.0, 1.0]])
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        q, qd = rng.uniform(-3, 3, 2), rng.uniform(-3, 3, 2)
+        th, thd = T @ q, T @ qd
+        assert np.allclose(T.T @ urdf.mass_matrix(th) @ T, native.mass_matrix(q), rtol=0, atol=1e-12)
+        assert np.allclose(T.T @ urdf.bias(th, thd), native.bias(q, qd), rtol=0, atol=1e-11)
+        assert np.allclose(T.T @ urdf.gravity(th), native.gravity(q), rtol=0, atol=1e-12)
+
+
+def test_mjcf_read_with_mujoco_is_the_same_arm_as_the_urdf():
+    pytest.importorskip("mujoco")
+    mj = nnadapt.load_plant(MODELS / "two_link.xml")
+    urdf = nnadapt.load_plant(MODELS / "two_link.urdf")
+    q, qd = np.array([0.3, -0.7]), np.array([1.0, 0.5])
+    # The MJCF's point masses carry 1e-9 kg m² (MuJoCo needs some): M differs by about that.
+    assert np.allclose(mj.mass_matrix(q), urdf.mass_matrix(q), rtol=0, atol=1e-8)
+    assert np.allclose(mj.bias(q, qd), urdf.bias(q, qd), rtol=0, atol=1e-9)
+
+
+def test_load_plant_takes_a_users_urdf_and_picks_joints(tmp_path):
+    text = (MODELS / "ur5.urdf").read_text()
+    f = tmp_path / "my_arm.urdf"
+    f.write_text(text)
+    p = nnadapt.load_plant(f, joints=["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint"],
+                           locked_q={"wrist_1_joint": 0.5})
+    assert p.nq == 3 and p.joint_names[0] == "shoulder_pan_joint"
+    full = nnadapt.load_plant(f)
+    q = np.array([0.1, -1.2, 1.0])
+    # The locked wrist sits at 0.5 rad: the same gravity torques as the full arm there.
+    assert np.allclose(p.gravity(q), full.gravity(np.r_[q, 0.5, 0.0, 0.0])[:3], atol=1e-12)
+    qdd = p.forward_dynamics(q, np.zeros(3), np.ones(3))
+    assert np.allclose(p.inverse_dynamics(q, np.zeros(3), qdd), np.ones(3), atol=1e-10)
+
+
+BAD = {
+    "missing": (None, "no such file"),
+    "floating": ('<robot name="r"><link name="a"/><link name="b"><inertial><mass value="1"/>'
+                 '<inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>'
+                 '<joint name="free" type="floating"><parent link="a"/><child link="b"/></joint></robot>',
+                 "joint 'free' is of type Floating"),
+    "inertia": ('<robot name="r"><link name="a"/><link name="b"><inertial><mass value="1"/>'
+                '<inertia ixx="1" ixy="0" ixz="0" iyy="-1" iyz="0" izz="1"/></inertial></link>'
+                '<joint name="j" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/>'
+                '<limit effort="1" velocity="1"/></joint></robot>',
+                "link 'b', inertia: expected a positive semi-definite inertia"),
+    "loop": ('<robot name="r"><link name="a"/><link name="b"/>'
+             '<joint name="j1" type="fixed"><parent link="a"/><child link="b"/></joint>'
+             '<joint name="j2" type="fixed"><parent link="b"/><child link="a"/></joint></robot>',
+             "loop"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_urdf_exits_2_naming_file_and_element(tmp_path, case):
+    text, expected = BAD[case]
+    urdf = tmp_path / f"{case}.urdf"
+    if text is not None:
+        urdf.write_text(text)
+    sc = tmp_path / "s.toml"
+    sc.write_text(f'[plant]\nmodel = "urdf"\nfile = "{urdf.name}"\n')
+    r = subprocess.run([sys.executable, "-m", "nnadapt.cli", "run", str(sc), "--out", str(tmp_path / "out")],
+                       capture_output=True, text=True)
+    assert r.returncode == 2, r.stderr
+    assert str(urdf) in r.stderr and expected in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_payload_event_on_a_chain_and_its_errors():
+    sc = nnadapt.load_scenario(ROOT / "scenarios" / "panda" / "payload.toml").set(sim__horizon=0.5)
+    sc.check()
+    bad = sc.with_overrides(['events=[{t = 0.1, param = "payload", link = "nope", mass = 1.0}]'])
+    with pytest.raises(nnadapt.ConfigError, match=r"events\[0\]\.link: no link is named 'nope'"):
+        bad.check()
+    with pytest.raises(nnadapt.ConfigError, match=r"events\[0\]\.param"):
+        sc.with_overrides(['events=[{t = 0.1, param = "m2", value = 1.0}]']).check()
+
+
+@pytest.mark.parametrize("kind", nnadapt.CONTROLLER_KINDS)
+def test_every_controller_runs_on_panda(kind):
+    sc = nnadapt.load_scenario(ROOT / "scenarios" / "panda" / "friction.toml").set(sim__horizon=2.0)
+    res = nnadapt.simulate(sc if kind == "nn_adaptive" else sc.with_controller(kind), trace=False)
+    assert len(res.metrics["rms_e"]) == 7
+    assert np.all(np.isfinite(res.metrics["rms_e"])) and np.max(res.metrics["max_abs_u"]) < 500
+
+
+def test_computed_torque_with_the_exact_model_follows_the_closed_form_on_a_chain():
+    """On the nominal plant CT's error obeys ë + K_d ė + K_p e = 0 per joint. With K = [16, 8]
+    (a double root at −4), e(0) = 0 and ė(0) = q̇_r(0) − q̇(0) = A_i ω_i: e(t) = ė(0) t e^{−4t}.
+    The sampled loop holds u over T = 1 ms, a perturbation of relative size O(ωT) with ω ≈ 4 to 8
+    rad/s of these error dynamics, i.e. ≈ 1 %: we allow 2 % of the peak e(1/4) = ė(0)/(4e)."""
+    sc = nnadapt.load_scenario(ROOT / "scenarios" / "ur5" / "tracking.toml").with_controller("computed_torque")
+    res = nnadapt.simulate(sc.set(sim__horizon=3.0))
+    t = res.trace["t"]
+    d = sc.to_dict()["reference"]
+    for i in range(6):
+        ed0 = d["amplitude"][i][0] * d["frequency"][i][0]
+        exact = ed0 * t * np.exp(-4.0 * t)
+        e = res.trace[f"q_ref{i + 1}"] - res.trace[f"q{i + 1}"]
+        assert np.max(np.abs(e - exact)) < 0.02 * np.max(np.abs(exact)), i
+
+
+def test_mujoco_engine_agrees_with_native_on_the_papers_arm():
+    """3a in the sampled loop (5 ms period, dt = 1 ms), 10 s. Both engines integrate the same
+    equations with the classic RK4 at the same dt under the same held torque; they differ by
+    rounding and by the MJCF's 1e-9 kg m² inertia per point mass, a relative change of 1e-9
+    in M. The closed loop is stable (errors contract), so the state differs by about
+    1e-9 × |q| ≈ 1e-9 rad; we allow 1e-7 rad (and the torques 1e-6 N m)."""
+    pytest.importorskip("mujoco")
+    sc = nnadapt.load_scenario("3a").set(sim__loop="sampled", sim__control_period=0.005, sim__horizon=10.0)
+    a = nnadapt.simulate(sc)
+    b = nnadapt.simulate(sc.set(sim__engine="mujoco"))
+    assert list(a.trace) == list(b.trace)
+    for c in ("q1", "q2", "qd1", "qd2"):
+        assert np.max(np.abs(a.trace[c] - b.trace[c])) < 1e-7, c
+    assert max(np.max(np.abs(a.trace[c] - b.trace[c])) for c in ("u1", "u2")) < 1e-6
+    assert np.allclose(a.metrics["rms_e_last5"], b.metrics["rms_e_last5"], rtol=1e-6)
+
+
+def test_panda_free_fall_native_vs_mujoco():
+    """Zero torque (PD with zero gains), 1 s from a bent pose: the passive Panda falls under
+    gravity. Same model file, same RK4 at dt = 0.25 ms; the trajectories agree to rounding
+    amplified by the chain's sensitivity over 1 s — we allow 1e-8 rad."""
+    pytest.importorskip("mujoco")
+    sc = nnadapt.load_scenario(ROOT / "scenarios" / "panda" / "tracking.toml")
+    sc = sc.with_controller("pd", gains=[[0.0, 0.0]] * 7).set(sim__horizon=1.0)
+    a = nnadapt.simulate(sc)
+    b = nnadapt.simulate(sc.set(sim__engine="mujoco"))
+    moved = max(np.max(np.abs(a.trace[f"q{i}"] - a.trace[f"q{i}"][0])) for i in range(1, 8))
+    assert moved > 0.1  # it really fell
+    worst = max(np.max(np.abs(a.trace[f"q{i}"] - b.trace[f"q{i}"])) for i in range(1, 8))
+    assert worst < 1e-8, worst
+
+
+@pytest.mark.parametrize("engine", ["native", "mujoco"])
+def test_cli_runs_a_panda_scenario(tmp_path, engine):
+    if engine == "mujoco":
+        pytest.importorskip("mujoco")
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, "-m", "nnadapt.cli", "run", str(ROOT / "scenarios" / "panda" / "payload.toml"),
+                        "--out", str(out), "--set", "sim.horizon=11.0", "--set", f"sim.engine={engine}"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    folder = out / "payload"
+    assert (folder / "metrics.json").exists() and (folder / "trace.csv").exists()
+    assert not (folder / "INCOMPLETE").exists()
