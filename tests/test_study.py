@@ -287,3 +287,20 @@ def test_bad_dask_arguments_are_exit_2(tmp_path):
     assert r.returncode == 2 and "--scheduler: expected an address" in r.stderr
     r = nnadapt_cmd("study", p, "--out", tmp_path / "o", "--runs", "0")
     assert r.returncode == 2 and "--runs: expected an integer >= 1" in r.stderr
+
+
+def test_ctrl_c_stops_a_study_and_the_same_command_continues(tmp_path):
+    p = study_file(tmp_path, runs=300, chunk=5, horizon=6.0)
+    exe = Path(sys.executable).with_name("nnadapt")
+    out = tmp_path / "o"
+    proc = subprocess.Popen([str(exe), "study", str(p), "--out", str(out), "--workers", "1"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    _wait_parts(out / "runs", 2, proc)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "interrupted by Ctrl-C (SIGINT)" in err and "runs are saved in" in err and "rerun the same command" in err
+    assert "Traceback" not in err and "warn" not in err.lower()
+    r = nnadapt_cmd("study", p, "--out", out, "--workers", "1")
+    assert r.returncode == 0 and "runs already done" in r.stdout
+    assert [x["run_id"] for x in rows(out)] == list(range(300))

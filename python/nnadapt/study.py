@@ -254,6 +254,8 @@ class Progress:
 
 #: Set while a study runs: what an interrupted command says was saved.
 STATE: dict[str, object] = {}
+#: The last study's phases [s]: cluster start, runs (first task submitted to last part written), report.
+TIMINGS: dict[str, float] = {}
 
 
 def run_study(spec: StudySpec, out: Path, *, scheduler: str | None = None, workers: int | None = None,
@@ -276,8 +278,12 @@ def run_study(spec: StudySpec, out: Path, *, scheduler: str | None = None, worke
         tally.failed = _failed_so_far(out, spec.runs)
         say(f"{out}: {ndone} of {spec.runs} runs already done; running the other {spec.runs - ndone}")
     lost: list[str] = []
+    TIMINGS.clear()
     if todo:
+        t0 = time.perf_counter()
         with cluster(scheduler, workers) as client, (progress or _default_progress)(tally) as bar:
+            t1 = time.perf_counter()
+            TIMINGS["cluster_start_s"] = t1 - t0
             for (a, b), cols in bounded_map(client, run_chunk, (spec, metrics), todo, in_flight=2 * nworkers(client)):
                 if isinstance(cols, Exception):
                     lost.append(f"runs {a}-{b}: {type(cols).__name__}: {cols}")
@@ -286,6 +292,7 @@ def run_study(spec: StudySpec, out: Path, *, scheduler: str | None = None, worke
                 tally.done += b - a + 1
                 tally.failed += sum(s != "ok" for s in cols["status"])
                 bar.update()
+            TIMINGS["runs_s"] = time.perf_counter() - t1
     if lost:
         STATE.clear()
         for line in lost[:5]:
@@ -298,7 +305,9 @@ def run_study(spec: StudySpec, out: Path, *, scheduler: str | None = None, worke
         raise OutputError(f"{runs_dir}: the dataset holds {len(ids)} rows for {spec.runs} runs "
                           "(a part from another study? rerun with --force)")
     STATE.clear()
+    t2 = time.perf_counter()
     summary = study_report.write(out, spec, table)
+    TIMINGS["report_s"] = time.perf_counter() - t2
     say(f"{spec.runs} runs ({summary['failed']} failed) -> {runs_dir} ; report {out / 'study.html'}")
     return 0 if summary["failed"] == 0 else 1
 
