@@ -112,6 +112,13 @@ def test_shipped_study_files_load():
     assert mc.varied_columns[:2] == ["events.0.value", "events.0.t"]
 
 
+def assert_refused_before_running(command: str, p: Path, out: Path) -> None:
+    """A bad study or tune file: exit 2, one line starting with the file, nothing written."""
+    r = nnadapt_cmd(command, p, "--out", out)
+    assert r.returncode == 2 and r.stderr.startswith(f"nnadapt: error: {p}") and "Traceback" not in r.stderr
+    assert not out.exists()
+
+
 def _write(p: Path, text: str) -> Path:
     p.write_text(text)
     return p
@@ -132,9 +139,7 @@ def test_bad_study_files_name_the_file_and_key(tmp_path, edit, match):
     with pytest.raises(SpecError, match=match) as e:
         load_study(p)
     assert str(e.value).startswith(str(p))
-    r = nnadapt_cmd("study", p, "--out", tmp_path / "out")
-    assert r.returncode == 2 and r.stderr.startswith(f"nnadapt: error: {p}") and "Traceback" not in r.stderr
-    assert not (tmp_path / "out").exists()  # refused before anything was written
+    assert_refused_before_running("study", p, tmp_path / "out")
 
 
 def test_bad_override_in_a_study_is_exit_2(tmp_path):

@@ -14,6 +14,7 @@ from nnadapt.study_spec import SpecError
 from nnadapt.tune import load_tune, replace_controller
 
 from test_cli import nnadapt_cmd
+from test_study import assert_refused_before_running
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -102,8 +103,7 @@ def test_bad_tune_files_name_the_file_and_key(tmp_path, edit, match):
     p = tune_file(tmp_path, edit(TUNE))
     with pytest.raises(SpecError, match=match):
         load_tune(p)
-    r = nnadapt_cmd("tune", p, "--out", tmp_path / "o")
-    assert r.returncode == 2 and r.stderr.startswith(f"nnadapt: error: {p}") and "Traceback" not in r.stderr
+    assert_refused_before_running("tune", p, tmp_path / "o")
 
 
 def test_replace_controller_keeps_everything_else():

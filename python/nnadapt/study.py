@@ -116,17 +116,23 @@ def todo_chunks(runs: int, chunk: int, done: list[tuple[int, int]]) -> list[tupl
     return out
 
 
+def read_meta(out: Path, meta: Path) -> tuple[dict | None, bool]:
+    """After checking that ``out`` can be written: the identity file ``meta`` of what ``out`` holds (None if
+    none) and whether ``out`` holds other files instead."""
+    check_writable(out)
+    try:
+        existing = json.loads(meta.read_text(encoding="utf-8")) if meta.is_file() else None
+        return existing, out.is_dir() and any(out.iterdir()) and existing is None
+    except (OSError, ValueError) as e:
+        raise OutputError(f"cannot read {meta}: {e}") from None
+
+
 def prepare(out: Path, spec: StudySpec, *, force: bool) -> list[tuple[int, int]]:
     """Makes ``out`` ready: refuses a folder of another study (unless ``force``, which removes
     nnadapt's files there), removes stray temporary files, writes ``study.json``. Returns the done ranges."""
-    check_writable(out)
     runs_dir = out / "runs"
     meta = out / "study.json"
-    try:
-        existing = json.loads(meta.read_text(encoding="utf-8")) if meta.is_file() else None
-        foreign = out.is_dir() and any(out.iterdir()) and existing is None
-    except (OSError, ValueError) as e:
-        raise OutputError(f"cannot read {meta}: {e}") from None
+    existing, foreign = read_meta(out, meta)
     if existing is not None and existing.get("digest") != spec.digest() and not force:
         raise StudyRefused(f"--out {out}: holds a different study ({existing.get('study_file')}, {existing.get('runs')} runs); "
                            "use another folder, or --force to replace its results")

@@ -177,6 +177,19 @@ def read_toml(path: str | Path) -> tuple[dict, str]:
         raise SpecError(f"{src}: TOML syntax error: {e}", "", str(e)) from None
 
 
+def read_head(path: str | Path, section: str) -> tuple[str, Table, Table, list[Scenario]]:
+    """A study or tune file's source name, its top table, its ``[section]`` table and the base scenarios
+    that section names (``scenarios``, with its ``set`` overrides applied)."""
+    source = str(path)
+    data, _ = read_toml(path)
+    top = Table(data, source, "")
+    head = Table(top.take(section, dict, what=f"a [{section}] table"), source, section)
+    sets = str_list(head, "set")
+    bases = load_bases(head.take("scenarios", (str, list), what="a scenario file or a list of them"), sets, source,
+                       f"{section}.scenarios", Path(path).resolve().parent)
+    return source, top, head, bases
+
+
 def load_bases(names: Any, sets: list[str], source: str, where: str, folder: Path) -> list[Scenario]:
     """The base scenarios: paths relative to the study file, or a paper id (``"3c"``)."""
     if isinstance(names, str):
@@ -281,7 +294,6 @@ class StudySpec:
     chunk: int = 25
     trace: bool = False
     description: str = ""
-    sets: list[str] = field(default_factory=list)
     columns: list[list[str]] = field(default_factory=list)  # per vary entry: its element columns
     _base_dicts: list[dict] = field(default_factory=list, repr=False)
 
@@ -366,18 +378,12 @@ def load_study(path: str | Path, *, runs: int | None = None) -> StudySpec:
         SpecError: a bad study file (file, key path, what was expected);
         ScenarioError: a bad base scenario or override.
     """
-    source = str(path)
-    data, _ = read_toml(path)
-    top = Table(data, source, "")
-    st = Table(top.take("study", dict, what="a [study] table"), source, "study")
-    sets = str_list(st, "set")
-    bases = load_bases(st.take("scenarios", (str, list), what="a scenario file or a list of them"), sets, source,
-                       "study.scenarios", Path(path).resolve().parent)
+    source, top, st, bases = read_head(path, "study")
     vary = [_vary(v, source, f"vary.{i}") for i, v in enumerate(top.take("vary", list, []))]
     top.done()
     spec = StudySpec(source=source, bases=bases, vary=vary, runs=0, seed=st.integer("seed", 0),
                      sampling=st.choice("sampling", SAMPLINGS, "random"), chunk=st.integer("chunk", 25, minimum=1),
-                     trace=st.take("trace", bool, False), description=st.take("description", str, ""), sets=sets)
+                     trace=st.take("trace", bool, False), description=st.take("description", str, ""))
     has_dist = any(v.dist is not None for v in vary)
     n = st.integer("runs", None, minimum=1)
     st.done()

@@ -22,10 +22,9 @@ import numpy as np
 
 from . import __version__
 from .dask_runner import bounded_map, cluster, nworkers, run_batch
-from .exceptions import OutputError
-from .results import check_writable, write_text
+from .results import write_text
 from .scenario import Scenario
-from .study_spec import Table, apply, base_value, fail, load_bases, read_toml, str_list
+from .study_spec import Table, apply, base_value, fail, read_head
 
 SAMPLERS = ("tpe", "cmaes")
 #: The value a failed or missing metric takes (an objective far worse than any run, a constraint far violated).
@@ -121,13 +120,7 @@ def load_tune(path: str | Path, *, trials: int | None = None) -> TuneSpec:
     Raises:
         SpecError: a bad tune file (file, key path, what was expected).
     """
-    source = str(path)
-    data, _ = read_toml(path)
-    top = Table(data, source, "")
-    tt = Table(top.take("tune", dict, what="a [tune] table"), source, "tune")
-    sets = str_list(tt, "set")
-    bases = load_bases(tt.take("scenarios", (str, list), what="a list of scenario files"), sets, source,
-                       "tune.scenarios", Path(path).resolve().parent)
+    source, top, tt, bases = read_head(path, "tune")
     names = [b.name for b in bases]
     n = trials if trials is not None else tt.integer("trials", minimum=1)
     if trials is not None:
@@ -241,13 +234,8 @@ def run_tune(spec: TuneSpec, out: Path, *, scheduler: str | None = None, workers
     from . import study as study_mod
     from . import tune_report
 
-    check_writable(out)
     meta = out / "tune.json"
-    try:
-        existing = json.loads(meta.read_text(encoding="utf-8")) if meta.is_file() else None
-        foreign = out.is_dir() and any(out.iterdir()) and existing is None
-    except (OSError, ValueError) as e:
-        raise OutputError(f"cannot read {meta}: {e}") from None
+    existing, foreign = study_mod.read_meta(out, meta)
     if (existing is not None and existing.get("digest") != spec.digest() or foreign) and not force:
         raise study_mod.StudyRefused(f"--out {out}: holds {'a different tuning' if existing else 'other files'}; "
                                      "use another folder, or --force to replace its results")
