@@ -88,11 +88,11 @@ def _montecarlo(runs: int):
 
 def test_tuned_preset_is_robust_over_100_monte_carlo_runs():
     """The first 100 runs of the recorded 1,000-run Monte Carlo (the same draws: they derive from
-    (seed, run_id)), against the same bound: the recorded 95th percentile over 1,000 runs is 6.7e-5 rad,
-    750x below 0.05 rad, so 100 runs test the bound itself, not a looser one."""
+    (seed, run_id)), against the same bound: the recorded 95th percentile over 1,000 runs is 0.0075 rad
+    and its maximum 0.0083 rad, both well below 0.05 rad, so 100 runs test the bound itself, not a looser one."""
     p95 = _p95_worst_joint(_montecarlo(100))
     assert p95 <= PRESET_BOUNDS["montecarlo_p95"]
-    assert p95 < 10 * RECORDED_MC["worst_joint_rms_e_last5"]["q95"]  # the same regime as the 1,000 runs
+    assert p95 <= RECORDED_MC["worst_joint_rms_e_last5"]["max"]  # 100 of the 1,000 recorded runs
 
 
 @pytest.mark.slow

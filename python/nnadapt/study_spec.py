@@ -177,9 +177,9 @@ def read_toml(path: str | Path) -> tuple[dict, str]:
         raise SpecError(f"{src}: TOML syntax error: {e}", "", str(e)) from None
 
 
-def read_head(path: str | Path, section: str) -> tuple[str, Table, Table, list[Scenario]]:
-    """A study or tune file's source name, its top table, its ``[section]`` table and the base scenarios
-    that section names (``scenarios``, with its ``set`` overrides applied)."""
+def read_head(path: str | Path, section: str) -> tuple[str, Table, Table, list[Scenario], list[str]]:
+    """A study or tune file's source name, its top table, its ``[section]`` table, the base scenarios
+    that section names (``scenarios``, with its ``set`` overrides applied) and those overrides."""
     source = str(path)
     data, _ = read_toml(path)
     top = Table(data, source, "")
@@ -187,7 +187,7 @@ def read_head(path: str | Path, section: str) -> tuple[str, Table, Table, list[S
     sets = str_list(head, "set")
     bases = load_bases(head.take("scenarios", (str, list), what="a scenario file or a list of them"), sets, source,
                        f"{section}.scenarios", Path(path).resolve().parent)
-    return source, top, head, bases
+    return source, top, head, bases, sets
 
 
 def load_bases(names: Any, sets: list[str], source: str, where: str, folder: Path) -> list[Scenario]:
@@ -294,6 +294,7 @@ class StudySpec:
     chunk: int = 25
     trace: bool = False
     description: str = ""
+    sets: list[str] = field(default_factory=list)
     columns: list[list[str]] = field(default_factory=list)  # per vary entry: its element columns
     _base_dicts: list[dict] = field(default_factory=list, repr=False)
 
@@ -307,9 +308,10 @@ class StudySpec:
 
     def identity(self) -> dict:
         """What decides the rows (not ``runs``, except for a Latin hypercube, nor ``chunk``): two studies with
-        equal identities give equal rows for every run_id."""
+        equal identities give equal rows for every run_id. The base scenarios count as written (file text and
+        overrides), not resolved, so that a default key added to the schema does not make a study another."""
         return {
-            "bases": [b.to_toml() for b in self.bases],
+            "bases": [[Path(b.source).read_text(encoding="utf-8"), list(self.sets)] for b in self.bases],
             "vary": [[v.key, v.op, v.grid, v.dist, [list(p) for p in v.params]] for v in self.vary],
             "seed": self.seed, "sampling": self.sampling, "trace": self.trace,
             "runs": self.runs if self.sampling == "lhs" else None,
@@ -378,12 +380,13 @@ def load_study(path: str | Path, *, runs: int | None = None) -> StudySpec:
         SpecError: a bad study file (file, key path, what was expected);
         ScenarioError: a bad base scenario or override.
     """
-    source, top, st, bases = read_head(path, "study")
+    source, top, st, bases, sets = read_head(path, "study")
     vary = [_vary(v, source, f"vary.{i}") for i, v in enumerate(top.take("vary", list, []))]
     top.done()
     spec = StudySpec(source=source, bases=bases, vary=vary, runs=0, seed=st.integer("seed", 0),
                      sampling=st.choice("sampling", SAMPLINGS, "random"), chunk=st.integer("chunk", 25, minimum=1),
-                     trace=st.take("trace", bool, False), description=st.take("description", str, ""))
+                     trace=st.take("trace", bool, False), description=st.take("description", str, ""),
+                     sets=list(sets))
     has_dist = any(v.dist is not None for v in vary)
     n = st.integer("runs", None, minimum=1)
     st.done()

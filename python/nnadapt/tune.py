@@ -62,13 +62,15 @@ class TuneSpec:
     objectives: list[Measure]
     constraints: list[Measure]
     trials: int
+    sets: list[str] = field(default_factory=list)
     seed: int = 0
     sampler: str = "tpe"
     description: str = ""
+    margin: float = 0.0  # the chosen trial keeps this fraction of every `max` bound to spare, if any trial does
     _base_dicts: list[dict] = field(default_factory=list, repr=False)
 
     def identity(self) -> dict:
-        return {"bases": [b.to_toml() for b in self.bases], "params": [p.__dict__ for p in self.params],
+        return {"bases": [[t, list(self.sets)] for t in self.texts], "params": [p.__dict__ for p in self.params],
                 "objectives": [m.__dict__ for m in self.objectives], "constraints": [m.__dict__ for m in self.constraints],
                 "seed": self.seed, "sampler": self.sampler}
 
@@ -120,7 +122,7 @@ def load_tune(path: str | Path, *, trials: int | None = None) -> TuneSpec:
     Raises:
         SpecError: a bad tune file (file, key path, what was expected).
     """
-    source, top, tt, bases = read_head(path, "tune")
+    source, top, tt, bases, sets = read_head(path, "tune")
     names = [b.name for b in bases]
     n = trials if trials is not None else tt.integer("trials", minimum=1)
     if trials is not None:
@@ -128,8 +130,11 @@ def load_tune(path: str | Path, *, trials: int | None = None) -> TuneSpec:
         if trials < 1:
             raise fail(source, "--trials", f"expected an integer >= 1, got {trials}")
     spec = TuneSpec(source=source, bases=bases, texts=[Path(b.source).read_text(encoding="utf-8") for b in bases],
-                    params=[], objectives=[], constraints=[], trials=n, seed=tt.integer("seed", 0),
-                    sampler=tt.choice("sampler", SAMPLERS, "tpe"), description=tt.take("description", str, ""))
+                    params=[], objectives=[], constraints=[], trials=n, sets=list(sets), seed=tt.integer("seed", 0),
+                    sampler=tt.choice("sampler", SAMPLERS, "tpe"), description=tt.take("description", str, ""),
+                    margin=tt.number("margin", 0.0))
+    if not 0.0 <= spec.margin < 1.0:
+        raise fail(source, "tune.margin", f"expected a fraction in [0, 1), got {spec.margin:g}")
     tt.done()
     spec._base_dicts = [b.to_dict() for b in bases]
     for i, raw in enumerate(top.take("param", list, what="a list of [[param]] tables")):

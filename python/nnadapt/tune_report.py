@@ -54,11 +54,14 @@ def write(out: Path, spec, st) -> dict:
 
     rows = _rows(spec, st)
     feasible = [r for r in rows if r["feasible"] and not r["failed"]]
-    chosen = min(feasible, key=lambda r: tuple(r["objectives"])) if feasible else None
+    spare = [r for r in feasible if all(r["measures"][m.name] <= m.max - spec.margin * abs(m.max)
+                                        for m in spec.constraints if m.max is not None)]
+    chosen = min(spare or feasible, key=lambda r: tuple(r["objectives"])) if feasible else None
     x, y = pareto_axes(spec)
     front = pareto(rows, x, y, skip=y) if y else []
     summary = {"tune_file": spec.source, "description": spec.description, "trials": len(rows),
                "feasible": len(feasible), "seed": spec.seed, "sampler": spec.sampler,
+               "margin": spec.margin, "feasible_with_margin": len(spare),
                "objectives": [m.__dict__ for m in spec.objectives],
                "constraints": [m.__dict__ for m in spec.constraints],
                "chosen": None if chosen is None else {k: chosen[k] for k in ("number", "values", "measures", "violations")},
@@ -76,7 +79,10 @@ def write(out: Path, spec, st) -> dict:
                       + [f"{m.name}: worst {m.metric} over {', '.join(m.scenarios)} "
                          + (f"≤ {m.max:g}" if m.max is not None else f"≥ {m.min:g}") for m in spec.constraints])]
     if chosen is not None:
-        blocks += [Heading("Chosen setting (the feasible trial with the lowest objective)"),
+        rule = (f"the trial with the lowest objective among the {len(spare)} that meet every constraint with "
+                f"{100 * spec.margin:g} % of each upper bound to spare" if spare and spec.margin else
+                "the feasible trial with the lowest objective")
+        blocks += [Heading(f"Chosen setting ({rule})"),
                    Table(["parameter", "value"], [[k, f"{v:.6g}"] for k, v in chosen["values"].items()]),
                    Table(["measure", "value"], [[k, f"{v:.4g}"] for k, v in chosen["measures"].items()]),
                    Para(f"Written as scenario files in `best/` ({', '.join(b.name for b in spec.bases)}).")]
