@@ -12,7 +12,7 @@ from .report import Figure, Heading, Para, Table, to_html, to_markdown
 from .results import write_bytes, write_text
 from .study_spec import StudySpec
 
-#: Metrics drawn against every varied key (per joint), and shown as histograms.
+#: Metrics drawn against every varied key (worst joint), and shown as histograms.
 FIGURE_METRICS = ("rms_e_last5", "max_abs_e_last5", "max_abs_u", "recovery_time")
 QUANTILES = (0.05, 0.5, 0.95)
 
@@ -45,40 +45,51 @@ def summarize(spec: StudySpec, table) -> dict:
             "wall_s_total": float(column(table, "wall_s").sum()), "metrics": stats}
 
 
+def _worst(table, metric: str) -> np.ndarray:
+    """A metric's worst (largest) value over joints, per row (``metric`` itself when it is not per joint)."""
+    cols = [c for c in table.column_names if c == metric or (c.startswith(metric + "_") and c[len(metric) + 1:].isdigit())]
+    if not cols:
+        return np.full(table.num_rows, np.nan)
+    return np.fmax.reduce(np.stack([column(table, c) for c in cols]), axis=0)  # NaN only where every joint's is
+
+
 def _figures(spec: StudySpec, table) -> list[tuple[str, bytes, str]]:
+    """One figure of every metric of FIGURE_METRICS (worst joint) against every varied value, one row per
+    varied value; histograms for drawn studies. One figure each keeps the report's cost small (≈ 1 s)."""
     plt = plots._plt()
     ok = np.array([s == "ok" for s in table["status"].to_pylist()])
-    names = [c for c in metric_columns(table, spec) if c.rsplit("_", 1)[0] in FIGURE_METRICS]
+    ys = {m: _worst(table, m) for m in FIGURE_METRICS}
+    keys = spec.varied_columns
     out = []
-    for key in spec.varied_columns:
-        x = column(table, key)
-        fig, axes = plt.subplots(1, len(names), figsize=(2.6 * len(names), 2.6), squeeze=False)
-        for ax, m in zip(axes[0], names):
-            y = column(table, m)
-            ax.plot(x[ok], y[ok], ".", ms=2, alpha=0.5)
-            if (~ok).any():
-                ax.plot(x[~ok], np.full((~ok).sum(), np.nanmax(y[ok]) if ok.any() else 0.0), "x", color="red", ms=4)
-            if np.all(x[ok] > 0) and ok.any() and x[ok].max() > 20 * x[ok].min():
-                ax.set_xscale("log")
-            ax.set_title(m, fontsize=8)
-            ax.set_xlabel(key, fontsize=8)
-            ax.tick_params(labelsize=7)
-            ax.grid(alpha=0.3)
-        fig.tight_layout()
-        safe = "".join(ch if ch.isalnum() else "_" for ch in key)
-        out.append((f"figures/vs_{safe}.png", plots._png(fig), f"each metric against {key} (red x: failed runs)"))
+    if keys:
+        fig, axes = plt.subplots(len(keys), len(ys), figsize=(2.4 * len(ys), 1.9 * len(keys)), squeeze=False)
+        for row, key in zip(axes, keys):
+            x = column(table, key)
+            for ax, (m, y) in zip(row, ys.items()):
+                ax.plot(x[ok], y[ok], ".", ms=2, alpha=0.5, rasterized=True)
+                if (~ok).any() and np.isfinite(y[ok]).any():
+                    ax.plot(x[~ok], np.full((~ok).sum(), np.nanmax(y[ok])), "x", color="red", ms=4)
+                if ok.any() and np.all(x[ok] > 0) and x[ok].max() > 20 * x[ok].min():
+                    ax.set_xscale("log")
+                ax.set_xlabel(key, fontsize=7)
+                ax.set_ylabel(m, fontsize=7)
+                ax.tick_params(labelsize=6)
+                ax.grid(alpha=0.3)
+        fig.subplots_adjust(left=0.07, right=0.98, bottom=0.3 / len(keys), top=1 - 0.1 / len(keys), wspace=0.45, hspace=0.6)
+        out.append(("figures/metrics_vs_varied.png", plots._png(fig),
+                    "each metric (worst joint) against each varied value, one row per value (red x: failed runs)"))
     if any(v.dist is not None for v in spec.vary):
-        fig, axes = plt.subplots(1, len(names), figsize=(2.6 * len(names), 2.4), squeeze=False)
-        for ax, m in zip(axes[0], names):
-            y = column(table, m)[ok]
-            y = y[np.isfinite(y)]
+        fig, axes = plt.subplots(1, len(ys), figsize=(2.4 * len(ys), 2.2), squeeze=False)
+        for ax, (m, y) in zip(axes[0], ys.items()):
+            y = y[ok & np.isfinite(y)]
             if y.size:
                 ax.hist(y, bins=40)
                 ax.axvline(np.quantile(y, 0.95), color="k", ls="--", lw=1)
             ax.set_title(m, fontsize=8)
             ax.tick_params(labelsize=7)
         fig.tight_layout()
-        out.append(("figures/histograms.png", plots._png(fig), "histograms over the runs that finished (dashed: 95th percentile)"))
+        out.append(("figures/histograms.png", plots._png(fig), "histograms (worst joint) over the runs that finished "
+                    "(dashed: 95th percentile)"))
     return out
 
 
