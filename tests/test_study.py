@@ -309,3 +309,65 @@ def test_ctrl_c_stops_a_study_and_the_same_command_continues(tmp_path):
     r = nnadapt_cmd("study", p, "--out", out, "--workers", "1")
     assert r.returncode == 0 and "runs already done" in r.stdout
     assert [x["run_id"] for x in rows(out)] == list(range(300))
+
+
+def test_scenarios_and_results_travel_to_workers():
+    """Item 8: what Dask ships pickles whole, and numpy scalars and arrays are settings like any other."""
+    import pickle
+
+    import nnadapt
+
+    sc = nnadapt.load_scenario("3c").set(controller__gamma_f=np.float64(0.1), initial__q=np.array([0.1, np.float32(0.25)]),
+                                        controller__gains=np.array([[20.0, 9.0], [16.0, 8.0]]), sim__horizon=np.int64(2))
+    d = sc.to_dict()
+    assert d["controller"]["gamma_f"] == 0.1 and d["sim"]["horizon"] == 2.0
+    assert d["initial"]["q"] == [0.1, 0.25] and d["controller"]["gains"] == [[20.0, 9.0], [16.0, 8.0]]
+    r = nnadapt.simulate(sc)
+    back = pickle.loads(pickle.dumps(r))
+    assert back.scenario.to_dict() == d and np.array_equal(back.trace.array, r.trace.array)
+    assert back.metrics_json() == r.metrics_json()
+    failed = nnadapt.simulate_many([sc.set(controller__gamma_g=1e7)], raise_on_failure=False)[0]
+    again = pickle.loads(pickle.dumps(failed))
+    assert isinstance(again, nnadapt.SimulationDiverged) and str(again) == str(failed)
+    assert (again.time, again.signal, again.batch_index) == (failed.time, failed.signal, 0)
+    spec = load_study(ROOT / "studies/montecarlo_3c.toml")
+    assert pickle.loads(pickle.dumps(spec)).run(17) == spec.run(17)
+
+
+def test_progress_is_a_bar_on_a_terminal_and_lines_otherwise():
+    import io
+
+    from nnadapt.study import Progress, Tally
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    for stream, expect in ((Tty(), "3 failed"), (io.StringIO(), "study: 40/40 runs done, 3 failed")):
+        tally = Tally(40, started=time.perf_counter())
+        with Progress(tally, "study", stream=stream) as bar:
+            tally.done, tally.failed = 40, 3
+            bar.update()
+        text = stream.getvalue()
+        assert expect in text
+        assert ("━" in text or "40/40" in text) if isinstance(stream, Tty) else text.count("\n") == 2
+
+
+def test_a_study_that_asks_for_traces_writes_one_per_finished_run(tmp_path):
+    import pyarrow.parquet as pq
+
+    import nnadapt
+
+    extra = '\n[[vary]]\nkey = "controller.gamma_g"\ngrid = [0.001, 1e7]\n'
+    p = _write(tmp_path / "t.toml", study_file(tmp_path, runs=4, chunk=2, extra=extra).read_text()
+               .replace("seed = 11", "seed = 11\ntrace = true"))
+    r = nnadapt_cmd("study", p, "--out", tmp_path / "o", "--workers", "1")
+    assert r.returncode == 1, r.stderr  # the γ2 = 1e7 runs diverge: rows without traces
+    got = rows(tmp_path / "o")
+    traced = sorted(f.name for f in (tmp_path / "o/traces").iterdir())
+    assert traced == [f"run-{x['run_id']:08d}.parquet" for x in got if x["status"] == "ok"] == ["run-00000000.parquet",
+                                                                                               "run-00000002.parquet"]
+    spec = load_study(p)
+    ref = nnadapt.simulate(spec.scenario(2)[0])
+    t = pq.read_table(tmp_path / "o/traces/run-00000002.parquet")
+    assert t.column_names == ref.trace.columns and np.array_equal(t["q1"].to_numpy(), ref.trace["q1"])

@@ -57,9 +57,13 @@ def schema(spec: StudySpec):
     return pa.schema(fields), metrics
 
 
-def run_chunk(payload: tuple[StudySpec, dict], run_ids: tuple[int, int]) -> dict[str, list]:
-    """One task: runs ``first … last`` of the study (on one thread) and returns their rows by column."""
-    spec, metrics = payload
+def run_chunk(payload: tuple[StudySpec, dict, Path], run_ids: tuple[int, int]) -> dict[str, list]:
+    """One task: runs ``first … last`` of the study (on one thread) and returns their rows by column.
+    With ``study.trace`` it also writes each run's trace, ``traces/run-<run_id>.parquet``, itself: a name
+    fixed by the run_id, written whole, so a rerun task replaces it by the same file."""
+    from .results import write_parquet
+
+    spec, metrics, out = payload
     ids = list(range(run_ids[0], run_ids[1] + 1))
     scenarios, values, bases = [], [], []
     for r in ids:
@@ -70,7 +74,11 @@ def run_chunk(payload: tuple[StudySpec, dict], run_ids: tuple[int, int]) -> dict
             scenarios.append(spec.bases[b].with_overrides(overrides).with_name(f"{spec.bases[b].name}-{r}"))
         except Exception as e:  # noqa: BLE001 -- a drawn value the schema refuses is this run's row, not the study's end
             scenarios.append(e)
-    outs, wall = run_batch(scenarios)
+    outs, wall = run_batch(scenarios, trace=spec.trace)
+    if spec.trace:
+        for r, (_, _, res) in zip(ids, outs):
+            if res is not None:
+                write_parquet(out / "traces" / f"run-{r:08d}.parquet", res.trace)
     cols: dict[str, list] = {"run_id": ids, "base": bases}
     for c in spec.varied_columns:
         cols[c] = [v.get(c) for v in values]
@@ -142,6 +150,9 @@ def prepare(out: Path, spec: StudySpec, *, force: bool) -> list[tuple[int, int]]
         if force and (existing is None or existing.get("digest") != spec.digest()):
             for a, b in done_ranges(runs_dir):
                 (runs_dir / f"part-{a:08d}-{b:08d}.parquet").unlink()
+            if (out / "traces").is_dir():
+                for f in (out / "traces").glob("run-*.parquet"):
+                    f.unlink()
             for name in STUDY_FILES:
                 (out / name).unlink(missing_ok=True)
         if runs_dir.is_dir():
@@ -275,8 +286,9 @@ def run_study(spec: StudySpec, out: Path, *, scheduler: str | None = None, worke
     done = prepare(out, spec, force=force)
     todo = todo_chunks(spec.runs, spec.chunk, done)
     ndone = spec.runs - sum(b - a + 1 for a, b in todo)
-    # Parquet rows are ≈ 8 bytes per column; refuse a study the disk cannot hold before it starts.
-    ensure_space(out, (spec.runs - ndone) * len(sch) * 10 + 1e6)
+    # Parquet rows are ≈ 8 bytes per column, traces ≈ 9 bytes per value; refuse a study the disk cannot hold.
+    per_run = len(sch) * 10 + (trace_bytes(spec) if spec.trace else 0)
+    ensure_space(out, (spec.runs - ndone) * per_run + 1e6)
     runs_dir = out / "runs"
     tally = Tally(spec.runs, done=ndone, started=time.perf_counter(), at_start=ndone)
     STATE["what"] = lambda: f"{tally.done} of {tally.total} runs are saved in {runs_dir}"
@@ -290,7 +302,8 @@ def run_study(spec: StudySpec, out: Path, *, scheduler: str | None = None, worke
         with cluster(scheduler, workers) as client, (progress or _default_progress)(tally) as bar:
             t1 = time.perf_counter()
             TIMINGS["cluster_start_s"] = t1 - t0
-            for (a, b), cols in bounded_map(client, run_chunk, (spec, metrics), todo, in_flight=2 * nworkers(client)):
+            payload = (spec, metrics, out.resolve())
+            for (a, b), cols in bounded_map(client, run_chunk, payload, todo, in_flight=2 * nworkers(client)):
                 if isinstance(cols, Exception):
                     lost.append(f"runs {a}-{b}: {type(cols).__name__}: {cols}")
                     continue
@@ -316,6 +329,16 @@ def run_study(spec: StudySpec, out: Path, *, scheduler: str | None = None, worke
     TIMINGS["report_s"] = time.perf_counter() - t2
     say(f"{spec.runs} runs ({summary['failed']} failed) -> {runs_dir} ; report {out / 'study.html'}")
     return 0 if summary["failed"] == 0 else 1
+
+
+def trace_bytes(spec: StudySpec) -> float:
+    """The largest base's trace in Parquet: ≈ 9 bytes per value."""
+    worst = 0.0
+    for b in spec.bases:
+        sim = b.to_dict()["sim"]
+        rows = sim["horizon"] / sim.get("control_period", sim["dt"]) / sim["trace_every"] + 1
+        worst = max(worst, rows * (6 * b.nq + 8) * 9)
+    return worst
 
 
 def _failed_so_far(out: Path, runs: int) -> int:

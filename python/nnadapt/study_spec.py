@@ -399,8 +399,6 @@ def load_study(path: str | Path, *, runs: int | None = None) -> StudySpec:
             raise fail(source, "study.runs", "required when a [[vary]] entry has a `dist` (an integer >= 1)")
         n = spec.grid_size
     spec.runs = n
-    if spec.trace:
-        raise fail(source, "study.trace", "traces in studies are not supported yet; rerun one row with `nnadapt run --set ...`")
     spec._base_dicts = [b.to_dict() for b in bases]
     for i, v in enumerate(vary):
         bvs = [base_value(d, v.key, source, f"vary.{i}.key") for d in spec._base_dicts]
