@@ -138,3 +138,31 @@ fn models_are_send_and_sync() {
     sent::<<nnadapt_core::control::NnAdaptive as Controller>::Data>();
     sent::<<nnadapt_core::control::SlotineLi as Controller>::Data>();
 }
+
+/// A chain plant too: the Panda scenario's sampled loop with every controller allocates nothing per period.
+#[test]
+fn panda_closed_loop_allocates_nothing() {
+    let text = std::fs::read_to_string(format!("{}/../../scenarios/panda/payload.toml", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    for kind in KINDS {
+        // The payload event moved to 0.1 s so that 1000 periods (0.25 s) cross it (a debug build is slow).
+        let mut sets = vec!["sim.horizon=0.5".to_string(), "events.0.t=0.1".to_string()];
+        if kind != "nn_adaptive" {
+            sets.push(format!("controller={{kind = \"{kind}\"}}"));
+        }
+        let exp = Scenario::from_toml(&text, &sets, "payload").unwrap().build().unwrap();
+        with_setup!(&exp, |setup| {
+            let mut lp = ClosedLoop::new(setup);
+            for _ in 0..10 {
+                lp.sample().unwrap();
+                lp.advance().unwrap();
+            }
+            let n = count_allocs(|| {
+                for _ in 0..1000 {
+                    lp.sample().unwrap();
+                    lp.advance().unwrap();
+                }
+            });
+            assert_eq!(n, 0, "panda {kind}: {n} allocations in 1000 periods");
+        });
+    }
+}

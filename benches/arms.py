@@ -1,0 +1,66 @@
+"""Chain dynamics on a Panda, in one run (docs/performance.md, "Any serial arm"):
+
+    .venv/bin/python benches/arms.py       # about 1 minute
+
+nnadapt's RNEA, CRBA and ABA per call (Rust, crates/nnadapt-sim/examples/chain_timing.rs)
+against Pinocchio's (`pin`) and MuJoCo's `mj_step` called from Python — their figures
+include Python's call overhead (about 0.1-1 µs), ours do not; ABA on serial chains of
+2 … 32 bodies; one closed-loop control period of the Panda scenario per controller.
+Nothing is asserted: speed lives in benchmarks."""
+
+from __future__ import annotations
+
+import platform
+import subprocess
+import sys
+import timeit
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def per_call_us(f, n: int = 20000) -> float:
+    f()
+    return min(timeit.repeat(f, number=n, repeat=5)) / n * 1e6
+
+
+def main() -> int:
+    print(f"machine: {platform.processor() or platform.machine()}, {platform.system()}, Python {platform.python_version()}")
+    out = subprocess.run(["cargo", "run", "--release", "-q", "-p", "nnadapt-sim", "--example", "chain_timing"],
+                         cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    ours = {}
+    for line in out.splitlines():
+        parts = line.split()
+        if parts[0] in ("panda_rnea_ns", "panda_crba_ns", "panda_aba_ns"):
+            ours[parts[0][6:-3]] = float(parts[1]) / 1000
+    import pinocchio as pin
+    import mujoco
+
+    model = pin.buildModelFromUrdf(str(ROOT / "crates/nnadapt-sim/models/panda.urdf"))
+    data = model.createData()
+    rng = np.random.default_rng(0)
+    q, v, a = (rng.uniform(-1, 1, 7) for _ in range(3))
+    theirs = {
+        "rnea": per_call_us(lambda: pin.rnea(model, data, q, v, a)),
+        "crba": per_call_us(lambda: pin.crba(model, data, q)),
+        "aba": per_call_us(lambda: pin.aba(model, data, q, v, a)),
+    }
+    from nnadapt.mujoco_engine import _rigid_only, _urdf_for_mujoco
+
+    m = mujoco.MjModel.from_xml_string(_urdf_for_mujoco((ROOT / "crates/nnadapt-sim/models/panda.urdf").read_text()))
+    _rigid_only(mujoco, m)
+    d = mujoco.MjData(m)
+    mj_step = per_call_us(lambda: mujoco.mj_step(m, d))
+    print("\nPanda, µs per call (Pinocchio and MuJoCo from Python: call overhead included)")
+    print(f"{'':8}{'nnadapt':>10}{'pin':>10}{'pin/ours':>10}")
+    for k in ("rnea", "crba", "aba"):
+        print(f"{k:8}{ours[k]:10.3f}{theirs[k]:10.3f}{theirs[k] / ours[k]:10.1f}")
+    print(f"MuJoCo mj_step (RK4: 4 forward passes): {mj_step:.3f} µs = {mj_step / ours['aba']:.1f}x our ABA")
+    print("\n" + "\n".join(l for l in out.splitlines() if not l.startswith("panda_") or l.startswith("panda_period")))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

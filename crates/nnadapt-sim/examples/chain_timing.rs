@@ -1,0 +1,125 @@
+//! Chain dynamics and the closed loop on a Panda: ns per RNEA, CRBA, ABA
+//! call; ABA on random serial chains of 2 … 32 bodies (linear in n); one
+//! sampled-loop control period of the Panda scenario for every controller,
+//! with allocations counted by a global allocator. Printed by benches/arms.py.
+//! `cargo run --release -p nnadapt-sim --example chain_timing`
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::hint::black_box;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use nnadapt_core::plant::{ChainDescription, ChainModel, ChainOptions, JointKind, LinkDescription};
+use nnadapt_sim::closed_loop::ClosedLoop;
+use nnadapt_sim::{with_setup, Scenario};
+
+struct Counting;
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        System.alloc(l)
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        System.dealloc(p, l)
+    }
+}
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Best of 5 rounds of n/5 calls: ns per call, and allocations over all calls.
+fn time(n: usize, mut f: impl FnMut(usize)) -> (f64, usize) {
+    for k in 0..n / 10 {
+        f(k);
+    }
+    let a0 = ALLOCS.load(Ordering::Relaxed);
+    let mut best = f64::INFINITY;
+    for round in 0..5 {
+        let t0 = std::time::Instant::now();
+        for k in round * n / 5..(round + 1) * n / 5 {
+            f(k);
+        }
+        best = best.min(t0.elapsed().as_secs_f64() / (n / 5) as f64 * 1e9);
+    }
+    (best, ALLOCS.load(Ordering::Relaxed) - a0)
+}
+
+fn serial_chain(n: usize) -> ChainDescription {
+    let mut links = vec![LinkDescription { name: "base".into(), parent: String::new(), joint: String::new(), kind: JointKind::Fixed, axis: [0.0, 0.0, 1.0], xyz: [0.0; 3], rpy: [0.0; 3], mass: 0.0, com: [0.0; 3], inertia: [0.0; 6] }];
+    for k in 0..n {
+        let axis = [[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]][k % 3];
+        links.push(LinkDescription {
+            name: format!("l{k}"),
+            parent: links[k].name.clone(),
+            joint: format!("j{k}"),
+            kind: JointKind::Revolute,
+            axis,
+            xyz: [0.0, 0.0, 0.2],
+            rpy: [0.1, 0.0, 0.0],
+            mass: 1.0,
+            com: [0.0, 0.0, 0.1],
+            inertia: [0.01, 0.0, 0.0, 0.01, 0.0, 0.005],
+        });
+    }
+    ChainDescription { links }
+}
+
+fn main() {
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/panda/");
+    let text = std::fs::read_to_string(format!("{root}friction.toml")).unwrap();
+    let sc = Scenario::from_toml(&text, &[], "friction").unwrap();
+    let nnadapt_core::control::Nominal::Chain(panda) = sc.rigid_model().unwrap() else { unreachable!() };
+    let mut d = panda.make_data();
+    let n = panda.nq();
+    // States along a sweep of the workspace (made before timing).
+    let states: Vec<[Vec<f64>; 3]> = (0..1000)
+        .map(|k| {
+            let s = k as f64 * 0.01;
+            [(0..n).map(|i| (s + i as f64).sin()).collect(), (0..n).map(|i| (2.0 * s + i as f64).cos()).collect(), (0..n).map(|i| (3.0 * s - i as f64).sin()).collect()]
+        })
+        .collect();
+    let mut out = vec![0.0; n];
+    let mut m = vec![0.0; n * n];
+    let calls = 2_000_000;
+    let (rnea, a1) = time(calls, |k| {
+        let [q, qd, qdd] = &states[k % 1000];
+        panda.rnea(&mut d, black_box(q), qd, Some(qdd), true, &mut out);
+    });
+    let (crba, a2) = time(calls, |k| panda.crba(&mut d, black_box(&states[k % 1000][0]), &mut m));
+    let (aba, a3) = time(calls, |k| {
+        let [q, qd, tau] = &states[k % 1000];
+        black_box(panda.aba(&mut d, black_box(q), qd, tau, &mut out));
+    });
+    println!("panda_rnea_ns {rnea:.1} allocs {a1}");
+    println!("panda_crba_ns {crba:.1} allocs {a2}");
+    println!("panda_aba_ns {aba:.1} allocs {a3}");
+    for links in [2usize, 4, 8, 16, 32] {
+        let c = ChainModel::build(&serial_chain(links), &ChainOptions { gravity: [0.0, 0.0, -9.81], ..Default::default() }).unwrap();
+        let mut d = c.make_data();
+        let (q, tau) = (vec![0.3; links], vec![0.1; links]);
+        let mut qdd = vec![0.0; links];
+        let (ns, _) = time(1_000_000, |_| {
+            black_box(c.aba(&mut d, black_box(&q), &q, &tau, &mut qdd));
+        });
+        println!("chain_aba_ns n={links} {ns:.1} per_body {:.1}", ns / links as f64);
+    }
+    // One control period of the Panda scenario (4 kHz sampled loop, 1 RK4 substep), per controller.
+    for kind in ["nn_adaptive", "pd", "computed_torque", "slotine_li", "lewis_nn"] {
+        let sets = if kind == "nn_adaptive" { vec![] } else { vec![format!("controller={{kind = \"{kind}\"}}")] };
+        let exp = Scenario::from_toml(&text, &sets, "friction").unwrap().build().unwrap();
+        let (ns, allocs) = with_setup!(&exp, |s| {
+            let mut lp = ClosedLoop::new(s);
+            let mut k = 0usize;
+            time(200_000, |_| {
+                // Restart every 4000 periods (1 s) to stay on the scenario's trajectory.
+                if k == 4000 {
+                    lp = ClosedLoop::new(s);
+                    k = 0;
+                }
+                lp.sample().unwrap();
+                lp.advance().unwrap();
+                k += 1;
+            })
+        });
+        // The restarts allocate (a new loop each second); count only steady-state periods.
+        println!("panda_period_ns {kind} {ns:.0} allocs_incl_restarts {allocs}");
+    }
+}
