@@ -215,3 +215,88 @@ def test_cli_runs_a_panda_scenario(tmp_path, engine):
     folder = out / "payload"
     assert (folder / "metrics.json").exists() and (folder / "trace.csv").exists()
     assert not (folder / "INCOMPLETE").exists()
+
+
+def test_bad_mjcf_exits_2_naming_file_and_element(tmp_path):
+    pytest.importorskip("mujoco")
+    f = tmp_path / "ball.xml"
+    f.write_text('<mujoco><worldbody><body name="b"><joint name="shoulder" type="ball"/>'
+                 '<inertial pos="0 0 0" mass="1" diaginertia="1 1 1"/></body></worldbody></mujoco>')
+    sc = tmp_path / "s.toml"
+    sc.write_text('[plant]\nmodel = "mjcf"\nfile = "ball.xml"\n')
+    r = subprocess.run([sys.executable, "-m", "nnadapt.cli", "run", str(sc), "--out", str(tmp_path / "out")],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and str(f) in r.stderr and "joint 'shoulder' is a ball joint" in r.stderr, r.stderr
+    f.write_text("<mujoco><worldbody><body name='b'>")
+    r = subprocess.run([sys.executable, "-m", "nnadapt.cli", "run", str(sc), "--out", str(tmp_path / "out")],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "not a valid MJCF model" in r.stderr and "Traceback" not in r.stderr, r.stderr
+
+
+def _file_inertia_min_eigenvalue(f: Path, link: str) -> float:
+    import xml.etree.ElementTree as ET
+
+    el = next(l for l in ET.parse(f).getroot().iter("link") if l.get("name") == link)
+    i = {k: float(v) for k, v in el.find("inertial").find("inertia").attrib.items()}
+    m = np.array([[i["ixx"], i["ixy"], i["ixz"]], [i["ixy"], i["iyy"], i["iyz"]], [i["ixz"], i["iyz"], i["izz"]]])
+    return float(np.linalg.eigvalsh(m).min())
+
+
+def _example_robot_data_urdfs() -> list[Path]:
+    roots = [Path(p) for p in sys.path if p.endswith("site-packages")]
+    files = []
+    for r in roots:
+        files += sorted((r / "cmeel.prefix" / "share" / "example-robot-data" / "robots").glob("**/*.urdf"))
+    return files
+
+
+@pytest.mark.oracle
+def test_every_fixed_base_urdf_of_example_robot_data_loads_and_agrees_with_pinocchio():
+    """load_plant on URDFs nobody wrote for us (meshes, transmissions, Gazebo tags, mimic joints,
+    trees of up to 111 joints): wherever Pinocchio reads a file as a fixed-base tree of 1-DoF
+    joints, we read it too and RNEA agrees to 1e-9 (joints matched by name: trees may be ordered
+    differently). Files without a moving joint (drones) are refused with that reason, and so may
+    be files whose M(0) is singular by Pinocchio's own reckoning (a joint that moves no mass)."""
+    files = _example_robot_data_urdfs()
+    if not files:
+        pytest.skip("example-robot-data is not installed")
+    checked = 0
+    for f in files:
+        try:
+            m = pin.buildModelFromUrdf(str(f))
+        except Exception:  # noqa: BLE001 - pinocchio refuses it: nothing to compare with
+            continue
+        if m.nq != m.nv:  # continuous joints as (cos, sin): another coordinate choice
+            continue
+        if m.nq == 0:
+            with pytest.raises(nnadapt.ScenarioError, match="no joint is actuated"):
+                nnadapt.load_plant(f)
+            continue
+        d = m.createData()
+        m0 = pin.crba(m, d, np.zeros(m.nq))
+        ev = np.linalg.eigvalsh(np.triu(m0) + np.triu(m0, 1).T)
+        try:
+            p = nnadapt.load_plant(f)
+        except nnadapt.ScenarioError as e:
+            # Only where M(0) is singular to rounding (a joint that moves no mass), or where the
+            # file gives a moving link an inertia with a negative principal moment (checked here).
+            msg = str(e)
+            if "positive semi-definite inertia" in msg:
+                link = msg.split("link '")[1].split("'")[0]
+                assert _file_inertia_min_eigenvalue(f, link) < -1e-7, (f, msg)
+            else:
+                assert "not positive definite" in msg and ev.min() <= 1e-12 * ev.max(), (f, msg)
+            continue
+        names = [m.names[i] for i in range(1, m.njoints)]
+        assert sorted(names) == sorted(p.joint_names), f
+        perm = np.array([names.index(n) for n in p.joint_names])
+        rng = np.random.default_rng(1)
+        for _ in range(3):
+            q, qd, qdd = (rng.uniform(-1, 1, p.nq) for _ in range(3))
+            theirs = np.empty(p.nq), np.empty(p.nq), np.empty(p.nq)
+            for t, x in zip(theirs, (q, qd, qdd)):
+                t[perm] = x
+            b = pin.rnea(m, d, *theirs)[perm]
+            assert _rel(p.inverse_dynamics(q, qd, qdd), b) <= 1e-9, f
+        checked += 1
+    assert checked >= 30, checked

@@ -237,6 +237,7 @@ fn a_fixed_joint_or_a_locked_joint_is_merged_exactly() {
     let locked = ChainModel::build(&desc, &opts).unwrap();
     let mut fixed_desc = desc.clone();
     fixed_desc.links[3].kind = JointKind::Fixed;
+    fixed_desc.links[3].axis = [0.0, 0.0, 0.0]; // a fixed joint's axis is meaningless (real files write 0 0 0)
     let fixed = model(&fixed_desc);
     assert_eq!(locked.nq(), n - 1);
     let (q, qd, qdd) = state(5, n - 1);
@@ -292,9 +293,10 @@ fn bad_trees_are_refused_naming_the_link() {
     let mut d = desc.clone();
     d.links[1].inertia = [1.0, 0.0, 0.0, -1.0, 0.0, 1.0];
     assert!(err(&d).contains("links[1] (l0).inertia") && err(&d).contains("positive semi-definite"), "{}", err(&d));
+    // Rounding in a file's numbers is not an error; a clearly negative moment is.
     let mut d = desc.clone();
-    d.links[1].inertia = [1.0, 0.0, 0.0, 0.1, 0.0, 0.1];
-    assert!(err(&d).contains("triangle inequality"), "{}", err(&d));
+    d.links[1].inertia = [1.0, 0.0, 0.0, 1.0, 0.0, -1e-8];
+    ChainModel::build(&d, &ChainOptions::default()).unwrap();
     let mut d = desc.clone();
     d.links[2].mass = -1.0;
     assert!(err(&d).contains("links[2] (l1).mass"), "{}", err(&d));

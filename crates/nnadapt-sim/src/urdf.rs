@@ -5,10 +5,52 @@ use nnadapt_core::plant::chain::spatial::rpy;
 use nnadapt_core::plant::{ChainDescription, JointKind, LinkDescription};
 use nnadapt_core::ConfigError;
 
+/// Elements that say nothing about dynamics: dropped before parsing, so that
+/// their own quirks (a mesh without a file name, the `<joint>` inside a
+/// `<transmission>`) cannot spoil the kinematic tree.
+const IGNORED: [&[u8]; 6] = [b"visual", b"collision", b"material", b"transmission", b"gazebo", b"sensor"];
+
+/// `text` without the [`IGNORED`] elements (at any depth).
+fn without_ignored(text: &str) -> Result<String, String> {
+    use quick_xml::events::Event;
+    let mut reader = quick_xml::Reader::from_str(text);
+    let mut cuts = Vec::new();
+    let mut open: Option<(usize, usize)> = None; // (start offset, nesting depth inside the dropped element)
+    loop {
+        let before = reader.buffer_position() as usize;
+        let ev = reader.read_event().map_err(|e| format!("not a valid XML document at byte {}: {e}", reader.error_position()))?;
+        let after = reader.buffer_position() as usize;
+        match (&ev, &mut open) {
+            (Event::Eof, _) => break,
+            (Event::Start(_), Some((_, depth))) => *depth += 1,
+            (Event::End(_), Some((start, depth))) => {
+                if *depth == 0 {
+                    cuts.push((*start, after));
+                    open = None;
+                } else {
+                    *depth -= 1;
+                }
+            }
+            (Event::Start(e), None) if IGNORED.contains(&e.local_name().as_ref()) => open = Some((before, 0)),
+            (Event::Empty(e), None) if IGNORED.contains(&e.local_name().as_ref()) => cuts.push((before, after)),
+            _ => {}
+        }
+    }
+    let mut out = String::with_capacity(text.len());
+    let mut at = 0;
+    for (a, b) in cuts {
+        out.push_str(&text[at..a]);
+        at = b;
+    }
+    out.push_str(&text[at..]);
+    Ok(out)
+}
+
 /// The links of a URDF document, each with the joint that attaches it to its parent.
 pub fn parse(text: &str, file: &str) -> Result<ChainDescription, ConfigError> {
     let bad = |m: String| ConfigError::new("file", format!("{file}: {m}"));
-    let robot = urdf_rs::read_from_string(text).map_err(|e| bad(format!("not a valid URDF document: {e}")))?;
+    let text = without_ignored(text).map_err(bad)?;
+    let robot = urdf_rs::read_from_string(&text).map_err(|e| bad(format!("not a valid URDF document: {e}")))?;
     let mut links: Vec<LinkDescription> = robot
         .links
         .iter()

@@ -61,7 +61,7 @@ pub struct ChainDescription {
 }
 
 impl LinkDescription {
-    /// Checks this link's own numbers (mass ≥ 0, inertia positive semi-definite, finite).
+    /// Checks this link's own numbers (finite, mass ≥ 0, a joint axis); the inertia by [`Self::check_inertia`].
     pub fn validate(&self) -> Result<(), ConfigError> {
         let finite = |key: &str, v: &[f64]| -> Result<(), ConfigError> {
             match v.iter().find(|x| !x.is_finite()) {
@@ -80,23 +80,21 @@ impl LinkDescription {
         if self.kind != JointKind::Fixed && self.axis.iter().map(|a| a * a).sum::<f64>().sqrt() < 1e-9 {
             return Err(ConfigError::new("axis", "expected a non-zero joint axis"));
         }
+        Ok(())
+    }
+
+    /// The inertia is positive semi-definite (checked only for links that move: a fixed base's
+    /// inertia is dropped, and files often leave it broken).
+    pub fn check_inertia(&self) -> Result<(), ConfigError> {
         let [ixx, ixy, ixz, iyy, iyz, izz] = self.inertia;
         let m = nalgebra::Matrix3::new(ixx, ixy, ixz, ixy, iyy, iyz, ixz, iyz, izz);
         let ev = m.symmetric_eigenvalues();
         let (lo, hi) = (ev.min(), ev.max());
-        if lo < -1e-12 * hi.abs().max(1e-300) {
+        // Files round their inertias: a negative eigenvalue within 1e-6 of the largest (or
+        // 1e-7 kg m²) is rounding, not a broken body. (The triangle inequality of principal
+        // moments is not required: real URDFs break it, and Pinocchio accepts them.)
+        if lo < -(1e-6 * hi.abs()).max(1e-7) {
             return Err(ConfigError::new("inertia", format!("expected a positive semi-definite inertia, got eigenvalue {}", num(lo))));
-        }
-        if self.mass > 0.0 && hi > 0.0 {
-            // The principal moments of a real body obey the triangle inequality.
-            let mut p = [ev[0], ev[1], ev[2]];
-            p.sort_by(f64::total_cmp);
-            if p[0] + p[1] < p[2] * (1.0 - 1e-6) {
-                return Err(ConfigError::new(
-                    "inertia",
-                    format!("principal moments {}, {}, {} break the triangle inequality (no rigid body has them)", num(p[0]), num(p[1]), num(p[2])),
-                ));
-            }
         }
         Ok(())
     }

@@ -204,7 +204,8 @@ impl ChainModel {
             if k != root {
                 let (carrier, xp) = site_of[parent[k]];
                 let origin = xp.then(&Xform::from_pose(&rpy(l.rpy), &V3::from(l.xyz)));
-                let axis = V3::from(l.axis).normalize();
+                // (A fixed joint's axis is meaningless and may be zero: never normalised.)
+                let axis = if l.kind == JointKind::Fixed { V3::z() } else { V3::from(l.axis).normalize() };
                 site_of[k] = if actuated[k] {
                     m.joint_names.push(l.joint.clone());
                     m.link_names.push(l.name.clone());
@@ -214,6 +215,8 @@ impl ChainModel {
                     m.prismatic.push(l.kind == JointKind::Prismatic);
                     m.inertia.push(RigidInertia::ZERO);
                     (Some(m.tree.len() - 1), Xform::IDENTITY)
+                } else if l.kind == JointKind::Fixed {
+                    (carrier, origin)
                 } else {
                     let motion = joint_motion(l.kind == JointKind::Prismatic, &axis, locked[k]);
                     (carrier, origin.then(&motion))
@@ -223,6 +226,7 @@ impl ChainModel {
             let [ixx, ixy, ixz, iyy, iyz, izz] = l.inertia;
             let ic = M3::new(ixx, ixy, ixz, ixy, iyy, iyz, ixz, iyz, izz);
             if let Some(b) = carrier {
+                l.check_inertia().map_err(|e| e.within(&at(k)))?;
                 let own = RigidInertia::from_com(l.mass, &V3::from(l.com), &ic);
                 m.inertia[b] = m.inertia[b].add(&own.to_parent(&x));
             }
@@ -235,11 +239,11 @@ impl ChainModel {
         m.crba(&mut d, &vec![0.0; nq], &mut mm);
         let mut b = vec![1.0; nq];
         if !super::cholesky_solve_in_place(&mut mm, nq, &mut b) || b.iter().any(|x| !x.is_finite()) {
-            let weak = (0..nq).find(|&i| m.subtree_mass(i) <= 0.0).unwrap_or(0);
-            return Err(ConfigError::new(
-                "links",
-                format!("the mass matrix is not positive definite at q = 0: joint '{}' moves no mass or inertia", m.joint_names[weak]),
-            ));
+            let why = match (0..nq).find(|&i| m.subtree_mass(i) <= 0.0) {
+                Some(i) => format!("joint '{}' moves no mass or inertia (leave it out of joints to lock it)", m.joint_names[i]),
+                None => "two joints move the same inertia the same way (or an inertia is degenerate)".to_string(),
+            };
+            return Err(ConfigError::new("links", format!("the mass matrix is not positive definite at q = 0: {why}")));
         }
         Ok(m)
     }
