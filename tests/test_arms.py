@@ -242,6 +242,16 @@ def _file_inertia_min_eigenvalue(f: Path, link: str) -> float:
     return float(np.linalg.eigvalsh(m).min())
 
 
+def _pin_q(m, angles: np.ndarray) -> np.ndarray:
+    """Pinocchio's configuration for one angle per joint: a continuous joint is (cos θ, sin θ)."""
+    q = np.empty(m.nq)
+    for i in range(1, m.njoints):
+        j = m.joints[i]
+        a = angles[j.idx_v]
+        q[j.idx_q:j.idx_q + j.nq] = [np.cos(a), np.sin(a)] if j.nq == 2 else [a]
+    return q
+
+
 def _example_robot_data_urdfs() -> list[Path]:
     roots = [Path(p) for p in sys.path if p.endswith("site-packages")]
     files = []
@@ -260,20 +270,18 @@ def test_every_fixed_base_urdf_of_example_robot_data_loads_and_agrees_with_pinoc
     files = _example_robot_data_urdfs()
     if not files:
         pytest.skip("example-robot-data is not installed")
-    checked = 0
+    checked = 0  # 64 of the 69 files of example-robot-data 6.0.0
     for f in files:
         try:
             m = pin.buildModelFromUrdf(str(f))
         except Exception:  # noqa: BLE001 - pinocchio refuses it: nothing to compare with
             continue
-        if m.nq != m.nv:  # continuous joints as (cos, sin): another coordinate choice
-            continue
-        if m.nq == 0:
+        if m.nv == 0:
             with pytest.raises(nnadapt.ScenarioError, match="no joint is actuated"):
                 nnadapt.load_plant(f)
             continue
         d = m.createData()
-        m0 = pin.crba(m, d, np.zeros(m.nq))
+        m0 = pin.crba(m, d, pin.neutral(m))
         ev = np.linalg.eigvalsh(np.triu(m0) + np.triu(m0, 1).T)
         try:
             p = nnadapt.load_plant(f)
@@ -289,6 +297,7 @@ def test_every_fixed_base_urdf_of_example_robot_data_loads_and_agrees_with_pinoc
             continue
         names = [m.names[i] for i in range(1, m.njoints)]
         assert sorted(names) == sorted(p.joint_names), f
+        assert m.nv == p.nq, f
         perm = np.array([names.index(n) for n in p.joint_names])
         rng = np.random.default_rng(1)
         for _ in range(3):
@@ -296,7 +305,7 @@ def test_every_fixed_base_urdf_of_example_robot_data_loads_and_agrees_with_pinoc
             theirs = np.empty(p.nq), np.empty(p.nq), np.empty(p.nq)
             for t, x in zip(theirs, (q, qd, qdd)):
                 t[perm] = x
-            b = pin.rnea(m, d, *theirs)[perm]
+            b = pin.rnea(m, d, _pin_q(m, theirs[0]), theirs[1], theirs[2])[perm]
             assert _rel(p.inverse_dynamics(q, qd, qdd), b) <= 1e-9, f
         checked += 1
-    assert checked >= 30, checked
+    assert checked >= 50, checked
