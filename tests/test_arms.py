@@ -212,7 +212,7 @@ def test_cli_runs_a_panda_scenario(tmp_path, engine):
                         "--out", str(out), "--set", "sim.horizon=11.0", "--set", f"sim.engine={engine}"],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
-    folder = out / "payload"
+    folder = out / "panda_payload"
     assert (folder / "metrics.json").exists() and (folder / "trace.csv").exists()
     assert not (folder / "INCOMPLETE").exists()
 
