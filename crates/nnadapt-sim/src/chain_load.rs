@@ -20,6 +20,9 @@ pub const BUNDLED: [(&str, &str, &str); 4] = [
     ("two_link", "mjcf", include_str!("../models/two_link.xml")),
 ];
 
+/// Largest model file read (64 MiB).
+pub const MAX_FILE_BYTES: u64 = 64 << 20;
+
 /// A bundled model's text, if `name` is one (a name has no `.` or path separator).
 pub fn bundled(name: &str, format: &str) -> Option<&'static str> {
     BUNDLED.iter().find(|(n, f, _)| *n == name && *f == format).map(|(_, _, t)| *t)
@@ -33,6 +36,12 @@ pub fn read_model_file(file: &str, format: &str) -> Result<(String, String), Con
     if !file.contains(['.', '/', '\\']) {
         let names: Vec<_> = BUNDLED.iter().filter(|b| b.1 == format).map(|b| b.0).collect();
         return Err(ConfigError::new("file", format!("'{file}' is neither a file path nor a bundled {format} model ({})", names.join(", "))));
+    }
+    // Budget: a robot description is kilobytes to a few megabytes; refuse what would not fit.
+    if let Ok(meta) = std::fs::metadata(file) {
+        if meta.len() > MAX_FILE_BYTES {
+            return Err(ConfigError::new("file", format!("{file}: {} bytes, more than the {MAX_FILE_BYTES} a model file may have", meta.len())));
+        }
     }
     let text = std::fs::read_to_string(Path::new(file)).map_err(|e| {
         let why = match e.kind() {

@@ -550,6 +550,14 @@ impl Scenario {
         let model = s.rigid_model()?;
         let nq = model.nq();
         let arm = &model;
+        if let Nominal::Chain(m) = &model {
+            // `show` names the actuated joints, in the order of q.
+            if let PlantConfig::Urdf(f) | PlantConfig::Mjcf(f) = &mut s.plant {
+                f.joints.get_or_insert_with(|| m.joint_names.clone());
+            } else if let PlantConfig::Chain(c) = &mut s.plant {
+                c.joints.get_or_insert_with(|| m.joint_names.clone());
+            }
+        }
         let zeros = vec![0.0; nq];
         s.initial.q.get_or_insert_with(|| zeros.clone());
         s.initial.qd.get_or_insert_with(|| zeros.clone());

@@ -71,6 +71,10 @@ pub struct ChainModel {
 
 pub const ROOT: usize = usize::MAX;
 
+/// Most links a description may have (the largest robots have a few hundred; Slotine–Li's
+/// regressor is nq × 10 nq).
+pub const MAX_LINKS: usize = 1000;
+
 /// Buffers of the recursive algorithms, and the current inertias.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ChainData {
@@ -100,6 +104,9 @@ impl ChainModel {
         let n = links.len();
         if n == 0 {
             return Err(ConfigError::new("links", "expected at least one link"));
+        }
+        if n > MAX_LINKS {
+            return Err(ConfigError::new("links", format!("{n} links, more than the {MAX_LINKS} a chain may have")));
         }
         let at = |k: usize| format!("links[{k}] ({})", links[k].name);
         let mut index = std::collections::HashMap::new();

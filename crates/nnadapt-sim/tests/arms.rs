@@ -1,0 +1,87 @@
+//! Chain plants through the scenario schema: loading errors, the engine
+//! setting, and the replay that the MuJoCo engine relies on (a native run's
+//! own measurements replayed give back its trace and metrics exactly).
+
+use nnadapt_sim::closed_loop::replay;
+use nnadapt_sim::{run, Scenario};
+
+fn file(rel: &str) -> String {
+    std::fs::read_to_string(format!("{}/../../{rel}", env!("CARGO_MANIFEST_DIR"))).unwrap()
+}
+
+/// (q, q̇, u) of every control sample, from a trace recorded at every sample.
+fn measurements(tr: &nnadapt_sim::Trace, nq: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let col = |name: &str| tr.columns.iter().position(|c| c == name).unwrap();
+    let (mut q, mut qd, mut u) = (vec![], vec![], vec![]);
+    for r in 0..tr.nrow() {
+        let row = &tr.data[r * tr.ncol()..(r + 1) * tr.ncol()];
+        for i in 1..=nq {
+            q.push(row[col(&format!("q{i}"))]);
+            qd.push(row[col(&format!("qd{i}"))]);
+            u.push(row[col(&format!("u{i}"))]);
+        }
+    }
+    (q, qd, u)
+}
+
+#[test]
+fn replaying_a_runs_own_measurements_gives_back_its_trace_and_metrics() {
+    for (text, sets, nq) in [
+        (file("scenarios/paper/3c.toml"), vec!["sim.loop=\"sampled\"", "sim.control_period=0.005", "sim.horizon=25.0"], 2),
+        (file("scenarios/panda/payload.toml"), vec!["sim.horizon=0.5", "events.0.t=0.2"], 7),
+    ] {
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        let exp = Scenario::from_toml(&text, &sets, "x").unwrap().build().unwrap();
+        let native = run(&exp, true).unwrap();
+        let tr = native.trace.as_ref().unwrap();
+        let (q, qd, u) = measurements(tr, nq);
+        let again = replay(&exp, &q, &qd, &u, true).unwrap();
+        assert_eq!(again.trace.as_ref().unwrap().data, tr.data, "nq = {nq}: the replayed trace differs");
+        assert_eq!(again.metrics.to_json(), native.metrics.to_json());
+        assert_eq!(again.final_state, native.final_state);
+        // Torques that this controller did not compute are refused.
+        let mut foreign = u.clone();
+        foreign[3 * nq] += 1e-9;
+        let e = replay(&exp, &q, &qd, &foreign, false).unwrap_err();
+        assert!(e.signal == "u1" && e.reason.contains("not the applied"), "{e}");
+        let e = replay(&exp, &q[nq..], &qd, &u, false).unwrap_err();
+        assert!(e.signal == "q" && e.reason.contains("expected"), "{e}");
+    }
+}
+
+#[test]
+fn the_mujoco_engine_is_the_python_packages_and_needs_the_sampled_loop() {
+    let text = file("scenarios/panda/tracking.toml");
+    // (control_period = dt, as the continuous loop requires.)
+    let sets = ["sim.engine=\"mujoco\"".to_string(), "sim.loop=\"continuous\"".into(), "sim.control_period=0.00025".into()];
+    let e = Scenario::from_toml(&text, &sets, "x").unwrap().build().unwrap_err();
+    assert!(e.to_string().starts_with("sim.engine: engine = \"mujoco\" steps the plant between control samples"), "{e}");
+    let exp = Scenario::from_toml(&text, &["sim.engine=\"mujoco\"".into()], "x").unwrap().build().unwrap();
+    let e = run(&exp, false).unwrap_err();
+    assert!(e.signal == "sim.engine" && e.reason.contains("Python"), "{e}");
+}
+
+#[test]
+fn plant_files_are_checked_with_the_file_and_element_named() {
+    let err = |plant: &str| Scenario::from_toml(&format!("[plant]\n{plant}"), &[], "x").unwrap().build().unwrap_err().to_string();
+    assert_eq!(err("model = \"urdf\"\nfile = \"/no/such/arm.urdf\""), "plant.file: /no/such/arm.urdf: no such file");
+    assert!(err("model = \"urdf\"\nfile = \"pnada\"").contains("'pnada' is neither a file path nor a bundled urdf model (panda, ur5, two_link)"));
+    assert!(err("model = \"mjcf\"\nfile = \"two_link\"").contains("MJCF files are read by the Python package"));
+    let e = err("model = \"urdf\"\nfile = \"panda\"\njoints = [\"panda_joint9\"]");
+    assert!(e.starts_with("plant.joints[0]: no joint is named 'panda_joint9'") && e.contains("panda_joint7"), "{e}");
+    let e = err("model = \"urdf\"\nfile = \"panda\"\nlocked_q = {panda_joint1 = 0.5}");
+    assert!(e.starts_with("plant.locked_q.panda_joint1") && e.contains("actuated"), "{e}");
+    // An inline chain names the link by its index and name.
+    let e = err("model = \"chain\"\n[[plant.links]]\nname = \"base\"\n[[plant.links]]\nname = \"arm\"\nparent = \"base\"\njoint = \"j\"\nmass = -1.0");
+    assert_eq!(e, "plant.links[1] (arm).mass: expected a finite mass >= 0, got -1");
+}
+
+#[test]
+fn show_names_the_joints_of_a_chain() {
+    let sc = Scenario::from_toml(&file("scenarios/ur5/tracking.toml"), &[], "x").unwrap();
+    let shown = sc.to_toml().unwrap();
+    assert!(shown.contains("joints = [\"shoulder_pan_joint\", \"shoulder_lift_joint\", \"elbow_joint\", \"wrist_1_joint\", \"wrist_2_joint\", \"wrist_3_joint\"]"), "{shown}");
+    // What show prints reads back to the same experiment.
+    let again = Scenario::from_toml(&shown, &[], "x").unwrap();
+    assert_eq!(again.resolve().unwrap().scenario(), sc.resolve().unwrap().scenario());
+}
