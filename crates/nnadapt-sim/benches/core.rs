@@ -97,9 +97,28 @@ fn benches(c: &mut Criterion) {
     g.finish();
 }
 
+/// RNEA, CRBA and ABA on the bundled Panda; one control period of the Panda scenario (4 kHz) per controller.
+fn chain_benches(c: &mut Criterion) {
+    let text = std::fs::read_to_string(format!("{}/../../scenarios/panda/friction.toml", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    let sc = Scenario::from_toml(&text, &[], "friction").unwrap();
+    let nnadapt_core::control::Nominal::Chain(panda) = sc.rigid_model().unwrap() else { unreachable!("a chain") };
+    let mut d = panda.make_data();
+    let (q, qd, a) = ([0.1, -0.7, 0.2, -2.1, 0.3, 1.4, 0.6], [0.5, -0.3, 0.2, 0.4, -0.6, 0.3, 0.1], [1.0, -2.0, 0.5, 0.3, -1.0, 2.0, 0.7]);
+    let mut out = [0.0; 7];
+    let mut m = [0.0; 49];
+    c.bench_function("chain/panda_rnea", |b| b.iter(|| panda.rnea(&mut d, black_box(&q), &qd, Some(&a), true, &mut out)));
+    c.bench_function("chain/panda_crba", |b| b.iter(|| panda.crba(&mut d, black_box(&q), &mut m)));
+    c.bench_function("chain/panda_aba", |b| b.iter(|| panda.aba(&mut d, black_box(&q), &qd, &a, &mut out)));
+    for kind in ["nn_adaptive", "pd", "computed_torque", "slotine_li", "lewis_nn"] {
+        let sets = if kind == "nn_adaptive" { vec![] } else { vec![format!("controller={{kind = \"{kind}\"}}")] };
+        let exp = Scenario::from_toml(&text, &sets, "friction").unwrap().build().unwrap();
+        bench_loop(c, &format!("loop/panda_sampled_4khz_{kind}"), &exp, 4000);
+    }
+}
+
 criterion_group! {
     name = core;
     config = Criterion::default().sample_size(30).measurement_time(std::time::Duration::from_secs(2)).warm_up_time(std::time::Duration::from_millis(500));
-    targets = benches
+    targets = benches, chain_benches
 }
 criterion_main!(core);
