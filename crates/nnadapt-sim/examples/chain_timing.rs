@@ -3,34 +3,23 @@
 //! sampled-loop control period of the Panda scenario for every controller,
 //! with allocations counted by a global allocator. Printed by benches/arms.py.
 //! `cargo run --release -p nnadapt-sim --example chain_timing`
-use std::alloc::{GlobalAlloc, Layout, System};
 use std::hint::black_box;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 use nnadapt_core::plant::{ChainDescription, ChainModel, ChainOptions, JointKind, LinkDescription};
 use nnadapt_sim::closed_loop::ClosedLoop;
 use nnadapt_sim::{with_setup, Scenario};
 
-struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        System.alloc(l)
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        System.dealloc(p, l)
-    }
-}
+#[path = "common/counting.rs"]
+mod counting;
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: counting::Counting = counting::Counting;
 
 /// Best of 5 rounds of n/5 calls: ns per call, and allocations over all calls.
 fn time(n: usize, mut f: impl FnMut(usize)) -> (f64, usize) {
     for k in 0..n / 10 {
         f(k);
     }
-    let a0 = ALLOCS.load(Ordering::Relaxed);
+    let a0 = counting::allocs();
     let mut best = f64::INFINITY;
     for round in 0..5 {
         let t0 = std::time::Instant::now();
@@ -39,7 +28,7 @@ fn time(n: usize, mut f: impl FnMut(usize)) -> (f64, usize) {
         }
         best = best.min(t0.elapsed().as_secs_f64() / (n / 5) as f64 * 1e9);
     }
-    (best, ALLOCS.load(Ordering::Relaxed) - a0)
+    (best, counting::allocs() - a0)
 }
 
 fn serial_chain(n: usize) -> ChainDescription {

@@ -3,25 +3,14 @@
 //! (u and the state's rate) and for `control::step` (with the Euler update
 //! and put-back: the real-time form). Printed by benches/e2e.py.
 //! `cargo run --release -p nnadapt-sim --example step_timing`
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 use nnadapt_core::control::{self, Controller, RefSample};
 use nnadapt_sim::{with_controller, Scenario};
 
-struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        System.alloc(l)
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        System.dealloc(p, l)
-    }
-}
+#[path = "common/counting.rs"]
+mod counting;
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: counting::Counting = counting::Counting;
 
 /// Inputs of one step: q, q̇, q_r, q̇_r, q̈_r along a 40-s tracking motion (made before timing).
 type Input = [[f64; 2]; 5];
@@ -32,7 +21,7 @@ fn time(inputs: &[Input], n: usize, mut step: impl FnMut(&Input)) -> (f64, usize
     for x in inputs.iter().take(10_000) {
         step(x);
     }
-    let a0 = ALLOCS.load(Ordering::Relaxed);
+    let a0 = counting::allocs();
     let mut best = f64::INFINITY;
     for round in 0..5 {
         let t0 = std::time::Instant::now();
@@ -41,7 +30,7 @@ fn time(inputs: &[Input], n: usize, mut step: impl FnMut(&Input)) -> (f64, usize
         }
         best = best.min(t0.elapsed().as_secs_f64() / (n / 5) as f64 * 1e9);
     }
-    (best, ALLOCS.load(Ordering::Relaxed) - a0)
+    (best, counting::allocs() - a0)
 }
 
 fn main() {

@@ -96,26 +96,31 @@ fn controller_step_allocates_nothing() {
     }
 }
 
+/// After construction and 10 periods, 1000 periods of sample and advance allocate nothing.
+fn assert_loop_allocates_nothing(exp: &Experiment, label: &str) {
+    with_setup!(exp, |setup| {
+        let mut lp = ClosedLoop::new(setup);
+        for _ in 0..10 {
+            lp.sample().unwrap();
+            lp.advance().unwrap();
+        }
+        let n = count_allocs(|| {
+            for _ in 0..1000 {
+                lp.sample().unwrap();
+                lp.advance().unwrap();
+            }
+        });
+        assert_eq!(n, 0, "{label}: {n} allocations in 1000 periods");
+    });
+}
+
 /// The closed loop, both kinds, every controller: after construction, sample and advance allocate nothing.
 #[test]
 fn closed_loop_allocates_nothing() {
     for kind in KINDS {
         for sets in [&[][..], &["sim.loop=\"sampled\"", "sim.control_period=0.005"][..]] {
             let exp = experiment(kind, sets);
-            with_setup!(&exp, |setup| {
-                let mut lp = ClosedLoop::new(setup);
-                for _ in 0..10 {
-                    lp.sample().unwrap();
-                    lp.advance().unwrap();
-                }
-                let n = count_allocs(|| {
-                    for _ in 0..1000 {
-                        lp.sample().unwrap();
-                        lp.advance().unwrap();
-                    }
-                });
-                assert_eq!(n, 0, "{kind} {sets:?}: {n} allocations in 1000 periods");
-            });
+            assert_loop_allocates_nothing(&exp, &format!("{kind} {sets:?}"));
         }
     }
 }
@@ -150,19 +155,6 @@ fn panda_closed_loop_allocates_nothing() {
             sets.push(format!("controller={{kind = \"{kind}\"}}"));
         }
         let exp = Scenario::from_toml(&text, &sets, "payload").unwrap().build().unwrap();
-        with_setup!(&exp, |setup| {
-            let mut lp = ClosedLoop::new(setup);
-            for _ in 0..10 {
-                lp.sample().unwrap();
-                lp.advance().unwrap();
-            }
-            let n = count_allocs(|| {
-                for _ in 0..1000 {
-                    lp.sample().unwrap();
-                    lp.advance().unwrap();
-                }
-            });
-            assert_eq!(n, 0, "panda {kind}: {n} allocations in 1000 periods");
-        });
+        assert_loop_allocates_nothing(&exp, &format!("panda {kind}"));
     }
 }
