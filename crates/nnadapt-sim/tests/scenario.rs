@@ -29,7 +29,7 @@ fn build_err(text: &str) -> String {
 fn schema_errors_name_the_key() {
     assert_eq!(
         parse_err("[sim]\nhorzon = 3.0"),
-        "sim.horzon: unknown key `horzon`; did you mean `horizon`? (valid keys: horizon, dt, loop, control_period, trace_every, metrics_window, max_steps, max_trace_bytes, check_plausibility)"
+        "sim.horzon: unknown key `horzon`; did you mean `horizon`? (valid keys: horizon, dt, loop, engine, control_period, trace_every, metrics_window, max_steps, max_trace_bytes, check_plausibility)"
     );
     assert_eq!(parse_err("[sim]\nhorizon = \"long\""), "sim.horizon: expected a number, got \"long\"");
     assert_eq!(parse_err("[sim]\ntrace_every = -2"), "sim.trace_every: expected a whole number >= 0, got -2");
