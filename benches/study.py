@@ -1,9 +1,9 @@
 """Benchmark of studies on Dask, in one run on one machine (issue 11, "Performance"):
 
-    .venv/bin/python benches/study.py            # 1,000 runs of 3c twice, then 10,000 (about 6 minutes on 2 cores)
+    .venv/bin/python benches/study.py            # 1,000 runs of 3c four times, then 10,000 (about 6 minutes on 2 cores)
     .venv/bin/python benches/study.py --quick    # 100 and 400 runs (a smoke run)
 
-1. The same 1,000 runs of studies/montecarlo_3c.toml through ``simulate_many`` (all cores, scenarios
+1. The same 1,000 runs of studies/montecarlo_3c.toml (twice each, alternated, the best kept) through ``simulate_many`` (all cores, scenarios
    built beforehand) and through ``nnadapt study`` on a LocalCluster (one single-threaded worker per
    core): Dask's overhead is the ratio of the study's time to simulate_many's, minus 1, for the run
    phase alone and for the whole command (cluster start and report included). Target ≤ 10 %.
@@ -69,8 +69,14 @@ def main() -> None:
     n1, n2 = (100, 400) if a.quick else (1000, 10000)
     print(f"machine: {cpu_name()}, {os.cpu_count()} cores, Python {platform.python_version()}, nnadapt {nnadapt.__version__}")
     with tempfile.TemporaryDirectory() as tmp:
-        t_many = via_simulate_many(n1)
-        s = via_study(n1, Path(tmp) / "a")
+        # Alternated, the best of two each: this machine is shared, and a compile next door slows one phase only.
+        tries = []
+        for k in range(2):
+            tries.append((via_simulate_many(n1), via_study(n1, Path(tmp) / f"a{k}")))
+        t_many = min(t for t, _ in tries)
+        s = min((s for _, s in tries), key=lambda s: s["wall_s"])
+        walls = ", ".join(f"{x['wall_s']:.2f}" for _, x in tries)
+        print(f"(tries: simulate_many {', '.join(f'{t:.2f}' for t, _ in tries)} s; study {walls} s)")
         run_ratio = s["runs_s"] / t_many
         all_ratio = s["wall_s"] / t_many
         print(f"\n{n1} runs of 3c: simulate_many {t_many:.2f} s; nnadapt study {s['wall_s']:.2f} s in all "
@@ -84,9 +90,12 @@ def main() -> None:
             raise SystemExit(p.stderr)
         r = json.loads(p.stdout.strip().splitlines()[-1])
         per_run = r["runs_s"] / n2 * (os.cpu_count() or 1) * 1e3
+        floor = t_many * n2 / n1
         print(f"\n{n2}-run Monte Carlo of 3c (nnadapt study, LocalCluster): {r['wall_s']:.1f} s in all "
               f"(runs {r['runs_s']:.1f} s = {per_run:.1f} ms of a core per run; cluster start {r['cluster_start_s']:.1f} s, "
               f"report {r['report_s']:.1f} s); target ≤ 180 s: {'met' if r['wall_s'] <= 180 else 'MISSED'}")
+        print(f"  the core alone (simulate_many's time above × {n2 // n1}): {floor:.1f} s; the study takes "
+              f"{r['wall_s'] / floor:.3f}× that")
         print(f"driver's peak memory: {r['peak_rss_mb']:.0f} MB (ru_maxrss of the driver process)")
 
 

@@ -223,11 +223,19 @@ def _kill_group(proc) -> None:
     proc.wait()
 
 
-def test_resume_after_kill_9_of_the_driver_equals_an_uninterrupted_run(tmp_path):
-    p = study_file(tmp_path, runs=300, chunk=5, horizon=6.0)  # ≈ 7 ms a run: 60 parts in ≈ 1.5 s
-    exe = Path(sys.executable).with_name("nnadapt")
-    ref = nnadapt_cmd("study", p, "--out", tmp_path / "ref", "--workers", "2")
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    """A 300-run study (≈ 7 ms a run: 60 parts in ≈ 1.5 s) and its rows from an uninterrupted run."""
+    tmp = tmp_path_factory.mktemp("ref")
+    p = study_file(tmp, runs=300, chunk=5, horizon=6.0)
+    ref = nnadapt_cmd("study", p, "--out", tmp / "ref", "--workers", "2")
     assert ref.returncode == 0, ref.stderr
+    return p, rows(tmp / "ref")
+
+
+def test_resume_after_kill_9_of_the_driver_equals_an_uninterrupted_run(tmp_path, uninterrupted):
+    p, reference = uninterrupted
+    exe = Path(sys.executable).with_name("nnadapt")
     out = tmp_path / "killed"
     rng = random.Random()
     for attempt in range(2):  # killed twice, at a random moment once parts are being written
@@ -242,7 +250,7 @@ def test_resume_after_kill_9_of_the_driver_equals_an_uninterrupted_run(tmp_path)
     r = nnadapt_cmd("study", p, "--out", out, "--workers", "2")
     assert r.returncode == 0, r.stderr
     assert "runs already done" in r.stdout
-    assert rows(out) == rows(tmp_path / "ref")  # every run_id exactly once, row for row
+    assert rows(out) == reference  # every run_id exactly once, row for row
     assert not list((out / "runs").glob(".*")), "a temporary part file was left"
 
 
@@ -252,10 +260,10 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def test_a_scheduler_and_workers_started_here_and_a_killed_worker(tmp_path):
+def test_a_scheduler_and_workers_started_here_and_a_killed_worker(tmp_path, uninterrupted):
     """`dask scheduler` and two `dask worker`s on 127.0.0.1; one worker is killed (kill -9) mid-study:
     Dask reruns its tasks on the other, and the dataset equals a local run's, each run_id once."""
-    p = study_file(tmp_path, runs=300, chunk=5, horizon=6.0)
+    p, reference = uninterrupted
     port = _free_port()
     addr = f"tcp://127.0.0.1:{port}"
     env = {**os.environ, "DASK_DISTRIBUTED__LOGGING__DISTRIBUTED": "error"}
@@ -276,9 +284,7 @@ def test_a_scheduler_and_workers_started_here_and_a_killed_worker(tmp_path):
         so, se = proc.communicate(timeout=120)
         assert proc.returncode == 0, se
         assert at_kill < 60  # it died before the end
-        local = nnadapt_cmd("study", p, "--out", tmp_path / "local", "--workers", "1")
-        assert local.returncode == 0, local.stderr
-        assert rows(out) == rows(tmp_path / "local")
+        assert rows(out) == reference
     finally:
         for q in procs:
             _kill_group(q)
@@ -294,8 +300,8 @@ def test_bad_dask_arguments_are_exit_2(tmp_path):
     assert r.returncode == 2 and "--runs: expected an integer >= 1" in r.stderr
 
 
-def test_ctrl_c_stops_a_study_and_the_same_command_continues(tmp_path):
-    p = study_file(tmp_path, runs=300, chunk=5, horizon=6.0)
+def test_ctrl_c_stops_a_study_and_the_same_command_continues(tmp_path, uninterrupted):
+    p, reference = uninterrupted
     exe = Path(sys.executable).with_name("nnadapt")
     out = tmp_path / "o"
     proc = subprocess.Popen([str(exe), "study", str(p), "--out", str(out), "--workers", "1"],
@@ -308,7 +314,7 @@ def test_ctrl_c_stops_a_study_and_the_same_command_continues(tmp_path):
     assert "Traceback" not in err and "warn" not in err.lower()
     r = nnadapt_cmd("study", p, "--out", out, "--workers", "1")
     assert r.returncode == 0 and "runs already done" in r.stdout
-    assert [x["run_id"] for x in rows(out)] == list(range(300))
+    assert rows(out) == reference
 
 
 def test_scenarios_and_results_travel_to_workers():

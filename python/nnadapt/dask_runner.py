@@ -24,15 +24,22 @@ def cluster(scheduler: str | None, workers: int | None) -> Iterator[Any]:
 
     if scheduler:
         with distributed.Client(scheduler, timeout="20s") as client:
+            client.run(_warm)
             yield client
         return
     n = workers or os.cpu_count() or 1
     # No dashboard; the scheduler's small HTTP server (health checks) on a free port of 127.0.0.1.
     with distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                  dashboard_address=None, silence_logs=logging.ERROR,
+                                  dashboard_address=None, silence_logs=logging.CRITICAL,
                                   scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"}) as lc, \
             distributed.Client(lc) as client:
+        client.run(_warm)
         yield client
+
+
+def _warm() -> None:
+    """Imports the core and the task code on a worker once, before the first task is timed or waited for."""
+    from . import study, tune  # noqa: F401
 
 
 def nworkers(client) -> int:
