@@ -98,6 +98,8 @@ def test_tune_writes_best_scenarios_and_resumes(tmp_path):
     (lambda s: s.replace("max = 150.0", "max = 150.0\nmin = 1.0"), r"constraint\.0: expected exactly one of `max`"),
     (lambda s: s.replace("low = 10.0\nhigh = 40.0", "low = 10.0\nhigh = 5.0"), r"param\.0\.high: expected low < high"),
     (lambda s: s.replace("trials = 6", "trials = 6\nsampler = \"grid\""), r"tune\.sampler: expected one of 'tpe', 'cmaes'"),
+    (lambda s: s.replace("low = 0.01\nhigh = 1000.0\nlog = true", "low = -2.0\nhigh = -1.0"),
+     r"param: the middle of every range must make a valid scenario; it gives: .*gamma_f"),
 ])
 def test_bad_tune_files_name_the_file_and_key(tmp_path, edit, match):
     p = tune_file(tmp_path, edit(TUNE))

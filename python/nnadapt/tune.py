@@ -22,6 +22,7 @@ import numpy as np
 
 from . import __version__
 from .dask_runner import bounded_map, cluster, nworkers, run_batch
+from .exceptions import ConfigError
 from .results import write_text
 from .scenario import Scenario
 from .study_spec import Table, apply, base_value, fail, read_head
@@ -171,9 +172,12 @@ def load_tune(path: str | Path, *, trials: int | None = None) -> TuneSpec:
     # The middle of every range must make valid scenarios (catches bad keys before anything runs).
     mid = spec.values({p.name: math.sqrt(p.low * p.high) if p.log else (p.low + p.high) / 2 for p in spec.params})
     for s in spec.scenarios(mid):
-        if isinstance(s, Exception):
-            raise s
-        s.check()
+        try:
+            if isinstance(s, Exception):
+                raise s
+            s.check()
+        except ConfigError as e:
+            raise fail(source, "param", f"the middle of every range must make a valid scenario; it gives: {e}") from None
     return spec
 
 
