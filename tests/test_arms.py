@@ -16,7 +16,11 @@ import nnadapt
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ROOT / "crates" / "nnadapt-sim" / "models"
-pin = pytest.importorskip("pinocchio")  # the `pin` package; CI installs it (test extra)
+try:
+    import pinocchio as pin  # the `pin` package; the test extra installs it, and the oracle tests need it
+except ImportError:  # pragma: no cover - only without the test extra
+    pin = None
+needs_pin = pytest.mark.skipif(pin is None, reason="Pinocchio (pip package `pin`) is not installed")
 
 
 def _rel(a, b):
@@ -24,6 +28,7 @@ def _rel(a, b):
 
 
 @pytest.mark.oracle
+@needs_pin
 @pytest.mark.parametrize("name", ["panda", "ur5"])
 def test_dynamics_agree_with_pinocchio(name):
     """M, c + g, g, RNEA, ABA and the regressor at 100 random states each, ≤ 1e-9 relative."""
@@ -57,6 +62,7 @@ def test_dynamics_agree_with_pinocchio(name):
 
 
 @pytest.mark.oracle
+@needs_pin
 def test_inertial_parameters_match_pinocchio_after_merging_fixed_links():
     ours = nnadapt.load_plant("panda")
     model = pin.buildModelFromUrdf(str(MODELS / "panda.urdf"))
@@ -110,6 +116,9 @@ BAD = {
                  '<inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>'
                  '<joint name="free" type="floating"><parent link="a"/><child link="b"/></joint></robot>',
                  "joint 'free' is of type Floating"),
+    "unknown type": ('<robot name="r"><link name="a"/><link name="b"/>'
+                     '<joint name="elbow" type="bogus"><parent link="a"/><child link="b"/></joint></robot>',
+                     "joint 'elbow' has the unknown type 'bogus'"),
     "inertia": ('<robot name="r"><link name="a"/><link name="b"><inertial><mass value="1"/>'
                 '<inertia ixx="1" ixy="0" ixz="0" iyy="-1" iyz="0" izz="1"/></inertial></link>'
                 '<joint name="j" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/>'
@@ -118,7 +127,7 @@ BAD = {
     "loop": ('<robot name="r"><link name="a"/><link name="b"/>'
              '<joint name="j1" type="fixed"><parent link="a"/><child link="b"/></joint>'
              '<joint name="j2" type="fixed"><parent link="b"/><child link="a"/></joint></robot>',
-             "loop"),
+             "links a <- b form a loop"),
 }
 
 
@@ -171,6 +180,7 @@ def test_computed_torque_with_the_exact_model_follows_the_closed_form_on_a_chain
         assert np.max(np.abs(e - exact)) < 0.02 * np.max(np.abs(exact)), i
 
 
+@pytest.mark.oracle
 def test_mujoco_engine_agrees_with_native_on_the_papers_arm():
     """3a in the sampled loop (5 ms period, dt = 1 ms), 10 s. Both engines integrate the same
     equations with the classic RK4 at the same dt under the same held torque; they differ by
@@ -188,6 +198,7 @@ def test_mujoco_engine_agrees_with_native_on_the_papers_arm():
     assert np.allclose(a.metrics["rms_e_last5"], b.metrics["rms_e_last5"], rtol=1e-6)
 
 
+@pytest.mark.oracle
 def test_panda_free_fall_native_vs_mujoco():
     """Zero torque (PD with zero gains), 1 s from a bent pose: the passive Panda falls under
     gravity. Same model file, same RK4 at dt = 0.25 ms; the trajectories agree to rounding
@@ -261,6 +272,7 @@ def _example_robot_data_urdfs() -> list[Path]:
 
 
 @pytest.mark.oracle
+@needs_pin
 def test_every_fixed_base_urdf_of_example_robot_data_loads_and_agrees_with_pinocchio():
     """load_plant on URDFs nobody wrote for us (meshes, transmissions, Gazebo tags, mimic joints,
     trees of up to 111 joints): wherever Pinocchio reads a file as a fixed-base tree of 1-DoF
@@ -309,3 +321,80 @@ def test_every_fixed_base_urdf_of_example_robot_data_loads_and_agrees_with_pinoc
             assert _rel(p.inverse_dynamics(q, qd, qdd), b) <= 1e-9, f
         checked += 1
     assert checked >= 50, checked
+
+
+@pytest.mark.oracle
+def test_mujoco_engine_applies_payload_events_as_the_native_one():
+    """The Panda's payload (a point mass merged into link 7's inertia, on both sides) at 0.1 s, no
+    friction: both engines integrate the same equations at the same dt, so they agree to rounding
+    (we allow 1e-9 rad over 0.5 s)."""
+    pytest.importorskip("mujoco")
+    sc = nnadapt.load_scenario(ROOT / "scenarios" / "panda" / "tracking.toml")
+    sc = sc.with_overrides(['events=[{t = 0.1, param = "payload", link = "panda_hand", mass = 3.0, com = [0.02, 0.0, 0.05]}]',
+                            "sim.horizon=0.5"])
+    a, b = nnadapt.simulate(sc), nnadapt.simulate(sc.set(sim__engine="mujoco"))
+    assert max(np.max(np.abs(a.trace[f"q{i}"] - b.trace[f"q{i}"])) for i in range(1, 8)) < 1e-9
+    without = nnadapt.simulate(sc.with_overrides(["events=[]"]))
+    assert max(np.max(np.abs(a.trace[f"q{i}"] - without.trace[f"q{i}"])) for i in range(1, 8)) > 1e-4  # it acted
+
+
+@pytest.mark.oracle
+def test_mujoco_engine_holds_the_unmodelled_torques_over_a_step_a_first_order_difference():
+    """3c's friction and disturbance terms are evaluated once per MuJoCo step and held, the native
+    RK4 evaluates them in every stage: the engines then differ by O(dt). Halving dt must about halve
+    the difference (ratio 0.5, allowed 0.35 … 0.65), and at dt = 1 ms it stays below 1e-3 rad."""
+    pytest.importorskip("mujoco")
+    base = nnadapt.load_scenario("3c").set(sim__loop="sampled", sim__control_period=0.004, sim__horizon=24.0)
+    diffs = []
+    for dt in (0.001, 0.0005):
+        sc = base.set(sim__dt=dt)
+        a, b = nnadapt.simulate(sc), nnadapt.simulate(sc.set(sim__engine="mujoco"))
+        diffs.append(max(np.max(np.abs(a.trace[c] - b.trace[c])) for c in ("q1", "q2")))
+    assert diffs[0] < 1e-3, diffs
+    assert 0.35 < diffs[1] / diffs[0] < 0.65, diffs
+
+
+def test_mujoco_engine_starts_from_an_initial_state():
+    pytest.importorskip("mujoco")
+    sc = nnadapt.load_scenario("3a").set(sim__loop="sampled", sim__control_period=0.005, sim__horizon=4.0)
+    learned = nnadapt.simulate(sc, trace=False).final_state
+    a = nnadapt.simulate(sc, initial_state=learned)
+    b = nnadapt.simulate(sc.set(sim__engine="mujoco"), initial_state=learned)
+    assert np.max(np.abs(a.trace["u1"] - b.trace["u1"])) < 1e-6
+    assert not np.allclose(a.trace["u1"], nnadapt.simulate(sc).trace["u1"])  # the state mattered
+
+
+MJCF_QUIRKS = """<mujoco>
+  <option gravity="0 0 -9.81"/>
+  <worldbody>
+    <body pos="0 0 0.5">
+      <joint type="hinge" axis="0 1 0" pos="0 0 0.1" ref="0.4" damping="3" armature="0.1"/>
+      <inertial pos="0.05 0 0.3" mass="1.5" diaginertia="0.02 0.03 0.01"/>
+      <body name="outer" pos="0 0 0.6" euler="0.3 0 0">
+        <joint name="slider" type="slide" axis="1 0 0" ref="0.05"/>
+        <inertial pos="0 0.1 0.1" mass="0.7" diaginertia="0.004 0.005 0.006"/>
+      </body>
+    </body>
+  </worldbody>
+  <actuator><position joint="slider" kp="500"/></actuator>
+</mujoco>"""
+
+
+@pytest.mark.oracle
+def test_mjcf_quirks_read_and_run_the_same_in_both_engines(tmp_path):
+    """An unnamed body and joint, joint refs, a joint anchor off the body origin, damping, armature and
+    a position actuator: read into the chain with the refs folded into the link frames, and run with
+    MuJoCo's extras switched off, the free fall (zero torque) agrees with the native engine."""
+    pytest.importorskip("mujoco")
+    f = tmp_path / "quirks.xml"
+    f.write_text(MJCF_QUIRKS)
+    p = nnadapt.load_plant(f)
+    assert p.joint_names == ["mjcf_joint_0", "slider"]
+    sc = tmp_path / "s.toml"
+    sc.write_text('[plant]\nmodel = "mjcf"\nfile = "quirks.xml"\n[initial]\nq = [0.3, 0.02]\n'
+                  '[controller]\nkind = "pd"\ngains = [[0.0, 0.0], [0.0, 0.0]]\n'
+                  '[sim]\nhorizon = 1.0\ndt = 0.0005\nloop = "sampled"\ncontrol_period = 0.001\n')
+    s = nnadapt.load_scenario(sc)
+    a, b = nnadapt.simulate(s), nnadapt.simulate(s.set(sim__engine="mujoco"))
+    assert np.max(np.abs(a.trace["q1"] - a.trace["q1"][0])) > 0.1  # it swung
+    assert max(np.max(np.abs(a.trace[c] - b.trace[c])) for c in ("q1", "q2")) < 1e-9

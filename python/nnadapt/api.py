@@ -121,12 +121,12 @@ def simulate_many(scenarios: Sequence[Scenario], *, trace: bool = False, threads
     for i, s in enumerate(scs):
         if not isinstance(s, Scenario):
             raise TypeError(f"simulate_many expects nnadapt.Scenario objects; item {i} is {type(s).__name__}")
-    mj = [i for i, s in enumerate(scs) if _engine(s) == "mujoco"]
-    outs = _core.simulate_many([s._inner for i, s in enumerate(scs) if i not in set(mj)], trace, threads)
+    mj = {i for i, s in enumerate(scs) if _engine(s) == "mujoco"}
+    outs = _core.simulate_many([s._inner for i, s in enumerate(scs) if i not in mj], trace, threads)
     native = iter(outs)
     results: list[Result | SimulationDiverged] = []
     for i, s in enumerate(scs):
-        if i in set(mj):  # MuJoCo runs from Python, one after another
+        if i in mj:  # MuJoCo runs from Python, one after another
             try:
                 results.append(simulate(s, trace=trace))
             except SimulationDiverged as e:

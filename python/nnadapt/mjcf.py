@@ -25,6 +25,27 @@ def _rpy(r: np.ndarray) -> list[float]:
     return [roll, pitch, yaw]
 
 
+def unnamed(body: bool, i: int) -> str:
+    """The name given to an unnamed MJCF body or joint: its MuJoCo id (see :func:`mujoco_id`)."""
+    return f"mjcf_{'body' if body else 'joint'}_{i}"
+
+
+def mujoco_id(m, body: bool, name: str) -> int:
+    """The MuJoCo id of a body or joint by name, including the names of :func:`unnamed`; −1 if none."""
+    import mujoco
+
+    i = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY if body else mujoco.mjtObj.mjOBJ_JOINT, name)
+    prefix = f"mjcf_{'body' if body else 'joint'}_"
+    if i < 0 and name.startswith(prefix) and name[len(prefix):].isdigit():
+        i = int(name[len(prefix):])
+    return i
+
+
+def _axis_angle(a: np.ndarray, angle: float) -> np.ndarray:
+    k = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    return np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * (k @ k)
+
+
 def _quat_mat(q) -> np.ndarray:
     w, x, y, z = (float(v) for v in q)
     return np.array([
@@ -56,12 +77,13 @@ def load_model(path: str):
 
 
 def chain_table(path: str) -> dict:
-    """``{"model": "chain", "links": [...], "gravity": [...], "source": "mjcf:<path>"}`` of an MJCF file."""
+    """``{"model": "chain", "links": [...], "gravity": [...], "source": "mjcf:<path>"}`` of an MJCF file.
+    Gravity is the file's ``<option gravity>``; unnamed bodies and joints are named by their ids."""
     import mujoco
 
     m = load_model(path)
     bad = lambda msg: ScenarioError(f"plant.file: {path}: {msg}", "plant.file", msg)  # noqa: E731
-    name = lambda kind, i: mujoco.mj_id2name(m, kind, i) or f"{'body' if kind == mujoco.mjtObj.mjOBJ_BODY else 'joint'}{i}"  # noqa: E731
+    name = lambda kind, i: mujoco.mj_id2name(m, kind, i) or unnamed(kind == mujoco.mjtObj.mjOBJ_BODY, i)  # noqa: E731
     links = [{"name": "world", "mass": 0.0}]
     shift = {0: np.zeros(3)}  # per body: its joint's anchor in the body frame (our link frame's origin)
     for b in range(1, m.nbody):
@@ -84,10 +106,18 @@ def chain_table(path: str) -> dict:
                 kind = {mujoco.mjtJoint.mjJNT_FREE: "free", mujoco.mjtJoint.mjJNT_BALL: "ball"}.get(jt, str(jt))
                 raise bad(f"joint '{name(mujoco.mjtObj.mjOBJ_JOINT, j)}' is a {kind} joint; a serial arm has hinge and slide joints")
             link["joint"] = name(mujoco.mjtObj.mjOBJ_JOINT, j)
-            link["axis"] = [float(x) for x in m.jnt_axis[j]]
+            axis = np.array(m.jnt_axis[j], dtype=float)
+            link["axis"] = [float(x) for x in axis]
             anchor = np.array(m.jnt_pos[j], dtype=float)
+            ref = float(m.qpos0[m.jnt_qposadr[j]])
         # Our link frame is MuJoCo's body frame moved to the joint's anchor.
         origin = np.array(m.body_pos[b], dtype=float) - shift[parent] + rot @ anchor
+        if nj == 1 and ref != 0.0:
+            # MuJoCo's frames are those at qpos = ref (the joint's `ref`); ours at q = 0, with q = qpos.
+            if link["type"] == "revolute":
+                rot = rot @ _axis_angle(axis / np.linalg.norm(axis), -ref)
+            else:
+                origin = origin - ref * (rot @ (axis / np.linalg.norm(axis)))
         link["xyz"] = [float(x) for x in origin]
         link["rpy"] = _rpy(rot)
         ri = _quat_mat(m.body_iquat[b])

@@ -24,8 +24,6 @@ import numpy as np
 from . import _core
 from .exceptions import ConfigError, SimulationDiverged
 
-EVENT_SLACK = 1e-9
-
 
 def _need_mujoco():
     try:
@@ -37,25 +35,39 @@ def _need_mujoco():
 
 
 def _urdf_for_mujoco(text: str) -> str:
-    """The URDF without visuals or collisions (MuJoCo would look for their meshes), static links fused."""
-    root = ET.fromstring(text)
-    for parent in list(root.iter()):
-        for child in list(parent):
-            if child.tag in ("visual", "collision", "transmission", "gazebo", "mujoco"):
-                parent.remove(child)
+    """The URDF as the loader reads it (visuals, collisions... dropped: MuJoCo would look for their
+    meshes), its own ``<mujoco>`` options replaced by ours: static links fused, inertias as given."""
+    root = ET.fromstring(_core.urdf_dynamics_only(text))
+    for e in root.findall("mujoco"):
+        root.remove(e)
     ext = ET.SubElement(root, "mujoco")
     ET.SubElement(ext, "compiler", {"discardvisual": "true", "fusestatic": "true", "balanceinertia": "false", "strippath": "false"})
     return ET.tostring(root, encoding="unicode")
 
 
 def _rigid_only(mujoco, m) -> None:
-    """Eq. (1)'s rigid arm: no contacts, joint limits, damping, stiffness, friction loss or armature."""
-    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(mujoco.mjtDisableBit.mjDSBL_LIMIT)
+    """Eq. (1)'s rigid arm: no contacts, joint limits, equality constraints, actuators (the torque is
+    applied as qfrc_applied), passive forces (springs, damping, gravity compensation), friction loss or
+    armature."""
+    for flag in ("mjDSBL_CONTACT", "mjDSBL_LIMIT", "mjDSBL_EQUALITY", "mjDSBL_ACTUATION", "mjDSBL_PASSIVE",
+                 "mjDSBL_SPRING", "mjDSBL_DAMPER", "mjDSBL_FRICTIONLOSS"):
+        if hasattr(mujoco.mjtDisableBit, flag):
+            m.opt.disableflags |= int(getattr(mujoco.mjtDisableBit, flag))
     m.dof_damping[:] = 0.0
     m.dof_armature[:] = 0.0
     m.dof_frictionloss[:] = 0.0
     m.jnt_stiffness[:] = 0.0
+    m.body_gravcomp[:] = 0.0
     m.opt.integrator = int(mujoco.mjtIntegrator.mjINT_RK4)
+
+
+def _compile(mujoco, text: str, what: str):
+    """MuJoCo's model of an XML text; its refusal as a ConfigError naming the file."""
+    try:
+        return mujoco.MjModel.from_xml_string(text)
+    except ValueError as e:
+        msg = " ".join(str(e).split())
+        raise ConfigError(f"sim.engine: MuJoCo cannot compile {what}: {msg}", "sim.engine", msg) from None
 
 
 class _Arm:
@@ -65,19 +77,22 @@ class _Arm:
         self.mj = mujoco
         self.two_link = plant["model"] == "two_link"
         if self.two_link:
-            m = mujoco.MjModel.from_xml_string(_core.bundled_model("two_link", "mjcf"))
+            m = _compile(mujoco, _core.bundled_model("two_link", "mjcf"), "the bundled two_link MJCF")
             self._set_two_link(m, plant)
+            self.source = "two_link"
         elif plant["model"] == "urdf":
             text = _core.bundled_model(plant["file"], "urdf")
             if text is None:
                 with open(plant["file"], encoding="utf-8") as f:
                     text = f.read()
-            m = mujoco.MjModel.from_xml_string(_urdf_for_mujoco(text))
+            self.source = plant["file"]
+            m = _compile(mujoco, _urdf_for_mujoco(text), plant["file"])
             m.opt.gravity[:] = plant.get("gravity", [0.0, 0.0, -9.81])
         elif plant["model"] == "chain" and str(plant.get("source", "")).startswith("mjcf:"):
             from .mjcf import load_model
 
-            m = load_model(plant["source"][5:])
+            self.source = plant["source"][5:]
+            m = load_model(self.source)
             m.opt.gravity[:] = plant.get("gravity", [0.0, 0.0, -9.81])
         else:
             raise ConfigError("sim.engine: \"mujoco\" needs the plant as a URDF or MJCF file (or model = \"two_link\")",
@@ -87,16 +102,19 @@ class _Arm:
         if self.two_link:
             ids = [0, 1]
         else:
+            from .mjcf import mujoco_id
+
             ids = []
             for name in joint_names:
-                j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
+                j = mujoco_id(m, False, name)
                 if j < 0:
-                    raise ConfigError(f"sim.engine: MuJoCo's model has no joint '{name}'", "sim.engine", "joint missing")
+                    raise ConfigError(f"sim.engine: MuJoCo's model of {self.source} has no joint '{name}'", "sim.engine", "joint missing")
                 ids.append(j)
-            moving = [j for j in range(m.njnt) if int(m.jnt_type[j]) in (2, 3)]
+            moving = [j for j in range(m.njnt) if int(m.jnt_type[j]) in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))]
             if sorted(ids) != sorted(moving):
                 extra = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in moving if j not in ids]
-                raise ConfigError(f"sim.engine: \"mujoco\" needs every moving joint actuated; locked joints {extra} would move in MuJoCo",
+                raise ConfigError(f"sim.engine: \"mujoco\" needs every moving joint of {self.source} actuated; "
+                                  f"the locked joints {extra} would move in MuJoCo",
                                   "plant.joints", "locked joints are not supported with engine = mujoco")
         self.qadr = np.array([m.jnt_qposadr[j] for j in ids])
         self.vadr = np.array([m.jnt_dofadr[j] for j in ids])
@@ -142,9 +160,11 @@ class _Arm:
             self.arm[what] = values[0]
             self._set_two_link(m, self.arm)
             return
-        b = mj.mj_name2id(m, mj.mjtObj.mjOBJ_BODY, what)
+        from .mjcf import mujoco_id
+
+        b = mujoco_id(m, True, what)
         if b < 0:
-            raise ConfigError(f"events: MuJoCo's model has no body '{what}'", "events", "body missing")
+            raise ConfigError(f"events: MuJoCo's model of {self.source} has no body '{what}'", "events", "body missing")
         p = np.asarray(values)
         mass, h = p[0], p[1:4]
         ibar = np.array([[p[4], p[5], p[7]], [p[5], p[6], p[8]], [p[7], p[8], p[9]]])
@@ -164,17 +184,19 @@ def run(scenario, *, trace: bool = True, initial_state=None):
     from .controller import Controller
 
     mujoco = _need_mujoco()
-    ext = _core.External.from_scenario(scenario._inner)
+    init = None if initial_state is None else [float(x) for x in np.asarray(initial_state, dtype=float).ravel()]
+    ext = _core.External.from_scenario(scenario._inner, init)
     d = scenario.to_dict()
     arm = _Arm(mujoco, d["plant"], _core.Plant.from_scenario(scenario._inner).joint_names)
     cp, sub, nper, dt = ext.timing()
     arm.m.opt.timestep = dt
     ctl = Controller.from_scenario(scenario)
-    if initial_state is not None:
-        ctl.set_state(initial_state)
+    if init is not None:
+        ctl.set_state(init)
     q0, qd0 = ext.initial()
     arm.set_state(q0, qd0)
-    events = ext.events()
+    # Each event at the start of the plant step the native loop applies it at (k · substeps + j).
+    events = list(zip(ext.event_steps(), ext.events()))
     nq = len(q0)
     Q, QD, U = (np.zeros((nper + 1, nq)) for _ in range(3))
     nxt = 0
@@ -182,8 +204,9 @@ def run(scenario, *, trace: bool = True, initial_state=None):
         t = k * cp
         for j in range(sub if k < nper else 1):
             ts = t + j * dt
-            while nxt < len(events) and ts >= events[nxt][0] - EVENT_SLACK:
-                arm.event(events[nxt][1], events[nxt][2])
+            while nxt < len(events) and events[nxt][0] <= k * sub + j:
+                _, (_, what, values) = events[nxt]
+                arm.event(what, values)
                 nxt += 1
             q, qd = arm.state()
             if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):

@@ -245,9 +245,23 @@ fn a_fixed_joint_or_a_locked_joint_is_merged_exactly() {
     locked.rnea(&mut locked.make_data(), &q, &qd, Some(&qdd), true, &mut a);
     fixed.rnea(&mut fixed.make_data(), &q, &qd, Some(&qdd), true, &mut b);
     close(&a, &b, 1e-12, "locked at 0 = fixed");
-    // A nonzero lock changes the dynamics (the lock is not ignored).
+    // Locked at 0.7: M is the full chain's M at that position without the locked row and column,
+    // and gravity the full chain's gravity there (q̇ = q̈ = 0 on the locked joint).
     let opts2 = ChainOptions { locked_q: vec![("j_l2".into(), 0.7)], ..opts.clone() };
     let locked2 = ChainModel::build(&desc, &opts2).unwrap();
+    let full = model(&desc);
+    let qf: Vec<f64> = vec![q[0], q[1], 0.7, q[2], q[3]];
+    let keep = [0usize, 1, 3, 4];
+    let (mut mf, mut ml) = (vec![0.0; 25], vec![0.0; 16]);
+    full.crba(&mut full.make_data(), &qf, &mut mf);
+    locked2.crba(&mut locked2.make_data(), &q, &mut ml);
+    let sub: Vec<f64> = keep.iter().flat_map(|&i| keep.iter().map(move |&j| (i, j))).map(|(i, j)| mf[i * 5 + j]).collect();
+    close(&ml, &sub, 1e-12, "locked M = the full M's block");
+    let (mut gf, mut gl) = (vec![0.0; 5], vec![0.0; 4]);
+    full.gravity(&mut full.make_data(), &qf, &mut gf);
+    locked2.gravity(&mut locked2.make_data(), &q, &mut gl);
+    close(&gl, &keep.iter().map(|&i| gf[i]).collect::<Vec<_>>(), 1e-12, "locked g = the full g's entries");
+    // And it is not the lock at 0.
     locked2.rnea(&mut locked2.make_data(), &q, &qd, Some(&qdd), true, &mut b);
     assert!(a.iter().zip(&b).any(|(x, y)| (x - y).abs() > 1e-6));
 }
@@ -259,7 +273,6 @@ fn a_payload_event_adds_a_point_mass() {
     let (body, com) = plant.model.payload_site("l2", [0.1, 0.0, 0.0]).unwrap();
     let mut d = plant.make_data();
     let (q, _, _) = state(1, 3);
-    let zero = [0.0; 3];
     let (mut g0, mut g1) = ([0.0; 3], [0.0; 3]);
     plant.gravity(&mut d, &q, &mut g0);
     plant.set_param(&mut d, ChainParam::Payload { body, com }, 2.0).unwrap();
@@ -272,7 +285,6 @@ fn a_payload_event_adds_a_point_mass() {
     m2.gravity(&mut m2.make_data(), &q, &mut g2);
     close(&g1, &g2, 1e-12, "payload = fixed point mass");
     assert!(g0.iter().zip(&g1).any(|(a, b)| (a - b).abs() > 1e-3));
-    let _ = zero;
     assert!(plant.model.payload_site("base", [0.0; 3]).unwrap_err().contains("fixed to the base"));
     assert!(plant.model.payload_site("nope", [0.0; 3]).unwrap_err().contains("no link is named 'nope'"));
 }

@@ -376,15 +376,6 @@ impl PyPlant {
         }
     }
 
-    /// The link each joint moves (chains), for payload events.
-    #[getter]
-    fn link_names(&self) -> Vec<String> {
-        match &self.model {
-            nnadapt_core::control::Nominal::Chain(m) => m.sites.iter().map(|s| s.link.clone()).collect(),
-            _ => vec![],
-        }
-    }
-
     /// M(q), nq × nq.
     fn mass_matrix<'py>(&mut self, py: Python<'py>, q: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyAny>> {
         let n = self.nq_();
@@ -498,9 +489,22 @@ struct PyExternal {
 
 #[pymethods]
 impl PyExternal {
+    /// Built from a scenario, the controller starting from `initial_state` if given.
     #[staticmethod]
-    fn from_scenario(sc: &PyScenario) -> PyResult<Self> {
-        guard(|| Ok(Self { exp: sc.inner.build().map_err(config_err)? }))
+    #[pyo3(signature = (sc, initial_state = None))]
+    fn from_scenario(sc: &PyScenario, initial_state: Option<Vec<f64>>) -> PyResult<Self> {
+        guard(|| {
+            let mut exp = sc.inner.build().map_err(config_err)?;
+            if let Some(state) = initial_state {
+                exp.set_initial_state(state).map_err(|e| PyConfigError::new_err((e.to_string(), "initial_state".to_string(), e.to_string())))?;
+            }
+            Ok(Self { exp })
+        })
+    }
+
+    /// For each event (in the order of `events()`), the plant step k · substeps + j at whose start it applies.
+    fn event_steps(&self) -> Vec<usize> {
+        nnadapt_sim::closed_loop::event_steps(&self.exp)
     }
 
     /// (control period, plant substeps per period, number of periods, dt).
@@ -562,6 +566,12 @@ impl PyExternal {
     }
 }
 
+/// A URDF document without the elements that say nothing about dynamics (what the loader parses).
+#[pyfunction]
+fn urdf_dynamics_only(text: &str) -> PyResult<String> {
+    nnadapt_sim::urdf::without_ignored(text).map_err(PyValueError::new_err)
+}
+
 /// A bundled model's text (`name`: panda, ur5, two_link; `format`: urdf or mjcf), or None.
 #[pyfunction]
 fn bundled_model(name: &str, format: &str) -> Option<&'static str> {
@@ -582,6 +592,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyPlant>()?;
     m.add_class::<PyExternal>()?;
     m.add_function(wrap_pyfunction!(bundled_model, m)?)?;
+    m.add_function(wrap_pyfunction!(urdf_dynamics_only, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_many, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

@@ -171,14 +171,7 @@ fn replay_setup<P: Plant, C: Controller>(s: Setup<'_, P, C>, q: &[f64], qd: &[f6
     shape("u", u_applied)?;
     let mut rec = Recorder::new(s, record_trace, rows);
     let mut cdata = s.controller.make_data();
-    let mut state = vec![0.0; s.controller.state_len()];
-    match s.initial_state {
-        Some(init) => {
-            state.copy_from_slice(init);
-            s.controller.put_back(&mut state);
-        }
-        None => s.controller.initial_state(&mut state),
-    }
+    let mut state = initial_adaptive_state(s);
     let mut rate = vec![0.0; state.len()];
     let mut r = RefBuf { t: f64::NAN, q: vec![0.0; nq], qd: vec![0.0; nq], qdd: vec![0.0; nq] };
     let mut u = vec![0.0; nq];
@@ -200,6 +193,39 @@ fn replay_setup<P: Plant, C: Controller>(s: Setup<'_, P, C>, q: &[f64], qd: &[f6
         }
     }
     Ok(RunResult { metrics: rec.acc.finish(), trace: rec.trace, final_state: state })
+}
+
+/// The adaptive state a run starts from: the set initial state put back on the
+/// controller's constraint set, or the controller's own.
+fn initial_adaptive_state<P: Plant, C: Controller>(s: Setup<'_, P, C>) -> Vec<f64> {
+    let mut xc = vec![0.0; s.controller.state_len()];
+    match s.initial_state {
+        Some(init) => {
+            xc.copy_from_slice(init);
+            s.controller.put_back(&mut xc);
+        }
+        None => s.controller.initial_state(&mut xc),
+    }
+    xc
+}
+
+/// The plant step (control period k, substep j, counted as k · substeps + j) at whose start each
+/// event applies, by the rule of the simulator's own loop (`t_step >= t_event − slack`).
+pub fn event_steps(exp: &Experiment) -> Vec<usize> {
+    let (dt, sub) = (exp.sim.dt, exp.sim.substeps());
+    let times: Vec<f64> = match &exp.plant {
+        crate::experiment::AnyPlant::TwoLink(_, ev) => ev.iter().map(|e| e.t).collect(),
+        crate::experiment::AnyPlant::Chain(_, ev) => ev.iter().map(|e| e.t).collect(),
+    };
+    let total = exp.sim.nperiods() * sub;
+    times
+        .iter()
+        .map(|&t| {
+            (0..=total)
+                .find(|&i| (i / sub) as f64 * exp.sim.control_period + (i % sub) as f64 * dt >= t - EVENT_SLACK)
+                .unwrap_or(total + 1)
+        })
+        .collect()
 }
 
 /// q_r, q̇_r, q̈_r at time `t` (NaN: none yet).
@@ -248,15 +274,7 @@ pub struct ClosedLoop<'a, P: Plant, C: Controller> {
 impl<'a, P: Plant, C: Controller> ClosedLoop<'a, P, C> {
     pub fn new(s: Setup<'a, P, C>) -> Self {
         let nq = s.plant.nq();
-        let ns = s.controller.state_len();
-        let mut xc = vec![0.0; ns];
-        match s.initial_state {
-            Some(init) => {
-                xc.copy_from_slice(init);
-                s.controller.put_back(&mut xc);
-            }
-            None => s.controller.initial_state(&mut xc),
-        }
+        let xc = initial_adaptive_state(s);
         let (x, state) = match s.sim.loop_kind {
             LoopKind::Continuous => ([s.q0, s.qd0, &xc].concat(), Vec::new()),
             LoopKind::Sampled => ([s.q0, s.qd0].concat(), xc),

@@ -10,8 +10,11 @@ use nnadapt_core::ConfigError;
 /// `<transmission>`) cannot spoil the kinematic tree.
 const IGNORED: [&[u8]; 6] = [b"visual", b"collision", b"material", b"transmission", b"gazebo", b"sensor"];
 
-/// `text` without the [`IGNORED`] elements (at any depth).
-fn without_ignored(text: &str) -> Result<String, String> {
+/// The joint types of URDF; of these, revolute, continuous, prismatic and fixed make a serial arm.
+const JOINT_TYPES: [&str; 7] = ["revolute", "continuous", "prismatic", "fixed", "floating", "planar", "spherical"];
+
+/// `text` without the [`IGNORED`] elements (at any depth), and every `<joint type>` checked.
+pub fn without_ignored(text: &str) -> Result<String, String> {
     use quick_xml::events::Event;
     let mut reader = quick_xml::Reader::from_str(text);
     let mut cuts = Vec::new();
@@ -33,6 +36,17 @@ fn without_ignored(text: &str) -> Result<String, String> {
             }
             (Event::Start(e), None) if IGNORED.contains(&e.local_name().as_ref()) => open = Some((before, 0)),
             (Event::Empty(e), None) if IGNORED.contains(&e.local_name().as_ref()) => cuts.push((before, after)),
+            (Event::Start(e) | Event::Empty(e), None) if e.local_name().as_ref() == b"joint" => {
+                let attr = |key: &[u8]| {
+                    e.attributes().flatten().find(|a| a.key.as_ref() == key).map(|a| String::from_utf8_lossy(&a.value).into_owned())
+                };
+                if let Some(kind) = attr(b"type") {
+                    if !JOINT_TYPES.contains(&kind.as_str()) {
+                        let name = attr(b"name").unwrap_or_default();
+                        return Err(format!("joint '{name}' has the unknown type '{kind}' (a serial arm has revolute, continuous, prismatic and fixed joints)"));
+                    }
+                }
+            }
             _ => {}
         }
     }

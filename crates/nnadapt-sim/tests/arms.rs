@@ -85,3 +85,28 @@ fn show_names_the_joints_of_a_chain() {
     let again = Scenario::from_toml(&shown, &[], "x").unwrap();
     assert_eq!(again.resolve().unwrap().scenario(), sc.resolve().unwrap().scenario());
 }
+
+/// A payload on a link merged into its carrier through fixed joints with a rotation (the Panda's
+/// hand: link8, then −π/4 about z, fused into link 7) is the same as that mass as one more fixed link there.
+#[test]
+fn a_payload_on_a_merged_rotated_link_is_a_fixed_point_mass_there() {
+    use nnadapt_core::plant::{ChainModel, ChainOptions, ChainParam, ChainPlant, JointKind, LinkDescription, Plant};
+    let desc = nnadapt_sim::urdf::parse(nnadapt_sim::chain_load::bundled("panda", "urdf").unwrap(), "panda").unwrap();
+    let opts = ChainOptions { gravity: [0.0, 0.0, -9.81], ..Default::default() };
+    let plant = ChainPlant::build(std::sync::Arc::new(ChainModel::build(&desc, &opts).unwrap()), vec![]).unwrap();
+    let com = [0.03, -0.02, 0.05];
+    let (body, at) = plant.model.payload_site("panda_hand", com).unwrap();
+    assert_eq!(body, 6);
+    let mut d = plant.make_data();
+    plant.set_param(&mut d, ChainParam::Payload { body, com: at }, 2.5).unwrap();
+    let mut with = desc.clone();
+    with.links.push(LinkDescription { name: "load".into(), parent: "panda_hand".into(), joint: "load_joint".into(), kind: JointKind::Fixed, axis: [0.0; 3], xyz: com, rpy: [0.0; 3], mass: 2.5, com: [0.0; 3], inertia: [0.0; 6] });
+    let heavy = ChainModel::build(&with, &opts).unwrap();
+    let (q, qd, qdd) = ([0.3, -0.5, 0.2, -1.9, 0.4, 1.2, -0.7], [0.5, -0.2, 0.3, 0.1, -0.4, 0.6, 0.9], [1.0, 0.5, -0.3, 0.2, -1.0, 0.7, 0.4]);
+    let (mut a, mut b) = ([0.0; 7], [0.0; 7]);
+    plant.model.rnea(&mut d, &q, &qd, Some(&qdd), true, &mut a);
+    heavy.rnea(&mut heavy.make_data(), &q, &qd, Some(&qdd), true, &mut b);
+    for i in 0..7 {
+        assert!((a[i] - b[i]).abs() < 1e-12 * b[i].abs().max(1.0), "joint {i}: {} vs {}", a[i], b[i]);
+    }
+}

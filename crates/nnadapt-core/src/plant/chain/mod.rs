@@ -132,7 +132,21 @@ impl ChainModel {
         }
         let root = match roots[..] {
             [r] => r,
-            [] => return Err(ConfigError::new("links", "every link has a parent: the links form a loop (a serial arm needs one root link)")),
+            [] => {
+                // Every link has a parent: follow parents from the first link until one repeats.
+                let (mut k, mut seen) = (0, vec![false; n]);
+                while !seen[k] {
+                    seen[k] = true;
+                    k = parent[k];
+                }
+                let (start, mut cycle) = (k, vec![links[k].name.as_str()]);
+                k = parent[k];
+                while k != start {
+                    cycle.push(links[k].name.as_str());
+                    k = parent[k];
+                }
+                return Err(ConfigError::new("links", format!("every link has a parent: links {} form a loop (a serial arm needs one root link)", cycle.join(" <- "))));
+            }
             _ => {
                 let names: Vec<_> = roots.iter().map(|&k| links[k].name.as_str()).collect();
                 return Err(ConfigError::new("links", format!("expected one root link (without parent), found {}: {}", roots.len(), names.join(", "))));
