@@ -52,7 +52,7 @@ def main() -> None:
           fix_joints=("panda_finger_joint1", "panda_finger_joint2"))
     strip(os.path.join(r, "ur_description", "urdf", "ur5_robot.urdf"), os.path.join(OUT, "ur5.urdf"),
           "Universal Robots UR5, from example-robot-data 6.0.0 (robots/ur_description/urdf/ur5_robot.urdf),\n"
-          "BSD licence (models/README.md). Changes by scripts/make_models.py: visuals, collisions,\n"
+          "BSD licence (models/LICENSE-ur5). Changes by scripts/make_models.py: visuals, collisions,\n"
           "transmissions and Gazebo tags dropped.")
     print(f"make_models: wrote {OUT}/panda.urdf and {OUT}/ur5.urdf")
 

@@ -1,7 +1,7 @@
 <?xml version="1.0"?>
 <!--
 Universal Robots UR5, from example-robot-data 6.0.0 (robots/ur_description/urdf/ur5_robot.urdf),
-BSD licence (models/README.md). Changes by scripts/make_models.py: visuals, collisions,
+BSD licence (models/LICENSE-ur5). Changes by scripts/make_models.py: visuals, collisions,
 transmissions and Gazebo tags dropped.
 -->
 <robot name="ur5">
