@@ -17,7 +17,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterator
+from typing import Callable
 
 from . import __version__
 from .dask_runner import bounded_map, cluster, metric_columns, metric_value, nworkers, run_batch
@@ -27,7 +27,8 @@ from .study_spec import StudySpec
 
 PART = re.compile(r"^part-(\d{8})-(\d{8})\.parquet$")
 #: What nnadapt writes in a study folder: what ``--force`` removes (and nothing else).
-STUDY_FILES = ("study.json", "summary.json", "study.html", "study.md")
+STUDY_FILES = ("study.json", "summary.json", "study.html", "study.md", "figures/metrics_vs_varied.png",
+               "figures/histograms.png")
 
 
 class StudyRefused(OutputError):
@@ -348,9 +349,3 @@ def _failed_so_far(out: Path, runs: int) -> int:
 
 def _default_progress(tally: Tally) -> Progress:
     return Progress(tally, "study")
-
-
-def iter_rows(table) -> Iterator[dict]:
-    cols = table.column_names
-    for row in zip(*(table[c].to_pylist() for c in cols)):
-        yield dict(zip(cols, row))
