@@ -110,3 +110,46 @@ fn a_payload_on_a_merged_rotated_link_is_a_fixed_point_mass_there() {
         assert!((a[i] - b[i]).abs() < 1e-12 * b[i].abs().max(1.0), "joint {i}: {} vs {}", a[i], b[i]);
     }
 }
+
+/// Slotine–Li on a chain (UR5, nominal plant, continuous loop, p̂(0) 20 % off in every one of the 60
+/// parameters): V = ½ sᵀM(q)s + ½ p̃ᵀΓ⁻¹p̃ has V̇ = −sᵀK_D s ≤ 0 exactly when Ṁ − 2C is skew for the
+/// regressor's C — so V never rises beyond RK4's error, and it falls.
+#[test]
+fn slotine_li_lyapunov_function_never_increases_on_a_chain() {
+    use nnadapt_core::control::Nominal;
+    let text = file("scenarios/ur5/tracking.toml");
+    let base = Scenario::from_toml(&text, &[], "x").unwrap();
+    let Nominal::Chain(m) = base.rigid_model().unwrap() else { unreachable!("a chain") };
+    let n = m.nq();
+    let pi = Nominal::Chain(m.clone()).params();
+    let p0: Vec<String> = pi.iter().map(|p| format!("{:?}", 1.2 * p)).collect();
+    let gamma = 0.5;
+    let sets = vec![
+        format!("controller={{kind = \"slotine_li\", gamma = {gamma}, p_hat0 = [{}]}}", p0.join(", ")),
+        "sim.loop=\"continuous\"".into(),
+        "sim.control_period=0.0005".into(),
+        "sim.horizon=2.0".into(),
+    ];
+    let exp = Scenario::from_toml(&text, &sets, "x").unwrap().build().unwrap();
+    let tr = run(&exp, true).unwrap().trace.unwrap();
+    let col = |name: &str| tr.columns.iter().position(|c| c == name).unwrap_or_else(|| panic!("{name}"));
+    let lambda = 5.0;
+    let idx = |p: &str, k: usize| -> Vec<usize> { (1..=k).map(|i| col(&format!("{p}{i}"))).collect() };
+    let (iq, iqd, ir, ird, ip) = (idx("q", n), idx("qd", n), idx("q_ref", n), idx("qd_ref", n), idx("p_hat", 10 * n));
+    let mut d = m.make_data();
+    let mut mm = vec![0.0; n * n];
+    let v: Vec<f64> = (0..tr.nrow())
+        .map(|r| {
+            let row = &tr.data[r * tr.ncol()..(r + 1) * tr.ncol()];
+            let q: Vec<f64> = iq.iter().map(|&c| row[c]).collect();
+            let s: Vec<f64> = (0..n).map(|i| row[ird[i]] - row[iqd[i]] + lambda * (row[ir[i]] - row[iq[i]])).collect();
+            m.crba(&mut d, &q, &mut mm);
+            let kin: f64 = (0..n).map(|i| s[i] * (0..n).map(|j| mm[i * n + j] * s[j]).sum::<f64>()).sum::<f64>() * 0.5;
+            let par: f64 = (0..10 * n).map(|k| (pi[k] - row[ip[k]]).powi(2)).sum::<f64>() * 0.5 / gamma;
+            kin + par
+        })
+        .collect();
+    let rise = v.windows(2).map(|w| w[1] - w[0]).fold(f64::NEG_INFINITY, f64::max);
+    assert!(rise < 1e-9 * v[0], "V rose by {rise:e} in one step (V(0) = {})", v[0]);
+    assert!(v[v.len() - 1] < 0.999 * v[0], "V did not fall: {} -> {}", v[0], v[v.len() - 1]);
+}
