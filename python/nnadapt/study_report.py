@@ -62,21 +62,22 @@ def _figures(spec: StudySpec, table) -> list[tuple[str, bytes, str]]:
     keys = spec.varied_columns
     out = []
     if keys:
-        fig, axes = plt.subplots(len(keys), len(ys), figsize=(2.4 * len(ys), 1.9 * len(keys)), squeeze=False)
+        fig, axes = plt.subplots(len(keys), len(ys), figsize=(2.4 * len(ys), 1.9 * len(keys)), squeeze=False, sharey="col")
         for row, key in zip(axes, keys):
             x = column(table, key)
             for ax, (m, y) in zip(row, ys.items()):
                 ax.plot(x[ok], y[ok], ".", ms=2, alpha=0.5, rasterized=True)
                 if (~ok).any() and np.isfinite(y[ok]).any():
                     ax.plot(x[~ok], np.full((~ok).sum(), np.nanmax(y[ok])), "x", color="red", ms=4)
+                ax.locator_params(nbins=3)  # few ticks, no grid: drawing them is most of the figure's cost
                 if ok.any() and np.all(x[ok] > 0) and x[ok].max() > 20 * x[ok].min():
                     ax.set_xscale("log")
                 ax.set_xlabel(key, fontsize=7)
-                ax.set_ylabel(m, fontsize=7)
+                if key == keys[0]:
+                    ax.set_title(m, fontsize=8)  # one metric per column, on a scale shared down the column
                 ax.tick_params(labelsize=6)
-                ax.grid(alpha=0.3)
         fig.subplots_adjust(left=0.07, right=0.98, bottom=0.3 / len(keys), top=1 - 0.1 / len(keys), wspace=0.45, hspace=0.6)
-        out.append(("figures/metrics_vs_varied.png", plots._png(fig),
+        out.append(("figures/metrics_vs_varied.png", _png(fig),
                     "each metric (worst joint) against each varied value, one row per value (red x: failed runs)"))
     if any(v.dist is not None for v in spec.vary):
         fig, axes = plt.subplots(1, len(ys), figsize=(2.4 * len(ys), 2.2), squeeze=False)
@@ -88,9 +89,19 @@ def _figures(spec: StudySpec, table) -> list[tuple[str, bytes, str]]:
             ax.set_title(m, fontsize=8)
             ax.tick_params(labelsize=7)
         fig.tight_layout()
-        out.append(("figures/histograms.png", plots._png(fig), "histograms (worst joint) over the runs that finished "
+        out.append(("figures/histograms.png", _png(fig), "histograms (worst joint) over the runs that finished "
                     "(dashed: 95th percentile)"))
     return out
+
+
+def _png(fig) -> bytes:
+    """A figure as PNG at 80 dpi (a study's figures are many small panels)."""
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=80)
+    plots._plt().close(fig)
+    return buf.getvalue()
 
 
 def write(out: Path, spec: StudySpec, table) -> dict:
