@@ -214,16 +214,22 @@ def load_scenario(path: str | os.PathLike[str], *, overrides: Iterable[str] = ()
     p = Path(path)
     if not p.exists() and str(path) in PAPER_IDS:
         p = PAPER_DIR / f"{path}.toml"
-    src = str(path)
+    text = read_text_file(p, ScenarioError, shown=str(path))
+    return Scenario.from_toml(text, name=p.stem, overrides=overrides, source=str(path))
+
+
+def read_text_file(path: str | os.PathLike[str], error: type[ConfigError] = ScenarioError, *, shown: str | None = None) -> str:
+    """A TOML file's text (scenario, study, tune); a missing, unreadable or non-UTF-8 file raises
+    ``error`` with the file's name (``shown``, the path by default) in front."""
+    src = str(path) if shown is None else shown
     try:
-        text = p.read_text(encoding="utf-8")
+        return Path(path).read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise ScenarioError(f"{src}: no such file", "", "no such file") from None
+        raise error(f"{src}: no such file", "", "no such file") from None
     except IsADirectoryError:
-        raise ScenarioError(f"{src}: is a directory, expected a .toml file", "", "is a directory") from None
+        raise error(f"{src}: is a directory, expected a .toml file", "", "is a directory") from None
     except (OSError, UnicodeDecodeError) as e:
-        raise ScenarioError(f"{src}: cannot read: {e}", "", str(e)) from None
-    return Scenario.from_toml(text, name=p.stem, overrides=overrides, source=src)
+        raise error(f"{src}: cannot read: {e}", "", str(e)) from None
 
 
 def paper_scenarios(ids: Iterable[str] = PAPER_IDS) -> list[Scenario]:

@@ -28,7 +28,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from .exceptions import ScenarioError
-from .scenario import PAPER_DIR, PAPER_IDS, Scenario, _toml_literal, load_scenario
+from .scenario import PAPER_DIR, PAPER_IDS, Scenario, _toml_literal, load_scenario, read_text_file
 
 DISTRIBUTIONS = ("uniform", "normal", "loguniform", "choice")
 OPS = ("set", "scale", "add")
@@ -163,14 +163,7 @@ def _kind_name(kind) -> str:
 def read_toml(path: str | Path) -> tuple[dict, str]:
     """A study or tune file's content and its text. Raises :class:`SpecError`."""
     src = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise SpecError(f"{src}: no such file", "", "no such file") from None
-    except IsADirectoryError:
-        raise SpecError(f"{src}: is a directory, expected a .toml file", "", "is a directory") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise SpecError(f"{src}: cannot read: {e}", "", str(e)) from None
+    text = read_text_file(path, SpecError)
     try:
         return tomllib.loads(text), text
     except tomllib.TOMLDecodeError as e:

@@ -478,6 +478,9 @@ pub fn apply_override(table: &mut toml::Table, spec: &str) -> Result<(), ConfigE
         table.insert(first.to_string(), value);
         return Ok(());
     }
+    if !table.contains_key(*first) && rest[0].parse::<usize>().is_ok() {
+        return Err(bad(format!("`{first}` is not set, so it has no element {} (set the whole list: {first}=[...])", rest[0])));
+    }
     let slot = table.entry(first.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
     set_path(slot, rest, first, value).map_err(bad)
 }
@@ -490,6 +493,9 @@ fn set_path(cur: &mut toml::Value, segs: &[&str], here: &str, value: toml::Value
             if rest.is_empty() {
                 t.insert(seg.to_string(), value);
                 return Ok(());
+            }
+            if !t.contains_key(*seg) && rest[0].parse::<usize>().is_ok() {
+                return Err(format!("`{here}.{seg}` is not set, so it has no element {} (set the whole list)", rest[0]));
             }
             t.entry(seg.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()))
         }

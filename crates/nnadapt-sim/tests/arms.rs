@@ -153,3 +153,10 @@ fn slotine_li_lyapunov_function_never_increases_on_a_chain() {
     assert!(rise < 1e-9 * v[0], "V rose by {rise:e} in one step (V(0) = {})", v[0]);
     assert!(v[v.len() - 1] < 0.999 * v[0], "V did not fall: {} -> {}", v[0], v[v.len() - 1]);
 }
+
+#[test]
+fn an_index_into_a_list_that_is_not_there_says_so() {
+    let text = file("scenarios/paper/3a.toml");
+    let e = Scenario::from_toml(&text, &["events.0.t=3.0".into()], "x").unwrap_err();
+    assert_eq!(e.to_string(), "--set events.0.t=3.0: `events` is not set, so it has no element 0 (set the whole list: events=[...])");
+}
