@@ -304,17 +304,42 @@ def test_ctrl_c_stops_a_study_and_the_same_command_continues(tmp_path, uninterru
     p, reference = uninterrupted
     exe = Path(sys.executable).with_name("nnadapt")
     out = tmp_path / "o"
+    # Its own process group, signalled whole: what Ctrl-C in a terminal does (the workers get it too).
     proc = subprocess.Popen([str(exe), "study", str(p), "--out", str(out), "--workers", "1"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True)
     _wait_parts(out / "runs", 2, proc)
-    proc.send_signal(signal.SIGINT)
+    os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert "interrupted by Ctrl-C (SIGINT)" in err and "runs are saved in" in err and "rerun the same command" in err
-    assert "Traceback" not in err and "warn" not in err.lower()
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err and "warn" not in err.lower(), err
+    assert not list(out.glob(".dask-*")), "the workers' scratch folder was left behind"
     r = nnadapt_cmd("study", p, "--out", out, "--workers", "1")
     assert r.returncode == 0 and "runs already done" in r.stdout
     assert rows(out) == reference
+
+
+def test_a_damaged_part_and_a_killed_runs_temporary_files_are_handled_on_rerun(tmp_path, uninterrupted):
+    """A part that does not read back whole (cut short by a crash of the machine, or damaged) is run
+    again; the temporary files and scratch folders of a killed run are removed, never counted as
+    someone else's files."""
+    p, reference = uninterrupted
+    out = tmp_path / "o"
+    assert nnadapt_cmd("study", p, "--out", out, "--workers", "1").returncode == 0
+    parts = sorted((out / "runs").glob("part-*.parquet"))
+    parts[1].write_bytes(parts[1].read_bytes()[:100])
+    (out / ".study.json.abc123.part").write_text("{")
+    (out / "runs" / ".part-00000000-00000009.parquet.xyz.part").write_bytes(b"PAR1")
+    (out / ".dask-scratch").mkdir()
+    r = nnadapt_cmd("study", p, "--out", out, "--workers", "1")
+    assert r.returncode == 0, r.stderr
+    assert rows(out) == reference
+    assert not [f for f in out.rglob("*.part")] and not (out / ".dask-scratch").exists()
+    # A folder that holds only such leftovers is not someone else's folder.
+    fresh = tmp_path / "fresh"
+    fresh.mkdir()
+    (fresh / ".study.json.abc123.part").write_text("{")
+    assert nnadapt_cmd("study", p, "--out", fresh, "--workers", "1").returncode == 0
 
 
 def test_scenarios_and_results_travel_to_workers():

@@ -7,7 +7,12 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import shutil
+import signal
+import tempfile
+import threading
 import time
+from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator, Sequence
 
 import numpy as np
@@ -16,10 +21,10 @@ from .exceptions import ConfigError, SimulationDiverged
 
 
 @contextlib.contextmanager
-def cluster(scheduler: str | None, workers: int | None) -> Iterator[Any]:
+def cluster(scheduler: str | None, workers: int | None, local_directory: "Path | None" = None) -> Iterator[Any]:
     """A ``distributed.Client``: on ``scheduler`` (``tcp://host:port``) if given, else on a
     ``LocalCluster`` of ``workers`` single-threaded processes (default: one per core) on
-    127.0.0.1, dashboard off."""
+    127.0.0.1, dashboard off, its scratch space in a temporary folder of ``local_directory``."""
     import distributed
 
     if scheduler:
@@ -28,13 +33,27 @@ def cluster(scheduler: str | None, workers: int | None) -> Iterator[Any]:
             yield client
         return
     n = workers or os.cpu_count() or 1
-    # No dashboard; the scheduler's small HTTP server (health checks) on a free port of 127.0.0.1.
-    with distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                  dashboard_address=None, silence_logs=logging.CRITICAL,
-                                  scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"}) as lc, \
-            distributed.Client(lc) as client:
-        client.run(_warm)
-        yield client
+    # The workers' scratch space inside the output folder (nothing is written outside it), removed after.
+    scratch = Path(tempfile.mkdtemp(prefix=".dask-", dir=local_directory)) if local_directory else None
+    # Ctrl-C in a terminal signals the whole process group: the workers start with SIGINT ignored
+    # (inherited), so only the driver handles it and stops them in order.
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if threading.current_thread() is threading.main_thread() else None
+    try:
+        # No dashboard; the scheduler's small HTTP server (health checks) on a free port of 127.0.0.1.
+        lc = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                      dashboard_address=None, silence_logs=logging.CRITICAL,
+                                      local_directory=str(scratch) if scratch else None,
+                                      scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"})
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
+    try:
+        with lc, distributed.Client(lc) as client:
+            client.run(_warm)
+            yield client
+    finally:
+        if scratch is not None:
+            shutil.rmtree(scratch, ignore_errors=True)
 
 
 def _warm() -> None:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import re
+import shutil
 import sys
 import time
 from dataclasses import dataclass
@@ -125,13 +126,35 @@ def todo_chunks(runs: int, chunk: int, done: list[tuple[int, int]]) -> list[tupl
     return out
 
 
+def leftovers(out: Path) -> list[Path]:
+    """What a killed process left: the temporary files of ``atomic_path`` (``.<name>.<random>.part``) in
+    ``out``, ``runs/``, ``traces/`` and ``figures/``, and the Dask workers' scratch folders (``out/.dask-*``):
+    nnadapt's own, never a result."""
+    found = []
+    for d in (out, out / "runs", out / "traces", out / "figures"):
+        if d.is_dir():
+            found += [f for f in d.iterdir() if f.name.startswith(".") and f.name.endswith(".part") and f.is_file()]
+    if out.is_dir():
+        found += [f for f in out.iterdir() if f.name.startswith(".dask-") and f.is_dir()]
+    return found
+
+
+def remove_leftovers(out: Path) -> None:
+    for f in leftovers(out):
+        if f.is_dir():
+            shutil.rmtree(f, ignore_errors=True)
+        else:
+            f.unlink(missing_ok=True)
+
+
 def read_meta(out: Path, meta: Path) -> tuple[dict | None, bool]:
     """After checking that ``out`` can be written: the identity file ``meta`` of what ``out`` holds (None if
-    none) and whether ``out`` holds other files instead."""
+    none) and whether ``out`` holds other files instead (a killed run's temporary files do not count)."""
     check_writable(out)
     try:
         existing = json.loads(meta.read_text(encoding="utf-8")) if meta.is_file() else None
-        return existing, out.is_dir() and any(out.iterdir()) and existing is None
+        stray = set(leftovers(out))
+        return existing, out.is_dir() and any(f not in stray for f in out.iterdir()) and existing is None
     except (OSError, ValueError) as e:
         raise OutputError(f"cannot read {meta}: {e}") from None
 
@@ -156,10 +179,11 @@ def prepare(out: Path, spec: StudySpec, *, force: bool) -> list[tuple[int, int]]
                     f.unlink()
             for name in STUDY_FILES:
                 (out / name).unlink(missing_ok=True)
-        if runs_dir.is_dir():
-            for f in runs_dir.iterdir():  # a killed driver's temporary part files
-                if f.name.startswith(".part-") and f.name.endswith(".part"):
-                    f.unlink()
+        remove_leftovers(out)
+        for a, b in done_ranges(runs_dir):  # a part that does not read back whole is run again
+            part = runs_dir / f"part-{a:08d}-{b:08d}.parquet"
+            if not _part_is_whole(part, b - a + 1):
+                part.unlink()
     except OSError as e:
         raise OutputError(f"cannot write {out}: {e.strerror or e}") from None
     done = done_ranges(runs_dir)
@@ -168,6 +192,17 @@ def prepare(out: Path, spec: StudySpec, *, force: bool) -> list[tuple[int, int]]
                                 indent=1) + "\n")
     (runs_dir).mkdir(parents=True, exist_ok=True)
     return done
+
+
+def _part_is_whole(part: Path, rows: int) -> bool:
+    """Whether a part file's footer reads and it holds ``rows`` rows (a part cut short by a crash
+    of the machine, or damaged since, does not)."""
+    import pyarrow.parquet as pq
+
+    try:
+        return pq.read_metadata(part).num_rows == rows
+    except Exception:  # noqa: BLE001 - pyarrow's errors for unreadable files are of several kinds
+        return False
 
 
 def write_part(runs_dir: Path, cols: dict[str, list], schema) -> Path:
@@ -300,7 +335,7 @@ def run_study(spec: StudySpec, out: Path, *, scheduler: str | None = None, worke
     TIMINGS.clear()
     if todo:
         t0 = time.perf_counter()
-        with cluster(scheduler, workers) as client, (progress or _default_progress)(tally) as bar:
+        with cluster(scheduler, workers, out) as client, (progress or _default_progress)(tally) as bar:
             t1 = time.perf_counter()
             TIMINGS["cluster_start_s"] = t1 - t0
             payload = (spec, metrics, out.resolve())

@@ -251,6 +251,7 @@ def run_tune(spec: TuneSpec, out: Path, *, scheduler: str | None = None, workers
     if force and (existing is None or existing.get("digest") != spec.digest()):
         (out / "optuna.sqlite3").unlink(missing_ok=True)
     out.mkdir(parents=True, exist_ok=True)
+    study_mod.remove_leftovers(out)
     write_text(meta, json.dumps({"tune_file": spec.source, "digest": spec.digest(), "nnadapt": __version__,
                                  "identity": spec.identity()}, indent=1, default=list) + "\n")
     st = _optuna_study(spec, out)
@@ -273,7 +274,7 @@ def run_tune(spec: TuneSpec, out: Path, *, scheduler: str | None = None, workers
                 asked[trial.number] = trial
                 yield trial.number, spec.values(draws)
 
-        with cluster(scheduler, workers) as client, study_mod.Progress(tally, "tune", "trials") as bar:
+        with cluster(scheduler, workers, out) as client, study_mod.Progress(tally, "tune", "trials") as bar:
             for (number, vals), runs in bounded_map(client, evaluate_trial, spec, jobs(), in_flight=nworkers(client)):
                 trial = asked.pop(number)
                 if isinstance(runs, Exception):  # the cluster lost the task: the trial failed, not the tuning

@@ -48,6 +48,13 @@ fn watch_signals() {
         static ONCE: std::sync::Once = std::sync::Once::new();
         ONCE.call_once(|| {
             for sig in [libc::SIGINT, libc::SIGTERM] {
+                // A signal this process ignores (inherited, e.g. Dask workers started with SIGINT
+                // ignored so that Ctrl-C reaches only the driver) stays ignored.
+                // SAFETY: sigaction with a null new action only reads the current one.
+                let mut old: libc::sigaction = unsafe { std::mem::zeroed() };
+                if unsafe { libc::sigaction(sig, std::ptr::null(), &mut old) } == 0 && old.sa_sigaction == libc::SIG_IGN {
+                    continue;
+                }
                 // SAFETY: the action is one atomic store, which is async-signal-safe.
                 let _ = unsafe { signal_hook_registry::register(sig, nnadapt_sim::cancel::request) };
             }
