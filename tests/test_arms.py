@@ -282,7 +282,7 @@ def test_every_fixed_base_urdf_of_example_robot_data_loads_and_agrees_with_pinoc
     files = _example_robot_data_urdfs()
     if not files:
         pytest.skip("example-robot-data is not installed")
-    checked = 0  # 64 of the 69 files of example-robot-data 6.0.0
+    checked = 0  # 64 of the 69 files of example-robot-data 6.0.0 (2026-12-15)
     for f in files:
         try:
             m = pin.buildModelFromUrdf(str(f))
