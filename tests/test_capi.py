@@ -148,3 +148,34 @@ def test_saved_state_starts_the_next_run(tmp_path):
     assert p.returncode == 2
     assert f"{state}: controller: the state is of a 'slotine_li' controller, this run's is 'nn_adaptive'" in p.stderr
     assert not (tmp_path / "c").exists()
+
+
+@pytest.mark.parametrize("kind", ["nn_adaptive", "computed_torque", "slotine_li"])
+def test_c_abi_drives_a_chain_plant_as_the_python_controller_does(libnnadapt, kind):
+    """A Panda scenario (bundled URDF, compiled into the library) through the shared library, by
+    ctypes: the same torques, bit for bit, as nnadapt.Controller over a few steps."""
+    import ctypes
+
+    so = libnnadapt.with_suffix(".so")
+    lib = ctypes.CDLL(str(so))
+    lib.nnadapt_controller_nq.restype = ctypes.c_size_t
+    sc = nnadapt.load_scenario(ROOT / "scenarios" / "panda" / "payload.toml")
+    if kind != "nn_adaptive":
+        sc = sc.with_controller(kind)
+    text = sc.to_toml()
+    handle, err = ctypes.c_void_p(), ctypes.create_string_buffer(512)
+    assert lib.nnadapt_controller_from_toml(text.encode(), ctypes.byref(handle), err, 512) == 0, err.value
+    try:
+        assert lib.nnadapt_controller_nq(handle) == 7
+        py = nnadapt.Controller.from_scenario(sc)
+        dbl = ctypes.POINTER(ctypes.c_double)
+        rng = np.random.default_rng(5)
+        for k in range(5):
+            q, qd, r, rd, rdd = (np.ascontiguousarray(rng.uniform(-1, 1, 7)) for _ in range(5))
+            tau = np.zeros(7)
+            args = [x.ctypes.data_as(dbl) for x in (q, qd, r, rd, rdd)]
+            assert lib.nnadapt_controller_step(handle, ctypes.c_double(k * 2.5e-4), *args, ctypes.c_double(2.5e-4),
+                                               tau.ctypes.data_as(dbl)) == 0
+            assert np.array_equal(tau, py.step(k * 2.5e-4, q, qd, r, rd, rdd, 2.5e-4)), k
+    finally:
+        lib.nnadapt_controller_free(handle)
