@@ -402,3 +402,32 @@ def test_a_study_that_asks_for_traces_writes_one_per_finished_run(tmp_path):
     ref = nnadapt.simulate(spec.scenario(2)[0])
     t = pq.read_table(tmp_path / "o/traces/run-00000002.parquet")
     assert t.column_names == ref.trace.columns and np.array_equal(t["q1"].to_numpy(), ref.trace["q1"])
+
+
+def test_a_cluster_without_workers_stops_the_study_saying_why(tmp_path, uninterrupted):
+    """Dask waits forever for workers (as for an autoscaler); a study stops once the scheduler has had
+    none for NNADAPT_NO_WORKERS_S (120 s by default; 3 s here), exit 1, and what was saved stays."""
+    p, reference = uninterrupted
+    port = _free_port()
+    addr = f"tcp://127.0.0.1:{port}"
+    env = {**os.environ, "DASK_DISTRIBUTED__LOGGING__DISTRIBUTED": "error", "NNADAPT_NO_WORKERS_S": "3"}
+    procs = [subprocess.Popen([str(DASK), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env, start_new_session=True)]
+    try:
+        procs.append(subprocess.Popen([str(DASK), "worker", addr, "--nthreads", "1", "--no-nanny", "--no-dashboard",
+                                       "--host", "127.0.0.1"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                      env=env, start_new_session=True))
+        exe = Path(sys.executable).with_name("nnadapt")
+        out = tmp_path / "o"
+        proc = subprocess.Popen([str(exe), "study", str(p), "--out", str(out), "--scheduler", addr],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        _wait_parts(out / "runs", 2, proc)
+        os.kill(procs[1].pid, signal.SIGKILL)  # the only worker dies
+        _, err = proc.communicate(timeout=60)
+        assert proc.returncode == 1, err
+        assert "no workers for 3 s" in err and "Traceback" not in err, err
+        r = nnadapt_cmd("study", p, "--out", out, "--workers", "1")  # the rest, on a local cluster
+        assert r.returncode == 0 and rows(out) == reference
+    finally:
+        for q in procs:
+            _kill_group(q)

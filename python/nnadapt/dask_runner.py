@@ -17,7 +17,7 @@ from typing import Any, Callable, Iterable, Iterator, Sequence
 
 import numpy as np
 
-from .exceptions import ConfigError, SimulationDiverged
+from .exceptions import ConfigError, OutputError, SimulationDiverged
 
 
 @contextlib.contextmanager
@@ -89,8 +89,13 @@ def bounded_map(client, fn: Callable, payload: Any, jobs: Iterable[Any], *, in_f
     for _ in range(in_flight):
         if not submit():
             break
+    stop, gone = threading.Event(), threading.Event()
+    watchdog = threading.Thread(target=_watch_workers, args=(client, pending, stop, gone), daemon=True)
+    watchdog.start()
     try:
         for f in pending:
+            if gone.is_set():
+                break
             job = keys.pop(f.key)
             try:
                 result = f.result()
@@ -100,8 +105,45 @@ def bounded_map(client, fn: Callable, payload: Any, jobs: Iterable[Any], *, in_f
             del f
             submit()
     finally:
+        stop.set()
         for f in list(pending.futures):
             f.cancel()
+    if gone.is_set():
+        raise ClusterLost(f"the Dask cluster has had no workers for {no_workers_s():.0f} s; the tasks in flight were "
+                          "cancelled (rerun the same command when it has workers)")
+
+
+class ClusterLost(OutputError):
+    """The cluster has had no workers for too long: the work cannot go on (exit 1)."""
+
+
+def no_workers_s() -> float:
+    """How long a cluster may have no workers before the work stops: 120 s (Dask would wait forever,
+    as for an autoscaler); NNADAPT_NO_WORKERS_S sets it."""
+    try:
+        return max(1.0, float(os.environ.get("NNADAPT_NO_WORKERS_S", "120")))
+    except ValueError:
+        return 120.0
+
+
+def _watch_workers(client, pending, stop: threading.Event, gone: threading.Event) -> None:
+    """Every 2 s: if the scheduler has had no workers for ``no_workers_s()``, set ``gone`` and cancel
+    what is pending, which ends the wait of :func:`bounded_map`."""
+    since = None
+    while not stop.wait(2.0):
+        try:
+            n = len(client.scheduler_info(n_workers=-1)["workers"])
+        except Exception:  # noqa: BLE001 - a scheduler that does not answer is judged on the next look
+            continue
+        if n:
+            since = None
+            continue
+        since = since or time.monotonic()
+        if time.monotonic() - since >= no_workers_s():
+            gone.set()
+            for f in list(pending.futures):
+                f.cancel()
+            return
 
 
 # --- tasks (run on workers) -------------------------------------------------
