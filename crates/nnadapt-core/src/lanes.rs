@@ -82,13 +82,7 @@ mod avx {
 mod tests {
     #[test]
     fn both_forms_give_the_same_bits() {
-        let mut s = 0x2545_f491_4f6c_dd1du64;
-        let mut next = || {
-            s ^= s << 13;
-            s ^= s >> 7;
-            s ^= s << 17;
-            (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut next = crate::test_rng::uniform(0x2545_f491_4f6c_dd1d);
         for n in 0..40 {
             let a: Vec<f64> = (0..n).map(|_| next()).collect();
             let b: Vec<f64> = (0..n).map(|_| next()).collect();

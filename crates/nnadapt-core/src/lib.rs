@@ -48,5 +48,7 @@ pub mod plant;
 pub mod reference;
 #[cfg(feature = "serde")]
 pub mod tagged;
+#[cfg(test)]
+mod test_rng;
 
 pub use error::{ConfigError, StepStatus};

@@ -751,13 +751,7 @@ mod tests {
         let m = paper();
         assert_eq!(m.uniform, Some((27, 9)));
         let (mut d1, mut d2) = (m.data(), m.data());
-        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
-        let mut rnd = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut rnd = crate::test_rng::uniform(0x9e37_79b9_7f4a_7c15);
         for _ in 0..200 {
             let tf: Vec<f64> = (0..m.nf()).map(|_| 0.5 * rnd()).collect();
             let tg: Vec<f64> = (0..m.ng()).map(|_| 0.6 + 0.1 * rnd()).collect();
