@@ -88,7 +88,7 @@ size_t nnadapt_controller_nq(const struct nnadapt_controller *c);
 size_t nnadapt_controller_state_len(const struct nnadapt_controller *c);
 
 /**
- * The controller's kind ("nn_adaptive", "pd", "computed_torque", "slotine_li", "lewis_nn"); "" for NULL. Static storage.
+ * The controller's kind as in its scenario (nnadapt_sim::registry: "nn_adaptive", "pd", ...); "" for NULL. Static storage.
  */
 const char *nnadapt_controller_kind(const struct nnadapt_controller *c);
 

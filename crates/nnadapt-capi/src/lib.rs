@@ -63,6 +63,7 @@ fn status_code(s: StepStatus) -> c_int {
         StepStatus::Ok => NNADAPT_OK,
         StepStatus::NonFiniteInput => NNADAPT_ERR_NONFINITE_INPUT,
         StepStatus::NonFiniteTorque | StepStatus::NonFiniteState => NNADAPT_ERR_NONFINITE_RESULT,
+        StepStatus::External => NNADAPT_ERR_CONTROLLER,
         StepStatus::GHatNotPositive => NNADAPT_ERR_CONTROLLER,
     }
 }
@@ -136,20 +137,11 @@ pub unsafe extern "C" fn nnadapt_controller_state_len(c: *const nnadapt_controll
     unsafe { c.as_ref() }.map_or(0, |h| h.stepper.state_len())
 }
 
-/// The controller's kind ("nn_adaptive", "pd", "computed_torque", "slotine_li", "lewis_nn"); "" for NULL. Static storage.
+/// The controller's kind as in its scenario (nnadapt_sim::registry: "nn_adaptive", "pd", ...); "" for NULL. Static storage.
 #[no_mangle]
 pub unsafe extern "C" fn nnadapt_controller_kind(c: *const nnadapt_controller) -> *const c_char {
     // SAFETY: a non-NULL handle is valid.
-    let kind = unsafe { c.as_ref() }.map_or("", |h| h.stepper.kind());
-    // The kinds' names as static C strings (the Rust names come from AnyController::kind).
-    match kind {
-        "nn_adaptive" => c"nn_adaptive",
-        "pd" => c"pd",
-        "computed_torque" => c"computed_torque",
-        "slotine_li" => c"slotine_li",
-        "lewis_nn" => c"lewis_nn",
-        _ => c"",
-    }
+    unsafe { c.as_ref() }.map_or(c"", |h| h.stepper.kind_c())
     .as_ptr()
 }
 

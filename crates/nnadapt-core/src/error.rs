@@ -65,6 +65,8 @@ pub enum StepStatus {
     NonFiniteTorque = 3,
     /// The adaptive state's rate (or the step length) is NaN or infinite: the state was not advanced.
     NonFiniteState = 4,
+    /// A controller written outside nnadapt (Python, a plugin) reported an error.
+    External = 5,
 }
 
 impl StepStatus {

@@ -1,16 +1,16 @@
 //! [`Resolved::build`]: every invariant of a scenario checked once, before any work.
 
-use nnadapt_core::control::{ComputedTorque, LewisNn, NnAdaptive, NnAdaptiveSettings, Nominal, Pd, ProjectionKind, SlotineLi};
-use nnadapt_core::nn::{Axis, Signal};
+use nnadapt_core::control::Nominal;
 use nnadapt_core::plant::{ChainModel, ChainParam, ChainPlant, Plant, TwoLinkArm, TwoLinkParam, TwoLinkPlant};
 use nnadapt_core::reference::{Reference, Sines};
 use nnadapt_core::error::num;
 use nnadapt_core::ConfigError;
 
-use crate::experiment::{AnyController, AnyPlant, Event, Experiment, LoopKind, SimSettings};
+use crate::experiment::{Event, Experiment, LoopKind, SimSettings};
+use crate::registry::AnyPlant;
 use crate::with_controller;
 use nnadapt_core::control::Controller;
-use crate::scenario::{AxisConfig, ControllerConfig, EngineConfig, EventConfig, EventParam, LoopConfig, NnAdaptiveConfig, ProjectionConfig, ReferenceConfig, Resolved};
+use crate::scenario::{EngineConfig, EventConfig, EventParam, LoopConfig, ReferenceConfig, Resolved};
 
 fn finite_n(path: &str, v: &[f64], nq: usize) -> Result<(), ConfigError> {
     if v.len() != nq {
@@ -59,7 +59,7 @@ impl Resolved {
         reference.validate(nq).map_err(|e| e.within("reference"))?;
 
         // Controller.
-        let controller = build_controller(&s.controller, nq, model).map_err(|e| e.within("controller"))?;
+        let controller = s.controller.build(nq, model).map_err(|e| e.within("controller"))?;
 
         let sim = sim_settings(self)?;
         let obs = with_controller!(&controller, |c| c.observables().iter().map(|o| o.len(nq)).sum::<usize>());
@@ -229,16 +229,6 @@ fn check_name(name: &str) -> Result<(), ConfigError> {
     Ok(())
 }
 
-fn build_controller(c: &ControllerConfig, nq: usize, arm: &Nominal) -> Result<AnyController, ConfigError> {
-    Ok(match c {
-        ControllerConfig::NnAdaptive(c) => AnyController::NnAdaptive(NnAdaptive::build(nq, &nn_settings(c, nq)?)?),
-        ControllerConfig::Pd(c) => AnyController::Pd(Pd::build(nq, c, arm)?),
-        ControllerConfig::ComputedTorque(c) => AnyController::ComputedTorque(ComputedTorque::build(nq, c, arm)?),
-        ControllerConfig::SlotineLi(c) => AnyController::SlotineLi(SlotineLi::build(nq, c, arm)?),
-        ControllerConfig::LewisNn(c) => AnyController::LewisNn(LewisNn::build(nq, c)?),
-    })
-}
-
 fn sim_settings(r: &Resolved) -> Result<SimSettings, ConfigError> {
     let t = &r.scenario().sim;
     positive("sim.horizon", t.horizon)?;
@@ -295,56 +285,5 @@ fn sim_settings(r: &Resolved) -> Result<SimSettings, ConfigError> {
         metrics_window: t.metrics_window.min(t.horizon),
         threshold,
         external_engine,
-    })
-}
-
-/// The paper controller's settings: signal names parsed, axes resolved.
-fn nn_settings(c: &NnAdaptiveConfig, nq: usize) -> Result<NnAdaptiveSettings, ConfigError> {
-    let parse_inputs = |name: &str, lists: &Option<Vec<Vec<String>>>| -> Result<Vec<Vec<Signal>>, ConfigError> {
-        let lists = lists.clone().unwrap_or_default();
-        lists
-            .iter()
-            .enumerate()
-            .map(|(i, l)| l.iter().map(|sig| Signal::parse(sig, nq).map_err(|m| ConfigError::new(format!("{name}[{i}]"), m))).collect())
-            .collect()
-    };
-    let axis = |a: &AxisConfig| {
-        let (min, max, centres) = a.base();
-        Axis { min, max, centres, width: a.width.unwrap_or(f64::NAN) }
-    };
-    let input_axes = c
-        .rbf
-        .inputs
-        .iter()
-        .map(|(name, a)| {
-            let at = format!("rbf.inputs.{name}");
-            let sig = Signal::parse(name, nq).map_err(|m| ConfigError::new(&at, m))?;
-            let ax = axis(a);
-            ax.validate().map_err(|e| e.within(&at))?;
-            Ok((sig, ax))
-        })
-        .collect::<Result<Vec<_>, ConfigError>>()?;
-    Ok(NnAdaptiveSettings {
-        gains: c.gains.clone().unwrap_or_default(),
-        q_lyap: c.q_lyap.clone().unwrap_or_default(),
-        gamma_f: c.gamma_f,
-        gamma_g: c.gamma_g,
-        f_max: c.f_max,
-        g_min: c.g_min,
-        g_max: c.g_max,
-        projection: match c.projection {
-            ProjectionConfig::PerJoint => ProjectionKind::PerJoint,
-            ProjectionConfig::Stacked => ProjectionKind::Stacked,
-            ProjectionConfig::Box => ProjectionKind::Box,
-        },
-        theta_f0: c.theta_f0,
-        theta_g0: c.theta_g0,
-        law_sign: c.law_sign,
-        f_inputs: parse_inputs("f_inputs", &c.f_inputs)?,
-        g_inputs: parse_inputs("g_inputs", &c.g_inputs)?,
-        position_axis: axis(&c.rbf.position),
-        velocity_axis: axis(&c.rbf.velocity),
-        input_axes,
-        normalized: c.rbf.normalized,
     })
 }

@@ -213,10 +213,7 @@ fn initial_adaptive_state<P: Plant, C: Controller>(s: Setup<'_, P, C>) -> Vec<f6
 /// event applies, by the rule of the simulator's own loop (`t_step >= t_event − slack`).
 pub fn event_steps(exp: &Experiment) -> Vec<usize> {
     let (dt, sub) = (exp.sim.dt, exp.sim.substeps());
-    let times: Vec<f64> = match &exp.plant {
-        crate::experiment::AnyPlant::TwoLink(_, ev) => ev.iter().map(|e| e.t).collect(),
-        crate::experiment::AnyPlant::Chain(_, ev) => ev.iter().map(|e| e.t).collect(),
-    };
+    let times: Vec<f64> = crate::with_plant!(&exp.plant, |_p, ev| ev.iter().map(|e| e.t).collect());
     let total = exp.sim.nperiods() * sub;
     times
         .iter()

@@ -1,8 +1,6 @@
 //! A built, validated experiment: what a run needs, shared read-only
 //! across the runs of a batch.
 
-use nnadapt_core::control::{ComputedTorque, LewisNn, NnAdaptive, Pd, SlotineLi};
-use nnadapt_core::plant::{ChainParam, ChainPlant, TwoLinkParam, TwoLinkPlant};
 use nnadapt_core::reference::Reference;
 
 /// How controller and plant are integrated.
@@ -54,53 +52,16 @@ pub struct Event<P> {
     pub value: f64,
 }
 
-/// Every controller kind, built. The loop is monomorphised per kind
-/// ([`with_controller!`](crate::with_controller)).
-#[derive(Debug, Clone)]
-pub enum AnyController {
-    NnAdaptive(NnAdaptive),
-    Pd(Pd),
-    ComputedTorque(ComputedTorque),
-    SlotineLi(SlotineLi),
-    LewisNn(LewisNn),
-}
-
-/// `with_controller!(any, |c| body)`: `body` with `c` bound to the concrete controller.
-#[macro_export]
-macro_rules! with_controller {
-    ($any:expr, |$c:ident| $body:expr) => {
-        match $any {
-            $crate::AnyController::NnAdaptive($c) => $body,
-            $crate::AnyController::Pd($c) => $body,
-            $crate::AnyController::ComputedTorque($c) => $body,
-            $crate::AnyController::SlotineLi($c) => $body,
-            $crate::AnyController::LewisNn($c) => $body,
-        }
-    };
-}
-
-/// Every plant kind, built, with its events (sorted by time). The loop is
-/// monomorphised per kind ([`with_setup!`](crate::with_setup)).
-#[derive(Debug, Clone)]
-pub enum AnyPlant {
-    TwoLink(TwoLinkPlant, Vec<Event<TwoLinkParam>>),
-    Chain(ChainPlant, Vec<Event<ChainParam>>),
-}
+pub use crate::registry::{AnyController, AnyPlant};
+use crate::with_controller;
 
 impl AnyPlant {
     pub fn nq(&self) -> usize {
-        use nnadapt_core::plant::Plant;
-        match self {
-            AnyPlant::TwoLink(p, _) => p.nq(),
-            AnyPlant::Chain(p, _) => p.nq(),
-        }
+        crate::with_plant!(self, |p, _ev| nnadapt_core::plant::Plant::nq(p))
     }
     /// The joints' names (trace columns use 1…nq; these label plots and reports).
     pub fn joint_names(&self) -> Vec<String> {
-        match self {
-            AnyPlant::TwoLink(..) => vec!["q1".into(), "q2".into()],
-            AnyPlant::Chain(p, _) => p.model.joint_names.clone(),
-        }
+        crate::with_plant!(self, |p, _ev| nnadapt_core::plant::Plant::joint_names(p))
     }
 }
 
@@ -110,16 +71,10 @@ impl AnyPlant {
 macro_rules! with_setup {
     ($exp:expr, |$s:ident| $body:expr) => {{
         let exp: &$crate::Experiment = $exp;
-        match &exp.plant {
-            $crate::experiment::AnyPlant::TwoLink(p, ev) => $crate::with_controller!(&exp.controller, |c| {
-                let $s = exp.setup(p, ev, c);
-                $body
-            }),
-            $crate::experiment::AnyPlant::Chain(p, ev) => $crate::with_controller!(&exp.controller, |c| {
-                let $s = exp.setup(p, ev, c);
-                $body
-            }),
-        }
+        $crate::with_plant!(&exp.plant, |p, ev| $crate::with_controller!(&exp.controller, |c| {
+            let $s = exp.setup(p, ev, c);
+            $body
+        }))
     }};
 }
 
@@ -136,19 +91,6 @@ pub struct Experiment {
     /// The adaptive state to start from (`--initial-state`); the controller's own when `None`.
     /// Private: [`Experiment::set_initial_state`] checks it.
     pub(crate) initial_state: Option<Vec<f64>>,
-}
-
-impl AnyController {
-    /// The kind's name as in a scenario file (`kind = "…"`).
-    pub fn kind(&self) -> &'static str {
-        match self {
-            AnyController::NnAdaptive(_) => "nn_adaptive",
-            AnyController::Pd(_) => "pd",
-            AnyController::ComputedTorque(_) => "computed_torque",
-            AnyController::SlotineLi(_) => "slotine_li",
-            AnyController::LewisNn(_) => "lewis_nn",
-        }
-    }
 }
 
 impl Experiment {

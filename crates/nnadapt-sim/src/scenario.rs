@@ -9,13 +9,11 @@
 //! source equation is listed in `docs/scenarios.md`.
 
 use std::collections::BTreeMap;
-use std::f64::consts::PI;
 
 use serde::{Deserialize, Serialize};
 
-use nnadapt_core::control::{ComputedTorqueConfig, LewisNnConfig, Nominal, PdConfig, SlotineLiConfig};
+use nnadapt_core::control::Nominal;
 use nnadapt_core::plant::{LinkDescription, Term, TwoLinkArm};
-use nnadapt_core::nn::Axis;
 use nnadapt_core::ConfigError;
 
 use crate::de;
@@ -177,144 +175,9 @@ pub struct SinesRef {
     pub phase: Option<Vec<Vec<f64>>>,
 }
 
-/// `[controller]`, tagged by `kind`; the paper's controller by default.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(rename = "kind", rename_all = "snake_case")]
-pub enum ControllerConfig {
-    /// The paper's partitioned RBF adaptive controller (SPEC §2–§4).
-    NnAdaptive(NnAdaptiveConfig),
-    Pd(PdConfig),
-    ComputedTorque(ComputedTorqueConfig),
-    SlotineLi(SlotineLiConfig),
-    LewisNn(LewisNnConfig),
-}
-nnadapt_core::serialize_tagged!(ControllerConfig, kind, {
-    NnAdaptive => "nn_adaptive", Pd => "pd", ComputedTorque => "computed_torque", SlotineLi => "slotine_li", LewisNn => "lewis_nn",
-});
-
-impl Default for ControllerConfig {
-    fn default() -> Self {
-        ControllerConfig::NnAdaptive(NnAdaptiveConfig::default())
-    }
-}
-
-impl ControllerConfig {
-    /// Every kind, in the order of the tag's documentation.
-    pub const KINDS: [&'static str; 5] = ["nn_adaptive", "pd", "computed_torque", "slotine_li", "lewis_nn"];
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "snake_case")]
-pub enum ProjectionConfig {
-    #[default]
-    PerJoint,
-    Stacked,
-    Box,
-}
-
-/// `[controller]` with `kind = "nn_adaptive"`: SPEC §2–§4.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct NnAdaptiveConfig {
-    pub gamma_f: f64,
-    pub gamma_g: f64,
-    pub f_max: f64,
-    pub g_min: f64,
-    pub g_max: f64,
-    pub projection: ProjectionConfig,
-    pub theta_f0: f64,
-    pub theta_g0: f64,
-    pub law_sign: f64,
-    /// K_i = [k_p, k_d] per joint; [16, 8] each by default.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub gains: Option<Vec<[f64; 2]>>,
-    /// Q_i per joint (2 × 2); 100·I each by default.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub q_lyap: Option<Vec<[[f64; 2]; 2]>>,
-    /// Inputs of f_i per joint; by default all positions and q̇_i.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub f_inputs: Option<Vec<Vec<String>>>,
-    /// Inputs of g_ii per joint; by default all positions.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub g_inputs: Option<Vec<Vec<String>>>,
-    pub rbf: RbfConfig,
-}
-
-impl Default for NnAdaptiveConfig {
-    fn default() -> Self {
-        Self {
-            gamma_f: 0.01,
-            gamma_g: 0.001,
-            f_max: 20.0,
-            g_min: 0.5,
-            g_max: 2.5,
-            projection: ProjectionConfig::PerJoint,
-            theta_f0: 0.0,
-            theta_g0: 0.5,
-            law_sign: 1.0,
-            gains: None,
-            q_lyap: None,
-            f_inputs: None,
-            g_inputs: None,
-            rbf: RbfConfig::default(),
-        }
-    }
-}
-
-/// `[controller.rbf]`: the Gaussian grids (SPEC §2).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct RbfConfig {
-    /// Normalised Gaussians (Σφ = 1), the default reading of SPEC §2.
-    pub normalized: bool,
-    /// The axis of every position input q_k, unless `inputs` names it.
-    pub position: AxisConfig,
-    /// The axis of every velocity input q̇_k, unless `inputs` names it.
-    pub velocity: AxisConfig,
-    /// Per-input axes by signal name (`q1`, `qd2`, ...), overriding `position`/`velocity`.
-    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
-    pub inputs: BTreeMap<String, AxisConfig>,
-}
-
-impl Default for RbfConfig {
-    fn default() -> Self {
-        Self { normalized: true, position: AxisConfig::default(), velocity: AxisConfig::default(), inputs: BTreeMap::new() }
-    }
-}
-
-/// One input axis: `centres` centres at the midpoints of equal sub-domains of
-/// [min, max]. A key left out takes its default when the scenario is resolved:
-/// [−π, π] with 3 centres for `position`, [−2π, 2π] with 3 for `velocity`,
-/// and for `inputs.<signal>` the (resolved) axis of the signal's kind.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct AxisConfig {
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub min: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub max: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub centres: Option<usize>,
-    /// Gaussian σ; the centre spacing (max − min)/centres by default.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub width: Option<f64>,
-}
-
-impl AxisConfig {
-    /// Fills the keys left out from `base` (min, max, centres) and the width
-    /// from the centre spacing.
-    fn resolve(&mut self, base: (f64, f64, usize)) {
-        let min = *self.min.get_or_insert(base.0);
-        let max = *self.max.get_or_insert(base.1);
-        let centres = *self.centres.get_or_insert(base.2);
-        self.width.get_or_insert(Axis::spacing(min, max, centres.max(1)));
-    }
-
-    /// (min, max, centres) of a resolved axis.
-    pub(crate) fn base(&self) -> (f64, f64, usize) {
-        (self.min.unwrap_or(f64::NAN), self.max.unwrap_or(f64::NAN), self.centres.unwrap_or(0))
-    }
-}
+pub use crate::registry::ControllerConfig;
+pub use nnadapt_core::control::nn_adaptive::{AxisConfig, NnAdaptiveConfig, RbfConfig};
+pub use nnadapt_core::control::ProjectionKind as ProjectionConfig;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
@@ -586,13 +449,7 @@ impl Scenario {
                 }
             }
         }
-        match &mut s.controller {
-            ControllerConfig::NnAdaptive(c) => c.resolve(nq),
-            ControllerConfig::Pd(c) => c.resolve(nq, arm),
-            ControllerConfig::ComputedTorque(c) => c.resolve(nq, arm),
-            ControllerConfig::SlotineLi(c) => c.resolve(nq, arm),
-            ControllerConfig::LewisNn(c) => c.resolve(nq),
-        }
+        s.controller.resolve(nq, arm);
         s.sim.control_period.get_or_insert(s.sim.dt);
         Ok(Resolved(s, model))
     }
@@ -615,30 +472,5 @@ impl Scenario {
     /// The scenario as JSON text (exactly as given, defaults not filled in).
     pub fn to_json(&self) -> String {
         serde_json::to_string(self).expect("a scenario always serialises")
-    }
-}
-
-impl NnAdaptiveConfig {
-    /// Fills the per-joint defaults of SPEC §3–§4 and the RBF axes.
-    pub fn resolve(&mut self, nq: usize) {
-        self.gains.get_or_insert_with(|| vec![[16.0, 8.0]; nq]);
-        self.q_lyap.get_or_insert_with(|| vec![[[100.0, 0.0], [0.0, 100.0]]; nq]);
-        let positions: Vec<String> = (1..=nq).map(|i| format!("q{i}")).collect();
-        if nq <= 2 {
-            // The paper's coupled grid: f_i(q, q̇_i), g_ii(q) (3^(nq+1) and 3^nq basis functions).
-            self.f_inputs.get_or_insert_with(|| (1..=nq).map(|i| positions.iter().cloned().chain([format!("qd{i}")]).collect()).collect());
-            self.g_inputs.get_or_insert_with(|| vec![positions.clone(); nq]);
-        } else {
-            // Beyond two joints, each network sees its own joint: f_i(q_i, q̇_i), g_ii(q_i),
-            // so the cost grows linearly in nq (the coupled grid grows as 3^nq).
-            self.f_inputs.get_or_insert_with(|| (1..=nq).map(|i| vec![format!("q{i}"), format!("qd{i}")]).collect());
-            self.g_inputs.get_or_insert_with(|| (1..=nq).map(|i| vec![format!("q{i}")]).collect());
-        }
-        self.rbf.position.resolve((-PI, PI, 3));
-        self.rbf.velocity.resolve((-2.0 * PI, 2.0 * PI, 3));
-        let (pos, vel) = (self.rbf.position.base(), self.rbf.velocity.base());
-        for (name, a) in self.rbf.inputs.iter_mut() {
-            a.resolve(if name.starts_with("qd") { vel } else { pos });
-        }
     }
 }

@@ -12,7 +12,7 @@ use crate::with_controller;
 /// One controller of any kind, ready to step. Made once (allocates); [`Stepper::step`] does not.
 pub struct Stepper {
     inner: Box<dyn Steps>,
-    kind: &'static str,
+    kind: &'static std::ffi::CStr,
 }
 
 /// What a [`Stepper`] needs of a concrete controller, object-safe.
@@ -90,7 +90,7 @@ impl std::error::Error for StateError {}
 impl Stepper {
     /// The experiment's controller, from the experiment's initial state (the rest of the experiment is dropped).
     pub fn from_experiment(exp: Experiment) -> Self {
-        let kind = exp.controller.kind();
+        let kind = exp.controller.kind_c();
         let initial = exp.initial_state().map(<[f64]>::to_vec);
         let mut inner = with_controller!(exp.controller, |c| bind(c));
         if let Some(s) = initial {
@@ -111,6 +111,11 @@ impl Stepper {
     }
 
     pub fn kind(&self) -> &'static str {
+        self.kind.to_str().unwrap_or_default()
+    }
+
+    /// [`Stepper::kind`] as a C string (static storage).
+    pub fn kind_c(&self) -> &'static std::ffi::CStr {
         self.kind
     }
 

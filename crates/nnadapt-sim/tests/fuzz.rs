@@ -714,7 +714,7 @@ fn the_contract_holds_on_a_short_campaign() {
     eprintln!("{EXECS} inputs in {:.1} s: {:?} = {counts:?}; runs by controller: {kinds:?}", t0.elapsed().as_secs_f64(), Outcome::ALL);
     assert!(failures.is_empty(), "{} of {EXECS} inputs broke the contract; the first:\n{}", failures.len(), failures[0]);
     assert!(counts[..5].iter().all(|&n| n > 0), "every outcome is reached: {counts:?}");
-    for kind in nnadapt_sim::scenario::ControllerConfig::KINDS {
+    for kind in nnadapt_sim::scenario::ControllerConfig::BUILT_IN.iter().copied() {
         assert!(kinds.get(kind).copied().unwrap_or(0) > 0, "{kind} never ran: {kinds:?}");
     }
 }

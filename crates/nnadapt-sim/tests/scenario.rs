@@ -45,7 +45,7 @@ fn schema_errors_name_the_key() {
     assert_eq!(parse_err("[controller]\ngains = [[1.0, 2.0, 3.0], [1.0, 2.0]]"), "controller.gains[0]: expected a list of 2 entries, got 3");
     assert_eq!(
         parse_err("[controller]\nkind = \"pid\""),
-        "controller.kind: unknown value \"pid\" (expected one of: nn_adaptive, pd, computed_torque, slotine_li, lewis_nn); did you mean `pd`?"
+        "controller.kind: unknown value \"pid\" (expected one of: nn_adaptive, pd, computed_torque, slotine_li, lewis_nn, python, plugin); did you mean `pd`?"
     );
     assert_eq!(
         parse_err("[controller]\nkind = \"pd\"\ngamma_f = 0.1"),
@@ -147,7 +147,7 @@ fn partial_rbf_axes_take_defaults() {
 #[test]
 fn resolved_toml_round_trips() {
     let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper/3c.toml")).unwrap();
-    for kind in ControllerConfig::KINDS {
+    for kind in ControllerConfig::BUILT_IN.iter().copied() {
         let sets = if kind == "nn_adaptive" { vec![] } else { vec![format!("controller={{kind = \"{kind}\"}}")] };
         let sc = Scenario::from_toml(&text, &sets, "3c").unwrap();
         assert_eq!(sc.controller.tag(), kind);

@@ -74,3 +74,5 @@ impl Controller for ComputedTorque {
         torque_status(u)
     }
 }
+
+super::controller_kind!(ComputedTorqueConfig => ComputedTorque);

@@ -222,3 +222,5 @@ impl Controller for LewisNn {
         true
     }
 }
+
+super::controller_kind!(LewisNnConfig => LewisNn, no_plant);

@@ -27,7 +27,7 @@ use crate::error::StepStatus;
 
 pub use computed_torque::{ComputedTorque, ComputedTorqueConfig};
 pub use lewis_nn::{LewisNn, LewisNnConfig};
-pub use nn_adaptive::{NnAdaptive, NnAdaptiveSettings, ProjectionKind};
+pub use nn_adaptive::{NnAdaptive, NnAdaptiveConfig, ProjectionKind};
 pub use nominal::{Nominal, NominalModel};
 pub use pd::{Pd, PdConfig};
 pub use slotine_li::{ScalarOrList, SlotineLi, SlotineLiConfig};
@@ -136,6 +136,47 @@ pub trait Controller: Send + Sync {
     }
 }
 
+/// A controller kind's `[controller]` table: the defaults it derives from the
+/// joints and the plant, and how it builds its controller. Each kind's config
+/// implements it beside its controller; the simulator's registry
+/// (`nnadapt-sim/src/registry.rs`) lists the kinds (docs/contributing.md).
+pub trait ControllerKind: Clone + Default + PartialEq + core::fmt::Debug {
+    type Controller: Controller + Clone + core::fmt::Debug;
+    /// Fills every default that depends on the number of joints or on the plant
+    /// (what `nnadapt show` prints).
+    fn resolve(&mut self, nq: usize, plant: &Nominal);
+    /// Checks every setting and builds the controller for `nq` joints.
+    fn build(&self, nq: usize, plant: &Nominal) -> Result<Self::Controller, crate::ConfigError>;
+}
+
+/// `ControllerKind` for a config whose controller has `build(nq, config, plant)` and
+/// `resolve(nq, plant)` (or, with `no_plant`, `build(nq, config)` and `resolve(nq)`).
+macro_rules! controller_kind {
+    ($cfg:ty => $ctl:ty) => {
+        impl $crate::control::ControllerKind for $cfg {
+            type Controller = $ctl;
+            fn resolve(&mut self, nq: usize, plant: &$crate::control::Nominal) {
+                <$cfg>::resolve(self, nq, plant)
+            }
+            fn build(&self, nq: usize, plant: &$crate::control::Nominal) -> Result<$ctl, $crate::ConfigError> {
+                <$ctl>::build(nq, self, plant)
+            }
+        }
+    };
+    ($cfg:ty => $ctl:ty, no_plant) => {
+        impl $crate::control::ControllerKind for $cfg {
+            type Controller = $ctl;
+            fn resolve(&mut self, nq: usize, _plant: &$crate::control::Nominal) {
+                <$cfg>::resolve(self, nq)
+            }
+            fn build(&self, nq: usize, _plant: &$crate::control::Nominal) -> Result<$ctl, $crate::ConfigError> {
+                <$ctl>::build(nq, self)
+            }
+        }
+    };
+}
+pub(crate) use controller_kind;
+
 /// One control period of a digital controller: u from the current state into
 /// `u`, then the state advanced by one explicit Euler step of length `dt` and
 /// put back on its constraint set. The simulator's sampled-data loop calls
@@ -161,10 +202,11 @@ pub fn step<C: Controller>(
 }
 
 /// x_c ← Π(x_c + dt·ẋ_c) with the rate of the last `compute`: the second half
-/// of [`step`]. A non-finite rate or `dt` leaves the state as it was.
+/// of [`step`]. The new state is checked finite before any of it is written,
+/// so a non-finite rate, `dt`, or an overflow (dt = 1e308) leaves the state as it was.
 #[inline(always)]
 pub fn advance_state<C: Controller>(c: &C, state: &mut [f64], rate: &[f64], dt: f64) -> StepStatus {
-    let z: f64 = rate.iter().map(|y| y - y).sum::<f64>() + (dt - dt);
+    let z: f64 = state.iter().zip(rate).map(|(x, y)| (x + dt * y) - (x + dt * y)).sum::<f64>() + (dt - dt);
     if z != 0.0 {
         return StepStatus::NonFiniteState;
     }

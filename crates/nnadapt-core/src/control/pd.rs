@@ -83,3 +83,5 @@ impl Controller for Pd {
         torque_status(u)
     }
 }
+
+super::controller_kind!(PdConfig => Pd);

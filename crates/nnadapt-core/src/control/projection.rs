@@ -5,10 +5,12 @@
 //! Every function works on one group of weights (a slice): one joint's
 //! weights for the per-joint reading, all joints' for the stacked reading.
 
-/// Which reading of |Θ| in eqs. (10), (11) is used (SPEC §4).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// Which reading of |Θ| in eqs. (10), (11) is used (docs/method.md §4, §7).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(rename_all = "snake_case"))]
 pub enum ProjectionKind {
     /// |θ_fi| ≤ f_M and |θ_gi| ≤ g_M per joint (Euclidean norm), element-wise θ_g ≥ g_m.
+    #[default]
     PerJoint,
     /// The Frobenius norm of all joints' weights stacked together, element-wise θ_g ≥ g_m.
     Stacked,

@@ -276,3 +276,5 @@ impl Controller for SlotineLi {
         }
     }
 }
+
+super::controller_kind!(SlotineLiConfig => SlotineLi);

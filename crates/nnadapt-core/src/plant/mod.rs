@@ -23,6 +23,10 @@ pub trait Plant: Send + Sync {
 
     /// Number of joints.
     fn nq(&self) -> usize;
+    /// The joints' names, in the order of q (`q1`…`qn` unless the model names them).
+    fn joint_names(&self) -> Vec<String> {
+        (1..=self.nq()).map(|i| format!("q{i}")).collect()
+    }
     /// Data at the model's parameters.
     fn make_data(&self) -> Self::Data;
     /// Sets parameter `p` to `value` in `d` (an event), checked like the model's.

@@ -414,6 +414,9 @@ impl Plant for ChainPlant {
     fn nq(&self) -> usize {
         self.model.nq()
     }
+    fn joint_names(&self) -> Vec<String> {
+        self.model.joint_names.clone()
+    }
     fn make_data(&self) -> ChainData {
         self.model.make_data()
     }

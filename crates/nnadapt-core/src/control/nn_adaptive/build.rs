@@ -1,0 +1,217 @@
+//! [`NnAdaptive::build`]: every setting checked once, P_i solved from (12),
+//! the networks built (docs/method.md §2–§4).
+
+use std::ops::Range;
+
+use nalgebra::DMatrix;
+
+use super::{NnAdaptive, NnAdaptiveConfig, ProjectionKind};
+use crate::error::{num, ConfigError};
+use crate::lyap::solve_lyapunov;
+use crate::nn::rbf::{Axis, RbfBank, Signal};
+
+fn positive(path: &str, v: f64) -> Result<(), ConfigError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(ConfigError::new(path, format!("expected a finite value > 0, got {}", num(v))))
+    }
+}
+
+/// The signals of `f_inputs` or `g_inputs`, parsed (`q1`, `qd2`, …).
+fn parse_inputs(name: &str, lists: &[Vec<String>], nq: usize) -> Result<Vec<Vec<Signal>>, ConfigError> {
+    lists
+        .iter()
+        .enumerate()
+        .map(|(i, l)| l.iter().map(|sig| Signal::parse(sig, nq).map_err(|m| ConfigError::new(format!("{name}[{i}]"), m))).collect())
+        .collect()
+}
+
+/// P_i solving A_cᵢᵀP_i + P_iA_cᵢ = −Q_i (12) with A_c = A − bK, A = [[0,1],[0,0]], b = [0,1]ᵀ.
+fn lyapunov_p(i: usize, [kp, kd]: [f64; 2], qm: [[f64; 2]; 2]) -> Result<[[f64; 2]; 2], ConfigError> {
+    if !(kp.is_finite() && kd.is_finite()) {
+        return Err(ConfigError::new(format!("gains[{i}]"), "expected finite gains"));
+    }
+    let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -kp, -kd]);
+    let q = DMatrix::from_row_slice(2, 2, &[qm[0][0], qm[0][1], qm[1][0], qm[1][1]]);
+    let p = solve_lyapunov(&a, &q).map_err(|e| {
+        let path = if e.message.contains("Hurwitz") { format!("gains[{i}]") } else { format!("q_lyap[{i}]") };
+        ConfigError::new(path, format!("{} (K = [{kp}, {kd}])", e.message))
+    })?;
+    Ok([[p[(0, 0)], p[(0, 1)]], [p[(1, 0)], p[(1, 1)]]])
+}
+
+impl NnAdaptive {
+    /// Validates the settings for `nq` joints (defaults filled in by
+    /// [`NnAdaptiveConfig::resolve`] first), solves (12) per joint, builds the networks.
+    pub fn build(nq: usize, c: &NnAdaptiveConfig) -> Result<Self, ConfigError> {
+        let mut s = c.clone();
+        s.resolve(nq);
+        let (gains, q_lyap) = (s.gains.clone().unwrap_or_default(), s.q_lyap.clone().unwrap_or_default());
+        let f_inputs = parse_inputs("f_inputs", s.f_inputs.as_deref().unwrap_or_default(), nq)?;
+        let g_inputs = parse_inputs("g_inputs", s.g_inputs.as_deref().unwrap_or_default(), nq)?;
+        for (name, len) in [("gains", gains.len()), ("q_lyap", q_lyap.len()), ("f_inputs", f_inputs.len()), ("g_inputs", g_inputs.len())] {
+            if len != nq {
+                return Err(ConfigError::size(name, nq, len));
+            }
+        }
+        for (name, v) in [("gamma_f", s.gamma_f), ("gamma_g", s.gamma_g)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(ConfigError::new(name, format!("expected a finite value >= 0, got {}", num(v))));
+            }
+        }
+        positive("f_max", s.f_max)?;
+        positive("g_min", s.g_min)?;
+        positive("g_max", s.g_max)?;
+        if s.g_min >= s.g_max {
+            return Err(ConfigError::new("g_min", format!("expected g_min < g_max, got g_min = {} and g_max = {}", s.g_min, s.g_max)));
+        }
+        if s.law_sign != 1.0 && s.law_sign != -1.0 {
+            return Err(ConfigError::new("law_sign", format!("expected 1 or -1, got {}", s.law_sign)));
+        }
+        let (position_axis, velocity_axis) = (s.rbf.position.axis(), s.rbf.velocity.axis());
+        position_axis.validate().map_err(|e| e.within("rbf.position"))?;
+        velocity_axis.validate().map_err(|e| e.within("rbf.velocity"))?;
+        let mut input_axes = Vec::with_capacity(s.rbf.inputs.len());
+        for (name, a) in &s.rbf.inputs {
+            let at = format!("rbf.inputs.{name}");
+            let sig = Signal::parse(name, nq).map_err(|m| ConfigError::new(&at, m))?;
+            let ax = a.axis();
+            ax.validate().map_err(|e| e.within(&at))?;
+            input_axes.push((sig, ax));
+        }
+
+        let mut p_lyap = Vec::with_capacity(nq);
+        let mut law = Vec::with_capacity(nq);
+        for i in 0..nq {
+            let p = lyapunov_p(i, gains[i], q_lyap[i])?;
+            p_lyap.push(p);
+            law.push(super::law::consts(gains[i], p, s.law_sign, s.gamma_f, s.gamma_g));
+        }
+
+        let axis_of = |sig: Signal| -> Axis {
+            match input_axes.iter().find(|(k, _)| *k == sig) {
+                Some((_, a)) => a.clone(),
+                None if matches!(sig, Signal::Q(_)) => position_axis.clone(),
+                None => velocity_axis.clone(),
+            }
+        };
+        let mut nets = Vec::with_capacity(2 * nq);
+        for (name, inputs) in [("f_inputs", &f_inputs), ("g_inputs", &g_inputs)] {
+            for (i, list) in inputs.iter().enumerate() {
+                if list.is_empty() {
+                    return Err(ConfigError::new(format!("{name}[{i}]"), "expected at least one input signal"));
+                }
+                for sig in list {
+                    if sig.index(nq) >= 2 * nq {
+                        return Err(ConfigError::new(format!("{name}[{i}]"), format!("signal {} out of range", sig.name())));
+                    }
+                    if name == "g_inputs" && matches!(sig, Signal::Qd(_)) {
+                        return Err(ConfigError::new(
+                            format!("{name}[{i}]"),
+                            format!("g_ii estimates (M⁻¹)_ii, which depends on q only; got {}", sig.name()),
+                        ));
+                    }
+                }
+                nets.push(list.iter().map(|&sig| (sig.index(nq), axis_of(sig))).collect::<Vec<_>>());
+            }
+        }
+        // The bank names a network by its index; the scenario names it by its inputs' key.
+        let bank = RbfBank::build(&nets, s.rbf.normalized).map_err(|e| {
+            let k: Option<usize> = e.path.strip_prefix('[').and_then(|r| r.split(']').next()).and_then(|n| n.parse().ok());
+            match k {
+                Some(k) if k < nq => ConfigError::new(format!("f_inputs[{k}]"), e.message),
+                Some(k) => ConfigError::new(format!("g_inputs[{}]", k - nq), e.message),
+                None => e,
+            }
+        })?;
+
+        let ranges = |first: usize| {
+            let mut out = Vec::with_capacity(nq);
+            let mut at = 0;
+            for i in 0..nq {
+                let n = bank.size(first + i);
+                out.push(at..at + n);
+                at += n;
+            }
+            out
+        };
+        let f_ranges = ranges(0);
+        let g_ranges = ranges(nq);
+        let nf = f_ranges.last().map_or(0, |r| r.end);
+        let ng = g_ranges.last().map_or(0, |r| r.end);
+        let (f_groups, g_groups) = match s.projection {
+            ProjectionKind::Stacked => (vec![0..nf], vec![0..ng]),
+            _ => (f_ranges.clone(), g_ranges.clone()),
+        };
+        check_initial_weights(&s, &f_groups, &g_groups)?;
+
+        Ok(Self {
+            nq,
+            law,
+            p_lyap,
+            f_max: s.f_max,
+            g_min: s.g_min,
+            g_max: s.g_max,
+            projection: s.projection,
+            theta_f0: s.theta_f0,
+            theta_g0: s.theta_g0,
+            bank,
+            uniform: {
+                let (f, g) = (f_ranges[0].len(), g_ranges[0].len());
+                (f_ranges.iter().all(|r| r.len() == f) && g_ranges.iter().all(|r| r.len() == g)).then_some((f, g))
+            },
+            f_ranges,
+            g_ranges,
+            f_groups,
+            g_groups,
+        })
+    }
+}
+
+/// Initial weights must lie in the constraint set, which must have interior.
+fn check_initial_weights(s: &NnAdaptiveConfig, f_groups: &[Range<usize>], g_groups: &[Range<usize>]) -> Result<(), ConfigError> {
+    if !s.theta_g0.is_finite() || s.theta_g0 < s.g_min {
+        return Err(ConfigError::new(
+            "theta_g0",
+            format!("expected theta_g0 >= g_min = {} (eq. 13 keeps θ_g ≥ g_m), got {}", s.g_min, s.theta_g0),
+        ));
+    }
+    if !s.theta_f0.is_finite() {
+        return Err(ConfigError::new("theta_f0", format!("expected a finite value, got {}", num(s.theta_f0))));
+    }
+    if s.projection == ProjectionKind::Box {
+        if s.theta_g0 > s.g_max {
+            return Err(ConfigError::new("theta_g0", format!("expected theta_g0 <= g_max = {}, got {}", s.g_max, s.theta_g0)));
+        }
+        if s.theta_f0.abs() > s.f_max {
+            return Err(ConfigError::new("theta_f0", format!("expected |theta_f0| <= f_max = {}, got {}", s.f_max, s.theta_f0)));
+        }
+        return Ok(());
+    }
+    for g in g_groups {
+        let n = (g.len() as f64).sqrt();
+        if s.g_min * n >= s.g_max {
+            return Err(ConfigError::new(
+                "g_max",
+                format!(
+                    "the set θ_g ≥ g_min, |θ_g| ≤ g_max is empty or flat for {} weights: need g_max > g_min·√{} = {}, got {}",
+                    g.len(),
+                    g.len(),
+                    s.g_min * n,
+                    s.g_max
+                ),
+            ));
+        }
+        if s.theta_g0 * n > s.g_max {
+            return Err(ConfigError::new("theta_g0", format!("|θ_g(0)| = {} exceeds g_max = {}", s.theta_g0 * n, s.g_max)));
+        }
+    }
+    for g in f_groups {
+        let n0 = s.theta_f0.abs() * (g.len() as f64).sqrt();
+        if n0 > s.f_max {
+            return Err(ConfigError::new("theta_f0", format!("|θ_f(0)| = {n0} exceeds f_max = {}", s.f_max)));
+        }
+    }
+    Ok(())
+}

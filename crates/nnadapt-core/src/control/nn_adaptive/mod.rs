@@ -1,0 +1,440 @@
+//! The partitioned NN adaptive controller of Debbache, Bennia & Goléa (2007)
+//! (docs/method.md §2–§4).
+//!
+//! Per joint i: u_i = (−θ_fiᵀφ_i + q̈_ri + K_i e_i) / (θ_giᵀψ_i)   (8)
+//! with θ̇_fi = −γ1 s_i φ_i and θ̇_gi = −γ2 s_i u_i ψ_i, s_i = (b_iᵀ P_i e_i),
+//! projected onto the weight bounds (10), (11), (13).
+//!
+//! | file | holds |
+//! |---|---|
+//! | `mod.rs` | the model [`NnAdaptive`], its data, [`compute`], the `Controller` impl |
+//! | `config.rs` | `[controller] kind = "nn_adaptive"`: settings and defaults |
+//! | `law.rs` | the control law (8) |
+//! | `update.rs` | the adaptation laws (10), (11), (13) and the put-back |
+//! | `build.rs` | validation, P_i from (12), the networks |
+//!
+//! [`NnAdaptive`] holds everything fixed for a run; [`NnAdaptiveData`] the
+//! buffers; the adaptive state is X_c = [θ_f, θ_g] (all joints back to back).
+//! [`compute`] allocates nothing.
+
+mod build;
+mod config;
+mod law;
+mod update;
+
+use std::ops::Range;
+
+use nalgebra::{Const, Dim, Dyn};
+
+use super::{Controller, Observable, RefSample, Summary, Width};
+use crate::error::StepStatus;
+use crate::lanes::dot_and_norm2;
+use crate::nn::rbf::{RbfBank, RbfWorkspace};
+pub use super::projection::ProjectionKind;
+pub use config::{AxisConfig, NnAdaptiveConfig, RbfConfig};
+use law::LawConsts;
+
+/// The paper's controller: everything fixed for a run. Shared by reference across batch elements.
+#[derive(Debug, Clone)]
+pub struct NnAdaptive {
+    nq: usize,
+    /// Per joint, the constants of the law (8) and the adaptation laws ([`LawConsts`]).
+    law: Vec<LawConsts>,
+    p_lyap: Vec<[[f64; 2]; 2]>,
+    f_max: f64,
+    g_min: f64,
+    g_max: f64,
+    projection: ProjectionKind,
+    theta_f0: f64,
+    theta_g0: f64,
+    /// Networks 0..nq are f_1..f_n, nq..2nq are g_11..g_nn.
+    bank: RbfBank,
+    /// Per joint, where its weights sit in the flat θ_f / θ_g vectors.
+    f_ranges: Vec<Range<usize>>,
+    g_ranges: Vec<Range<usize>>,
+    /// Groups the norm bounds act on (per joint, or one stacked group).
+    f_groups: Vec<Range<usize>>,
+    g_groups: Vec<Range<usize>>,
+    /// (F, G) when every joint has F f-weights and G g-weights.
+    uniform: Option<(usize, usize)>,
+}
+
+/// Outputs of [`compute`], one entry per joint unless stated.
+#[derive(Debug, Clone)]
+pub struct ControlOutput {
+    /// (nq) torque u of (8).
+    pub tau: Vec<f64>,
+    /// (nq) f̂_i = θ_fiᵀφ_i.
+    pub f_hat: Vec<f64>,
+    /// (nq) ĝ_i = θ_giᵀψ_i.
+    pub g_hat: Vec<f64>,
+    /// (nq) position error e_i1 = q_ri − q_i.
+    pub e_pos: Vec<f64>,
+    /// (nq) s_i = b_iᵀP_i e_i.
+    pub s: Vec<f64>,
+}
+
+/// The buffers of one control loop.
+#[derive(Debug, Clone)]
+pub struct NnAdaptiveData {
+    /// Written by `compute`.
+    pub out: ControlOutput,
+    pub ws: Workspace,
+}
+
+/// Private scratch buffers, made once.
+#[derive(Debug, Clone)]
+pub struct Workspace {
+    x: Vec<f64>,
+    rbf: RbfWorkspace,
+    /// Per joint: |θ_fi|², |θ_gi|², θ_fi·θ̇_fi, θ_gi·θ̇_gi (before projection), for (10), (11).
+    nf2: Vec<f64>,
+    ng2: Vec<f64>,
+    tyf: Vec<f64>,
+    tyg: Vec<f64>,
+}
+
+impl NnAdaptive {
+    pub fn nq(&self) -> usize {
+        self.nq
+    }
+    /// Total number of θ_f weights (all joints).
+    pub fn nf(&self) -> usize {
+        self.f_ranges.last().map_or(0, |r| r.end)
+    }
+    /// Total number of θ_g weights (all joints).
+    pub fn ng(&self) -> usize {
+        self.g_ranges.last().map_or(0, |r| r.end)
+    }
+    pub fn f_range(&self, i: usize) -> Range<usize> {
+        self.f_ranges[i].clone()
+    }
+    pub fn g_range(&self, i: usize) -> Range<usize> {
+        self.g_ranges[i].clone()
+    }
+    /// P_i solving A_cᵢᵀP_i + P_iA_cᵢ = −Q_i (12).
+    pub fn p_lyap(&self, i: usize) -> [[f64; 2]; 2] {
+        self.p_lyap[i]
+    }
+    pub fn bank(&self) -> &RbfBank {
+        &self.bank
+    }
+    pub fn bounds(&self) -> (f64, f64, f64) {
+        (self.f_max, self.g_min, self.g_max)
+    }
+    pub fn projection(&self) -> ProjectionKind {
+        self.projection
+    }
+
+    fn data(&self) -> NnAdaptiveData {
+        let nq = self.nq;
+        NnAdaptiveData {
+            out: ControlOutput {
+                tau: vec![0.0; nq],
+                f_hat: vec![0.0; nq],
+                g_hat: vec![0.0; nq],
+                e_pos: vec![0.0; nq],
+                s: vec![0.0; nq],
+            },
+            ws: Workspace {
+                x: vec![0.0; 2 * nq],
+                rbf: self.bank.make_workspace(),
+                nf2: vec![0.0; nq],
+                ng2: vec![0.0; nq],
+                tyf: vec![0.0; nq],
+                tyg: vec![0.0; nq],
+            },
+        }
+    }
+
+    /// Whether the weights satisfy Theorem 1's bounds for this reading, with
+    /// relative slack `tol` for rounding. Allocates; see [`Self::weight_summary`].
+    pub fn bounds_hold(&self, theta_f: &[f64], theta_g: &[f64], tol: f64) -> bool {
+        let mut buf = vec![0.0; 3 * self.nq];
+        let (nf, rest) = buf.split_at_mut(self.nq);
+        let (ng, gmin) = rest.split_at_mut(self.nq);
+        self.weight_summary(theta_f, theta_g, tol, nf, ng, gmin)
+    }
+
+    /// One pass over the weights: writes |θ_fi|, |θ_gi| and min θ_gi per joint,
+    /// and returns whether Theorem 1's bounds hold for this reading (relative slack `tol`).
+    #[inline(always)]
+    pub fn weight_summary(&self, theta_f: &[f64], theta_g: &[f64], tol: f64, nf: &mut [f64], ng: &mut [f64], gmin: &mut [f64]) -> bool {
+        let (fmax, gmax) = (self.f_max * (1.0 + tol), self.g_max * (1.0 + tol));
+        let mut ok = true;
+        let (mut sf, mut sg) = (0.0, 0.0);
+        for i in 0..self.nq {
+            let f = &theta_f[self.f_ranges[i].clone()];
+            let g = &theta_g[self.g_ranges[i].clone()];
+            let (f2, g2) = (crate::lanes::norm2(f), crate::lanes::norm2(g));
+            nf[i] = f2.sqrt();
+            ng[i] = g2.sqrt();
+            gmin[i] = f64::INFINITY;
+            for &v in g {
+                gmin[i] = gmin[i].min(v);
+            }
+            ok &= gmin[i] >= self.g_min * (1.0 - tol);
+            match self.projection {
+                ProjectionKind::PerJoint => ok &= nf[i] <= fmax && ng[i] <= gmax,
+                ProjectionKind::Box => {
+                    ok &= f.iter().all(|t| t.abs() <= fmax) && g.iter().all(|&t| t <= gmax);
+                }
+                ProjectionKind::Stacked => {
+                    sf += f2;
+                    sg += g2;
+                }
+            }
+        }
+        if self.projection == ProjectionKind::Stacked {
+            ok &= sf.sqrt() <= fmax && sg.sqrt() <= gmax;
+        }
+        ok
+    }
+}
+
+/// Joint i's weights in the flat vector: i·N..(i+1)·N for a size known at
+/// compile time (nalgebra's [`Const`]), `ranges[i]` otherwise ([`Dyn`]) — so
+/// that [`compute`], one algorithm, is also compiled with fixed trip counts
+/// for the paper's networks (27, 9).
+#[inline(always)]
+fn joint_range<D: Dim>(i: usize, ranges: &[Range<usize>]) -> Range<usize> {
+    match D::try_to_usize() {
+        Some(n) => i * n..(i + 1) * n,
+        None => ranges[i].clone(),
+    }
+}
+
+/// Evaluates the control law (8) and the projected adaptation laws at
+/// weights (θ_f, θ_g) and measured state (q, q̇), without changing the
+/// weights. Writes `out` and the projected rates (θ̇_f, θ̇_g). Real-time safe:
+/// no allocation, no panics on finite or non-finite input, O(nq·(nf+ng)).
+/// Networks of 27 and 9 weights on every joint (the paper's) take the
+/// compile-time-sized instance.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub fn compute(
+    m: &NnAdaptive,
+    ws: &mut Workspace,
+    theta_f: &[f64],
+    theta_g: &[f64],
+    q: &[f64],
+    qd: &[f64],
+    r: RefSample<'_>,
+    out: &mut ControlOutput,
+    dtheta_f: &mut [f64],
+    dtheta_g: &mut [f64],
+) -> StepStatus {
+    if m.uniform == Some((27, 9)) {
+        compute_with::<Const<27>, Const<9>>(m, ws, theta_f, theta_g, q, qd, r, out, dtheta_f, dtheta_g)
+    } else {
+        compute_with::<Dyn, Dyn>(m, ws, theta_f, theta_g, q, qd, r, out, dtheta_f, dtheta_g)
+    }
+}
+
+/// [`compute`] with joint i's weights at `joint_range::<F>(i)`, `joint_range::<G>(i)`.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn compute_with<F: Dim, G: Dim>(
+    m: &NnAdaptive,
+    ws: &mut Workspace,
+    theta_f: &[f64],
+    theta_g: &[f64],
+    q: &[f64],
+    qd: &[f64],
+    r: RefSample<'_>,
+    out: &mut ControlOutput,
+    dtheta_f: &mut [f64],
+    dtheta_g: &mut [f64],
+) -> StepStatus {
+    let nq = m.nq;
+    let (q_ref, qd_ref, qdd_ref) = (r.q, r.qd, r.qdd);
+    if !super::inputs_finite(q, qd, r) {
+        return StepStatus::NonFiniteInput;
+    }
+    ws.x[..nq].copy_from_slice(&q[..nq]);
+    ws.x[nq..].copy_from_slice(&qd[..nq]);
+    m.bank.eval_factors(&ws.x, &mut ws.rbf);
+    for i in 0..nq {
+        let (fr, gr) = (joint_range::<F>(i, &m.f_ranges), joint_range::<G>(i, &m.g_ranges));
+        let outs = [&mut out.tau[..], &mut out.f_hat, &mut out.g_hat, &mut out.e_pos, &mut out.s];
+        let r = [q[i], qd[i], q_ref[i], qd_ref[i], qdd_ref[i]];
+        match joint(m, &ws.rbf, i, &theta_f[fr.clone()], &theta_g[gr.clone()], &mut dtheta_f[fr], &mut dtheta_g[gr], r, outs) {
+            Ok([nf2, ng2, tyf, tyg]) => {
+                ws.nf2[i] = nf2;
+                ws.ng2[i] = ng2;
+                ws.tyf[i] = tyf;
+                ws.tyg[i] = tyg;
+            }
+            Err(status) => return status,
+        }
+    }
+    let ranges = |i| (joint_range::<F>(i, &m.f_ranges), joint_range::<G>(i, &m.g_ranges));
+    update::project_rates(m, ranges, [&ws.nf2, &ws.ng2, &ws.tyf, &ws.tyg], theta_f, theta_g, dtheta_f, dtheta_g);
+    StepStatus::Ok
+}
+
+/// Joint i of [`compute`]: its activations
+/// into (`phi`, `psi`), which are its rate buffers, f̂ and ĝ, the law (8)
+/// into `outs` = (u, f̂, ĝ, e, s) at index i, and the unconstrained rates
+/// scaled in place. `r` = (q_i, q̇_i, q_ri, q̇_ri, q̈_ri). Returns |θ_fi|²,
+/// |θ_gi|², θ_fi·θ̇_fi and θ_gi·θ̇_gi for the projection.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn joint(
+    m: &NnAdaptive,
+    rbf: &RbfWorkspace,
+    i: usize,
+    theta_f: &[f64],
+    theta_g: &[f64],
+    phi: &mut [f64],
+    psi: &mut [f64],
+    r: [f64; 5],
+    outs: [&mut [f64]; 5],
+) -> Result<[f64; 4], StepStatus> {
+    m.bank.eval_net(i, rbf, phi);
+    m.bank.eval_net(m.nq + i, rbf, psi);
+    let (f_hat, nf2) = dot_and_norm2(theta_f, phi);
+    let (g_hat, ng2) = dot_and_norm2(theta_g, psi);
+    joint_from_sums(&m.law[i], i, [f_hat, nf2, g_hat, ng2], phi, psi, r, outs)
+}
+
+/// [`joint`] once its activations are in (`phi`, `psi`) and `sums` =
+/// (f̂ = θ_fi·φ, |θ_fi|², ĝ = θ_gi·ψ, |θ_gi|²) are known.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn joint_from_sums(
+    law: &LawConsts,
+    i: usize,
+    [f_hat, nf2, g_hat, ng2]: [f64; 4],
+    phi: &mut [f64],
+    psi: &mut [f64],
+    [q, qd, q_ref, qd_ref, qdd_ref]: [f64; 5],
+    [tau, fh, gh, e_pos, s]: [&mut [f64]; 5],
+) -> Result<[f64; 4], StepStatus> {
+    fh[i] = f_hat;
+    gh[i] = g_hat;
+    let e1 = q_ref - q;
+    let law = match law::joint_law(law, f_hat, g_hat, e1, qd_ref - qd, qdd_ref) {
+        Ok(law) => law,
+        Err((status, u)) => {
+            tau[i] = u;
+            return Err(status);
+        }
+    };
+    tau[i] = law.u;
+    e_pos[i] = e1;
+    s[i] = law.s;
+    for p in phi.iter_mut() {
+        *p *= law.cf;
+    }
+    for p in psi.iter_mut() {
+        *p *= law.cg;
+    }
+    // θ·θ̇ without another pass: θ_f·(cf φ) = cf f̂.
+    Ok([nf2, ng2, law.cf * f_hat, law.cg * g_hat])
+}
+
+/// Trace order: f̂_i, ĝ_i, |θ_fi|, |θ_gi|, min θ_gi, each per joint.
+static OBSERVABLES: [Observable; 5] = [
+    Observable { name: "f_hat", width: Width::PerJoint, summary: Summary::None },
+    Observable { name: "g_hat", width: Width::PerJoint, summary: Summary::Min("g_hat_min") },
+    Observable { name: "theta_f_norm", width: Width::PerJoint, summary: Summary::FinalMax },
+    Observable { name: "theta_g_norm", width: Width::PerJoint, summary: Summary::FinalMax },
+    Observable { name: "theta_g_min", width: Width::PerJoint, summary: Summary::Min("theta_g_min") },
+];
+
+impl Controller for NnAdaptive {
+    type Data = NnAdaptiveData;
+
+    fn nq(&self) -> usize {
+        self.nq
+    }
+
+    fn state_len(&self) -> usize {
+        self.nf() + self.ng()
+    }
+
+    fn make_data(&self) -> NnAdaptiveData {
+        self.data()
+    }
+
+    fn initial_state(&self, state: &mut [f64]) {
+        let (f, g) = state.split_at_mut(self.nf());
+        f.fill(self.theta_f0);
+        g.fill(self.theta_g0);
+    }
+
+    #[inline(always)]
+    fn compute(&self, d: &mut NnAdaptiveData, _t: f64, q: &[f64], qd: &[f64], r: RefSample<'_>, state: &[f64], u: &mut [f64], rate: &mut [f64]) -> StepStatus {
+        let (tf, tg) = state.split_at(self.nf());
+        let (dtf, dtg) = rate.split_at_mut(self.nf());
+        let status = compute(self, &mut d.ws, tf, tg, q, qd, r, &mut d.out, dtf, dtg);
+        u.copy_from_slice(&d.out.tau);
+        status
+    }
+
+    #[inline(always)]
+    fn put_back(&self, state: &mut [f64]) {
+        let (f, g) = state.split_at_mut(self.nf());
+        NnAdaptive::put_back(self, f, g);
+    }
+
+    fn observables(&self) -> &'static [Observable] {
+        &OBSERVABLES
+    }
+
+    #[inline(always)]
+    fn observe(&self, d: &NnAdaptiveData, state: &[f64], out: &mut [f64]) -> bool {
+        let nq = self.nq;
+        let (tf, tg) = state.split_at(self.nf());
+        let (fg, norms) = out.split_at_mut(2 * nq);
+        fg[..nq].copy_from_slice(&d.out.f_hat);
+        fg[nq..].copy_from_slice(&d.out.g_hat);
+        let (nf, rest) = norms.split_at_mut(nq);
+        let (ng, gmin) = rest.split_at_mut(nq);
+        self.weight_summary(tf, tg, 1e-9, nf, ng, gmin)
+    }
+
+    fn explain(&self, d: &NnAdaptiveData, status: StepStatus) -> Option<(String, String)> {
+        if status != StepStatus::GHatNotPositive {
+            return None;
+        }
+        let i = d.out.g_hat.iter().position(|x| !(*x > 0.0)).unwrap_or(0);
+        Some((format!("g_hat{}", i + 1), format!("= {} is not positive: the control law (8) divides by it", d.out.g_hat[i])))
+    }
+}
+
+super::controller_kind!(NnAdaptiveConfig => NnAdaptive, no_plant);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The paper's controller (docs/method.md §5 defaults: (27, 9) weights per joint).
+    fn paper() -> NnAdaptive {
+        NnAdaptive::build(2, &NnAdaptiveConfig::default()).unwrap()
+    }
+
+    /// The compile-time-sized instance of `compute` (the paper's sizes) and the
+    /// run-time-sized one agree to 1e-12 relative on random states and weights.
+    #[test]
+    fn fixed_and_dynamic_sizes_agree() {
+        let m = paper();
+        assert_eq!(m.uniform, Some((27, 9)));
+        let (mut d1, mut d2) = (m.data(), m.data());
+        let mut rnd = crate::test_rng::uniform(0x9e37_79b9_7f4a_7c15);
+        for _ in 0..200 {
+            let tf: Vec<f64> = (0..m.nf()).map(|_| 0.5 * rnd()).collect();
+            let tg: Vec<f64> = (0..m.ng()).map(|_| 0.6 + 0.1 * rnd()).collect();
+            let (q, qd) = ([3.0 * rnd(), 3.0 * rnd()], [5.0 * rnd(), 5.0 * rnd()]);
+            let (a, b, c) = ([rnd(), rnd()], [rnd(), rnd()], [rnd(), rnd()]);
+            let r = RefSample { q: &a, qd: &b, qdd: &c };
+            let (mut yf1, mut yg1, mut yf2, mut yg2) = (vec![0.0; m.nf()], vec![0.0; m.ng()], vec![0.0; m.nf()], vec![0.0; m.ng()]);
+            let s1 = compute_with::<Const<27>, Const<9>>(&m, &mut d1.ws, &tf, &tg, &q, &qd, r, &mut d1.out, &mut yf1, &mut yg1);
+            let s2 = compute_with::<Dyn, Dyn>(&m, &mut d2.ws, &tf, &tg, &q, &qd, r, &mut d2.out, &mut yf2, &mut yg2);
+            assert_eq!(s1, s2);
+            let close = |x: &[f64], y: &[f64]| x.iter().zip(y).all(|(a, b)| (a - b).abs() <= 1e-12 * a.abs().max(b.abs()).max(1.0));
+            assert!(close(&d1.out.tau, &d2.out.tau) && close(&yf1, &yf2) && close(&yg1, &yg2));
+        }
+    }
+}
