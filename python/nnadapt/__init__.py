@@ -15,6 +15,7 @@ Rust core::
 from ._core import __version__
 from .api import Result, Trace, simulate, simulate_many
 from .controller import Controller
+from .protocol import ControllerProtocol
 from .plant import Plant, load_plant
 from .exceptions import ConfigError, InternalError, NnadaptError, OutputError, ScenarioError, SimulationDiverged, StepError
 from .state import load_state, save_state
@@ -23,6 +24,7 @@ from .scenario import CONTROLLER_KINDS, PAPER_IDS, Scenario, load_scenario, pape
 __all__ = [
     "__version__",
     "CONTROLLER_KINDS",
+    "ControllerProtocol",
     "ConfigError",
     "Controller",
     "InternalError",

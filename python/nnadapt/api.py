@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
-from typing import Iterator, Mapping, Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -13,26 +13,50 @@ from .exceptions import ConfigError, SimulationDiverged
 from .scenario import Scenario, _with_source
 
 
-class Trace(Mapping[str, np.ndarray]):
-    """The recorded time series: ``trace["q1"]`` is one column, one value
-    per recorded control sample. ``trace.array`` is the whole (nrow × ncol) table."""
+class Trace(dict):
+    """The recorded time series, as a dict of columns: ``trace["q1"]`` is one
+    column (a view), one value per recorded control sample; ``trace.array`` is
+    the whole (nrow × ncol) table and ``trace.columns`` its column names.
+
+    It is a DataFrame's input as it stands: ``pd.DataFrame(trace)``,
+    ``pl.DataFrame(trace)``, ``pa.table(trace)`` (the Arrow PyCapsule
+    interface, ``__arrow_c_stream__``), or ``trace.to_pandas()``,
+    ``.to_polars()``, ``.to_arrow()``: one float64 column per signal, in order."""
 
     def __init__(self, array: np.ndarray, columns: Sequence[str]) -> None:
         self.array = array
         self.columns = list(columns)
-        self._index = {c: j for j, c in enumerate(self.columns)}
+        super().__init__((c, array[:, j]) for j, c in enumerate(self.columns))
 
-    def __getitem__(self, name: str) -> np.ndarray:
-        try:
-            return self.array[:, self._index[name]]
-        except KeyError:
-            raise KeyError(f"no trace column {name!r}; columns are {', '.join(self.columns)}") from None
+    def __missing__(self, name: str) -> np.ndarray:
+        raise KeyError(f"no trace column {name!r}; columns are {', '.join(self.columns)}")
 
-    def __iter__(self) -> Iterator[str]:
-        return iter(self.columns)
+    def __reduce__(self):
+        return (Trace, (self.array, self.columns))
 
-    def __len__(self) -> int:
-        return len(self.columns)
+    def __repr__(self) -> str:
+        return f"Trace({self.nrow} rows × {len(self.columns)} columns: {', '.join(self.columns[:8])}{', …' if len(self.columns) > 8 else ''})"
+
+    def to_arrow(self):
+        """A ``pyarrow.Table`` (needs pyarrow: ``pip install nnadapt[parquet]``)."""
+        import pyarrow as pa
+
+        return pa.table({c: np.ascontiguousarray(self.array[:, j]) for j, c in enumerate(self.columns)})
+
+    def __arrow_c_stream__(self, requested_schema=None):
+        return self.to_arrow().__arrow_c_stream__(requested_schema)
+
+    def to_pandas(self):
+        """A ``pandas.DataFrame`` with one column per signal."""
+        import pandas as pd
+
+        return pd.DataFrame(self.array.copy(), columns=self.columns)
+
+    def to_polars(self):
+        """A ``polars.DataFrame`` with one column per signal."""
+        import polars as pl
+
+        return pl.DataFrame({c: self.array[:, j] for j, c in enumerate(self.columns)})
 
     @property
     def nrow(self) -> int:
@@ -70,10 +94,14 @@ def _engine(sc: Scenario) -> str:
     return json.loads(sc._inner.to_json()).get("sim", {}).get("engine", "native")
 
 
-def simulate(scenario: Scenario, *, trace: bool = True, initial_state=None) -> Result:
+def simulate(scenario: Scenario, *, trace: bool = True, initial_state=None, controller=None) -> Result:
     """Runs one scenario in the Rust core (the GIL is released meanwhile).
 
     Args:
+        controller: your own controller, any object of the
+            :class:`nnadapt.ControllerProtocol` (``nq``, ``state_len``,
+            ``initial_state()``, ``compute(...)``), in place of the scenario's
+            ``[controller]``; same loop, trace and metrics.
         initial_state: start the controller from this adaptive state, shape
             (state_len,) (e.g. an earlier ``Result.final_state``), projected onto
             its constraint set; its own initial state by default.
@@ -88,13 +116,16 @@ def simulate(scenario: Scenario, *, trace: bool = True, initial_state=None) -> R
     if _engine(scenario) == "mujoco":
         from .mujoco_engine import run
 
+        if controller is not None:
+            raise ConfigError("controller: a Python controller object runs on the native engine; use [controller] "
+                              "kind = \"python\" with sim.engine = \"mujoco\"", "controller", "native engine only")
         try:
             return run(scenario, trace=trace, initial_state=initial_state)
         except ConfigError as e:
             raise _with_source(e, scenario.source) from None
     try:
         init = None if initial_state is None else [float(x) for x in np.asarray(initial_state, dtype=float).ravel()]
-        out = _core.simulate(scenario._inner, trace, init)
+        out = _core.simulate(scenario._inner, trace, init, controller)
     except (ConfigError, SimulationDiverged) as e:
         if isinstance(e, ConfigError):
             raise _with_source(e, scenario.source) from None

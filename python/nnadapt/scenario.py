@@ -14,9 +14,10 @@ from .exceptions import ConfigError, ScenarioError
 
 PAPER_DIR = Path(__file__).resolve().parent / "scenarios" / "paper"
 PAPER_IDS = ("2a", "2b", "2c", "3a", "3b", "3c")
-#: The controllers a scenario's ``[controller]`` table can select by ``kind``
-#: (docs/scenarios.md): the classic baselines, then the paper's controller.
-CONTROLLER_KINDS = ("pd", "computed_torque", "slotine_li", "lewis_nn", "nn_adaptive")
+#: The built-in controllers a scenario's ``[controller]`` table can select by
+#: ``kind`` (docs/scenarios.md), from the core's registry: the paper's, then the
+#: classic baselines. ``"python"`` and ``"plugin"`` select your own (docs/contributing.md).
+CONTROLLER_KINDS: tuple[str, ...] = tuple(_core.CONTROLLER_KINDS)
 
 
 class Scenario:
@@ -140,7 +141,13 @@ class Scenario:
 def _expand_plant(inner: _core.Scenario, base: Path) -> _core.Scenario:
     """A plant file relative to ``base`` (the scenario file's folder) made absolute,
     and an MJCF file read with ``mujoco`` into ``model = "chain"``."""
-    plant = json.loads(inner.to_json()).get("plant", {})
+    given = json.loads(inner.to_json())
+    ctl = given.get("controller", {})
+    lib = ctl.get("library")
+    if ctl.get("kind") == "plugin" and isinstance(lib, str) and lib and not os.path.isabs(lib) and (base / lib).exists():
+        # A plugin library relative to the scenario file (else the system's search path).
+        inner = inner.with_overrides([f"controller.library={json.dumps(str((base / lib).resolve()))}"])
+    plant = given.get("plant", {})
     model, file = plant.get("model"), plant.get("file")
     if model not in ("urdf", "mjcf") or not isinstance(file, str):
         return inner

@@ -9,6 +9,8 @@ use nnadapt_core::StepStatus;
 use nnadapt_sim::scenario;
 use nnadapt_sim::{ConfigError, RunResult, Scenario, SimError, Stepper};
 
+mod python_controller;
+
 mod exc {
     pyo3::import_exception!(nnadapt.exceptions, ScenarioError);
     pyo3::import_exception!(nnadapt.exceptions, ConfigError);
@@ -187,10 +189,16 @@ fn to_py<'py>(py: Python<'py>, r: RunResult) -> PyResult<PyRun<'py>> {
 /// own initial state or `initial_state`. Returns (metrics as JSON, trace array
 /// (nrow × ncol) or None, column names, final adaptive state).
 #[pyfunction]
-#[pyo3(signature = (sc, trace = true, initial_state = None))]
-fn simulate<'py>(py: Python<'py>, sc: &PyScenario, trace: bool, initial_state: Option<Vec<f64>>) -> PyResult<PyRun<'py>> {
+#[pyo3(signature = (sc, trace = true, initial_state = None, controller = None))]
+fn simulate<'py>(py: Python<'py>, sc: &PyScenario, trace: bool, initial_state: Option<Vec<f64>>, controller: Option<Py<PyAny>>) -> PyResult<PyRun<'py>> {
         guard(|| {
     let mut exp = sc.inner.build().map_err(config_err)?;
+    if let Some(obj) = controller {
+        let nq = exp.plant.nq();
+        let law = python_controller::PyLaw::new(py, obj, nq).map_err(|e| config_err(e.within("controller")))?;
+        let c = nnadapt_sim::foreign::Foreign::new(std::sync::Arc::new(law), nq).map_err(|e| config_err(e.within("controller")))?;
+        exp.controller = nnadapt_sim::AnyController::Python(c);
+    }
     if let Some(state) = initial_state {
         exp.set_initial_state(state).map_err(|e| PyConfigError::new_err((e.to_string(), "initial_state".to_string(), e.to_string())))?;
     }
@@ -603,5 +611,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_many, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("CONTROLLER_KINDS", scenario::ControllerConfig::BUILT_IN.to_vec())?;
+    m.add("ALL_CONTROLLER_KINDS", scenario::ControllerConfig::KINDS.to_vec())?;
+    nnadapt_sim::foreign::set_python_factory(python_controller::factory);
     Ok(())
 }
