@@ -1,4 +1,4 @@
-/* Plain C baseline of experiment 3a (SPEC §5): the paper's continuous-time
+/* Plain C baseline of experiment 3a (docs/method.md §5): the paper's continuous-time
  * closed loop, fixed-step RK4 at 1 ms over 40 s, with the weights in the
  * state, u evaluated in every stage, projection of the rates and put-back
  * after every step -- written the way a researcher would: one exp() per

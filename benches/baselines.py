@@ -1,4 +1,4 @@
-"""Plain numpy/scipy baselines of experiment 3a (SPEC §5), written the way a
+"""Plain numpy/scipy baselines of experiment 3a (docs/method.md §5), written the way a
 researcher would write them: the closed loop of the paper as one right-hand
 side over the augmented state X = [q1, q2, qd1, qd2, θ_f1, θ_f2, θ_g1, θ_g2],
 one exponential per RBF (vectorised over the grid with numpy), projection of

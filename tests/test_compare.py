@@ -33,7 +33,7 @@ def read_csv(path):
 
 
 def test_controller_kinds_and_with_controller():
-    assert CONTROLLER_KINDS == ("pd", "computed_torque", "slotine_li", "lewis_nn", "nn_adaptive")
+    assert CONTROLLER_KINDS == ("nn_adaptive", "pd", "computed_torque", "slotine_li", "lewis_nn")  # the registry's order
     sc = nnadapt.load_scenario("2a")
     assert sc.controller_kind == "nn_adaptive"
     sl = sc.with_controller("slotine_li", lambda_=np.array([3.0, 4.0]), gamma=2, model={"m2": 1.5})
@@ -47,7 +47,7 @@ def test_controller_kinds_and_with_controller():
     back = sl.with_controller("nn_adaptive")
     assert back.to_dict()["controller"] == nnadapt.Scenario.from_dict({}).to_dict()["controller"]
     with pytest.raises(ScenarioError, match=r"2a: controller\.kind: unknown controller 'mpc'; expected one of "
-                                            r"pd, computed_torque, slotine_li, lewis_nn, nn_adaptive"):
+                                            r"nn_adaptive, pd, computed_torque, slotine_li, lewis_nn"):
         sc.with_controller("mpc")
     with pytest.raises(ScenarioError, match=r"controller\.kd: unknown key `kd`.*kind = \"pd\""):
         sc.with_controller("pd", kd=[1.0, 2.0])
@@ -163,7 +163,7 @@ def test_bad_input_refused_before_running(tmp_path, monkeypatch, capsys):
     p = nnadapt_cmd("compare", "2a", "--controllers", "pd,mpc", "--out", out)
     assert p.returncode == 2 and "Traceback" not in p.stderr
     assert ("--controllers: unknown 'mpc'; expected a comma-separated subset of "
-            "pd, computed_torque, slotine_li, lewis_nn, nn_adaptive") in p.stderr
+            "nn_adaptive, pd, computed_torque, slotine_li, lewis_nn, nn_adaptive_tuned") in p.stderr
     p = nnadapt_cmd("compare", "--only", "2a,9z", "--out", out)
     assert p.returncode == 2 and "--only: unknown '9z'" in p.stderr
     # A --set that is invalid for the experiment's own controller is caught with its key path.

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-BLOCK = re.compile(r"^```rust (file|insert):(\S+)(?: after \"(.*)\")?\n(.*?)^```$", re.M | re.S)
+BLOCK = re.compile(r"^```rust (file|insert):(\S+)(?: after \"([^\n]*)\")?\n(.*?)^```$", re.M | re.S)
 
 
 def steps() -> list[tuple[str, str, str | None, str]]:

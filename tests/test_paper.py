@@ -1,6 +1,6 @@
-"""The paper's six experiments (SPEC §5): Theorem 1's invariants at every
+"""The paper's six experiments (docs/method.md §5): Theorem 1's invariants at every
 sample, and each claim as a numeric bound. Where the claim does not hold
-under the default reading, the test asserts what the model does give (SPEC
+under the default reading, the test asserts what the model does give (docs/method.md
 §5 says what to expect) and says so."""
 
 import numpy as np
@@ -8,7 +8,7 @@ import pytest
 
 from nnadapt import claims
 
-F_MAX, G_MIN, G_MAX = 20.0, 0.5, 2.5  # SPEC §4, as in the shipped scenarios
+F_MAX, G_MIN, G_MAX = 20.0, 0.5, 2.5  # docs/method.md §4, as in the shipped scenarios
 
 
 @pytest.mark.parametrize("eid", ["2a", "2b", "2c", "3a", "3b", "3c"])
@@ -20,7 +20,7 @@ def test_theorem1_bounds_every_sample(paper_results, eid):
         assert tr[f"theta_f_norm{i}"].max() <= F_MAX * (1 + 1e-12)
         assert tr[f"theta_g_norm{i}"].max() <= G_MAX * (1 + 1e-12)
         assert tr[f"theta_g_min{i}"].min() >= G_MIN * (1 - 1e-12)
-        # ĝ_i ≥ g_m: normalised networks are a partition of unity (SPEC §2).
+        # ĝ_i ≥ g_m: normalised networks are a partition of unity (docs/method.md §2).
         assert tr[f"g_hat{i}"].min() >= G_MIN * (1 - 1e-12)
         # Bounded e and u: finite, and within a generous physical envelope.
         assert np.all(np.isfinite(tr[f"u{i}"])) and np.abs(tr[f"u{i}"]).max() < 200.0
@@ -29,7 +29,7 @@ def test_theorem1_bounds_every_sample(paper_results, eid):
 
 def test_claims_under_the_default_reading(paper_results):
     """2a–2c hold; 3a–3c do not (the tracking error stays ~0.4 rad RMS, and
-    the payload change of 3c is not compensated), exactly as SPEC §5 expects
+    the payload change of 3c is not compensated), exactly as docs/method.md §5 expects
     with γ1 = 0.01, γ2 = 0.001."""
     got = {c.experiment: c for c in claims.evaluate(paper_results)}
     assert [got[e].held for e in ("2a", "2b", "2c")] == [True, True, True], [got[e].numbers for e in got]
@@ -65,7 +65,7 @@ def test_tracking_numbers_what_the_model_gives(paper_results):
 
 
 def test_sign_flip_is_clearly_worse():
-    """SPEC §6: flipping the adaptation laws' sign makes 3b clearly worse
+    """docs/method.md §6: flipping the adaptation laws' sign makes 3b clearly worse
     (measured: joint-1 last-5-s RMS 0.42 → 0.90 rad)."""
     import nnadapt
 

@@ -111,7 +111,7 @@ def test_bad_tune_files_name_the_file_and_key(tmp_path, edit, match):
 def test_replace_controller_keeps_everything_else():
     text = (ROOT / "scenarios/paper/3c.toml").read_text()
     new = replace_controller(text, '[controller]\nkind = "nn_adaptive"\ngamma_f = 5.0\n', "# tuned\n")
-    assert "# SPEC §3-§4 defaults, written out." not in new and "# tuned\n[controller]" in new
+    assert "# docs/method.md §3-§4 defaults, written out." not in new and "# tuned\n[controller]" in new
     a, b = tomllib.loads(text), tomllib.loads(new)
     assert b["controller"] == {"kind": "nn_adaptive", "gamma_f": 5.0}
     assert {k: v for k, v in a.items() if k != "controller"} == {k: v for k, v in b.items() if k != "controller"}

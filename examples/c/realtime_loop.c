@@ -42,7 +42,7 @@ static void report(const char *what, double *v, long n) {
            v[(long)(0.99 * (n - 1))], v[(long)(0.999 * (n - 1))], v[n - 1], n);
 }
 
-/* The nominal two-link arm (SPEC §1.1), one explicit Euler step per period: a stand-in for the robot. */
+/* The nominal two-link arm (docs/method.md §1.1), one explicit Euler step per period: a stand-in for the robot. */
 static void arm(double q[2], double qd[2], const double u[2], double h) {
     const double sd = sin(q[0] - q[1]), cd = cos(q[0] - q[1]);
     const double b1 = sd * qd[1] * qd[1] - 2 * 9.81 * sin(q[0]), b2 = -sd * qd[0] * qd[0] - 9.81 * sin(q[1]);

@@ -19,7 +19,7 @@
 #include "nnadapt.h"
 #include "read_file.h"
 
-/* SPEC §1.1: absolute angles from the upward vertical, point masses. */
+/* docs/method.md §1.1: absolute angles from the upward vertical, point masses. */
 static const double L1 = 1.0, L2 = 1.0, M1 = 1.0, M2 = 1.0, G = 9.81;
 
 static double sign0(double x) { return x > 0 ? 1.0 : (x < 0 ? -1.0 : 0.0); }

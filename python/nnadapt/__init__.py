@@ -21,6 +21,26 @@ from .exceptions import ConfigError, InternalError, NnadaptError, OutputError, S
 from .state import load_state, save_state
 from .scenario import CONTROLLER_KINDS, PAPER_IDS, Scenario, load_scenario, paper_scenarios
 
+
+
+def load_study(path, *, frame: str = "pandas"):
+    """A study's runs (``DIR/runs/part-*.parquet``) as one DataFrame, one row
+    per run sorted by run_id: ``frame`` = ``"pandas"``, ``"polars"`` or ``"arrow"``."""
+    from .study import load_runs
+
+    table = load_runs(path)
+    if frame == "arrow":
+        return table
+    if frame == "polars":
+        import polars as pl
+
+        return pl.from_arrow(table)
+    if frame == "pandas":
+        return table.to_pandas()
+    raise ConfigError(f"frame: expected \"pandas\", \"polars\" or \"arrow\", got {frame!r}", "frame",
+                      "expected pandas, polars or arrow")
+
+
 __all__ = [
     "__version__",
     "CONTROLLER_KINDS",
@@ -39,6 +59,7 @@ __all__ = [
     "StepError",
     "Trace",
     "load_plant",
+    "load_study",
     "load_scenario",
     "load_state",
     "paper_scenarios",

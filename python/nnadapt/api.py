@@ -75,6 +75,20 @@ class Result:
     trace: Trace | None = field(default=None, repr=False)
     final_state: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
 
+    def _repr_html_(self) -> str:
+        """Jupyter: the verdict and the per-joint metrics as a table."""
+        from html import escape
+
+        m = self.metrics
+        per_joint = [k for k, v in m.items() if isinstance(v, np.ndarray) and v.shape == (self.scenario.nq,)]
+        head = "".join(f"<th>{escape(k)}</th>" for k in per_joint)
+        rows = "".join(f"<tr><th>joint {i + 1}</th>" + "".join(f"<td>{m[k][i]:.4g}</td>" for k in per_joint) + "</tr>"
+                       for i in range(self.scenario.nq))
+        verdict = m.get("verdict", "")
+        held = "yes" if m.get("bounds_held") else "NO"
+        return (f"<div><b>{escape(self.scenario.name)}</b>: {escape(str(verdict))} (bounds held: {held})"
+                f"<div style='overflow-x:auto'><table><tr><th></th>{head}</tr>{rows}</table></div></div>")
+
     def metrics_json(self) -> dict[str, object]:
         """The metrics as plain JSON values (the content of metrics.json)."""
         return {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in self.metrics.items()}

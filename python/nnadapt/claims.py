@@ -1,4 +1,4 @@
-"""The paper's claims (SPEC §5) as numeric tests.
+"""The paper's claims (docs/method.md §5) as numeric tests.
 
 The paper states its claims in words, from figures. Each claim here gets a
 stated numeric test with a threshold; the thresholds are arguments with
@@ -83,7 +83,7 @@ def _event_time(res: Result) -> float | None:
 
 
 def evaluate(results: Mapping[str, Result | Exception], th: Mapping[str, float] | None = None) -> list[Claim]:
-    """Evaluates every claim of SPEC §5 on the six runs (keys ``2a`` … ``3c``).
+    """Evaluates every claim of docs/method.md §5 on the six runs (keys ``2a`` … ``3c``).
     Missing or failed runs give ``held=None``."""
     th = {**THRESHOLDS, **(th or {})}
     checks: list[tuple[str, str, str, Callable[[], tuple[bool, str, dict[str, float]]]]] = []

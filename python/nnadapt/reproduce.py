@@ -1,4 +1,4 @@
-"""``nnadapt reproduce``: the paper's six experiments (SPEC §5), their
+"""``nnadapt reproduce``: the paper's six experiments (docs/method.md §5), their
 figures, and a report that says claim by claim, with numbers, what holds."""
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from .scenario import CONTROLLER_KINDS, PAPER_DIR, PAPER_IDS, Scenario, load_sce
 #: The tuned preset's Monte Carlo of 3c as recorded (in a source checkout; docs/studies.md says how it was made).
 RECORDED_MC = Path(__file__).resolve().parents[2] / "studies" / "montecarlo_3c_tuned.summary.json"
 
-#: Readings of SPEC §2 and §4 compared on 2b and 3b: label → overrides.
+#: Readings of docs/method.md §2 and §4 compared on 2b and 3b: label → overrides.
 READINGS: dict[str, list[str]] = {
     "default: normalised Gaussians, per-joint norm": [],
     "plain (un-normalised) Gaussians": ["controller.rbf.normalized=false"],
@@ -183,7 +183,7 @@ def _report(out: Path, main: dict[str, Scenario], runs, results, comparison: lis
              f"{n_held} of the {len(cl)} claims hold under the numeric tests below."),
     ]
     b += _claims_blocks(cl, tuned_results)
-    b.append(Para("What to expect (SPEC §5): with the paper's γ1 = 0.01 and γ2 = 0.001 the weights move little in 40 s and the "
+    b.append(Para("What to expect (docs/method.md §5): with the paper's γ1 = 0.01 and γ2 = 0.001 the weights move little in 40 s and the "
                   "loop behaves much like PD control with gain 1/ĝ; the regulation claims hold, the tracking claims hold only "
                   "qualitatively, and the payload change of 3c is not compensated. The table above measures exactly that."))
     if tuned_results:
@@ -242,7 +242,7 @@ def _report(out: Path, main: dict[str, Scenario], runs, results, comparison: lis
                              _vec(m["g_hat_min"]), "yes" if m["bounds_held"] else "NO"])
             else:
                 rows.append([label, "FAILED", str(r), "", "", ""])
-        b += [Heading(f"Readings of SPEC §2 and §4 compared on {i}"),
+        b += [Heading(f"Readings of docs/method.md §2 and §4 compared on {i}"),
               Table(["reading", "RMS e last 5 s", "max |e| last 5 s", "max |u|", "min ĝ", "bounds held"], rows)]
         same = [label for label, o in READINGS.items() if "projection" in " ".join(o)
                 and isinstance(runs[(label, i)], Result) and isinstance(runs[("main", i)], Result)

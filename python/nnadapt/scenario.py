@@ -137,6 +137,22 @@ class Scenario:
         src = f", source={self.source!r}" if self.source else ""
         return f"Scenario(name={self.name!r}, nq={self.nq}{src})"
 
+    def _repr_html_(self) -> str:
+        """Jupyter: the key settings as a table."""
+        from html import escape
+
+        d = json.loads(self._inner.to_json())
+        plant, ref, ctl, sim = (d.get(k, {}) for k in ("plant", "reference", "controller", "sim"))
+        rows = [("name", self.name), ("plant", f"{plant.get('model', 'two_link')} {plant.get('file', '')}".strip()),
+                ("joints", self.nq), ("controller", ctl.get("kind", self.controller_kind)),
+                ("reference", ref.get("kind", "constant")), ("horizon", f"{sim.get('horizon', 30.0)} s"),
+                ("dt", f"{sim.get('dt', 1e-3)} s"), ("loop", sim.get("loop", "continuous")),
+                ("events", len(d.get("events", []))), ("uncertainty terms", len(d.get("uncertainty", [])))]
+        if self.source:
+            rows.append(("source", self.source))
+        body = "".join(f"<tr><th style='text-align:left'>{escape(str(k))}</th><td>{escape(str(v))}</td></tr>" for k, v in rows)
+        return f"<table><caption>nnadapt.Scenario</caption>{body}</table>"
+
 
 def _expand_plant(inner: _core.Scenario, base: Path) -> _core.Scenario:
     """A plant file relative to ``base`` (the scenario file's folder) made absolute,
@@ -240,5 +256,5 @@ def read_text_file(path: str | os.PathLike[str], error: type[ConfigError] = Scen
 
 
 def paper_scenarios(ids: Iterable[str] = PAPER_IDS) -> list[Scenario]:
-    """The six experiments of the paper (SPEC §5), as shipped."""
+    """The six experiments of the paper (docs/method.md §5), as shipped."""
     return [load_scenario(PAPER_DIR / f"{i}.toml") for i in ids]

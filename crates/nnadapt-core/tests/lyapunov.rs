@@ -5,7 +5,7 @@ use nnadapt_core::lyap::{residual, solve_lyapunov, spectral_abscissa};
 
 #[test]
 fn paper_gains_closed_form() {
-    // Reference: SPEC §4 (K_i = [16, 8], Q_i = 100·I); P solved by hand from AᵀP + PA = −Q:
+    // Reference: docs/method.md §4 (K_i = [16, 8], Q_i = 100·I); P solved by hand from AᵀP + PA = −Q:
     //   −32·p12 = −100; 2·p12 − 16·p22 = −100; p11 − 8·p12 − 16·p22 = 0
     // giving P = [[131.25, 3.125], [3.125, 6.640625]], exact in binary floating point.
     let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -16.0, -8.0]);

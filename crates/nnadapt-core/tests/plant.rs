@@ -1,4 +1,4 @@
-//! Structural checks of the two-link arm (SPEC §1.1, §6).
+//! Structural checks of the two-link arm (docs/method.md §1.1, §6).
 
 use nnadapt_core::plant::{Plant, TwoLinkArm, TwoLinkParam, TwoLinkPlant};
 use proptest::prelude::*;
@@ -20,7 +20,7 @@ fn kinetic(a: &TwoLinkArm, q: &[f64], qd: &[f64]) -> f64 {
 
 #[test]
 fn mass_matrix_closed_forms() {
-    // Reference: SPEC §1.1 with l1 = l2 = 1 m, m1 = m2 = 1 kg:
+    // Reference: docs/method.md §1.1 with l1 = l2 = 1 m, m1 = m2 = 1 kg:
     // M = [[2, cos δ], [cos δ, 1]], δ = q1 − q2. Exact in floating point.
     assert_eq!(mass(&arm(), &[0.3, 0.3]), [2.0, 1.0, 1.0, 1.0]);
     let m = mass(&arm(), &[std::f64::consts::FRAC_PI_2, 0.0]);

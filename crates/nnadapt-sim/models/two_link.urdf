@@ -1,6 +1,6 @@
 <?xml version="1.0"?>
 <!--
-The paper's two-link arm (Debbache, Bennia and Golea 2007, Sec. 5; SPEC 1.1) as a URDF: point
+The paper's two-link arm (Debbache, Bennia and Golea 2007, Sec. 5; docs/method.md §1.1) as a URDF: point
 masses m1 = m2 = 1 kg at the ends of massless links l1 = l2 = 1 m, both joints about y, the arm
 pointing up (+z) at q = 0. The URDF's joint angles are relative: theta1 = q1, theta2 = q2 - q1,
 where q1, q2 are the paper's absolute angles from the upward vertical (models/README.md).

@@ -1,5 +1,5 @@
 <!--
-The paper's two-link arm (SPEC 1.1) as MJCF, for MuJoCo: point masses m1 = m2 = 1 kg at the ends
+The paper's two-link arm (docs/method.md §1.1) as MJCF, for MuJoCo: point masses m1 = m2 = 1 kg at the ends
 of massless links l1 = l2 = 1 m, hinges about y, pointing up at q = 0. Joint angles are relative
 (theta1 = q1, theta2 = q2 - q1; models/README.md). MuJoCo needs a non-zero rotational inertia for
 a moving body: each point mass carries 1e-9 kg m^2, which changes M by 1e-9 relative.

@@ -41,7 +41,7 @@ pub struct Scenario {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(rename = "model", rename_all = "snake_case")]
 pub enum PlantConfig {
-    /// The paper's two-link arm (SPEC §1.1).
+    /// The paper's two-link arm (docs/method.md §1.1).
     TwoLink(TwoLinkArm),
     /// A serial arm from a URDF file, or a bundled model by name (`panda`, `ur5`, `two_link`).
     Urdf(ChainFile),

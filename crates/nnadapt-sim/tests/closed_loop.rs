@@ -41,7 +41,7 @@ fn sampled_loop_converges_to_continuous() {
 
 /// Flipping both adaptation laws (V̇ no longer cancels the parameter terms)
 /// must make 3b clearly worse: the last-5-s RMS error of joint 1 grows by > 1.5×.
-/// (Measured: 0.42 rad with the laws of SPEC §4, 0.90 rad flipped.)
+/// (Measured: 0.42 rad with the laws of docs/method.md §4, 0.90 rad flipped.)
 #[test]
 fn flipped_adaptation_sign_is_clearly_worse() {
     let good = run(&paper("3b", &[]).build().unwrap(), false).unwrap().metrics;
@@ -87,7 +87,7 @@ fn divergence_stops_with_time_and_signal() {
 }
 
 /// Plain (un-normalised) Gaussians: ĝ_i(0) = 0.5·Σψ ≈ 2.4 > 16/19.62, so by
-/// SPEC §2 the loop cannot balance the arm; the run shows large regulation errors.
+/// docs/method.md §2 the loop cannot balance the arm; the run shows large regulation errors.
 #[test]
 fn plain_gaussians_cannot_balance_the_arm() {
     // The run completes (measured: max |e| over the last 5 s ≈ [1.9, 1.1] rad).

@@ -1,6 +1,6 @@
 //! Projection of the adaptation laws onto the weight constraint sets
 //! (eqs. 10, 11, 13; Sastry & Bodson), and the exact put-back onto the set
-//! after an integration step (SPEC §4).
+//! after an integration step (docs/method.md §4).
 //!
 //! Every function works on one group of weights (a slice): one joint's
 //! weights for the per-joint reading, all joints' for the stacked reading.

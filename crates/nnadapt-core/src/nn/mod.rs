@@ -1,4 +1,4 @@
-//! Radial-basis-function networks with fixed centres and widths (SPEC §2).
+//! Radial-basis-function networks with fixed centres and widths (docs/method.md §2).
 
 pub mod rbf;
 

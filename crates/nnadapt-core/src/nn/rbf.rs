@@ -8,7 +8,7 @@
 //! one state vector; networks that read the same (signal, axis) share its
 //! factor, computed once per evaluation.
 
-use crate::fastmath as fastexp;
+use crate::fastmath;
 use crate::error::ConfigError;
 
 /// A component of the state the controller measures.
@@ -198,7 +198,7 @@ impl RbfBank {
     /// formed by `eval_net` come out normalised with no further pass.
     #[inline]
     pub fn eval_factors(&self, x: &[f64], ws: &mut RbfWorkspace) {
-        self.eval_factors_with(x, ws, fastexp::exp_in_place);
+        self.eval_factors_with(x, ws, fastmath::exp_in_place);
     }
 
     #[inline(always)]
@@ -302,7 +302,7 @@ impl RbfBank {
 pub(crate) fn normalise_far(centres: &[f64], inv_two_var: f64, xi: f64, vals: &mut [f64]) {
     let top = centres.iter().map(|c| -(xi - c) * (xi - c) * inv_two_var).fold(f64::NEG_INFINITY, f64::max);
     for (val, c) in vals.iter_mut().zip(centres) {
-        *val = fastexp::exp(-(xi - c) * (xi - c) * inv_two_var - top);
+        *val = fastmath::exp(-(xi - c) * (xi - c) * inv_two_var - top);
     }
     let s: f64 = vals.iter().sum();
     vals.iter_mut().for_each(|z| *z /= s);

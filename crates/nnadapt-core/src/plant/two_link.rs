@@ -1,4 +1,4 @@
-//! The paper's two-link arm (SPEC §1.1): absolute joint angles measured from
+//! The paper's two-link arm (docs/method.md §1.1): absolute joint angles measured from
 //! the upward vertical, point masses m1, m2 at the ends of massless links.
 
 use super::{Plant, Term};
@@ -62,7 +62,7 @@ impl TwoLinkArm {
         m[3] = self.m2 * self.l2 * self.l2;
     }
 
-    /// (2) Coriolis/centrifugal plus gravity, c(q, q̇) + g(q), SPEC §1.1.
+    /// (2) Coriolis/centrifugal plus gravity, c(q, q̇) + g(q), docs/method.md §1.1.
     #[inline]
     pub fn bias(&self, q: &[f64], qd: &[f64], out: &mut [f64]) {
         let h = self.m2 * self.l1 * self.l2 * (q[0] - q[1]).sin();

@@ -106,12 +106,6 @@ impl NnAdaptive {
     pub fn ng(&self) -> usize {
         self.g_ranges.last().map_or(0, |r| r.end)
     }
-    pub fn f_range(&self, i: usize) -> Range<usize> {
-        self.f_ranges[i].clone()
-    }
-    pub fn g_range(&self, i: usize) -> Range<usize> {
-        self.g_ranges[i].clone()
-    }
     /// P_i solving A_cᵢᵀP_i + P_iA_cᵢ = −Q_i (12).
     pub fn p_lyap(&self, i: usize) -> [[f64; 2]; 2] {
         self.p_lyap[i]

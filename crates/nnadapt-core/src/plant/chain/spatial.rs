@@ -179,24 +179,11 @@ impl RigidInertia {
         let hx = skew(&h);
         RigidInertia { m: self.m, h: h + p * self.m, i: i - (px * hx + hx * px) - px * px * self.m }
     }
-    /// The inertia about the centre of mass (zero when m = 0).
-    pub fn about_com(&self) -> M3 {
-        if self.m <= 0.0 {
-            return self.i;
-        }
-        let c = self.h / self.m;
-        let cx = skew(&c);
-        self.i + cx * cx * self.m
-    }
     /// The ten parameters in Pinocchio's order: m, h_x, h_y, h_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
     /// (Ī about the body origin).
     pub fn params(&self) -> [f64; 10] {
         let i = &self.i;
         [self.m, self.h.x, self.h.y, self.h.z, i[(0, 0)], i[(0, 1)], i[(1, 1)], i[(0, 2)], i[(1, 2)], i[(2, 2)]]
-    }
-    /// The inverse of [`Self::params`].
-    pub fn from_params(p: &[f64]) -> Self {
-        RigidInertia { m: p[0], h: V3::new(p[1], p[2], p[3]), i: M3::new(p[4], p[5], p[7], p[5], p[6], p[8], p[7], p[8], p[9]) }
     }
 }
 
