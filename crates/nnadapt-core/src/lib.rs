@@ -12,9 +12,9 @@
 //! closed loop, scenarios, metrics and batches are in `nnadapt-sim`.
 //!
 //! ```
-//! use nnadapt_core::control::{step, Controller, ComputedTorque, ComputedTorqueConfig, Nominal, RefSample};
-//! use nnadapt_core::plant::TwoLinkArm;
-//! let arm = Nominal::TwoLink(TwoLinkArm::default());
+//! use nnadapt_core::control::{step, Controller, ComputedTorque, ComputedTorqueConfig, RefSample};
+//! use nnadapt_core::plant::{RigidModel, TwoLinkArm};
+//! let arm = RigidModel::TwoLink(TwoLinkArm::default());
 //! let ctl = ComputedTorque::build(2, &ComputedTorqueConfig::default(), &arm).unwrap();
 //! let mut data = ctl.make_data();
 //! let (q, qd, zero) = ([0.1, -0.2], [0.0, 0.0], [0.0, 0.0]);

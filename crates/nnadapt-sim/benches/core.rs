@@ -101,7 +101,7 @@ fn benches(c: &mut Criterion) {
 fn chain_benches(c: &mut Criterion) {
     let text = std::fs::read_to_string(format!("{}/../../scenarios/panda/friction.toml", env!("CARGO_MANIFEST_DIR"))).unwrap();
     let sc = Scenario::from_toml(&text, &[], "friction").unwrap();
-    let nnadapt_core::control::Nominal::Chain(panda) = sc.rigid_model().unwrap() else { unreachable!("a chain") };
+    let nnadapt_core::plant::RigidModel::Chain(panda) = sc.rigid_model().unwrap() else { unreachable!("a chain") };
     let mut d = panda.make_data();
     let (q, qd, a) = ([0.1, -0.7, 0.2, -2.1, 0.3, 1.4, 0.6], [0.5, -0.3, 0.2, 0.4, -0.6, 0.3, 0.1], [1.0, -2.0, 0.5, 0.3, -1.0, 2.0, 0.7]);
     let mut out = [0.0; 7];

@@ -55,7 +55,7 @@ fn main() {
     let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/panda/");
     let text = std::fs::read_to_string(format!("{root}friction.toml")).unwrap();
     let sc = Scenario::from_toml(&text, &[], "friction").unwrap();
-    let nnadapt_core::control::Nominal::Chain(panda) = sc.rigid_model().unwrap() else { unreachable!() };
+    let nnadapt_core::plant::RigidModel::Chain(panda) = sc.rigid_model().unwrap() else { unreachable!() };
     let mut d = panda.make_data();
     let n = panda.nq();
     // States along a sweep of the workspace (made before timing).

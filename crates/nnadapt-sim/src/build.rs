@@ -1,6 +1,6 @@
 //! [`Resolved::build`]: every invariant of a scenario checked once, before any work.
 
-use nnadapt_core::control::Nominal;
+use nnadapt_core::plant::RigidModel;
 use nnadapt_core::plant::{ChainModel, ChainParam, ChainPlant, Plant, TwoLinkArm, TwoLinkParam, TwoLinkPlant};
 use nnadapt_core::reference::{Reference, Sines};
 use nnadapt_core::error::num;
@@ -38,8 +38,8 @@ impl Resolved {
         let model = self.rigid_model();
         let nq = model.nq();
         let plant = match model {
-            Nominal::TwoLink(arm) => two_link_plant(s, *arm)?,
-            Nominal::Chain(m) => chain_plant(s, m)?,
+            RigidModel::TwoLink(arm) => two_link_plant(s, *arm)?,
+            RigidModel::Chain(m) => chain_plant(s, m)?,
         };
 
         // Initial state.

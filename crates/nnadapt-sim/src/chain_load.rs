@@ -4,11 +4,11 @@
 use std::path::Path;
 use std::sync::Arc;
 
-use nnadapt_core::control::Nominal;
+use nnadapt_core::plant::RigidModel;
 use nnadapt_core::plant::{ChainDescription, ChainModel, ChainOptions};
 use nnadapt_core::ConfigError;
 
-use crate::scenario::PlantConfig;
+use crate::plant_config::PlantConfig;
 
 /// Models shipped with nnadapt: (name, format, text). Panda and UR5 are from
 /// example-robot-data (BSD-3-Clause; meshes dropped, inertias kept), the
@@ -54,9 +54,9 @@ pub fn read_model_file(file: &str, format: &str) -> Result<(String, String), Con
 }
 
 /// The rigid arm a scenario's `[plant]` describes.
-pub fn rigid_model(p: &PlantConfig) -> Result<Nominal, ConfigError> {
+pub fn rigid_model(p: &PlantConfig) -> Result<RigidModel, ConfigError> {
     let (desc, options, file) = match p {
-        PlantConfig::TwoLink(a) => return Ok(Nominal::TwoLink(*a)),
+        PlantConfig::TwoLink(a) => return Ok(RigidModel::TwoLink(*a)),
         PlantConfig::Mjcf(_) => {
             return Err(ConfigError::new("model", "MJCF files are read by the Python package (nnadapt with mujoco installed), which turns them into model = \"chain\""))
         }
@@ -78,5 +78,5 @@ pub fn rigid_model(p: &PlantConfig) -> Result<Nominal, ConfigError> {
         (Some(f), true) => crate::urdf::in_file_terms(e, &desc, f),
         _ => e,
     })?;
-    Ok(Nominal::Chain(Arc::new(model)))
+    Ok(RigidModel::Chain(Arc::new(model)))
 }

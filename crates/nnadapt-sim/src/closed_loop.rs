@@ -18,7 +18,7 @@ use nnadapt_core::reference::Reference;
 use nnadapt_core::StepStatus;
 
 use crate::error::SimError;
-use crate::experiment::{Event, Experiment, LoopKind, SimSettings};
+use crate::experiment::{Experiment, LoopKind, Setup};
 use crate::metrics::{Accumulator, Metrics};
 use crate::rk4::Rk4;
 use crate::trace::Trace;
@@ -37,27 +37,6 @@ pub struct RunResult {
 /// Slack for "at or after" an event time, against rounding in k·dt.
 const EVENT_SLACK: f64 = 1e-9;
 
-/// The fixed parts of one run: the models, the reference, the timing.
-pub struct Setup<'a, P: Plant, C: Controller> {
-    pub plant: &'a P,
-    /// Sorted by time.
-    pub events: &'a [Event<P::Param>],
-    pub controller: &'a C,
-    pub reference: &'a Reference,
-    pub q0: &'a [f64],
-    pub qd0: &'a [f64],
-    pub sim: &'a SimSettings,
-    /// The adaptive state to start from instead of the controller's own;
-    /// set through [`Experiment::set_initial_state`], which checks it.
-    pub(crate) initial_state: Option<&'a [f64]>,
-}
-
-impl<P: Plant, C: Controller> Clone for Setup<'_, P, C> {
-    fn clone(&self) -> Self {
-        *self
-    }
-}
-impl<P: Plant, C: Controller> Copy for Setup<'_, P, C> {}
 
 /// Runs one experiment. Stops with a [`SimError`] naming the time and the
 /// signal on a non-finite state, input or torque, or a failed controller step.

@@ -1,6 +1,8 @@
 //! A built, validated experiment: what a run needs, shared read-only
 //! across the runs of a batch.
 
+use nnadapt_core::control::Controller;
+use nnadapt_core::plant::Plant;
 use nnadapt_core::reference::Reference;
 
 /// How controller and plant are integrated.
@@ -44,13 +46,7 @@ impl SimSettings {
     }
 }
 
-/// A plant parameter step: `param` becomes `value` at the first step boundary at or after `t`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Event<P> {
-    pub t: f64,
-    pub param: P,
-    pub value: f64,
-}
+pub use crate::event::Event;
 
 pub use crate::registry::{AnyController, AnyPlant};
 use crate::with_controller;
@@ -66,7 +62,7 @@ impl AnyPlant {
 }
 
 /// `with_setup!(exp, |s| body)`: `body` with `s` bound to the run's
-/// [`Setup`](crate::closed_loop::Setup), concretely typed for the experiment's plant and controller.
+/// [`Setup`], concretely typed for the experiment's plant and controller.
 #[macro_export]
 macro_rules! with_setup {
     ($exp:expr, |$s:ident| $body:expr) => {{
@@ -106,8 +102,7 @@ impl Experiment {
 
     /// Starts the controller from `state` (e.g. what an earlier run learned):
     /// `state_len` finite values, put back on the controller's constraint set when the run starts.
-    pub fn set_initial_state(&mut self, state: Vec<f64>) -> Result<(), crate::stepper::StateError> {
-        use crate::stepper::StateError;
+    pub fn set_initial_state(&mut self, state: Vec<f64>) -> Result<(), StateError> {
         if state.len() != self.state_len() {
             return Err(StateError::Length { expected: self.state_len(), got: state.len() });
         }
@@ -120,10 +115,10 @@ impl Experiment {
 
     /// The run's fixed parts for plant `p` and controller `c` (this experiment's, concretely typed;
     /// see [`with_setup!`](crate::with_setup)).
-    pub fn setup<'a, P: nnadapt_core::plant::Plant, C: nnadapt_core::control::Controller>(
+    pub fn setup<'a, P: Plant, C: Controller>(
         &'a self, plant: &'a P, events: &'a [Event<P::Param>], c: &'a C,
-    ) -> crate::closed_loop::Setup<'a, P, C> {
-        crate::closed_loop::Setup {
+    ) -> Setup<'a, P, C> {
+        Setup {
             plant,
             events,
             controller: c,
@@ -135,3 +130,43 @@ impl Experiment {
         }
     }
 }
+
+/// The fixed parts of one run: the models, the reference, the timing.
+pub struct Setup<'a, P: Plant, C: Controller> {
+    pub plant: &'a P,
+    /// Sorted by time.
+    pub events: &'a [Event<P::Param>],
+    pub controller: &'a C,
+    pub reference: &'a Reference,
+    pub q0: &'a [f64],
+    pub qd0: &'a [f64],
+    pub sim: &'a SimSettings,
+    /// The adaptive state to start from instead of the controller's own;
+    /// set through [`Experiment::set_initial_state`], which checks it.
+    pub(crate) initial_state: Option<&'a [f64]>,
+}
+
+impl<P: Plant, C: Controller> Clone for Setup<'_, P, C> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<P: Plant, C: Controller> Copy for Setup<'_, P, C> {}
+
+/// Why a state could not be set.
+#[derive(Debug, Clone, PartialEq)]
+pub enum StateError {
+    Length { expected: usize, got: usize },
+    NonFinite { index: usize },
+}
+
+impl std::fmt::Display for StateError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StateError::Length { expected, got } => write!(f, "state: expected {expected} values, got {got}"),
+            StateError::NonFinite { index } => write!(f, "state[{index}] is not finite"),
+        }
+    }
+}
+
+impl std::error::Error for StateError {}

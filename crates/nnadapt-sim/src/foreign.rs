@@ -2,11 +2,12 @@
 //! object (`kind = "python"`, built by the Python package through
 //! [`set_python_factory`]) or a compiled plugin (`kind = "plugin"`, a shared
 //! library with the C interface of `include/nnadapt_plugin.h`, see
-//! [`crate::plugin`]). Both are a [`ForeignLaw`] behind [`Foreign`].
+//! `crate::plugin`). Both are a [`ForeignLaw`] behind [`Foreign`].
 
 use std::sync::{Arc, OnceLock};
 
-use nnadapt_core::control::{Controller, ControllerKind, Nominal, RefSample};
+use nnadapt_core::control::{Controller, ControllerKind, RefSample};
+use nnadapt_core::plant::RigidModel;
 use nnadapt_core::{ConfigError, StepStatus};
 use serde::{Deserialize, Serialize};
 
@@ -111,8 +112,8 @@ pub fn set_python_factory(f: PythonFactory) {
 
 impl ControllerKind for PythonConfig {
     type Controller = Foreign;
-    fn resolve(&mut self, _nq: usize, _plant: &Nominal) {}
-    fn build(&self, nq: usize, _plant: &Nominal) -> Result<Foreign, ConfigError> {
+    fn resolve(&mut self, _nq: usize, _plant: &RigidModel) {}
+    fn build(&self, nq: usize, _plant: &RigidModel) -> Result<Foreign, ConfigError> {
         if !self.object.contains(':') {
             return Err(ConfigError::new("object", format!("expected \"package.module:Class\", got {:?}", self.object)));
         }
@@ -120,24 +121,5 @@ impl ControllerKind for PythonConfig {
             ConfigError::new("kind", "a \"python\" controller runs only from the nnadapt Python package (nnadapt.simulate, the nnadapt command)")
         })?;
         Foreign::new(factory(self, nq)?, nq)
-    }
-}
-
-/// `[controller]` with `kind = "plugin"`: a shared library with the C
-/// interface of `include/nnadapt_plugin.h`, given `options` (any text) and nq.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct PluginConfig {
-    /// The library's path (relative to the scenario file when loaded from one).
-    pub library: String,
-    pub options: String,
-}
-
-impl ControllerKind for PluginConfig {
-    type Controller = Foreign;
-    fn resolve(&mut self, _nq: usize, _plant: &Nominal) {}
-    fn build(&self, nq: usize, _plant: &Nominal) -> Result<Foreign, ConfigError> {
-        let law = crate::plugin::Plugin::load(&self.library, &self.options, nq)?;
-        Foreign::new(Arc::new(law), nq)
     }
 }

@@ -8,7 +8,11 @@ use libloading::Library;
 use nnadapt_core::control::RefSample;
 use nnadapt_core::{ConfigError, StepStatus};
 
-use crate::foreign::{ForeignInstance, ForeignLaw};
+use nnadapt_core::control::ControllerKind;
+use nnadapt_core::plant::RigidModel;
+use serde::{Deserialize, Serialize};
+
+use crate::foreign::{Foreign, ForeignInstance, ForeignLaw};
 
 /// The version of `include/nnadapt_plugin.h` this loader speaks.
 pub const PLUGIN_ABI: u32 = 1;
@@ -154,5 +158,24 @@ impl ForeignInstance for PluginInstance {
     }
     fn message(&self) -> Option<String> {
         Some(if self.0.is_some() { "nnadapt_plugin_compute returned an error".into() } else { "nnadapt_plugin_create failed for this run".into() })
+    }
+}
+
+/// `[controller]` with `kind = "plugin"`: a shared library with the C
+/// interface of `include/nnadapt_plugin.h`, given `options` (any text) and nq.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PluginConfig {
+    /// The library's path (relative to the scenario file when loaded from one).
+    pub library: String,
+    pub options: String,
+}
+
+impl ControllerKind for PluginConfig {
+    type Controller = Foreign;
+    fn resolve(&mut self, _nq: usize, _plant: &RigidModel) {}
+    fn build(&self, nq: usize, _plant: &RigidModel) -> Result<Foreign, ConfigError> {
+        let law = Plugin::load(&self.library, &self.options, nq)?;
+        Foreign::new(Arc::new(law), nq)
     }
 }

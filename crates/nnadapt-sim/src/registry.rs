@@ -31,7 +31,7 @@ macro_rules! for_each_controller {
             SlotineLi = "slotine_li" true: $crate::registry::SlotineLiConfig,
             LewisNn = "lewis_nn" true: $crate::registry::LewisNnConfig,
             Python = "python" false: $crate::foreign::PythonConfig,
-            Plugin = "plugin" false: $crate::foreign::PluginConfig,
+            Plugin = "plugin" false: $crate::plugin::PluginConfig,
         }
     };
 }
@@ -88,7 +88,7 @@ macro_rules! __controller_types {
             };
 
             /// Fills every default that depends on the joints or on the plant.
-            pub fn resolve(&mut self, nq: usize, plant: &nnadapt_core::control::Nominal) {
+            pub fn resolve(&mut self, nq: usize, plant: &nnadapt_core::plant::RigidModel) {
                 match self {
                     ControllerConfig::$first(c) => $crate::registry::ControllerKind::resolve(c, nq, plant),
                     $(ControllerConfig::$var(c) => $crate::registry::ControllerKind::resolve(c, nq, plant),)*
@@ -96,7 +96,7 @@ macro_rules! __controller_types {
             }
 
             /// Checks every setting and builds the controller.
-            pub fn build(&self, nq: usize, plant: &nnadapt_core::control::Nominal) -> Result<AnyController, nnadapt_core::ConfigError> {
+            pub fn build(&self, nq: usize, plant: &nnadapt_core::plant::RigidModel) -> Result<AnyController, nnadapt_core::ConfigError> {
                 Ok(match self {
                     ControllerConfig::$first(c) => AnyController::$first($crate::registry::ControllerKind::build(c, nq, plant)?),
                     $(ControllerConfig::$var(c) => AnyController::$var($crate::registry::ControllerKind::build(c, nq, plant)?),)*
@@ -140,7 +140,7 @@ macro_rules! __plant_types {
         /// monomorphised per kind ([`with_plant!`](crate::with_plant)).
         #[derive(Debug, Clone)]
         pub enum AnyPlant {
-            $($var($plant, Vec<$crate::experiment::Event<<$plant as nnadapt_core::plant::Plant>::Param>>),)*
+            $($var($plant, Vec<$crate::event::Event<<$plant as nnadapt_core::plant::Plant>::Param>>),)*
         }
     };
 }

@@ -8,12 +8,11 @@
 //! returns a ready [`crate::Experiment`]. Every key, its default, unit and
 //! source equation is listed in `docs/scenarios.md`.
 
-use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
-use nnadapt_core::control::Nominal;
-use nnadapt_core::plant::{LinkDescription, Term, TwoLinkArm};
+use nnadapt_core::plant::RigidModel;
+use nnadapt_core::plant::Term;
 use nnadapt_core::ConfigError;
 
 use crate::de;
@@ -37,63 +36,7 @@ pub struct Scenario {
     pub events: Vec<EventConfig>,
 }
 
-/// `[plant]`, tagged by `model`.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(rename = "model", rename_all = "snake_case")]
-pub enum PlantConfig {
-    /// The paper's two-link arm (docs/method.md §1.1).
-    TwoLink(TwoLinkArm),
-    /// A serial arm from a URDF file, or a bundled model by name (`panda`, `ur5`, `two_link`).
-    Urdf(ChainFile),
-    /// A serial arm from an MJCF file; the Python front end reads it (with `mujoco`) into `chain`.
-    Mjcf(ChainFile),
-    /// A serial arm given link by link (what the loaders produce).
-    Chain(InlineChain),
-}
-nnadapt_core::serialize_tagged!(PlantConfig, model, { TwoLink => "two_link", Urdf => "urdf", Mjcf => "mjcf", Chain => "chain" });
-
-fn default_gravity() -> [f64; 3] {
-    [0.0, 0.0, -9.81]
-}
-
-/// `[plant]` with `model = "urdf"` or `"mjcf"`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ChainFile {
-    /// A path (relative to the scenario file when loaded from one), or a bundled model's name.
-    pub file: String,
-    /// The actuated joints by name; every revolute and prismatic joint by default.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub joints: Option<Vec<String>>,
-    /// Positions of the moving joints left out of `joints` \[rad or m\]; 0 by default.
-    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
-    pub locked_q: BTreeMap<String, f64>,
-    /// Gravity in the base link's frame \[m/s²\].
-    #[serde(default = "default_gravity")]
-    pub gravity: [f64; 3],
-}
-
-/// `[plant]` with `model = "chain"`: `[[plant.links]]` tables.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct InlineChain {
-    pub links: Vec<LinkDescription>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub joints: Option<Vec<String>>,
-    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
-    pub locked_q: BTreeMap<String, f64>,
-    #[serde(default = "default_gravity")]
-    pub gravity: [f64; 3],
-    /// Where the links came from (`mjcf:<path>`), for messages.
-    #[serde(default, skip_serializing_if = "String::is_empty")]
-    pub source: String,
-}
-
-impl Default for PlantConfig {
-    fn default() -> Self {
-        PlantConfig::TwoLink(TwoLinkArm::default())
-    }
-}
+pub use crate::plant_config::{ChainFile, InlineChain, PlantConfig};
 
 /// `[[events]]`: at the first step boundary at or after `t`, `param` of the
 /// plant becomes `value` (two-link arm), or a payload of `mass` at `com` is
@@ -256,14 +199,14 @@ impl Default for MetricsConfig {
 /// A scenario with every default that depends on the number of joints (or
 /// on the plant) filled in: what `nnadapt show` prints and what [`Resolved::build`] checks.
 #[derive(Debug, Clone)]
-pub struct Resolved(Scenario, Nominal);
+pub struct Resolved(Scenario, RigidModel);
 
 impl Resolved {
     pub fn scenario(&self) -> &Scenario {
         &self.0
     }
     /// The rigid arm at t = 0, loaded once.
-    pub fn rigid_model(&self) -> &Nominal {
+    pub fn rigid_model(&self) -> &RigidModel {
         &self.1
     }
 
@@ -409,7 +352,7 @@ impl Scenario {
 
     /// The rigid arm at t = 0 (before events): the two-link arm, or the chain
     /// read from its file and cut to its joints.
-    pub fn rigid_model(&self) -> Result<Nominal, ConfigError> {
+    pub fn rigid_model(&self) -> Result<RigidModel, ConfigError> {
         crate::chain_load::rigid_model(&self.plant).map_err(|e| e.within("plant"))
     }
 
@@ -419,7 +362,7 @@ impl Scenario {
         let model = s.rigid_model()?;
         let nq = model.nq();
         let arm = &model;
-        if let Nominal::Chain(m) = &model {
+        if let RigidModel::Chain(m) = &model {
             // `show` names the actuated joints, in the order of q.
             if let PlantConfig::Urdf(f) | PlantConfig::Mjcf(f) = &mut s.plant {
                 f.joints.get_or_insert_with(|| m.joint_names.clone());

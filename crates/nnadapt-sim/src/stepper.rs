@@ -6,6 +6,7 @@ use nnadapt_core::control::{self, Controller, RefSample};
 use nnadapt_core::{ConfigError, StepStatus};
 
 use crate::experiment::Experiment;
+pub use crate::experiment::StateError;
 use crate::scenario::Scenario;
 use crate::with_controller;
 
@@ -69,23 +70,6 @@ where
     Box::new(Bound { d: c.make_data(), rate: vec![0.0; state.len()], u: vec![0.0; c.nq()], state, c })
 }
 
-/// Why a state could not be set.
-#[derive(Debug, Clone, PartialEq)]
-pub enum StateError {
-    Length { expected: usize, got: usize },
-    NonFinite { index: usize },
-}
-
-impl std::fmt::Display for StateError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            StateError::Length { expected, got } => write!(f, "state: expected {expected} values, got {got}"),
-            StateError::NonFinite { index } => write!(f, "state[{index}] is not finite"),
-        }
-    }
-}
-
-impl std::error::Error for StateError {}
 
 impl Stepper {
     /// The experiment's controller, from the experiment's initial state (the rest of the experiment is dropped).

@@ -116,12 +116,12 @@ fn a_payload_on_a_merged_rotated_link_is_a_fixed_point_mass_there() {
 /// regressor's C — so V never rises beyond RK4's error, and it falls.
 #[test]
 fn slotine_li_lyapunov_function_never_increases_on_a_chain() {
-    use nnadapt_core::control::Nominal;
+    use nnadapt_core::plant::RigidModel;
     let text = file("scenarios/ur5/tracking.toml");
     let base = Scenario::from_toml(&text, &[], "x").unwrap();
-    let Nominal::Chain(m) = base.rigid_model().unwrap() else { unreachable!("a chain") };
+    let RigidModel::Chain(m) = base.rigid_model().unwrap() else { unreachable!("a chain") };
     let n = m.nq();
-    let pi = Nominal::Chain(m.clone()).params();
+    let pi = RigidModel::Chain(m.clone()).params();
     let p0: Vec<String> = pi.iter().map(|p| format!("{:?}", 1.2 * p)).collect();
     let gamma = 0.5;
     let sets = vec![

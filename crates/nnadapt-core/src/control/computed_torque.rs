@@ -4,7 +4,8 @@
 //! With the exact model on the nominal plant the error obeys
 //! ë + K_d ė + K_p e = 0 per joint (a linear, decoupled closed loop).
 
-use super::nominal::{Nominal, NominalData, NominalModel};
+use super::nominal::NominalModel;
+use crate::plant::{RigidData, RigidModel};
 use super::{check_gains, inputs_finite, torque_status, Controller, RefSample};
 use crate::error::{ConfigError, StepStatus};
 
@@ -19,7 +20,7 @@ pub struct ComputedTorqueConfig {
 }
 
 impl ComputedTorqueConfig {
-    pub fn resolve(&mut self, nq: usize, plant: &Nominal) {
+    pub fn resolve(&mut self, nq: usize, plant: &RigidModel) {
         self.gains.get_or_insert_with(|| super::default_gains(nq));
         self.model.resolve(plant);
     }
@@ -28,18 +29,18 @@ impl ComputedTorqueConfig {
 #[derive(Debug, Clone)]
 pub struct ComputedTorque {
     gains: Vec<[f64; 2]>,
-    model: Nominal,
+    model: RigidModel,
 }
 
 /// The commanded acceleration of the last `compute` and the nominal model's buffers.
 #[derive(Debug, Clone)]
 pub struct ComputedTorqueData {
     pub a: Vec<f64>,
-    model: NominalData,
+    model: RigidData,
 }
 
 impl ComputedTorque {
-    pub fn build(nq: usize, c: &ComputedTorqueConfig, plant: &Nominal) -> Result<Self, ConfigError> {
+    pub fn build(nq: usize, c: &ComputedTorqueConfig, plant: &RigidModel) -> Result<Self, ConfigError> {
         let mut c = c.clone();
         c.resolve(nq, plant);
         let gains = c.gains.unwrap_or_default();

@@ -24,11 +24,12 @@ pub mod projection;
 pub mod slotine_li;
 
 use crate::error::StepStatus;
+use crate::plant::RigidModel;
 
 pub use computed_torque::{ComputedTorque, ComputedTorqueConfig};
 pub use lewis_nn::{LewisNn, LewisNnConfig};
 pub use nn_adaptive::{NnAdaptive, NnAdaptiveConfig, ProjectionKind};
-pub use nominal::{Nominal, NominalModel};
+pub use nominal::NominalModel;
 pub use pd::{Pd, PdConfig};
 pub use slotine_li::{ScalarOrList, SlotineLi, SlotineLiConfig};
 
@@ -144,9 +145,9 @@ pub trait ControllerKind: Clone + Default + PartialEq + core::fmt::Debug {
     type Controller: Controller + Clone + core::fmt::Debug;
     /// Fills every default that depends on the number of joints or on the plant
     /// (what `nnadapt show` prints).
-    fn resolve(&mut self, nq: usize, plant: &Nominal);
+    fn resolve(&mut self, nq: usize, plant: &RigidModel);
     /// Checks every setting and builds the controller for `nq` joints.
-    fn build(&self, nq: usize, plant: &Nominal) -> Result<Self::Controller, crate::ConfigError>;
+    fn build(&self, nq: usize, plant: &RigidModel) -> Result<Self::Controller, crate::ConfigError>;
 }
 
 /// `ControllerKind` for a config whose controller has `build(nq, config, plant)` and
@@ -155,10 +156,10 @@ macro_rules! controller_kind {
     ($cfg:ty => $ctl:ty) => {
         impl $crate::control::ControllerKind for $cfg {
             type Controller = $ctl;
-            fn resolve(&mut self, nq: usize, plant: &$crate::control::Nominal) {
+            fn resolve(&mut self, nq: usize, plant: &$crate::plant::RigidModel) {
                 <$cfg>::resolve(self, nq, plant)
             }
-            fn build(&self, nq: usize, plant: &$crate::control::Nominal) -> Result<$ctl, $crate::ConfigError> {
+            fn build(&self, nq: usize, plant: &$crate::plant::RigidModel) -> Result<$ctl, $crate::ConfigError> {
                 <$ctl>::build(nq, self, plant)
             }
         }
@@ -166,10 +167,10 @@ macro_rules! controller_kind {
     ($cfg:ty => $ctl:ty, no_plant) => {
         impl $crate::control::ControllerKind for $cfg {
             type Controller = $ctl;
-            fn resolve(&mut self, nq: usize, _plant: &$crate::control::Nominal) {
+            fn resolve(&mut self, nq: usize, _plant: &$crate::plant::RigidModel) {
                 <$cfg>::resolve(self, nq)
             }
-            fn build(&self, nq: usize, _plant: &$crate::control::Nominal) -> Result<$ctl, $crate::ConfigError> {
+            fn build(&self, nq: usize, _plant: &$crate::plant::RigidModel) -> Result<$ctl, $crate::ConfigError> {
                 <$ctl>::build(nq, self)
             }
         }

@@ -5,7 +5,8 @@
 //! K_p (q_r − q*) = g(q*) (the torque balances gravity); with exact
 //! compensation at q* = q_r.
 
-use super::nominal::{Nominal, NominalData, NominalModel};
+use super::nominal::NominalModel;
+use crate::plant::{RigidData, RigidModel};
 use super::{check_gains, inputs_finite, torque_status, Controller, RefSample};
 use crate::error::{ConfigError, StepStatus};
 
@@ -23,7 +24,7 @@ pub struct PdConfig {
 }
 
 impl PdConfig {
-    pub fn resolve(&mut self, nq: usize, plant: &Nominal) {
+    pub fn resolve(&mut self, nq: usize, plant: &RigidModel) {
         self.gains.get_or_insert_with(|| super::default_gains(nq));
         self.model.resolve(plant);
     }
@@ -33,18 +34,18 @@ impl PdConfig {
 pub struct Pd {
     gains: Vec<[f64; 2]>,
     /// The nominal arm when gravity is compensated.
-    gravity: Option<Nominal>,
+    gravity: Option<RigidModel>,
 }
 
 /// ĝ(q) of the last `compute` and the nominal model's buffers.
 #[derive(Debug, Clone)]
 pub struct PdData {
     pub g: Vec<f64>,
-    model: Option<NominalData>,
+    model: Option<RigidData>,
 }
 
 impl Pd {
-    pub fn build(nq: usize, c: &PdConfig, plant: &Nominal) -> Result<Self, ConfigError> {
+    pub fn build(nq: usize, c: &PdConfig, plant: &RigidModel) -> Result<Self, ConfigError> {
         let mut c = c.clone();
         c.resolve(nq, plant);
         let gains = c.gains.unwrap_or_default();
@@ -64,7 +65,7 @@ impl Controller for Pd {
         0
     }
     fn make_data(&self) -> PdData {
-        PdData { g: vec![0.0; self.gains.len()], model: self.gravity.as_ref().map(Nominal::make_data) }
+        PdData { g: vec![0.0; self.gains.len()], model: self.gravity.as_ref().map(RigidModel::make_data) }
     }
     fn initial_state(&self, _state: &mut [f64]) {}
 

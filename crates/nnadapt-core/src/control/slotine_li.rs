@@ -13,12 +13,13 @@
 //! from the nominal model. On the nominal plant V = ½ sᵀM s + ½ p̃ᵀΓ⁻¹p̃ has
 //! V̇ = −sᵀK_D s ≤ 0.
 
-use super::nominal::{Nominal, NominalData, NominalModel};
+use super::nominal::NominalModel;
+use crate::plant::{RigidData, RigidModel};
 use super::{check_positive_list, inputs_finite, torque_status, Controller, Observable, RefSample, Summary, Width};
 use crate::error::{ConfigError, StepStatus};
 
 /// Number of base parameters of the two-link arm.
-pub const NP: usize = 5;
+const NP: usize = crate::plant::TwoLinkArm::NPARAMS;
 
 /// A scalar (the same value for every entry) or one value per entry.
 #[derive(Debug, Clone, PartialEq)]
@@ -107,7 +108,7 @@ pub struct SlotineLiConfig {
 }
 
 impl SlotineLiConfig {
-    pub fn resolve(&mut self, nq: usize, plant: &Nominal) {
+    pub fn resolve(&mut self, nq: usize, plant: &RigidModel) {
         self.lambda.get_or_insert_with(|| vec![5.0; nq]);
         self.kd.get_or_insert_with(|| vec![20.0; nq]);
         self.gamma.get_or_insert(ScalarOrList::Scalar(1.0));
@@ -129,7 +130,7 @@ pub struct SlotineLi {
     /// (p_min, p_max) when projected.
     bounds: Option<(Vec<f64>, Vec<f64>)>,
     /// The structure of the regressor (its parameters are the adaptive state's).
-    model: Nominal,
+    model: RigidModel,
 }
 
 /// Buffers of the last `compute`.
@@ -141,7 +142,7 @@ pub struct SlotineLiData {
     pub s: Vec<f64>,
     v: Vec<f64>,
     a: Vec<f64>,
-    model: NominalData,
+    model: RigidData,
 }
 
 fn array(path: &str, v: &[f64], n: usize) -> Result<Vec<f64>, ConfigError> {
@@ -153,7 +154,7 @@ fn array(path: &str, v: &[f64], n: usize) -> Result<Vec<f64>, ConfigError> {
 }
 
 impl SlotineLi {
-    pub fn build(nq: usize, c: &SlotineLiConfig, plant: &Nominal) -> Result<Self, ConfigError> {
+    pub fn build(nq: usize, c: &SlotineLiConfig, plant: &RigidModel) -> Result<Self, ConfigError> {
         let mut c = c.clone();
         let model = c.model.build(plant)?;
         let np = model.nparams();
@@ -263,8 +264,8 @@ impl Controller for SlotineLi {
 
     fn observables(&self) -> &'static [Observable] {
         match self.model {
-            Nominal::TwoLink(_) => &OBSERVABLES,
-            Nominal::Chain(_) => &OBSERVABLES_CHAIN,
+            RigidModel::TwoLink(_) => &OBSERVABLES,
+            RigidModel::Chain(_) => &OBSERVABLES_CHAIN,
         }
     }
 

@@ -5,11 +5,13 @@
 //! change (a payload), so an event changes the data, never the shared model.
 
 pub mod chain;
+pub mod rigid;
 pub mod terms;
 pub mod two_link;
 
 use crate::error::ConfigError;
 pub use chain::{ChainData, ChainDescription, ChainModel, ChainOptions, ChainParam, ChainPlant, JointKind, LinkDescription};
+pub use rigid::{RigidData, RigidModel};
 pub use terms::Term;
 pub use two_link::{TwoLinkArm, TwoLinkParam, TwoLinkPlant};
 

@@ -27,6 +27,9 @@ impl Default for TwoLinkArm {
 }
 
 impl TwoLinkArm {
+    /// Number of base parameters of the linear parametrisation (the regressor's columns).
+    pub const NPARAMS: usize = 5;
+
     pub fn validate(&self) -> Result<(), ConfigError> {
         for (name, v) in [("l1", self.l1), ("l2", self.l2), ("m1", self.m1), ("m2", self.m2)] {
             check_param(name, v)?;
@@ -144,6 +147,11 @@ impl TwoLinkPlant {
             t.validate(2).map_err(|e| e.within(&format!("terms[{k}]")))?;
         }
         Ok(Self { arm, terms })
+    }
+
+    /// The arm without unmodelled terms, unchecked (the caller validated it).
+    pub fn nominal(arm: TwoLinkArm) -> Self {
+        Self { arm, terms: Vec::new() }
     }
 }
 
