@@ -39,13 +39,14 @@ fn random_link(r: &mut Rng, name: String, parent: String, kind: JointKind) -> Li
         mass: r.uniform(0.2, 3.0),
         com: r.v3(0.2),
         inertia: [i[(0, 0)], i[(0, 1)], i[(0, 2)], i[(1, 1)], i[(1, 2)], i[(2, 2)]],
+        ..Default::default()
     }
 }
 
 /// n moving bodies; a tree when `branch` (parents drawn among earlier links), else serial.
 fn random_chain(seed: u64, n: usize, branch: bool) -> ChainDescription {
     let mut r = Rng(seed.wrapping_mul(0x9E3779B97F4A7C15) | 1);
-    let mut links = vec![LinkDescription { name: "base".into(), parent: String::new(), joint: String::new(), kind: JointKind::Fixed, axis: [0.0, 0.0, 1.0], xyz: [0.0; 3], rpy: [0.0; 3], mass: 0.0, com: [0.0; 3], inertia: [0.0; 6] }];
+    let mut links = vec![LinkDescription { name: "base".into(), parent: String::new(), joint: String::new(), kind: JointKind::Fixed, axis: [0.0, 0.0, 1.0], xyz: [0.0; 3], rpy: [0.0; 3], mass: 0.0, com: [0.0; 3], inertia: [0.0; 6], ..Default::default() }];
     for k in 0..n {
         let parent = if branch && k > 0 { (r.next() * (k + 1) as f64) as usize } else { k };
         let kind = if r.next() < 0.2 { JointKind::Prismatic } else { JointKind::Revolute };
@@ -279,7 +280,7 @@ fn a_payload_event_adds_a_point_mass() {
     plant.gravity(&mut d, &q, &mut g1);
     // The same mass as an extra link fixed at that point.
     let mut with = desc.clone();
-    with.links.push(LinkDescription { name: "load".into(), parent: "l2".into(), joint: "jl".into(), kind: JointKind::Fixed, axis: [0.0, 0.0, 1.0], xyz: [0.1, 0.0, 0.0], rpy: [0.0; 3], mass: 2.0, com: [0.0; 3], inertia: [0.0; 6] });
+    with.links.push(LinkDescription { name: "load".into(), parent: "l2".into(), joint: "jl".into(), kind: JointKind::Fixed, axis: [0.0, 0.0, 1.0], xyz: [0.1, 0.0, 0.0], rpy: [0.0; 3], mass: 2.0, com: [0.0; 3], inertia: [0.0; 6], ..Default::default() });
     let m2 = model(&with);
     let mut g2 = [0.0; 3];
     m2.gravity(&mut m2.make_data(), &q, &mut g2);

@@ -32,7 +32,7 @@ fn time(n: usize, mut f: impl FnMut(usize)) -> (f64, usize) {
 }
 
 fn serial_chain(n: usize) -> ChainDescription {
-    let mut links = vec![LinkDescription { name: "base".into(), parent: String::new(), joint: String::new(), kind: JointKind::Fixed, axis: [0.0, 0.0, 1.0], xyz: [0.0; 3], rpy: [0.0; 3], mass: 0.0, com: [0.0; 3], inertia: [0.0; 6] }];
+    let mut links = vec![LinkDescription { name: "base".into(), parent: String::new(), joint: String::new(), kind: JointKind::Fixed, axis: [0.0, 0.0, 1.0], xyz: [0.0; 3], rpy: [0.0; 3], mass: 0.0, com: [0.0; 3], inertia: [0.0; 6], ..Default::default() }];
     for k in 0..n {
         let axis = [[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]][k % 3];
         links.push(LinkDescription {
@@ -46,6 +46,7 @@ fn serial_chain(n: usize) -> ChainDescription {
             mass: 1.0,
             com: [0.0, 0.0, 0.1],
             inertia: [0.01, 0.0, 0.0, 0.01, 0.0, 0.005],
+            ..Default::default()
         });
     }
     ChainDescription { links }

@@ -10,7 +10,8 @@ use crate::experiment::{Event, Experiment, LoopKind, SimSettings};
 use crate::registry::AnyPlant;
 use crate::with_controller;
 use nnadapt_core::control::Controller;
-use crate::scenario::{EngineConfig, EventConfig, EventParam, LoopConfig, ReferenceConfig, Resolved};
+use crate::scenario::{EngineConfig, EventConfig, EventParam, LoopConfig, ReferenceConfig, Resolved, Step};
+use crate::step_check::{self, StepVerdict};
 
 fn finite_n(path: &str, v: &[f64], nq: usize) -> Result<(), ConfigError> {
     if v.len() != nq {
@@ -63,8 +64,14 @@ impl Resolved {
 
         let sim = sim_settings(self)?;
         let obs = with_controller!(&controller, |c| c.observables().iter().map(|o| o.len(nq)).sum::<usize>());
-        check_budgets(&s.sim, &sim, 1 + 5 * nq + obs)?;
-        Ok(Experiment { name: s.name.clone(), plant, controller, reference, q0, qd0, sim, initial_state: None })
+        let mut exp = Experiment { name: s.name.clone(), plant, controller, reference, q0, qd0, sim, initial_state: None };
+        if s.sim.dt == Step::Auto {
+            exp.sim = auto_step(&exp)?;
+        } else if s.sim.check_step {
+            check_step(&exp)?;
+        }
+        check_budgets(&s.sim, &exp.sim, 1 + 5 * nq + obs)?;
+        Ok(exp)
     }
 }
 
@@ -232,14 +239,22 @@ fn check_name(name: &str) -> Result<(), ConfigError> {
 fn sim_settings(r: &Resolved) -> Result<SimSettings, ConfigError> {
     let t = &r.scenario().sim;
     positive("sim.horizon", t.horizon)?;
-    positive("sim.dt", t.dt)?;
-    if t.dt > t.horizon {
-        return Err(ConfigError::new("sim.dt", format!("expected dt <= horizon = {}, got {}", num(t.horizon), num(t.dt))));
+    // "auto" starts from 1 ms (or the control period) and is halved by the step check.
+    let dt = match t.dt {
+        Step::Seconds(dt) => dt,
+        Step::Auto => t.control_period.unwrap_or(1e-3).min(1e-3),
+    };
+    positive("sim.dt", dt)?;
+    if dt > t.horizon {
+        return Err(ConfigError::new("sim.dt", format!("expected dt <= horizon = {}, got {}", num(t.horizon), num(dt))));
     }
-    let control_period = t.control_period.unwrap_or(t.dt);
+    let control_period = match (t.dt, t.control_period) {
+        (_, Some(p)) => p,
+        (_, None) => dt,
+    };
     let loop_kind = match t.loop_kind {
         LoopConfig::Continuous => {
-            if (control_period - t.dt).abs() > 1e-12 * t.dt {
+            if (control_period - dt).abs() > 1e-12 * dt {
                 return Err(ConfigError::new(
                     "sim.control_period",
                     "only used with loop = \"sampled\" (the continuous loop evaluates u in every RK4 stage)",
@@ -255,9 +270,9 @@ fn sim_settings(r: &Resolved) -> Result<SimSettings, ConfigError> {
                     format!("expected control_period <= horizon = {}, got {}", num(t.horizon), num(control_period)),
                 ));
             }
-            let ratio = control_period / t.dt;
+            let ratio = control_period / dt;
             if ratio.round() < 1.0 || (ratio - ratio.round()).abs() > 1e-9 * ratio {
-                return Err(ConfigError::new("sim.control_period", format!("expected a whole multiple of sim.dt = {}, got {control_period}", t.dt)));
+                return Err(ConfigError::new("sim.control_period", format!("expected a whole multiple of sim.dt = {dt}, got {control_period}")));
             }
             LoopKind::Sampled
         }
@@ -275,9 +290,31 @@ fn sim_settings(r: &Resolved) -> Result<SimSettings, ConfigError> {
     }
     let threshold = r.scenario().metrics.threshold;
     positive("metrics.threshold", threshold)?;
+    let model = r.rigid_model();
+    let nq = model.nq();
+    let a = &r.scenario().actuators;
+    let torque_limit = match (&a.torque_limit, a.saturate) {
+        (Some(l), true) => {
+            let v = l.expand(nq);
+            if v.len() != nq {
+                return Err(ConfigError::size("actuators.torque_limit", nq, v.len()));
+            }
+            if let Some((i, x)) = v.iter().enumerate().find(|(_, x)| !(**x > 0.0)) {
+                return Err(ConfigError::new(format!("actuators.torque_limit[{i}]"), format!("expected a value > 0 (inf: no limit), got {}", num(*x))));
+            }
+            v
+        }
+        _ => vec![f64::INFINITY; nq],
+    };
+    let limits: Vec<nnadapt_core::plant::JointLimits> = match model {
+        RigidModel::Chain(m) => m.limits.clone(),
+        RigidModel::TwoLink(_) => vec![Default::default(); nq],
+    };
+    let position_limits = limits.iter().map(|l| (l.lower.unwrap_or(f64::NEG_INFINITY), l.upper.unwrap_or(f64::INFINITY))).collect();
+    let velocity_limit = limits.iter().map(|l| l.velocity.unwrap_or(f64::INFINITY)).collect();
     Ok(SimSettings {
         horizon: t.horizon,
-        dt: t.dt,
+        dt,
         loop_kind,
         control_period,
         trace_every: t.trace_every,
@@ -285,5 +322,60 @@ fn sim_settings(r: &Resolved) -> Result<SimSettings, ConfigError> {
         metrics_window: t.metrics_window.min(t.horizon),
         threshold,
         external_engine,
+        torque_limit,
+        position_limits,
+        velocity_limit,
     })
+}
+
+/// The step settings with the largest 1-2-5 dt (and, if it must shrink, control period) that the step check passes.
+fn auto_step(exp: &Experiment) -> Result<SimSettings, ConfigError> {
+    let found = step_check::largest_stable(exp, exp.sim.clone()).ok_or_else(|| {
+        ConfigError::new("sim.dt", "\"auto\" found no step down to 1e-7 s that keeps the closed loop bounded at the initial state: check the gains")
+    })?;
+    let mut sim = found;
+    let period = (sim.loop_kind == LoopKind::Sampled).then_some(sim.control_period);
+    sim.dt = step_check::round_step(sim.dt, period);
+    if sim.loop_kind == LoopKind::Continuous {
+        sim.control_period = sim.dt;
+    }
+    Ok(sim)
+}
+
+/// Refuses a dt or control period that the arm's fastest closed-loop mode does not survive,
+/// naming the joint and the largest value that passes.
+fn check_step(exp: &Experiment) -> Result<(), ConfigError> {
+    let verdict = step_check::check(exp, &exp.sim);
+    if verdict == StepVerdict::Stable {
+        return Ok(());
+    }
+    let names = exp.plant.joint_names();
+    let name = |j: usize| match names.get(j) {
+        Some(n) if *n != format!("q{}", j + 1) => format!("joint {} ({n})", j + 1),
+        _ => format!("joint {}", j + 1),
+    };
+    let better = step_check::largest_stable(exp, exp.sim.clone());
+    let (key, value, what, joint, rho, fine, proposal) = match verdict {
+        StepVerdict::DtTooLarge { joint, rho, rho_fine } => {
+            let period = (exp.sim.loop_kind == LoopKind::Sampled).then_some(exp.sim.control_period);
+            let p = better.map(|b| step_check::round_step(b.dt, period));
+            ("sim.dt", exp.sim.dt, "RK4 at this step", joint, rho, rho_fine, p)
+        }
+        StepVerdict::PeriodTooLarge { joint, rho, rho_fine } => {
+            let p = better.map(|b| step_check::round_step(b.control_period, None));
+            ("sim.control_period", exp.sim.control_period, "the digital controller at this period", joint, rho, rho_fine, p)
+        }
+        StepVerdict::Stable => unreachable!(),
+    };
+    let advice = match proposal {
+        Some(v) => format!("use {key} = {v:e} or less (or sim.dt = \"auto\")"),
+        None => "no smaller step holds it: check the gains".to_string(),
+    };
+    Err(ConfigError::new(
+        key,
+        format!(
+            "{} s is too large for this arm: {what} makes {} grow by {:.3e}× per control period at the initial state, where the closed loop itself changes by {:.3}×; {advice} (sim.check_step = false skips this check)",
+            num(value), name(joint), rho, fine
+        ),
+    ))
 }

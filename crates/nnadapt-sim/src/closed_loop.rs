@@ -89,7 +89,8 @@ impl Recorder {
         let nobs = observables.iter().map(|o| o.len(nq)).sum();
         let last_event = s.events.iter().map(|e| e.t).filter(|&t| t <= s.sim.horizon).fold(None, |a: Option<f64>, t| Some(a.map_or(t, |a| a.max(t))));
         Recorder {
-            acc: Accumulator::new(nq, s.sim.horizon - s.sim.metrics_window - EVENT_SLACK, s.sim.threshold, last_event, observables),
+            acc: Accumulator::new(nq, s.sim.horizon - s.sim.metrics_window - EVENT_SLACK, s.sim.metrics_window, s.sim.threshold, last_event, observables)
+                .with_limits(&s.sim.position_limits, &s.sim.velocity_limit),
             trace: record_trace.then(|| Trace::new(Trace::columns_for(nq, observables), nsamples / s.sim.trace_every + 2)),
             every: s.sim.trace_every,
             e: vec![0.0; nq],
@@ -100,19 +101,20 @@ impl Recorder {
     /// Sample number k, right after [`ClosedLoop::sample`].
     #[inline(always)]
     fn sample<P: Plant, C: Controller>(&mut self, k: usize, lp: &ClosedLoop<'_, P, C>) {
-        self.record(k, lp.time(), lp.q(), lp.qd(), &lp.r.q, &lp.r.qd, &lp.u, lp.s.controller, &lp.cdata, lp.state());
+        self.record(k, lp.time(), lp.q(), lp.qd(), &lp.r.q, &lp.r.qd, &lp.u, &lp.sat, lp.s.controller, &lp.cdata, lp.state());
     }
 
     /// Sample number k from its values: time, measurement, reference, torque, and the
     /// controller's data and state right after the `compute` that gave u.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn record<C: Controller>(&mut self, k: usize, t: f64, q: &[f64], qd: &[f64], rq: &[f64], rqd: &[f64], u: &[f64], c: &C, cdata: &C::Data, state: &[f64]) {
+    fn record<C: Controller>(&mut self, k: usize, t: f64, q: &[f64], qd: &[f64], rq: &[f64], rqd: &[f64], u: &[f64], sat: &[bool], c: &C, cdata: &C::Data, state: &[f64]) {
         for i in 0..self.e.len() {
             self.e[i] = rq[i] - q[i];
         }
         let ok = c.observe(cdata, state, &mut self.obs);
         self.acc.add(t, &self.e, u, &self.obs, ok);
+        self.acc.add_limits(q, qd, sat);
         if let Some(tr) = self.trace.as_mut() {
             if k % self.every == 0 {
                 tr.data.push(t);
@@ -154,6 +156,7 @@ fn replay_setup<P: Plant, C: Controller>(s: Setup<'_, P, C>, q: &[f64], qd: &[f6
     let mut rate = vec![0.0; state.len()];
     let mut r = RefBuf { t: f64::NAN, q: vec![0.0; nq], qd: vec![0.0; nq], qdd: vec![0.0; nq] };
     let mut u = vec![0.0; nq];
+    let mut sat = vec![false; nq];
     for k in 0..rows {
         let t = k as f64 * s.sim.control_period;
         let (qk, qdk) = (&q[k * nq..(k + 1) * nq], &qd[k * nq..(k + 1) * nq]);
@@ -163,10 +166,11 @@ fn replay_setup<P: Plant, C: Controller>(s: Setup<'_, P, C>, q: &[f64], qd: &[f6
         if status != StepStatus::Ok {
             return Err(status_error(s.controller, &cdata, t, status, qk, qdk, &r, &u));
         }
+        s.sim.saturate(&mut u, &mut sat);
         if let Some(i) = (0..nq).find(|&i| u[i].to_bits() != u_applied[k * nq + i].to_bits()) {
             return Err(SimError { time: t, signal: format!("u{}", i + 1), reason: format!("the replayed torque {} is not the applied {}: the measurements do not belong to this controller", u[i], u_applied[k * nq + i]) });
         }
-        rec.record(k, t, qk, qdk, &r.q, &r.qd, &u, s.controller, &cdata, &state);
+        rec.record(k, t, qk, qdk, &r.q, &r.qd, &u, &sat, s.controller, &cdata, &state);
         if k < n && control::advance_state(s.controller, &mut state, &rate, s.sim.control_period) != StepStatus::Ok {
             return Err(SimError { time: t, signal: "state_rate".into(), reason: "is not finite: the controller's adaptive state diverged".into() });
         }
@@ -241,8 +245,10 @@ pub struct ClosedLoop<'a, P: Plant, C: Controller> {
     state: Vec<f64>,
     rate: Vec<f64>,
     rk: Rk4,
-    /// The torque of the last controller evaluation (held over a period in the sampled loop).
+    /// The torque of the last controller evaluation, clipped at the limits (held over a period in the sampled loop).
     u: Vec<f64>,
+    /// Per joint: whether that evaluation's command was beyond the torque limit.
+    sat: Vec<bool>,
     period: usize,
     next_event: usize,
 }
@@ -264,6 +270,7 @@ impl<'a, P: Plant, C: Controller> ClosedLoop<'a, P, C> {
             x,
             state,
             u: vec![0.0; nq],
+            sat: vec![false; nq],
             period: 0,
             next_event: 0,
             s,
@@ -306,15 +313,16 @@ impl<'a, P: Plant, C: Controller> ClosedLoop<'a, P, C> {
         match self.s.sim.loop_kind {
             // Stage 1 of the next RK4 step: its u is what the sample records.
             LoopKind::Continuous => {
-                let Self { s, pdata, cdata, r, x, rk, u, .. } = self;
-                closed_loop_rate(*s, pdata, cdata, r, u, t, x, rk.k1_mut())
+                let Self { s, pdata, cdata, r, x, rk, u, sat, .. } = self;
+                closed_loop_rate(*s, pdata, cdata, r, u, sat, t, x, rk.k1_mut())
             }
             LoopKind::Sampled => {
-                let Self { s, cdata, r, x, state, rate, u, .. } = self;
+                let Self { s, cdata, r, x, state, rate, u, sat, .. } = self;
                 let (q, qd) = x.split_at(nq);
                 let rs = r.at(s.reference, t);
                 let status = s.controller.compute(cdata, t, q, qd, rs, state, u, rate);
                 if status == StepStatus::Ok {
+                    s.sim.saturate(u, sat);
                     Ok(())
                 } else {
                     Err(status_error(s.controller, cdata, t, status, q, qd, r, u))
@@ -332,9 +340,9 @@ impl<'a, P: Plant, C: Controller> ClosedLoop<'a, P, C> {
         let dt = s.sim.dt;
         match s.sim.loop_kind {
             LoopKind::Continuous => {
-                let Self { pdata, cdata, r, x, rk, u, .. } = self;
+                let Self { pdata, cdata, r, x, rk, u, sat, .. } = self;
                 // Closures inlined too, so that the AVX2 build of the run covers them.
-                rk.step(x, t, dt, true, #[inline(always)] |t, x, dx| closed_loop_rate(s, pdata, cdata, r, u, t, x, dx))?;
+                rk.step(x, t, dt, true, #[inline(always)] |t, x, dx| closed_loop_rate(s, pdata, cdata, r, u, sat, t, x, dx))?;
                 s.controller.put_back(&mut x[2 * nq..]);
                 check_state(t + dt, &x[..nq], &x[nq..2 * nq])?;
                 check_adaptive_state(t + dt, &x[2 * nq..])?;
@@ -358,7 +366,7 @@ impl<'a, P: Plant, C: Controller> ClosedLoop<'a, P, C> {
                         if s.plant.forward_dynamics(pdata, t, q, qd, u, dqd) {
                             Ok(())
                         } else {
-                            Err(mass_error(t))
+                            Err(dynamics_error(s.plant, pdata, t, q, qd, u))
                         }
                     })?;
                     check_state(ts + dt, &self.x[..nq], &self.x[nq..])?;
@@ -371,7 +379,8 @@ impl<'a, P: Plant, C: Controller> ClosedLoop<'a, P, C> {
 }
 
 /// dX/dt of the continuous loop at (t, X = [q, q̇, x_c]): u from the
-/// controller at the stage's state, q̈ from the plant, ẋ_c from the controller.
+/// controller at the stage's state (clipped at the torque limits), q̈ from the
+/// plant, ẋ_c from the controller.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn closed_loop_rate<P: Plant, C: Controller>(
@@ -380,6 +389,7 @@ fn closed_loop_rate<P: Plant, C: Controller>(
     cdata: &mut C::Data,
     r: &mut RefBuf,
     u: &mut [f64],
+    sat: &mut [bool],
     t: f64,
     x: &[f64],
     dx: &mut [f64],
@@ -394,9 +404,10 @@ fn closed_loop_rate<P: Plant, C: Controller>(
     if status != StepStatus::Ok {
         return Err(status_error(s.controller, cdata, t, status, q, qd, r, u));
     }
+    s.sim.saturate(u, sat);
     dq.copy_from_slice(qd);
     if !s.plant.forward_dynamics(pdata, t, q, qd, u, dqd) {
-        return Err(mass_error(t));
+        return Err(dynamics_error(s.plant, pdata, t, q, qd, u));
     }
     Ok(())
 }
@@ -461,8 +472,30 @@ fn check_adaptive_state(t: f64, xc: &[f64]) -> Result<(), SimError> {
     Err(SimError { time: t, signal: format!("state{}", i + 1), reason: format!("is not finite ({}): the controller's adaptive state diverged", xc[i]) })
 }
 
-fn mass_error(t: f64) -> SimError {
-    SimError { time: t, signal: "M(q)".into(), reason: "is not positive definite: the plant model is broken".into() }
+/// Why the plant's forward dynamics failed at (t, q, q̇, u): M(q) not positive definite
+/// (checked, so said only when true), or else what grew without bound.
+#[cold]
+fn dynamics_error<P: Plant>(plant: &P, d: &mut P::Data, t: f64, q: &[f64], qd: &[f64], u: &[f64]) -> SimError {
+    let n = plant.nq();
+    let mut m = vec![0.0; n * n];
+    plant.mass_matrix(d, q, &mut m);
+    let pd = m.iter().all(|x| x.is_finite()) && nalgebra::DMatrix::from_row_slice(n, n, &m).cholesky().is_some();
+    if !pd {
+        return SimError { time: t, signal: "M(q)".into(), reason: "is not positive definite at this q: the plant model is broken".into() };
+    }
+    diverged(t, q, qd, u)
+}
+
+/// The closed loop diverged: names the largest torque or velocity (what grew) and its value.
+#[cold]
+fn diverged(t: f64, q: &[f64], qd: &[f64], u: &[f64]) -> SimError {
+    if let Some((signal, v)) = first_non_finite(&[("u", u), ("qd", qd), ("q", q)]) {
+        return SimError { time: t, signal, reason: format!("is not finite ({v}): the closed loop diverged") };
+    }
+    let (iu, umax) = u.iter().enumerate().map(|(i, x)| (i, x.abs())).fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
+    let (iv, vmax) = qd.iter().enumerate().map(|(i, x)| (i, x.abs())).fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
+    let (signal, what) = if umax >= 1e3 * vmax.max(1.0) { (format!("u{}", iu + 1), format!("reached {umax:.3e} N·m")) } else { (format!("qd{}", iv + 1), format!("reached {vmax:.3e} rad/s")) };
+    SimError { time: t, signal, reason: format!("{what}: the closed loop diverged (a dt too large for a light joint does this; sim.dt = \"auto\" picks one)") }
 }
 
 #[cfg(test)]

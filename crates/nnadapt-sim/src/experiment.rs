@@ -33,9 +33,23 @@ pub struct SimSettings {
     pub threshold: f64,
     /// MuJoCo integrates the plant (from Python); [`crate::run`] refuses it.
     pub external_engine: bool,
+    /// Per joint: |u_i| is clipped at this (∞: no limit) before the plant sees it.
+    pub torque_limit: Vec<f64>,
+    /// Per joint: the position range (−∞, ∞ where none) and the speed limit (∞), for the metrics.
+    pub position_limits: Vec<(f64, f64)>,
+    pub velocity_limit: Vec<f64>,
 }
 
 impl SimSettings {
+    /// Clips u at the torque limits in place; writes whether each joint's command was beyond its limit.
+    #[inline(always)]
+    pub fn saturate(&self, u: &mut [f64], saturated: &mut [bool]) {
+        for ((ui, lim), sat) in u.iter_mut().zip(&self.torque_limit).zip(saturated.iter_mut()) {
+            *sat = ui.abs() > *lim;
+            *ui = ui.clamp(-lim, *lim);
+        }
+    }
+
     /// Plant substeps per control period.
     pub fn substeps(&self) -> usize {
         (self.control_period / self.dt).round() as usize

@@ -35,6 +35,7 @@ pub mod plugin;
 pub mod registry;
 pub mod rk4;
 pub mod scenario;
+pub mod step_check;
 pub mod stepper;
 pub mod trace;
 pub mod urdf;

@@ -30,6 +30,17 @@ pub struct Metrics {
     pub controller: BTreeMap<String, Vec<f64>>,
     /// Whether the controller's own bounds (Theorem 1 for `nn_adaptive`) held at every sample.
     pub bounds_held: bool,
+    /// Per joint: the fraction of samples whose commanded torque was beyond `actuators.torque_limit`.
+    pub saturation_fraction: Vec<f64>,
+    /// Per joint: how far q went past its position limits at most (0: never) \[rad or m\].
+    pub max_abs_q_over_limit: Vec<f64>,
+    /// Per joint: whether |q̇| ever exceeded the joint's velocity limit.
+    pub velocity_limit_exceeded: Vec<bool>,
+    /// Whether every joint's RMS error over the last window is at most `metrics.threshold`.
+    pub tracking: bool,
+    /// The run in words: "tracking", or "not tracking: joint 2 last-5-s RMS 1.9 rad > 0.05" (with
+    /// the saturation when the torques hit their limits).
+    pub verdict: String,
     /// Number of control samples the metrics were taken over.
     pub nsamples: usize,
 }
@@ -59,6 +70,7 @@ struct JointStats {
 #[derive(Debug, Clone)]
 pub(crate) struct Accumulator {
     window_start: f64,
+    window: f64,
     threshold: f64,
     last_event: Option<f64>,
     n: usize,
@@ -72,16 +84,22 @@ pub(crate) struct Accumulator {
     last: Vec<f64>,
     extreme: Vec<f64>,
     observables: Vec<(Observable, usize)>,
+    position_limits: Vec<(f64, f64)>,
+    velocity_limit: Vec<f64>,
+    saturated: Vec<usize>,
+    over: Vec<f64>,
+    too_fast: Vec<bool>,
 }
 
 impl Accumulator {
     /// `observables` with their lengths; `last_event` the time of the last event in the run.
-    pub fn new(nq: usize, window_start: f64, threshold: f64, last_event: Option<f64>, observables: &[Observable]) -> Self {
+    pub fn new(nq: usize, window_start: f64, window: f64, threshold: f64, last_event: Option<f64>, observables: &[Observable]) -> Self {
         let observables: Vec<(Observable, usize)> = observables.iter().map(|o| (*o, o.len(nq))).collect();
         let modes: Vec<Summary> = observables.iter().flat_map(|(o, n)| std::iter::repeat_n(o.summary, *n)).collect();
         let extreme = modes.iter().map(|m| if matches!(m, Summary::Min(_)) { f64::INFINITY } else { f64::NEG_INFINITY }).collect();
         Self {
             window_start,
+            window,
             threshold,
             last_event,
             n: 0,
@@ -93,6 +111,29 @@ impl Accumulator {
             modes,
             extreme,
             observables,
+            position_limits: vec![(f64::NEG_INFINITY, f64::INFINITY); nq],
+            velocity_limit: vec![f64::INFINITY; nq],
+            saturated: vec![0; nq],
+            over: vec![0.0; nq],
+            too_fast: vec![false; nq],
+        }
+    }
+
+    /// The joints' position ranges and speed limits, for the limit metrics.
+    pub fn with_limits(mut self, position: &[(f64, f64)], velocity: &[f64]) -> Self {
+        self.position_limits = position.to_vec();
+        self.velocity_limit = velocity.to_vec();
+        self
+    }
+
+    /// One sample's limit checks: position and speed, and which commands were saturated.
+    #[inline(always)]
+    pub fn add_limits(&mut self, q: &[f64], qd: &[f64], saturated: &[bool]) {
+        for i in 0..q.len() {
+            let (lo, hi) = self.position_limits[i];
+            self.over[i] = self.over[i].max(q[i] - hi).max(lo - q[i]);
+            self.too_fast[i] |= qd[i].abs() > self.velocity_limit[i];
+            self.saturated[i] += saturated[i] as usize;
         }
     }
 
@@ -155,10 +196,30 @@ impl Accumulator {
             }
             at += len;
         }
+        let rms_last = col(&|j| (j.sum_sq_last / nl).sqrt());
+        let (worst, worst_rms) = rms_last.iter().copied().enumerate().fold((0, f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a });
+        let tracking = rms_last.iter().all(|e| *e <= self.threshold);
+        let mut verdict = if tracking {
+            "tracking".to_string()
+        } else {
+            format!("not tracking: joint {} last-{}-s RMS {worst_rms:.3} rad > {}", worst + 1, self.window, self.threshold)
+        };
+        let saturation: Vec<f64> = self.saturated.iter().map(|&k| k as f64 / n).collect();
+        let (js, smax) = saturation.iter().copied().enumerate().fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
+        if smax >= 0.01 {
+            verdict += &format!("; saturated {:.0} % of the time (joint {})", 100.0 * smax, js + 1);
+        }
+        let (jo, omax) = self.over.iter().copied().enumerate().fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
+        if omax > 0.0 {
+            verdict += &format!("; joint {} {omax:.3} past its position limit", jo + 1);
+        }
+        if let Some(j) = self.too_fast.iter().position(|&b| b) {
+            verdict += &format!("; joint {} over its velocity limit", j + 1);
+        }
         Metrics {
             rms_e: col(&|j| (j.sum_sq / n).sqrt()),
             max_abs_e: col(&|j| j.max_abs_e),
-            rms_e_last5: col(&|j| (j.sum_sq_last / nl).sqrt()),
+            rms_e_last5: rms_last,
             max_abs_e_last5: col(&|j| j.max_abs_e_last),
             max_abs_u: col(&|j| j.max_abs_u),
             settle_time: self.ok_since,
@@ -168,6 +229,11 @@ impl Accumulator {
             },
             controller,
             bounds_held: self.bounds_held,
+            saturation_fraction: saturation,
+            max_abs_q_over_limit: self.over.clone(),
+            velocity_limit_exceeded: self.too_fast.clone(),
+            tracking,
+            verdict,
             nsamples: self.n,
         }
     }

@@ -11,6 +11,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use nnadapt_core::control::ScalarOrList;
 use nnadapt_core::plant::RigidModel;
 use nnadapt_core::plant::Term;
 use nnadapt_core::ConfigError;
@@ -29,6 +30,7 @@ pub struct Scenario {
     pub reference: ReferenceConfig,
     pub controller: ControllerConfig,
     pub sim: SimConfig,
+    pub actuators: ActuatorsConfig,
     pub metrics: MetricsConfig,
     /// Unmodelled torques τ_c + τ_d (eq. 1); none by default (nominal plant).
     pub uncertainty: Vec<Term>,
@@ -142,12 +144,57 @@ pub enum EngineConfig {
     Mujoco,
 }
 
+/// `sim.dt`: a step in seconds, or `"auto"`: the largest 1-2-5 step that the
+/// step check passes (crate::step_check), from 1 ms (or the control period) down.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Step {
+    Seconds(f64),
+    Auto,
+}
+
+impl Serialize for Step {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            Step::Seconds(v) => s.serialize_f64(*v),
+            Step::Auto => s.serialize_str("auto"),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for Step {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = Step;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str("a step in seconds or \"auto\"")
+            }
+            fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<Step, E> {
+                Ok(Step::Seconds(v))
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<Step, E> {
+                Ok(Step::Seconds(v as f64))
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<Step, E> {
+                Ok(Step::Seconds(v as f64))
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Step, E> {
+                match v {
+                    "auto" => Ok(Step::Auto),
+                    _ => Err(E::custom(format!("expected a step in seconds or \"auto\", got \"{v}\""))),
+                }
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
 /// `[sim]`: timing and recording.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SimConfig {
     pub horizon: f64,
-    pub dt: f64,
+    pub dt: Step,
     #[serde(rename = "loop")]
     pub loop_kind: LoopConfig,
     pub engine: EngineConfig,
@@ -162,13 +209,15 @@ pub struct SimConfig {
     pub max_trace_bytes: u64,
     /// Refuse plant parameters outside the plausible ranges (docs/scenarios.md); false widens them to any finite value.
     pub check_plausibility: bool,
+    /// Refuse a dt (or control period) too large for the arm's fastest closed-loop mode (crate::step_check).
+    pub check_step: bool,
 }
 
 impl Default for SimConfig {
     fn default() -> Self {
         Self {
             horizon: 30.0,
-            dt: 1e-3,
+            dt: Step::Seconds(1e-3),
             loop_kind: LoopConfig::Continuous,
             engine: EngineConfig::Native,
             control_period: None,
@@ -178,7 +227,29 @@ impl Default for SimConfig {
             max_steps: 100_000_000,
             max_trace_bytes: 4 << 30,
             check_plausibility: true,
+            check_step: true,
         }
+    }
+}
+
+/// `[actuators]`: what the arm's motors can give. The loop clips every
+/// controller's u at ±`torque_limit` before the plant sees it (both loop kinds,
+/// both engines); the trace and metrics record the applied torque, and
+/// `saturation_fraction` how often the command was beyond the limit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ActuatorsConfig {
+    /// |u_i| ≤ torque_limit_i \[N·m or N\]: one value for every joint or one per joint; by default the
+    /// model's effort limits (URDF `<limit effort>`, MJCF `actuatorfrcrange`), none on the two-link arm.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub torque_limit: Option<ScalarOrList>,
+    /// false: no limit at all (the model's are ignored too).
+    pub saturate: bool,
+}
+
+impl Default for ActuatorsConfig {
+    fn default() -> Self {
+        Self { torque_limit: None, saturate: true }
     }
 }
 
@@ -393,7 +464,16 @@ impl Scenario {
             }
         }
         s.controller.resolve(nq, arm);
-        s.sim.control_period.get_or_insert(s.sim.dt);
+        if s.actuators.saturate && s.actuators.torque_limit.is_none() {
+            if let RigidModel::Chain(m) = &model {
+                if m.limits.iter().any(|l| l.effort.is_some()) {
+                    s.actuators.torque_limit = Some(ScalarOrList::List(m.limits.iter().map(|l| l.effort.unwrap_or(f64::INFINITY)).collect()));
+                }
+            }
+        }
+        if let Step::Seconds(dt) = s.sim.dt {
+            s.sim.control_period.get_or_insert(dt);
+        }
         Ok(Resolved(s, model))
     }
 

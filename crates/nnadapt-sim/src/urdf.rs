@@ -2,7 +2,7 @@
 //! element (`link 'panda_link3'`, `joint 'panda_joint2'`).
 
 use nnadapt_core::plant::chain::spatial::rpy;
-use nnadapt_core::plant::{ChainDescription, JointKind, LinkDescription};
+use nnadapt_core::plant::{ChainDescription, JointKind, JointLimits, LinkDescription};
 use nnadapt_core::ConfigError;
 
 /// Elements that say nothing about dynamics: dropped before parsing, so that
@@ -85,6 +85,7 @@ pub fn parse(text: &str, file: &str) -> Result<ChainDescription, ConfigError> {
                 mass: inertial.mass.value,
                 com: inertial.origin.xyz.0,
                 inertia: [ic[(0, 0)], ic[(0, 1)], ic[(0, 2)], ic[(1, 1)], ic[(1, 2)], ic[(2, 2)]],
+                ..Default::default()
             }
         })
         .collect();
@@ -110,6 +111,17 @@ pub fn parse(text: &str, file: &str) -> Result<ChainDescription, ConfigError> {
         child.axis = j.axis.xyz.0;
         child.xyz = j.origin.xyz.0;
         child.rpy = j.origin.rpy.0;
+        // <limit effort velocity lower upper>: effort and velocity 0 (urdf-rs's default when
+        // absent) mean none; a continuous joint has no position limits.
+        let l = &j.limit;
+        let some = |v: f64| (v > 0.0 && v.is_finite()).then_some(v);
+        let positional = kind != JointKind::Fixed && !matches!(j.joint_type, urdf_rs::JointType::Continuous) && l.lower < l.upper;
+        child.limits = JointLimits {
+            effort: some(l.effort),
+            velocity: some(l.velocity),
+            lower: positional.then_some(l.lower),
+            upper: positional.then_some(l.upper),
+        };
     }
     Ok(ChainDescription { links })
 }

@@ -100,7 +100,7 @@ fn a_payload_on_a_merged_rotated_link_is_a_fixed_point_mass_there() {
     let mut d = plant.make_data();
     plant.set_param(&mut d, ChainParam::Payload { body, com: at }, 2.5).unwrap();
     let mut with = desc.clone();
-    with.links.push(LinkDescription { name: "load".into(), parent: "panda_hand".into(), joint: "load_joint".into(), kind: JointKind::Fixed, axis: [0.0; 3], xyz: com, rpy: [0.0; 3], mass: 2.5, com: [0.0; 3], inertia: [0.0; 6] });
+    with.links.push(LinkDescription { name: "load".into(), parent: "panda_hand".into(), joint: "load_joint".into(), kind: JointKind::Fixed, axis: [0.0; 3], xyz: com, rpy: [0.0; 3], mass: 2.5, com: [0.0; 3], inertia: [0.0; 6], ..Default::default() });
     let heavy = ChainModel::build(&with, &opts).unwrap();
     let (q, qd, qdd) = ([0.3, -0.5, 0.2, -1.9, 0.4, 1.2, -0.7], [0.5, -0.2, 0.3, 0.1, -0.4, 0.6, 0.9], [1.0, 0.5, -0.3, 0.2, -1.0, 0.7, 0.4]);
     let (mut a, mut b) = ([0.0; 7], [0.0; 7]);

@@ -10,7 +10,7 @@ pub mod terms;
 pub mod two_link;
 
 use crate::error::ConfigError;
-pub use chain::{ChainData, ChainDescription, ChainModel, ChainOptions, ChainParam, ChainPlant, JointKind, LinkDescription};
+pub use chain::{ChainData, ChainDescription, ChainModel, ChainOptions, ChainParam, ChainPlant, JointKind, JointLimits, LinkDescription};
 pub use rigid::{RigidData, RigidModel};
 pub use terms::Term;
 pub use two_link::{TwoLinkArm, TwoLinkParam, TwoLinkPlant};

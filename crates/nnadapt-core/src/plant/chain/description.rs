@@ -17,8 +17,25 @@ pub enum JointKind {
     Fixed,
 }
 
+/// A joint's limits (URDF `<limit>`, MJCF `range` and `actuatorfrcrange`); `None` = unbounded.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(default, deny_unknown_fields))]
+pub struct JointLimits {
+    /// |u| ≤ effort \[N·m or N\].
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub effort: Option<f64>,
+    /// |q̇| ≤ velocity \[rad/s or m/s\].
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub velocity: Option<f64>,
+    /// lower ≤ q ≤ upper \[rad or m\].
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub lower: Option<f64>,
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub upper: Option<f64>,
+}
+
 /// One link and the joint that attaches it to its parent.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(deny_unknown_fields))]
 pub struct LinkDescription {
     /// The link's name.
@@ -47,6 +64,15 @@ pub struct LinkDescription {
     /// Inertia about the centre of mass in the link frame: [ixx, ixy, ixz, iyy, iyz, izz] \[kg m²\].
     #[cfg_attr(feature = "serde", serde(default))]
     pub inertia: [f64; 6],
+    /// The joint's limits.
+    #[cfg_attr(feature = "serde", serde(default, skip_serializing_if = "JointLimits::is_none"))]
+    pub limits: JointLimits,
+}
+
+impl JointLimits {
+    pub fn is_none(&self) -> bool {
+        *self == JointLimits::default()
+    }
 }
 
 #[cfg(feature = "serde")]
@@ -76,6 +102,19 @@ impl LinkDescription {
         finite("inertia", &self.inertia)?;
         if !(self.mass.is_finite() && self.mass >= 0.0) {
             return Err(ConfigError::new("mass", format!("expected a finite mass >= 0, got {}", num(self.mass))));
+        }
+        let l = &self.limits;
+        for (key, v) in [("limits.effort", l.effort), ("limits.velocity", l.velocity)] {
+            if let Some(v) = v {
+                if !(v > 0.0) {
+                    return Err(ConfigError::new(key, format!("expected a value > 0 (or none), got {}", num(v))));
+                }
+            }
+        }
+        if let (Some(lo), Some(hi)) = (l.lower, l.upper) {
+            if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+                return Err(ConfigError::new("limits.lower", format!("expected finite lower <= upper, got {} and {}", num(lo), num(hi))));
+            }
         }
         if self.kind != JointKind::Fixed && self.axis.iter().map(|a| a * a).sum::<f64>().sqrt() < 1e-9 {
             return Err(ConfigError::new("axis", "expected a non-zero joint axis"));

@@ -23,7 +23,7 @@ pub mod spatial;
 
 use std::sync::Arc;
 
-pub use description::{ChainDescription, JointKind, LinkDescription};
+pub use description::{ChainDescription, JointKind, JointLimits, LinkDescription};
 use spatial::{axis_angle, rpy, Inertia6, RigidInertia, Sv, Xform, M3, V3};
 
 use super::{Plant, Term};
@@ -67,6 +67,8 @@ pub struct ChainModel {
     pub a0: Sv,
     /// Every link of the description (payload sites).
     pub sites: Vec<Site>,
+    /// Each actuated joint's limits.
+    pub limits: Vec<JointLimits>,
 }
 
 pub const ROOT: usize = usize::MAX;
@@ -218,6 +220,7 @@ impl ChainModel {
             inertia: Vec::new(),
             a0: Sv::new(V3::zeros(), -V3::from(options.gravity)),
             sites: Vec::new(),
+            limits: Vec::new(),
         };
         let mut site_of = vec![(None::<usize>, Xform::IDENTITY); n];
         for &k in &order {
@@ -230,6 +233,7 @@ impl ChainModel {
                 site_of[k] = if actuated[k] {
                     m.joint_names.push(l.joint.clone());
                     m.link_names.push(l.name.clone());
+                    m.limits.push(l.limits);
                     m.parent.push(carrier.unwrap_or(ROOT));
                     m.tree.push(origin);
                     m.axis.push(axis);
