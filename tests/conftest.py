@@ -1,6 +1,14 @@
+import signal
+
 import pytest
 
 import nnadapt
+
+# Started in the background (`nohup scripts/test.sh &`), the suite inherits SIGINT ignored, and so would
+# every command it starts: the tests that press Ctrl-C on one would see it ignored. Python's own handler
+# here means the children it starts begin with SIGINT at its default (exec resets handlers, not SIG_IGN).
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 @pytest.fixture(scope="session")

@@ -120,22 +120,37 @@ def _controllers(arg: str) -> list[str]:
     return want
 
 
+#: Threads or local workers at most: more than any machine has cores (a larger number is a typo).
+MAX_PARALLEL = 4096
+
+
+def _check_count(flag: str, n: int | None) -> None:
+    if n is not None and not 1 <= n <= MAX_PARALLEL:
+        got = f"{n:.3g}" if abs(n) > 10**15 else n
+        raise BadInput(f"{flag}: expected an integer in 1 ... {MAX_PARALLEL}, got {got}")
+
+
 def _check_threads(threads: int | None) -> None:
-    if threads is not None and threads < 1:
-        raise BadInput(f"--threads: expected an integer >= 1, got {threads}")
+    _check_count("--threads", threads)
 
 
 def _check_out(out: Path, force: bool) -> None:
+    """Refuses a non-empty ``out`` (unless ``force``), then holds its lock for the rest of the command."""
+    from .locks import LOCK_NAME, hold
     from .results import check_writable
 
     try:
         if out.exists() and not out.is_dir():
             raise BadInput(f"--out {out}: exists and is not a folder")
-        if out.is_dir() and any(out.iterdir()) and not force:
-            raise BadInput(f"--out {out}: folder is not empty (use --force to write into it)")
     except OSError as e:
         raise OutputError(f"cannot write {out}: {e.strerror or e}") from None
     check_writable(out)  # an OutputError (exit 1) before any simulation
+    hold(out)  # one writer per folder; checked for files only once held, so no other writer adds any
+    try:
+        if any(f.name != LOCK_NAME for f in out.iterdir()) and not force:
+            raise BadInput(f"--out {out}: folder is not empty (use --force to write into it)")
+    except OSError as e:
+        raise OutputError(f"cannot write {out}: {e.strerror or e}") from None
 
 
 def _say(msg: str) -> None:
@@ -267,20 +282,30 @@ def cmd_check(a) -> int:
     return EXIT_OK
 
 
-def _check_dask(a) -> None:
-    if a.workers is not None and a.workers < 1:
-        raise BadInput(f"--workers: expected an integer >= 1, got {a.workers}")
-    if a.scheduler and a.workers is not None:
+def _check_dask(a, extra_modules: Sequence[str]) -> None:
+    """The arguments of study and tune, and their extra installed, before anything is read or written."""
+    import importlib.util
+
+    from .dask_runner import check_scheduler
+
+    missing = [m for m in extra_modules if importlib.util.find_spec(m) is None]
+    if missing:
+        raise BadInput(f"nnadapt {a.command} needs the study extra ({', '.join(missing)} is not installed): "
+                       "pip install 'nnadapt[study]', or bash scripts/setup.sh study")
+    _check_count("--workers", a.workers)
+    if a.scheduler is not None and a.workers is not None:
         raise BadInput("--workers: sizes a local cluster; an existing --scheduler has its own workers")
-    if a.scheduler and "://" not in a.scheduler:
-        raise BadInput(f"--scheduler: expected an address such as tcp://host:8786, got {a.scheduler!r}")
+    if a.scheduler is not None:
+        why = check_scheduler(a.scheduler)
+        if why:
+            raise BadInput(f"--scheduler: {why}")
 
 
 def cmd_study(a) -> int:
     from . import study
     from .study_spec import load_study
 
-    _check_dask(a)
+    _check_dask(a, ("distributed", "pyarrow", "rich", "matplotlib"))
     spec = load_study(a.file, runs=a.runs)
     try:
         return study.run_study(spec, a.out, scheduler=a.scheduler, workers=a.workers, force=a.force, say=_say)
@@ -291,7 +316,7 @@ def cmd_study(a) -> int:
 def cmd_tune(a) -> int:
     from . import study, tune
 
-    _check_dask(a)
+    _check_dask(a, ("distributed", "optuna", "rich", "matplotlib"))
     spec = tune.load_tune(a.file, trials=a.trials)
     try:
         return tune.run_tune(spec, a.out, scheduler=a.scheduler, workers=a.workers, force=a.force, say=_say)
@@ -348,6 +373,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Terminated:
         return _interrupted("SIGTERM", 143)
     finally:
+        from .locks import release_held
+
+        release_held()
         signal.signal(signal.SIGTERM, previous)
 
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import shlex
 import shutil
 import signal
 import tempfile
@@ -18,6 +19,36 @@ from typing import Any, Callable, Iterable, Iterator, Sequence
 import numpy as np
 
 from .exceptions import ConfigError, OutputError, SimulationDiverged
+
+
+def check_scheduler(address: str) -> str | None:
+    """Why ``address`` is not a scheduler address this command can use (``tcp://HOST:PORT``), or None.
+    Dask's own parsing answers ``tcp://``, ``tcp://[::1`` or ``inproc://x`` with tracebacks, and
+    ``tls://`` needs certificates this command has no option for."""
+    import ipaddress
+    import re
+
+    want = f"expected an address tcp://HOST:PORT (e.g. tcp://10.0.0.5:8786), got {address!r}"
+    m = re.fullmatch(r"([A-Za-z][A-Za-z0-9+.-]*)://(.*)", address)
+    if not m:
+        return want
+    scheme, rest = m.group(1).lower(), m.group(2)
+    if scheme == "tls":
+        return f"TLS schedulers need certificates, which nnadapt has no option for; {want}"
+    if scheme != "tcp":
+        return f"the scheme {scheme!r} is not supported; {want}"
+    m = re.fullmatch(r"(\[[^\]/]*\]|[^:/\[\]@?#\s]+):(\d{1,5})", rest)
+    if not m:
+        return want
+    host, port = m.group(1), int(m.group(2))
+    if host.startswith("["):
+        try:
+            ipaddress.IPv6Address(host[1:-1])
+        except ValueError:
+            return f"{host} is not an IPv6 address; {want}"
+    if not 1 <= port <= 65535:
+        return f"the port must be in 1 ... 65535; {want}"
+    return None
 
 
 @contextlib.contextmanager
@@ -32,28 +63,59 @@ def cluster(scheduler: str | None, workers: int | None, local_directory: "Path |
             client.run(_warm)
             yield client
         return
+    import multiprocessing.spawn
+
+    import dask
+
     n = workers or os.cpu_count() or 1
-    # The workers' scratch space inside the output folder (nothing is written outside it), removed after.
-    scratch = Path(tempfile.mkdtemp(prefix=".dask-", dir=local_directory)) if local_directory else None
-    # Ctrl-C in a terminal signals the whole process group: the workers start with SIGINT ignored
-    # (inherited), so only the driver handles it and stops them in order.
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if threading.current_thread() is threading.main_thread() else None
+    # The workers' scratch space inside the output folder (nothing is written outside it), removed after:
+    # Dask's "temporary-directory" (its lock files, dask-scratch-space/) too, else it is $TMPDIR's.
+    scratch = Path(tempfile.mkdtemp(prefix=".dask-", dir=local_directory or None))
+    python = multiprocessing.spawn.get_executable()
+    lc = None
     try:
-        # No dashboard; the scheduler's small HTTP server (health checks) on a free port of 127.0.0.1.
-        lc = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                      dashboard_address=None, silence_logs=logging.CRITICAL,
-                                      local_directory=str(scratch) if scratch else None,
-                                      scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"})
+        # Ctrl-C in a terminal signals the whole process group; only the driver acts on it (it stops the
+        # workers in order). The workers start through a two-line shell script that ignores SIGINT and
+        # execs Python: an ignored signal stays ignored across exec, so they never see it, from their first
+        # instruction on, also when Dask restarts one; the driver's own handler is never switched off.
+        wrapper = scratch / "python"
+        wrapper.write_text(f"#!/bin/sh\ntrap '' INT\nexec {shlex.quote(os.fsdecode(python))} \"$@\"\n")
+        wrapper.chmod(0o755)
+        multiprocessing.spawn.set_executable(str(wrapper))
+        with dask.config.set({"temporary-directory": str(scratch)}):
+            with _signals_deferred() as deferred:
+                # No dashboard; the scheduler's small HTTP server (health checks) on a free port of 127.0.0.1.
+                lc = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                              dashboard_address=None, silence_logs=logging.CRITICAL,
+                                              local_directory=str(scratch),
+                                              scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"})
+            if deferred:  # a Ctrl-C or SIGTERM while the cluster started: acted on now that it can be stopped
+                lc.close()
+                signal.raise_signal(deferred[0])
+            with lc, distributed.Client(lc) as client:
+                client.run(_warm)
+                yield client
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGINT, previous)
+        multiprocessing.spawn.set_executable(python)
+        if lc is not None and lc.status.name not in ("closed", "closing"):
+            lc.close()
+        shutil.rmtree(scratch, ignore_errors=True)
+
+
+@contextlib.contextmanager
+def _signals_deferred() -> Iterator[list[int]]:
+    """SIGINT and SIGTERM recorded, not raised, inside the block (Dask's cluster start does not clean up
+    after an exception in the middle of it); the list holds those that came. Off the main thread: nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield []
+        return
+    came: list[int] = []
+    previous = {s: signal.signal(s, lambda signum, frame: came.append(signum)) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        with lc, distributed.Client(lc) as client:
-            client.run(_warm)
-            yield client
+        yield came
     finally:
-        if scratch is not None:
-            shutil.rmtree(scratch, ignore_errors=True)
+        for s, h in previous.items():
+            signal.signal(s, h)
 
 
 def _warm() -> None:

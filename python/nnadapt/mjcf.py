@@ -55,33 +55,118 @@ def _quat_mat(q) -> np.ndarray:
     ])
 
 
-def load_model(path: str):
-    """The compiled MuJoCo model of an MJCF file (ScenarioError naming the file otherwise)."""
+#: The deepest element nesting read (MJCF bodies nest one level per link; 256 is far past any arm).
+#: MuJoCo's XML reader recurses once per level: 20,000 levels would overflow its stack.
+MAX_XML_DEPTH = 256
+#: Attributes naming a file MuJoCo reads: ``<include file>``, and the assets'.
+_FILE_ATTRS = ("file", "fileright", "fileleft", "fileup", "filedown", "filefront", "fileback")
+
+
+def _scan(text: str, shown: str) -> tuple[list[str], list[str], dict[str, str]]:
+    """One streaming pass (expat: no recursion) over an MJCF text: refuses nesting past
+    :data:`MAX_XML_DEPTH` and entity declarations (nothing is expanded); returns the ``<include>`` files,
+    the asset files and the ``<compiler>`` folders (``meshdir``, ``texturedir``, ``assetdir``)."""
+    from xml.parsers import expat
+
+    includes: list[str] = []
+    assets: list[str] = []
+    dirs: dict[str, str] = {}
+    depth = 0
+
+    def bad(msg: str) -> ScenarioError:
+        return ScenarioError(f"plant.file: {shown}: {msg}", "plant.file", msg)
+
+    def start(tag: str, attrs: dict[str, str]) -> None:
+        nonlocal depth
+        depth += 1
+        if depth > MAX_XML_DEPTH:
+            raise bad(f"elements nested more than {MAX_XML_DEPTH} deep (line {parser.CurrentLineNumber})")
+        if tag == "compiler":
+            dirs.update({k: v for k, v in attrs.items() if k in ("meshdir", "texturedir", "assetdir")})
+        for k in _FILE_ATTRS:
+            if k in attrs:
+                (includes if tag == "include" else assets).append(attrs[k])
+
+    def end(tag: str) -> None:
+        nonlocal depth
+        depth -= 1
+
+    def entity(*_args) -> None:
+        raise bad("declares an XML entity; MJCF files do not need them (nothing is expanded)")
+
+    parser = expat.ParserCreate()
+    parser.StartElementHandler, parser.EndElementHandler = start, end
+    parser.EntityDeclHandler = entity
+    try:
+        parser.Parse(text, True)
+    except expat.ExpatError as e:
+        raise bad(f"not a valid MJCF model: not well-formed XML, {expat.errors.messages[e.code]} (line {e.lineno})") from None
+    return includes, assets, dirs
+
+
+def check_files(path: str, text: str, *, allow_outside: bool = False) -> None:
+    """Every file an MJCF model reads, checked before MuJoCo opens any: its includes (at any depth)
+    and assets are regular files (:func:`~nnadapt.inputs.read_input`), nested at most
+    :data:`MAX_XML_DEPTH` deep, inside the model's folder unless ``allow_outside``."""
+    from .inputs import read_text
+
+    folder = os.path.dirname(os.path.realpath(path))
+
+    def inside(f: str, what: str, shown: str) -> str:
+        full = os.path.realpath(os.path.join(folder, f))
+        if not allow_outside and os.path.commonpath([full, folder]) != folder:
+            msg = f"{what} {f!r} is outside the model's folder {folder} (allow_outside = true reads it)"
+            raise ScenarioError(f"plant.file: {shown}: {msg}", "plant.file", msg)
+        return full
+
+    from .inputs import check_input
+
+    todo, seen = [(path, text)], {os.path.realpath(path)}
+    while todo:
+        shown, body = todo.pop()
+        includes, assets, dirs = _scan(body, shown)
+        for f in includes:
+            full = inside(f, "include", shown)
+            if full not in seen:
+                seen.add(full)
+                todo.append((f, read_text(full, ScenarioError, shown=f"plant.file: {path}: include {f!r}")))
+        for f in assets:
+            sub = dirs.get("meshdir") or dirs.get("texturedir") or dirs.get("assetdir") or ""
+            full = inside(os.path.join(sub, f), "asset", shown)
+            if os.path.exists(full):  # a missing asset is MuJoCo's to name; a FIFO or device is ours
+                check_input(full, ScenarioError, shown=f"plant.file: {path}: asset {f!r}")
+
+
+def load_model(path: str, *, allow_outside: bool = False):
+    """The compiled MuJoCo model of an MJCF file (ScenarioError naming the file otherwise). The file
+    and everything it includes are read through :mod:`nnadapt.inputs` and checked (:func:`check_files`)."""
     try:
         import mujoco
     except ImportError:
         raise ScenarioError(f"{path}: reading MJCF needs the mujoco package (pip install 'nnadapt[engines]')",
                             "plant.file", "mujoco is not installed") from None
     from ._core import bundled_model
+    from .inputs import check_path, read_text
 
     text = bundled_model(path, "mjcf")
+    if text is None:
+        path = check_path(path, ScenarioError, key="plant.file")
+        check_files(path, read_text(path, ScenarioError, shown=f"plant.file: {path}"), allow_outside=allow_outside)
     try:
         if text is not None:
             return mujoco.MjModel.from_xml_string(text)
-        if not os.path.exists(path):
-            raise ScenarioError(f"plant.file: {path}: no such file", "plant.file", "no such file")
         return mujoco.MjModel.from_xml_path(path)
     except ValueError as e:  # MuJoCo's compiler errors name the element and line
         msg = " ".join(str(e).split())
         raise ScenarioError(f"plant.file: {path}: not a valid MJCF model: {msg}", "plant.file", msg) from None
 
 
-def chain_table(path: str) -> dict:
+def chain_table(path: str, *, allow_outside: bool = False) -> dict:
     """``{"model": "chain", "links": [...], "gravity": [...], "source": "mjcf:<path>"}`` of an MJCF file.
     Gravity is the file's ``<option gravity>``; unnamed bodies and joints are named by their ids."""
     import mujoco
 
-    m = load_model(path)
+    m = load_model(path, allow_outside=allow_outside)
     bad = lambda msg: ScenarioError(f"plant.file: {path}: {msg}", "plant.file", msg)  # noqa: E731
     name = lambda kind, i: mujoco.mj_id2name(m, kind, i) or unnamed(kind == mujoco.mjtObj.mjOBJ_BODY, i)  # noqa: E731
     links = [{"name": "world", "mass": 0.0}]

@@ -83,8 +83,9 @@ class _Arm:
         elif plant["model"] == "urdf":
             text = _core.bundled_model(plant["file"], "urdf")
             if text is None:
-                with open(plant["file"], encoding="utf-8") as f:
-                    text = f.read()
+                from .inputs import read_text
+
+                text = read_text(plant["file"], ConfigError, shown=f"plant.file: {plant['file']}")
             self.source = plant["file"]
             m = _compile(mujoco, _urdf_for_mujoco(text), plant["file"])
             m.opt.gravity[:] = plant.get("gravity", [0.0, 0.0, -9.81])

@@ -81,7 +81,10 @@ class Plant:
 def plant_table(path_or_name: str | os.PathLike[str], *, joints: Iterable[str] | None = None,
                 locked_q: Mapping[str, float] | None = None, gravity=None) -> dict:
     """The scenario ``[plant]`` table that ``load_plant`` reads."""
-    spec = os.fspath(path_or_name)
+    from .exceptions import ScenarioError
+    from .inputs import check_path
+
+    spec = check_path(path_or_name, ScenarioError, key="plant.file")  # NUL, a lone surrogate: ScenarioError
     if spec == "two_link":
         if joints is not None or locked_q or gravity is not None:
             raise ValueError("two_link: the paper's arm takes no joints, locked_q or gravity vector "

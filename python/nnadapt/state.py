@@ -16,6 +16,7 @@ from typing import Sequence
 import numpy as np
 
 from .exceptions import ConfigError
+from .inputs import check_path, read_text
 from .results import write_text
 
 FORMAT = "nnadapt-state/1"
@@ -36,18 +37,16 @@ def load_state(path: str | os.PathLike[str], *, controller: str | None = None, s
         ConfigError: unreadable file, not a state file, another controller kind,
             a wrong number of values or a non-finite one (the message names the file and the key).
     """
-    src = os.fspath(path)
+    src = check_path(path, ConfigError, key="state file")
 
     def bad(key: str, msg: str) -> ConfigError:
         return ConfigError(f"{src}: {key}: {msg}" if key else f"{src}: {msg}", key, msg)
 
+    text = read_text(src, ConfigError)  # a FIFO, a device or a loop is refused before anything is read
     try:
-        with open(src, encoding="utf-8") as f:
-            doc = json.loads(f.read())
-    except FileNotFoundError:
-        raise bad("", "no such file") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise bad("", f"cannot read a state file: {e}") from None
+        doc = json.loads(text)
+    except (json.JSONDecodeError, RecursionError) as e:
+        raise bad("", f"cannot read a state file: {'nested too deeply' if isinstance(e, RecursionError) else e}") from None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise bad("format", f"expected \"{FORMAT}\" (a file written by --save-state or nnadapt.save_state)")
     if controller is not None and doc.get("controller") != controller:

@@ -12,6 +12,7 @@ after a killed worker (Dask reruns its task; only the driver writes) or a
 from __future__ import annotations
 
 import json
+import os
 import re
 import shutil
 import sys
@@ -23,10 +24,15 @@ from typing import Callable
 from . import __version__
 from .dask_runner import bounded_map, cluster, metric_columns, metric_value, nworkers, run_batch
 from .exceptions import OutputError
+from .locks import LOCK_NAME, folder_lock
 from .results import atomic_path, check_writable, ensure_space, write_text
 from .study_spec import StudySpec
 
 PART = re.compile(r"^part-(\d{8})-(\d{8})\.parquet$")
+#: Where parts of another study, schema or nnadapt version are moved (kept for the user to look at).
+SET_ASIDE = "set-aside"
+#: The Parquet metadata key of a part's identity (:func:`part_identity`).
+IDENTITY_KEY = b"nnadapt.part_identity"
 #: What nnadapt writes in a study folder: what ``--force`` removes (and nothing else).
 STUDY_FILES = ("study.json", "summary.json", "study.html", "study.md", "figures/metrics_vs_varied.png",
                "figures/histograms.png")
@@ -56,7 +62,19 @@ def schema(spec: StudySpec):
     fields += [pa.field(c, pa.float64()) for c in spec.varied_columns]
     fields += [pa.field(c, pa.bool_() if name == "bounds_held" else pa.float64()) for c, (name, _) in metrics.items()]
     fields += [pa.field("status", pa.string()), pa.field("message", pa.string()), pa.field("wall_s", pa.float64())]
-    return pa.schema(fields), metrics
+    sch = pa.schema(fields)
+    return sch.with_metadata({IDENTITY_KEY: part_identity(spec, sch).encode()}), metrics
+
+
+def part_identity(spec: StudySpec, sch) -> str:
+    """What a part must have been written by to be one of this study's: a hash of the study's digest,
+    its base scenarios resolved, the nnadapt version and the columns. A part of another study (another
+    seed, say) or another schema would otherwise enter the dataset as if it were this one's."""
+    import hashlib
+
+    doc = {"study": spec.digest(), "resolved": [b.to_toml() for b in spec.bases], "nnadapt": __version__,
+           "schema": [[f.name, str(f.type)] for f in sch]}
+    return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
 
 
 def run_chunk(payload: tuple[StudySpec, dict, Path], run_ids: tuple[int, int]) -> dict[str, list]:
@@ -154,17 +172,24 @@ def read_meta(out: Path, meta: Path) -> tuple[dict | None, bool]:
     try:
         existing = json.loads(meta.read_text(encoding="utf-8")) if meta.is_file() else None
         stray = set(leftovers(out))
-        return existing, out.is_dir() and any(f not in stray for f in out.iterdir()) and existing is None
+        others = out.is_dir() and any(f not in stray and f.name != LOCK_NAME for f in out.iterdir())
+        return existing, others and existing is None
     except (OSError, ValueError) as e:
         raise OutputError(f"cannot read {meta}: {e}") from None
 
 
-def prepare(out: Path, spec: StudySpec, *, force: bool) -> list[tuple[int, int]]:
-    """Makes ``out`` ready: refuses a folder of another study (unless ``force``, which removes
-    nnadapt's files there), removes stray temporary files, writes ``study.json``. Returns the done ranges."""
+def prepare(out: Path, spec: StudySpec, sch, *, force: bool, say: Callable[[str], None] = print) -> list[tuple[int, int]]:
+    """Makes ``out`` ready (its lock held by the caller): refuses a folder of another study (unless
+    ``force``, which removes nnadapt's files there), removes stray temporary files, sets aside the parts
+    that are not this study's (:func:`check_parts`), writes ``study.json``. Returns the done ranges."""
     runs_dir = out / "runs"
     meta = out / "study.json"
     existing, foreign = read_meta(out, meta)
+    if existing is not None and not isinstance(existing, dict):
+        if not force:
+            raise StudyRefused(f"{meta}: not a study's identity file (expected a JSON object); "
+                               "use another folder, or --force to replace its results")
+        existing = {}
     if existing is not None and existing.get("digest") != spec.digest() and not force:
         raise StudyRefused(f"--out {out}: holds a different study ({existing.get('study_file')}, {existing.get('runs')} runs); "
                            "use another folder, or --force to replace its results")
@@ -172,20 +197,20 @@ def prepare(out: Path, spec: StudySpec, *, force: bool) -> list[tuple[int, int]]
         raise StudyRefused(f"--out {out}: folder is not empty and holds no study (use --force to write into it)")
     try:
         if force and (existing is None or existing.get("digest") != spec.digest()):
-            for a, b in done_ranges(runs_dir):
-                (runs_dir / f"part-{a:08d}-{b:08d}.parquet").unlink()
+            for d in (runs_dir, out / SET_ASIDE):
+                for a, b in done_ranges(d):
+                    (d / f"part-{a:08d}-{b:08d}.parquet").unlink()
             if (out / "traces").is_dir():
                 for f in (out / "traces").glob("run-*.parquet"):
                     f.unlink()
             for name in STUDY_FILES:
                 (out / name).unlink(missing_ok=True)
         remove_leftovers(out)
-        for a, b in done_ranges(runs_dir):  # a part that does not read back whole is run again
-            part = runs_dir / f"part-{a:08d}-{b:08d}.parquet"
-            if not _part_is_whole(part, b - a + 1):
-                part.unlink()
+        moved = check_parts(runs_dir, sch, out / SET_ASIDE)
     except OSError as e:
         raise OutputError(f"cannot write {out}: {e.strerror or e}") from None
+    for name, why in moved:
+        say(f"{runs_dir / name}: {why}; set aside in {out / SET_ASIDE} and its runs run again")
     done = done_ranges(runs_dir)
     write_text(meta, json.dumps({"study_file": spec.source, "digest": spec.digest(), "runs": spec.runs,
                                  "chunk": spec.chunk, "nnadapt": __version__, "identity": spec.identity()},
@@ -194,15 +219,44 @@ def prepare(out: Path, spec: StudySpec, *, force: bool) -> list[tuple[int, int]]
     return done
 
 
-def _part_is_whole(part: Path, rows: int) -> bool:
-    """Whether a part file's footer reads and it holds ``rows`` rows (a part cut short by a crash
-    of the machine, or damaged since, does not)."""
+def check_parts(runs_dir: Path, sch, aside: Path) -> list[tuple[str, str]]:
+    """Deletes the parts that do not read back whole (cut short by a crash of the machine, or damaged:
+    nothing in them can be trusted) and moves to ``aside`` those of another identity or schema and those
+    overlapping a part before them (two writers): every run_id then comes from one part of this study.
+    Returns ``(part name, why)`` of each part moved or deleted."""
     import pyarrow.parquet as pq
 
-    try:
-        return pq.read_metadata(part).num_rows == rows
-    except Exception:  # noqa: BLE001 - pyarrow's errors for unreadable files are of several kinds
-        return False
+    want = sch.metadata[IDENTITY_KEY]
+    out: list[tuple[str, str]] = []
+    covered = -1
+    for a, b in done_ranges(runs_dir):
+        part = runs_dir / f"part-{a:08d}-{b:08d}.parquet"
+        try:
+            meta = pq.read_metadata(part)
+            got = pq.read_schema(part)
+        except Exception:  # noqa: BLE001 - pyarrow's errors for unreadable files are of several kinds
+            part.unlink()
+            out.append((part.name, "does not read back whole (damaged); deleted"))
+            continue
+        why = None
+        if meta.num_rows != b - a + 1:
+            why = f"holds {meta.num_rows} rows for {b - a + 1} runs"
+        elif (got.metadata or {}).get(IDENTITY_KEY) != want:
+            why = "was written by another study or nnadapt version"
+        elif not got.remove_metadata().equals(sch.remove_metadata()):
+            why = "has other columns than this study's"
+        elif a <= covered:
+            why = f"overlaps the runs of another part (up to {covered})"
+        if why is None:
+            covered = b
+            continue
+        aside.mkdir(parents=True, exist_ok=True)
+        dest, k = aside / part.name, 1
+        while dest.exists():
+            dest, k = aside / f"{part.stem}.{k}.parquet", k + 1
+        os.replace(part, dest)
+        out.append((part.name, why))
+    return out
 
 
 def write_part(runs_dir: Path, cols: dict[str, list], schema) -> Path:
@@ -316,10 +370,17 @@ def run_study(spec: StudySpec, out: Path, *, scheduler: str | None = None, worke
               say: Callable[[str], None] = print) -> int:
     """Runs (or continues) the study into ``out``; writes the dataset, ``summary.json``, figures and
     ``study.html``. Returns 0, or 1 if a run failed (each failed run is a row with its status and message)."""
+    sch, metrics = schema(spec)
+    check_writable(out)  # before the lock makes the folder
+    with folder_lock(out):  # one driver per folder: two would both run the missing run_ids
+        return _run_locked(spec, out, sch, metrics, scheduler=scheduler, workers=workers, force=force,
+                           progress=progress, say=say)
+
+
+def _run_locked(spec: StudySpec, out: Path, sch, metrics, *, scheduler, workers, force, progress, say) -> int:
     from . import study_report
 
-    sch, metrics = schema(spec)
-    done = prepare(out, spec, force=force)
+    done = prepare(out, spec, sch, force=force, say=say)
     todo = todo_chunks(spec.runs, spec.chunk, done)
     ndone = spec.runs - sum(b - a + 1 for a, b in todo)
     # Parquet rows are ≈ 8 bytes per column, traces ≈ 9 bytes per value; refuse a study the disk cannot hold.
@@ -358,7 +419,7 @@ def run_study(spec: StudySpec, out: Path, *, scheduler: str | None = None, worke
     ids = table["run_id"].to_pylist()
     if ids != list(range(spec.runs)):
         raise OutputError(f"{runs_dir}: the dataset holds {len(ids)} rows for {spec.runs} runs "
-                          "(a part from another study? rerun with --force)")
+                          "(rerun the same command: it sets aside what is not this study's and runs the rest)")
     STATE.clear()
     t2 = time.perf_counter()
     summary = study_report.write(out, spec, table)

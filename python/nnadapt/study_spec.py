@@ -28,12 +28,28 @@ from typing import Any, Sequence
 import numpy as np
 
 from .exceptions import ScenarioError
-from .scenario import PAPER_DIR, PAPER_IDS, Scenario, _toml_literal, load_scenario, read_text_file
+from .inputs import read_text
+from .scenario import PAPER_DIR, PAPER_IDS, Scenario, _toml_literal
 
 DISTRIBUTIONS = ("uniform", "normal", "loguniform", "choice")
 OPS = ("set", "scale", "add")
 SAMPLINGS = ("random", "lhs")
 _INDEX = re.compile(r"\[(\d+)\]")
+
+
+#: Integers of study and tune files are at most this (TOML's own limit), unless a key says less.
+MAX_INT = 2**63 - 1
+#: A study's runs (or its grid's cells) at most: the driver keeps a byte per run, a Latin hypercube
+#: a permutation of them per drawn element.
+MAX_RUNS = 10**7
+
+
+def check_int(v: int, where: str, minimum: int, maximum: int) -> None:
+    """``v`` within [minimum, maximum], else a SpecError naming ``where`` and the range (one line)."""
+    if not minimum <= v <= maximum:
+        rng = f">= {minimum}" if maximum == MAX_INT else f"in {minimum} ... {maximum}"
+        big = f"{v:.3g}" if abs(v) > 10**15 else str(v)
+        raise SpecError(f"{where}: expected an integer {rng}, got {big}", where, f"an integer {rng}")
 
 
 class SpecError(ScenarioError):
@@ -136,10 +152,10 @@ class Table:
             raise fail(self.source, self.at(key), f"expected a finite {'positive ' if positive else ''}number, got {v}")
         return float(v) if v is not None else v
 
-    def integer(self, key: str, default: Any = ..., *, minimum: int = 0) -> int:
+    def integer(self, key: str, default: Any = ..., *, minimum: int = 0, maximum: int = MAX_INT) -> int:
         v = self.take(key, int, default, what=f"an integer >= {minimum}")
-        if v is not None and v < minimum:
-            raise fail(self.source, self.at(key), f"expected an integer >= {minimum}, got {v}")
+        if v is not None:
+            check_int(v, f"{self.source}: {self.at(key)}", minimum, maximum)
         return v
 
     def choice(self, key: str, options: Sequence[str], default: Any = ...) -> str:
@@ -163,11 +179,13 @@ def _kind_name(kind) -> str:
 def read_toml(path: str | Path) -> tuple[dict, str]:
     """A study or tune file's content and its text. Raises :class:`SpecError`."""
     src = str(path)
-    text = read_text_file(path, SpecError)
+    text = read_text(path, SpecError)
     try:
         return tomllib.loads(text), text
     except tomllib.TOMLDecodeError as e:
         raise SpecError(f"{src}: TOML syntax error: {e}", "", str(e)) from None
+    except RecursionError:  # tomllib recurses once per nested array or inline table
+        raise SpecError(f"{src}: nested too deeply (arrays or inline tables inside each other)", "", "less nesting") from None
 
 
 def read_head(path: str | Path, section: str) -> tuple[str, Table, Table, list[Scenario], list[str]]:
@@ -194,7 +212,8 @@ def load_bases(names: Any, sets: list[str], source: str, where: str, folder: Pat
         p = folder / n
         if not p.exists() and n in PAPER_IDS:
             p = PAPER_DIR / f"{n}.toml"
-        out.append(load_scenario(p, overrides=sets))
+        # As load_scenario, but through the one input opener (a FIFO or a device is refused, not read).
+        out.append(Scenario.from_toml(read_text(p, ScenarioError), name=p.stem, overrides=sets, source=str(p)))
     seen = [s.name for s in out]
     dup = sorted({x for x in seen if seen.count(x) > 1})
     if dup:
@@ -304,7 +323,7 @@ class StudySpec:
         equal identities give equal rows for every run_id. The base scenarios count as written (file text and
         overrides), not resolved, so that a default key added to the schema does not make a study another."""
         return {
-            "bases": [[Path(b.source).read_text(encoding="utf-8"), list(self.sets)] for b in self.bases],
+            "bases": [[read_text(b.source), list(self.sets)] for b in self.bases],
             "vary": [[v.key, v.op, v.grid, v.dist, [list(p) for p in v.params]] for v in self.vary],
             "seed": self.seed, "sampling": self.sampling, "trace": self.trace,
             "runs": self.runs if self.sampling == "lhs" else None,
@@ -377,20 +396,22 @@ def load_study(path: str | Path, *, runs: int | None = None) -> StudySpec:
     vary = [_vary(v, source, f"vary.{i}") for i, v in enumerate(top.take("vary", list, []))]
     top.done()
     spec = StudySpec(source=source, bases=bases, vary=vary, runs=0, seed=st.integer("seed", 0),
-                     sampling=st.choice("sampling", SAMPLINGS, "random"), chunk=st.integer("chunk", 25, minimum=1),
+                     sampling=st.choice("sampling", SAMPLINGS, "random"),
+                     chunk=st.integer("chunk", 25, minimum=1, maximum=MAX_RUNS),
                      trace=st.take("trace", bool, False), description=st.take("description", str, ""),
                      sets=list(sets))
     has_dist = any(v.dist is not None for v in vary)
-    n = st.integer("runs", None, minimum=1)
+    n = st.integer("runs", None, minimum=1, maximum=MAX_RUNS)
     st.done()
     if runs is not None:
-        if runs < 1:
-            raise fail(source, "--runs", f"expected an integer >= 1, got {runs}")
+        check_int(runs, "--runs", 1, MAX_RUNS)
         n = runs
     if n is None:
         if has_dist:
             raise fail(source, "study.runs", "required when a [[vary]] entry has a `dist` (an integer >= 1)")
         n = spec.grid_size
+        if n > MAX_RUNS:
+            raise fail(source, "vary", f"the grid has {n:.3g} cells, more than the {MAX_RUNS:.0e} runs a study may have")
     spec.runs = n
     spec._base_dicts = [b.to_dict() for b in bases]
     for i, v in enumerate(vary):

@@ -23,11 +23,14 @@ import numpy as np
 from . import __version__
 from .dask_runner import bounded_map, cluster, nworkers, run_batch
 from .exceptions import ConfigError
+from .inputs import read_text
 from .results import write_text
 from .scenario import Scenario
-from .study_spec import Table, apply, base_value, fail, read_head
+from .study_spec import Table, apply, base_value, check_int, fail, read_head
 
 SAMPLERS = ("tpe", "cmaes")
+#: Finished trials a tuning may ask for: Optuna keeps every trial in its storage and reads them each ask.
+MAX_TRIALS = 10**6
 #: The value a failed or missing metric takes (an objective far worse than any run, a constraint far violated).
 PENALTY = 1e6
 
@@ -125,13 +128,12 @@ def load_tune(path: str | Path, *, trials: int | None = None) -> TuneSpec:
     """
     source, top, tt, bases, sets = read_head(path, "tune")
     names = [b.name for b in bases]
-    n = trials if trials is not None else tt.integer("trials", minimum=1)
+    n = trials if trials is not None else tt.integer("trials", minimum=1, maximum=MAX_TRIALS)
     if trials is not None:
         tt.data.pop("trials", None)
-        if trials < 1:
-            raise fail(source, "--trials", f"expected an integer >= 1, got {trials}")
-    spec = TuneSpec(source=source, bases=bases, texts=[Path(b.source).read_text(encoding="utf-8") for b in bases],
-                    params=[], objectives=[], constraints=[], trials=n, sets=list(sets), seed=tt.integer("seed", 0),
+        check_int(trials, "--trials", 1, MAX_TRIALS)
+    spec = TuneSpec(source=source, bases=bases, texts=[read_text(b.source) for b in bases],
+                    params=[], objectives=[], constraints=[], trials=n, sets=list(sets), seed=tt.integer("seed", 0, maximum=2**32 - 1),
                     sampler=tt.choice("sampler", SAMPLERS, "tpe"), description=tt.take("description", str, ""),
                     margin=tt.number("margin", 0.0))
     if not 0.0 <= spec.margin < 1.0:
@@ -238,6 +240,15 @@ def _optuna_study(spec: TuneSpec, out: Path):
 def run_tune(spec: TuneSpec, out: Path, *, scheduler: str | None = None, workers: int | None = None,
              force: bool = False, say=print) -> int:
     """Runs (or continues) the tuning into ``out``. Returns 0, or 1 if no trial met every constraint."""
+    from . import study as study_mod
+    from .locks import folder_lock
+
+    study_mod.check_writable(out)  # before the lock makes the folder
+    with folder_lock(out):  # one driver per folder: two would each run the trials still missing
+        return _run_locked(spec, out, scheduler=scheduler, workers=workers, force=force, say=say)
+
+
+def _run_locked(spec: TuneSpec, out: Path, *, scheduler, workers, force, say) -> int:
     import optuna
 
     from . import study as study_mod
@@ -245,6 +256,11 @@ def run_tune(spec: TuneSpec, out: Path, *, scheduler: str | None = None, workers
 
     meta = out / "tune.json"
     existing, foreign = study_mod.read_meta(out, meta)
+    if existing is not None and not isinstance(existing, dict):
+        if not force:
+            raise study_mod.StudyRefused(f"{meta}: not a tuning's identity file (expected a JSON object); "
+                                         "use another folder, or --force to replace its results")
+        existing = {}
     if (existing is not None and existing.get("digest") != spec.digest() or foreign) and not force:
         raise study_mod.StudyRefused(f"--out {out}: holds {'a different tuning' if existing else 'other files'}; "
                                      "use another folder, or --force to replace its results")

@@ -21,7 +21,7 @@ pub const BUNDLED: [(&str, &str, &str); 4] = [
 ];
 
 /// Largest model file read (64 MiB).
-pub const MAX_FILE_BYTES: u64 = 64 << 20;
+pub const MAX_FILE_BYTES: u64 = crate::input::MAX_INPUT_BYTES;
 
 /// A bundled model's text, if `name` is one (a name has no `.` or path separator).
 pub fn bundled(name: &str, format: &str) -> Option<&'static str> {
@@ -37,19 +37,8 @@ pub fn read_model_file(file: &str, format: &str) -> Result<(String, String), Con
         let names: Vec<_> = BUNDLED.iter().filter(|b| b.1 == format).map(|b| b.0).collect();
         return Err(ConfigError::new("file", format!("'{file}' is neither a file path nor a bundled {format} model ({})", names.join(", "))));
     }
-    // Budget: a robot description is kilobytes to a few megabytes; refuse what would not fit.
-    if let Ok(meta) = std::fs::metadata(file) {
-        if meta.len() > MAX_FILE_BYTES {
-            return Err(ConfigError::new("file", format!("{file}: {} bytes, more than the {MAX_FILE_BYTES} a model file may have", meta.len())));
-        }
-    }
-    let text = std::fs::read_to_string(Path::new(file)).map_err(|e| {
-        let why = match e.kind() {
-            std::io::ErrorKind::NotFound => "no such file".to_string(),
-            _ => e.to_string(),
-        };
-        ConfigError::new("file", format!("{file}: {why}"))
-    })?;
+    // Through the one input opener: a FIFO, a device or a loop is refused before anything is read.
+    let text = crate::input::read_input(Path::new(file), MAX_FILE_BYTES).map_err(|why| ConfigError::new("file", format!("{file}: {why}")))?;
     Ok((text, file.to_string()))
 }
 

@@ -26,6 +26,7 @@ pub mod closed_loop;
 pub mod de;
 pub mod error;
 pub mod experiment;
+pub mod input;
 pub mod metrics;
 pub mod rk4;
 pub mod scenario;

@@ -13,16 +13,39 @@ const IGNORED: [&[u8]; 6] = [b"visual", b"collision", b"material", b"transmissio
 /// The joint types of URDF; of these, revolute, continuous, prismatic and fixed make a serial arm.
 const JOINT_TYPES: [&str; 7] = ["revolute", "continuous", "prismatic", "fixed", "floating", "planar", "spherical"];
 
-/// `text` without the [`IGNORED`] elements (at any depth), and every `<joint type>` checked.
+/// The deepest element nesting read. URDF needs 4 (robot, link, inertial, inertia); urdf-rs's parser
+/// recurses once per level, so a file of 20,000 nested elements would overflow its stack (SIGSEGV).
+pub const MAX_XML_DEPTH: usize = 256;
+
+/// `text` without the [`IGNORED`] elements (at any depth), and every `<joint type>` checked; also
+/// refused here, before any recursive parser: nesting past [`MAX_XML_DEPTH`] and a second root element.
 pub fn without_ignored(text: &str) -> Result<String, String> {
     use quick_xml::events::Event;
     let mut reader = quick_xml::Reader::from_str(text);
     let mut cuts = Vec::new();
     let mut open: Option<(usize, usize)> = None; // (start offset, nesting depth inside the dropped element)
+    let (mut depth, mut root) = (0usize, None::<String>);
     loop {
         let before = reader.buffer_position() as usize;
         let ev = reader.read_event().map_err(|e| format!("not a valid XML document at byte {}: {e}", reader.error_position()))?;
         let after = reader.buffer_position() as usize;
+        if let Event::Start(e) | Event::Empty(e) = &ev {
+            if depth == 0 {
+                let name = describe(e);
+                if let Some(first) = &root {
+                    return Err(format!("two root elements, {first} and {name} (a URDF file holds one <robot>)"));
+                }
+                root = Some(name);
+            }
+        }
+        match &ev {
+            Event::Start(_) if depth == MAX_XML_DEPTH => {
+                return Err(format!("elements nested more than {MAX_XML_DEPTH} deep (at byte {before}); a URDF needs 4"))
+            }
+            Event::Start(_) => depth += 1,
+            Event::End(_) => depth = depth.saturating_sub(1),
+            _ => {}
+        }
         match (&ev, &mut open) {
             (Event::Eof, _) => break,
             (Event::Start(_), Some((_, depth))) => *depth += 1,
@@ -60,11 +83,40 @@ pub fn without_ignored(text: &str) -> Result<String, String> {
     Ok(out)
 }
 
+/// An element as a message shows it: `<robot name='a'>`.
+fn describe(e: &quick_xml::events::BytesStart) -> String {
+    let tag = String::from_utf8_lossy(e.name().as_ref()).into_owned();
+    match e.attributes().flatten().find(|a| a.key.as_ref() == b"name") {
+        Some(a) => format!("<{tag} name='{}'>", String::from_utf8_lossy(&a.value)),
+        None => format!("<{tag}>"),
+    }
+}
+
+/// The first name given twice, if any.
+fn duplicate<'a>(names: impl Iterator<Item = &'a str>) -> Option<&'a str> {
+    let mut seen = std::collections::HashSet::new();
+    names.into_iter().find(|n| !seen.insert(*n))
+}
+
 /// The links of a URDF document, each with the joint that attaches it to its parent.
 pub fn parse(text: &str, file: &str) -> Result<ChainDescription, ConfigError> {
     let bad = |m: String| ConfigError::new("file", format!("{file}: {m}"));
     let text = without_ignored(text).map_err(bad)?;
     let robot = urdf_rs::read_from_string(&text).map_err(|e| bad(format!("not a valid URDF document: {e}")))?;
+    // Names are how joints are picked and links found: two of one name would make either one silently.
+    if let Some(n) = duplicate(robot.links.iter().map(|l| l.name.as_str())) {
+        return Err(bad(format!("two links are named '{n}' (names must be unique)")));
+    }
+    if let Some(n) = duplicate(robot.joints.iter().map(|j| j.name.as_str())) {
+        return Err(bad(format!("two joints are named '{n}' (names must be unique)")));
+    }
+    // Checked as written: rotated into the link frame, an inf would turn into NaN (inf × 0).
+    for l in &robot.links {
+        let i = &l.inertial.inertia;
+        if let Some((k, v)) = [("ixx", i.ixx), ("ixy", i.ixy), ("ixz", i.ixz), ("iyy", i.iyy), ("iyz", i.iyz), ("izz", i.izz)].into_iter().find(|(_, v)| !v.is_finite()) {
+            return Err(bad(format!("link '{}', inertia {k}: expected a finite number, got {}", l.name, nnadapt_core::error::num(v))));
+        }
+    }
     let mut links: Vec<LinkDescription> = robot
         .links
         .iter()

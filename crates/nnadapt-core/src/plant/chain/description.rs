@@ -77,7 +77,8 @@ impl LinkDescription {
         if !(self.mass.is_finite() && self.mass >= 0.0) {
             return Err(ConfigError::new("mass", format!("expected a finite mass >= 0, got {}", num(self.mass))));
         }
-        if self.kind != JointKind::Fixed && self.axis.iter().map(|a| a * a).sum::<f64>().sqrt() < 1e-9 {
+        // The largest component, not the length: the length of [1e200, 1e200, 0] overflows (build scales by it).
+        if self.kind != JointKind::Fixed && self.axis.iter().fold(0.0_f64, |m, a| m.max(a.abs())) < 1e-9 {
             return Err(ConfigError::new("axis", "expected a non-zero joint axis"));
         }
         Ok(())

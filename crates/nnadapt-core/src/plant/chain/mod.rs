@@ -226,7 +226,8 @@ impl ChainModel {
                 let (carrier, xp) = site_of[parent[k]];
                 let origin = xp.then(&Xform::from_pose(&rpy(l.rpy), &V3::from(l.xyz)));
                 // (A fixed joint's axis is meaningless and may be zero: never normalised.)
-                let axis = if l.kind == JointKind::Fixed { V3::z() } else { V3::from(l.axis).normalize() };
+                // Scaled by its largest component first: an axis of 1e200s would overflow its length to inf.
+                let axis = if l.kind == JointKind::Fixed { V3::z() } else { (V3::from(l.axis) / V3::from(l.axis).amax()).normalize() };
                 site_of[k] = if actuated[k] {
                     m.joint_names.push(l.joint.clone());
                     m.link_names.push(l.name.clone());
