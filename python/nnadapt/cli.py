@@ -126,8 +126,8 @@ MAX_PARALLEL = 4096
 
 def _check_count(flag: str, n: int | None) -> None:
     if n is not None and not 1 <= n <= MAX_PARALLEL:
-        got = f"{n:.3g}" if abs(n) > 10**15 else n
-        raise BadInput(f"{flag}: expected an integer in 1 ... {MAX_PARALLEL}, got {got}")
+        rng = ">= 1" if n < 1 else f"in 1 ... {MAX_PARALLEL}"
+        raise BadInput(f"{flag}: expected an integer {rng}, got {f'{n:.3g}' if abs(n) > 10**15 else n}")
 
 
 def _check_threads(threads: int | None) -> None:

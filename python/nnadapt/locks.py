@@ -28,7 +28,7 @@ LOCK_NAME = ".nnadapt.lock"
 
 
 class FolderBusy(OutputError):
-    """Another nnadapt process writes into this folder (exit 2: choose another folder or wait)."""
+    """Another nnadapt process writes into this folder (exit 1, as any output that cannot be written)."""
 
 
 class FolderLock:
@@ -47,12 +47,16 @@ class FolderLock:
 
 
 def _holder(path: Path) -> str:
-    try:
-        h = json.loads(path.read_text(encoding="utf-8"))
-        return (f"pid {h['pid']} on {h['host']}, started {h['started']}"
-                + (f" ({h['command']})" if h.get("command") else ""))
-    except (OSError, ValueError, KeyError, TypeError):
-        return "another nnadapt process (it is starting)"
+    """Who holds the lock, from its file; the holder writes it just after taking the lock, so an empty
+    file is looked at again for up to half a second."""
+    for _ in range(10):
+        try:
+            h = json.loads(path.read_text(encoding="utf-8"))
+            return (f"pid {h['pid']} on {h['host']}, started {h['started']}"
+                    + (f" ({h['command']})" if h.get("command") else ""))
+        except (OSError, ValueError, KeyError, TypeError):
+            time.sleep(0.05)
+    return "another nnadapt process (it is starting)"
 
 
 def acquire(folder: str | os.PathLike[str]) -> FolderLock:

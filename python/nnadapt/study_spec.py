@@ -47,7 +47,7 @@ MAX_RUNS = 10**7
 def check_int(v: int, where: str, minimum: int, maximum: int) -> None:
     """``v`` within [minimum, maximum], else a SpecError naming ``where`` and the range (one line)."""
     if not minimum <= v <= maximum:
-        rng = f">= {minimum}" if maximum == MAX_INT else f"in {minimum} ... {maximum}"
+        rng = f">= {minimum}" if v < minimum else f"in {minimum} ... {maximum}"
         big = f"{v:.3g}" if abs(v) > 10**15 else str(v)
         raise SpecError(f"{where}: expected an integer {rng}, got {big}", where, f"an integer {rng}")
 
