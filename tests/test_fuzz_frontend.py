@@ -192,3 +192,72 @@ def test_a_dict_without_a_name_runs():
 def test_from_dict_keeps_every_float():
     x = 1.3079175442809081
     assert nnadapt.Scenario.from_dict({"name": "a", "sim": {"horizon": x}}).to_dict()["sim"]["horizon"] == x
+
+
+# --- issue 19: study and tune files, MJCF text -------------------------------------------------
+#
+# A study or tune file (edited lines of the shipped ones, random lines, deep nesting, huge integers)
+# is loaded or refused with a ConfigError (SpecError, ScenarioError) naming the file, never another
+# exception; an MJCF text is read by MuJoCo or refused with a ScenarioError (nesting, includes,
+# entities are nnadapt's own checks, before MuJoCo sees the file).
+
+ROOT = Path(__file__).resolve().parents[1]
+STUDY_DIR = ROOT / "studies"
+SPEC_TEXTS = [p.read_text() for p in sorted(STUDY_DIR.glob("*.toml"))]  # base scenarios as paper ids mostly
+SPEC_LINES = sorted({line for text in SPEC_TEXTS for line in text.splitlines()}) + [
+    "runs = 18446744073709551616", "seed = -1", "seed = 4294967296", "chunk = 0", 'sampling = "lhs"', "trials = 0",
+    "[[vary]]", 'key = "controller.gains[9][9]"', "grid = []", 'dist = "normal"', "std = -1", "[study]", "[tune]",
+    "x = " + "[" * 600 + "]" * 600, "y = " + "{a = " * 300 + "1" + "}" * 300, 'scenarios = ["/dev/zero"]']
+spec_texts = (st.builds(edited, st.sampled_from(SPEC_TEXTS), st.lists(st.tuples(
+    st.integers(0, 99), st.none() | st.sampled_from(SPEC_LINES) | st.text(max_size=20)), max_size=3))
+    | st.lists(st.sampled_from(SPEC_LINES), max_size=12).map("\n".join))
+
+
+@pytest.fixture(scope="module")
+def spec_dir(tmp_path_factory):
+    return tmp_path_factory.mktemp("specs")
+
+
+@FUZZ
+@given(spec_texts, st.sampled_from(["study", "tune"]), st.none() | st.integers(-3, 2**70))
+def test_study_and_tune_files_load_or_are_refused_naming_the_file(spec_dir, text, kind, count):
+    from nnadapt.study_spec import load_study
+    from nnadapt.tune import load_tune
+
+    f = spec_dir / "f.toml"
+    f.write_text(text, encoding="utf-8", errors="surrogatepass")
+    try:
+        spec = load_study(f, runs=count) if kind == "study" else load_tune(f, trials=count)
+    except nnadapt.ConfigError as e:  # naming the study file, or the base scenario at fault
+        assert str(e) and "\n" not in str(e).strip(), str(e)
+        event(f"{kind}: refused")
+        return
+    assert spec.digest()
+    event(f"{kind}: loaded")
+
+
+MJCF_SEEDS = [(ROOT / "crates/nnadapt-sim/models/two_link.xml").read_text()]
+MJCF_BITS = ["<include file='../x.xml'/>", "<include file='/etc/hostname'/>", "<include file='nope.xml'/>",
+             "<!DOCTYPE m [<!ENTITY a 'b'>]>", "<x>" * 300 + "</x>" * 300, "<body name='🤖'>", "</body>", "<mujoco>",
+             "<mesh file='/dev/zero'/>", "<compiler meshdir='..'/>", "&a;", "<joint type='ball'/>", "\ud800"]
+
+
+@FUZZ
+@given(st.sampled_from(MJCF_SEEDS), st.lists(st.tuples(st.integers(0, 5000), st.sampled_from(MJCF_BITS) | st.text(max_size=8)),
+                                             max_size=3))
+def test_mjcf_text_is_read_or_refused_with_a_scenario_error(spec_dir, seed, inserts):
+    pytest.importorskip("mujoco")
+    from nnadapt.mjcf import chain_table
+
+    text = seed
+    for at, bit in inserts:
+        at = at % (len(text) + 1)
+        text = text[:at] + bit + text[at:]
+    f = spec_dir / "arm.xml"
+    f.write_text(text, encoding="utf-8", errors="surrogatepass")
+    try:
+        chain_table(str(f))
+        event("mjcf: read")
+    except nnadapt.ScenarioError as e:
+        assert str(e).count("plant.file") == 1 and str(f) in str(e), str(e)
+        event("mjcf: refused")

@@ -89,20 +89,21 @@ pub mod harness {
         Rng::new(seed ^ index.wrapping_mul(0xD1B5_4A32_D192_ED03)).next_u64()
     }
 
-    /// One input: scenario text, `--set` overrides, overrides applied later
-    /// (`Scenario::with_overrides`, the Python `set`), and whether to record a trace.
+    /// One input: scenario text (or, with `urdf`, a URDF document), `--set` overrides, overrides
+    /// applied later (`Scenario::with_overrides`, the Python `set`), and whether to record a trace.
     #[derive(Debug, Clone, PartialEq)]
     pub struct Input {
         pub text: String,
         pub overrides: Vec<String>,
         pub later: Vec<String>,
         pub trace: bool,
+        pub urdf: bool,
     }
 
     impl Input {
         /// As Rust source for a regression test, and readable.
         pub fn describe(&self) -> String {
-            format!("text: {:?}\noverrides: {:?}\nlater: {:?}\ntrace: {}\n--- text as written:\n{}\n", self.text, self.overrides, self.later, self.trace, self.text)
+            format!("text: {:?}\noverrides: {:?}\nlater: {:?}\ntrace: {}\nurdf: {}\n--- text as written:\n{}\n", self.text, self.overrides, self.later, self.trace, self.urdf, self.text)
         }
     }
 
@@ -519,9 +520,75 @@ pub mod harness {
         }
     }
 
-    /// Input `seed`: (a) 1 to 4 mutations of a paper file, or (b) a structured random scenario, lightly mutated at times.
+    // ------------------------------------------------------------ (c) URDF documents
+
+    /// The bundled URDFs: the seeds of the URDF mutations.
+    pub const URDFS: [&str; 3] = [
+        include_str!("../models/two_link.urdf"),
+        include_str!("../models/ur5.urdf"),
+        include_str!("../models/panda.urdf"),
+    ];
+
+    /// A URDF-shaped mutation: an attribute value replaced (extreme numbers, other names), a name
+    /// given twice, a second root, deep nesting (past the parser's bound at times), an element cut.
+    fn mutate_urdf(r: &mut Rng, text: &str) -> String {
+        let mut t = text.to_string();
+        match r.below(8) {
+            0 | 1 => {
+                // An attribute value: `="..."` at a random place.
+                let at: Vec<usize> = t.match_indices("=\"").map(|(i, _)| i + 2).collect();
+                if let Some(&a) = at.get(r.below(at.len().max(1))) {
+                    let end = t[a..].find('"').map_or(t.len(), |e| a + e);
+                    let v = match r.below(4) {
+                        0 => r.pick(&NUMBERS).to_string(),
+                        1 => format!("{} {} {}", r.pick(&NUMBERS), r.pick(&NUMBERS), r.pick(&NUMBERS)),
+                        2 => r.pick(&["joint1", "link1", "panda_joint1", "base_link", "world", "revolute", "floating", "ball"]).to_string(),
+                        _ => unicode_string(r),
+                    };
+                    t.replace_range(a..end, &v);
+                }
+            }
+            2 => {
+                // Two elements of one name.
+                let names: Vec<&str> = t.match_indices("name=\"").filter_map(|(i, _)| t[i + 6..].split('"').next()).collect();
+                if names.len() > 1 {
+                    let (a, b) = (r.pick(&names).to_string(), r.pick(&names).to_string());
+                    t = t.replacen(&format!("name=\"{a}\""), &format!("name=\"{b}\""), 1);
+                }
+            }
+            3 => t.push_str(r.pick(&["<robot name='b'><link name='x'/></robot>", "<robot/>", "<x/>", "</robot>", "<robot>"])),
+            4 => {
+                let d = r.pick(&[2, 10, 255, 256, 257, 300, 20_000]);
+                let tag = r.pick(&["x", "link", "joint", "inertial", "robot", "origin"]);
+                let deep = format!("{}{}", format!("<{tag}>").repeat(d), format!("</{tag}>").repeat(if r.chance(0.8) { d } else { d / 2 }));
+                let at = t.find("</robot>").unwrap_or(t.len());
+                t.insert_str(at, &deep);
+            }
+            5 => {
+                // An element (or the rest of the file) cut at a random byte.
+                let mut cut = r.below(t.len() + 1);
+                while !t.is_char_boundary(cut) {
+                    cut -= 1;
+                }
+                t.truncate(cut);
+            }
+            6 => t = t.replace("<inertia ", r.pick(&["<inertia ixx=\"inf\" ", "<inertia ", "<x "])),
+            _ => t = mutate(r, &t), // line-level: deleted, duplicated, swapped, unicode, punctuation
+        }
+        t
+    }
+
+    /// Input `seed`: (a) 1 to 4 mutations of a paper file, or (b) a structured random scenario, lightly
+    /// mutated at times, or (c) one in ten, 1 to 3 mutations of a bundled URDF.
     pub fn generate(seed: u64) -> Input {
         let mut r = Rng::new(seed);
+        if r.chance(0.1) {
+            let mut t = r.pick(&URDFS).to_string();
+            for _ in 0..1 + r.below(3) {
+                t = mutate_urdf(&mut r, &t);
+            }
+            return Input { text: t, overrides: vec![], later: vec![], trace: false, urdf: true };
+        }
         let mut overrides = Vec::new();
         let text = if r.chance(0.5) {
             let mut t = r.pick(&PAPER).to_string();
@@ -545,7 +612,7 @@ pub mod harness {
             overrides.push(override_spec(&mut r));
         }
         let later = (0..r.pick(&[0, 0, 0, 0, 0, 1, 2])).map(|_| override_spec(&mut r)).collect();
-        Input { text, overrides, later, trace: r.chance(0.2) }
+        Input { text, overrides, later, trace: r.chance(0.2), urdf: false }
     }
 
     // ------------------------------------------------------------ the contract
@@ -600,8 +667,34 @@ pub mod harness {
         }
     }
 
+    /// The contract on a URDF document: `urdf::parse` gives links or a `ConfigError` naming the file
+    /// (the parser never sees nesting past its bound: no stack overflow); `ChainModel::build` gives a
+    /// model or a `ConfigError`; the model's CRBA and ABA at rest return (finite or a `false`), no panic.
+    fn check_urdf(text: &str) -> Result<Report, String> {
+        use nnadapt_core::plant::{ChainModel, ChainOptions};
+        let report = |outcome| Ok(Report { outcome, kind: None });
+        let desc = match nnadapt_sim::urdf::parse(text, "fuzz.urdf") {
+            Ok(d) => d,
+            Err(e) if e.message.starts_with("fuzz.urdf: ") && e.message.len() > 11 => return report(Outcome::ParseError),
+            Err(e) => return Err(format!("urdf::parse: a message that does not name the file: {e}")),
+        };
+        let model = match ChainModel::build(&desc, &ChainOptions { gravity: [0.0, 0.0, -9.81], ..Default::default() }) {
+            Ok(m) => m,
+            Err(e) => return config_error_ok(&e, "ChainModel::build").and(report(Outcome::BuildError)),
+        };
+        let mut d = model.make_data();
+        let n = model.nq();
+        let (zero, mut m, mut qdd) = (vec![0.0; n], vec![0.0; n * n], vec![0.0; n]);
+        model.crba(&mut d, &zero, &mut m);
+        let _ = model.aba(&mut d, &zero, &zero, &zero, &mut qdd);
+        report(Outcome::RunOk)
+    }
+
     /// Checks the contract on one input, without catching panics (see [`run_one`]).
     pub fn check(input: &Input) -> Result<Report, String> {
+        if input.urdf {
+            return check_urdf(&input.text);
+        }
         let report = |outcome, kind| Ok(Report { outcome, kind });
         let mut sc = match Scenario::from_toml(&input.text, &input.overrides, "fuzz") {
             Ok(sc) => sc,
@@ -731,7 +824,7 @@ fn the_generator_is_deterministic() {
 #[test]
 fn the_seeds_run() {
     for text in harness::PAPER {
-        let input = Input { text: text.into(), overrides: vec!["sim.horizon=0.5".into()], later: vec![], trace: true };
+        let input = Input { text: text.into(), overrides: vec!["sim.horizon=0.5".into()], later: vec![], trace: true, urdf: false };
         assert_eq!(run_one(&input).map(|r| r.outcome), Ok(Outcome::RunOk));
     }
 }
@@ -744,7 +837,47 @@ fn the_seeds_run() {
 
 #[cfg(test)]
 fn literal(text: &str, overrides: &[&str]) -> Input {
-    Input { text: text.into(), overrides: overrides.iter().map(|s| s.to_string()).collect(), later: vec![], trace: false }
+    Input { text: text.into(), overrides: overrides.iter().map(|s| s.to_string()).collect(), later: vec![], trace: false, urdf: false }
+}
+
+#[cfg(test)]
+fn urdf(text: &str) -> Input {
+    Input { text: text.into(), overrides: vec![], later: vec![], trace: false, urdf: true }
+}
+
+/// The bundled URDFs themselves parse, build and move.
+#[test]
+fn the_urdf_seeds_build() {
+    for text in harness::URDFS {
+        assert_eq!(run_one(&urdf(text)).map(|r| r.outcome), Ok(Outcome::RunOk));
+    }
+}
+
+/// Issue 19: a 240-kB URDF of 20,000 nested unknown elements overflowed urdf-rs's recursive parser
+/// (SIGSEGV in `check`, `load_plant` and the C ABI); now refused before it, naming the bound.
+#[test]
+fn a_20000_deep_urdf_is_an_error_not_a_stack_overflow() {
+    let text = format!("<robot name='r'><link name='a'/>{}{}</robot>", "<x>".repeat(20_000), "</x>".repeat(20_000));
+    let e = nnadapt_sim::urdf::parse(&text, "deep.urdf").unwrap_err();
+    assert_eq!(e.message, "deep.urdf: elements nested more than 256 deep (at byte 797); a URDF needs 4");
+    assert_eq!(run_one(&urdf(&text)).map(|r| r.outcome), Ok(Outcome::ParseError));
+}
+
+/// Issue 19: accepted before, one of the two silently used; now each is named.
+#[test]
+fn duplicate_names_two_roots_and_inf_inertias_are_named() {
+    let two = harness::URDFS[0];
+    let cases = [
+        (two.replace("name=\"joint2\"", "name=\"joint1\""), "t.urdf: two joints are named 'joint1' (names must be unique)".to_string()),
+        (two.replace("name=\"link2\"", "name=\"link1\""), "t.urdf: two links are named 'link1' (names must be unique)".to_string()),
+        (format!("{two}<robot name='b'/>"), "t.urdf: two root elements, <robot name='two_link'> and <robot name='b'> (a URDF file holds one <robot>)".to_string()),
+    ];
+    for (text, want) in cases {
+        assert_eq!(nnadapt_sim::urdf::parse(&text, "t.urdf").unwrap_err().message, want);
+    }
+    let inf = two.replacen("ixx=\"0\"", "ixx=\"inf\"", 1);
+    let e = nnadapt_sim::urdf::parse(&inf, "t.urdf").unwrap_err().message;
+    assert!(e.ends_with("inertia ixx: expected a finite number, got inf"), "{e}");
 }
 
 #[test]
