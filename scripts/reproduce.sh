@@ -4,5 +4,5 @@
 # `nnadapt reproduce`, e.g. --only 3b,3c or --set controller.gamma_f=0.05.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash scripts/setup.sh plot,parquet
+bash scripts/setup.sh   # the default extras: also what `nnadapt study` and `tune` need
 .venv/bin/nnadapt reproduce --out results/paper --force "$@"

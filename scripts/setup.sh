@@ -2,9 +2,10 @@
 # Creates the virtual environment .venv (once) and installs nnadapt into it,
 # building the Rust core. Needs Python >= 3.10 and a Rust toolchain (cargo).
 # Usage: scripts/setup.sh [EXTRAS]   e.g. scripts/setup.sh test,plot,parquet
+# The default installs what every command of the README needs (study and tune: the study extra).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-extras="${1:-plot,parquet}"
+extras="${1:-plot,parquet,study}"
 py="${PYTHON:-python3}"
 
 command -v "$py" >/dev/null || { echo "setup: $py not found; install Python >= 3.10 (or set PYTHON=...)" >&2; exit 2; }

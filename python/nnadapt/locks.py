@@ -34,8 +34,8 @@ class FolderBusy(OutputError):
 class FolderLock:
     """A held lock on ``folder`` (see the module's docs); :meth:`release` gives it back."""
 
-    def __init__(self, folder: Path, fd: int) -> None:
-        self.folder, self.path, self._fd = folder, folder / LOCK_NAME, fd
+    def __init__(self, folder: Path, fd: int, created: bool) -> None:
+        self.folder, self.path, self._fd, self._created = folder, folder / LOCK_NAME, fd, created
 
     def release(self) -> None:
         if self._fd < 0:
@@ -44,6 +44,9 @@ class FolderLock:
             self.path.unlink()  # while still held: the next taker finds a fresh file
         os.close(self._fd)
         self._fd = -1
+        if self._created:  # a command refused after taking the lock leaves no folder behind
+            with contextlib.suppress(OSError):
+                self.folder.rmdir()  # only if empty
 
 
 def _holder(path: Path) -> str:
@@ -63,6 +66,7 @@ def acquire(folder: str | os.PathLike[str]) -> FolderLock:
     """Takes ``folder``'s lock (creating the folder), or raises :class:`FolderBusy` naming its holder."""
     folder = Path(folder)
     path = folder / LOCK_NAME
+    created = not folder.exists()
     try:
         folder.mkdir(parents=True, exist_ok=True)
         while True:
@@ -87,7 +91,7 @@ def acquire(folder: str | os.PathLike[str]) -> FolderLock:
         os.pwrite(fd, (json.dumps(holder) + "\n").encode(), 0)
     except OSError as e:
         raise OutputError(f"cannot write {folder}: {e.strerror or e}") from None
-    return FolderLock(folder, fd)
+    return FolderLock(folder, fd, created)
 
 
 @contextlib.contextmanager
