@@ -791,14 +791,18 @@ fn the_contract_holds_on_a_short_campaign() {
     let mut counts = [0usize; 6];
     let mut kinds = std::collections::BTreeMap::new();
     let mut failures = Vec::new();
+    let mut urdf_counts = [0usize; 6];
     for i in 0..EXECS {
         let s = input_seed(SEED, i);
         let input = generate(s);
         match run_one(&input) {
             Ok(rep) => {
                 counts[Outcome::ALL.iter().position(|&o| o == rep.outcome).unwrap()] += 1;
-                if matches!(rep.outcome, Outcome::RunOk | Outcome::SimError) {
-                    *kinds.entry(rep.kind.unwrap_or("?")).or_insert(0) += 1;
+                if input.urdf {
+                    urdf_counts[Outcome::ALL.iter().position(|&o| o == rep.outcome).unwrap()] += 1;
+                }
+                if let (Some(k), Outcome::RunOk | Outcome::SimError) = (rep.kind, rep.outcome) {
+                    *kinds.entry(k).or_insert(0) += 1;
                 }
             }
             Err(msg) => failures.push(format!("input seed {s:#x} (replay: scripts/fuzz.sh --replay {s:#x}):\n{msg}\n{}", input.describe())),
@@ -807,6 +811,8 @@ fn the_contract_holds_on_a_short_campaign() {
     eprintln!("{EXECS} inputs in {:.1} s: {:?} = {counts:?}; runs by controller: {kinds:?}", t0.elapsed().as_secs_f64(), Outcome::ALL);
     assert!(failures.is_empty(), "{} of {EXECS} inputs broke the contract; the first:\n{}", failures.len(), failures[0]);
     assert!(counts[..5].iter().all(|&n| n > 0), "every outcome is reached: {counts:?}");
+    eprintln!("URDF inputs: {:?} = {urdf_counts:?}", Outcome::ALL);
+    assert!(urdf_counts[..2].iter().all(|&n| n > 0) && urdf_counts[3] > 0, "URDF inputs parse, fail to parse and to build: {urdf_counts:?}");
     for kind in nnadapt_sim::scenario::ControllerConfig::KINDS {
         assert!(kinds.get(kind).copied().unwrap_or(0) > 0, "{kind} never ran: {kinds:?}");
     }
