@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Fuzzes the scenario front end (docs/reliability.md): builds
+# Fuzzes the scenario front end and the URDF reader (docs/reliability.md): builds
 # crates/nnadapt-sim/examples/fuzz_scenario.rs in release and runs it,
 # 1,000,000 executions unless --execs says otherwise; other arguments
 # (--seed S, --from I, --threads T, --replay INPUT_SEED) are passed through.
