@@ -154,6 +154,8 @@ def _file_arguments(tmp_path: Path, bad: Path) -> dict[str, list]:
     tune.write_text(TUNE.replace(f'"{ROOT / "scenarios/paper/2a.toml"}"', f'"{bad}"'))
     mjcf = tmp_path / "inc.xml"
     mjcf.write_text(f'<mujoco><include file="{bad.name}"/></mujoco>')
+    mesh = tmp_path / "mesh.xml"
+    mesh.write_text(f'<mujoco><asset><mesh file="{bad.name}"/></asset></mujoco>')
     paper = ROOT / "scenarios/paper/2a.toml"
     return {
         "study file": ["study", bad, "--out", tmp_path / "o1"],
@@ -164,6 +166,7 @@ def _file_arguments(tmp_path: Path, bad: Path) -> dict[str, list]:
         "URDF plant file": ["check", paper, "--set", f'plant={{model = "urdf", file = "{bad}"}}'],
         "MJCF plant file": ["check", paper, "--set", f'plant={{model = "mjcf", file = "{bad}"}}'],
         "MJCF include": ["check", paper, "--set", f'plant={{model = "mjcf", file = "{mjcf}"}}'],
+        "MJCF mesh": ["check", paper, "--set", f'plant={{model = "mjcf", file = "{mesh}"}}'],
     }
 
 
@@ -195,7 +198,7 @@ def test_every_file_argument_refuses_what_is_not_a_regular_file_within_2_s(tmp_p
         assert dt <= 2.0, f"{name}: {kind} took {dt:.2f} s"
         msg = one_line_refusal(r)
         # An include is resolved (symlinks followed) before it is opened: the device is outside the folder.
-        want = "is outside the model's folder" if name == "MJCF include" and kind.startswith("/dev") else what
+        want = "is outside the model's folder" if name in ("MJCF include", "MJCF mesh") and kind.startswith("/dev") else what
         assert want in msg, (name, msg)
         assert not any((tmp_path / f"o{i}").exists() for i in range(1, 6)), f"{name}: something was written"
 
@@ -351,6 +354,23 @@ def test_study_and_tune_write_nothing_outside_out(tmp_path):
         assert r.returncode == 0, r.stderr
         assert not list(scratch.iterdir()), f"{cmd[0]} wrote {list(scratch.iterdir())} into $TMPDIR"
         assert not list(out.glob(".dask-*")) and not (out / ".nnadapt.lock").exists()
+
+
+@pytest.mark.parametrize("command", ["study", "tune"])
+@pytest.mark.parametrize("after", [0.05, 0.2])
+def test_ctrl_c_while_python_starts_stops_the_command(tmp_path, command, after):
+    """In the first ≈ 0.2 s Python is still importing nnadapt: a Ctrl-C then ends the process by the
+    signal (the shell's status 130; Python prints its traceback), or, once main() runs, exit 130."""
+    f = study_file(tmp_path, runs=2000, chunk=5, horizon=6.0) if command == "study" else tmp_path / "t.toml"
+    if command == "tune":
+        f.write_text(TUNE.replace("trials = 6", "trials = 400"))
+    proc = subprocess.Popen([str(EXE), command, str(f), "--out", str(tmp_path / "o"), "--workers", "1"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    time.sleep(after)
+    os.killpg(proc.pid, signal.SIGINT)
+    proc.communicate(timeout=60)
+    assert proc.returncode in (130, -signal.SIGINT), proc.returncode
+    assert not (tmp_path / "o").exists()  # stopped before anything was written
 
 
 @pytest.mark.parametrize("command", ["study", "tune"])

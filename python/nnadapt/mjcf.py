@@ -133,7 +133,7 @@ def check_files(path: str, text: str, *, allow_outside: bool = False) -> None:
         for f in assets:
             sub = dirs.get("meshdir") or dirs.get("texturedir") or dirs.get("assetdir") or ""
             full = inside(os.path.join(sub, f), "asset", shown)
-            if os.path.exists(full):  # a missing asset is MuJoCo's to name; a FIFO or device is ours
+            if os.path.lexists(full):  # a missing asset is MuJoCo's to name; a FIFO, a device or a loop is ours
                 check_input(full, ScenarioError, shown=f"plant.file: {path}: asset {f!r}")
 
 
