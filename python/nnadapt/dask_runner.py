@@ -81,7 +81,8 @@ def cluster(scheduler: str | None, workers: int | None, local_directory: "Path |
         wrapper = scratch / "python"
         wrapper.write_text(f"#!/bin/sh\ntrap '' INT\nexec {shlex.quote(os.fsdecode(python))} \"$@\"\n")
         wrapper.chmod(0o755)
-        multiprocessing.spawn.set_executable(str(wrapper))
+        if _runs(wrapper):  # not on a file system mounted noexec (then the workers see Ctrl-C too)
+            multiprocessing.spawn.set_executable(str(wrapper))
         with dask.config.set({"temporary-directory": str(scratch)}):
             with _signals_deferred() as deferred:
                 # No dashboard; the scheduler's small HTTP server (health checks) on a free port of 127.0.0.1.
@@ -100,6 +101,15 @@ def cluster(scheduler: str | None, workers: int | None, local_directory: "Path |
         if lc is not None and lc.status.name not in ("closed", "closing"):
             lc.close()
         shutil.rmtree(scratch, ignore_errors=True)
+
+
+def _runs(exe: Path) -> bool:
+    import subprocess
+
+    try:
+        return subprocess.run([str(exe), "-c", "pass"], capture_output=True, timeout=30).returncode == 0
+    except (OSError, subprocess.SubprocessError):
+        return False
 
 
 @contextlib.contextmanager

@@ -120,7 +120,7 @@ def done_ranges(runs_dir: Path) -> list[tuple[int, int]]:
     out = []
     for f in runs_dir.iterdir():
         m = PART.match(f.name)
-        if m:
+        if m and f.is_file():  # a FIFO of that name would hang the reader
             out.append((int(m.group(1)), int(m.group(2))))
     return sorted(out)
 
