@@ -359,17 +359,20 @@ def test_study_and_tune_write_nothing_outside_out(tmp_path):
 @pytest.mark.parametrize("command", ["study", "tune"])
 @pytest.mark.parametrize("after", [0.05, 0.2])
 def test_ctrl_c_while_python_starts_stops_the_command(tmp_path, command, after):
-    """In the first ≈ 0.2 s Python is still importing nnadapt: a Ctrl-C then ends the process by the
-    signal (the shell's status 130; Python prints its traceback), or, once main() runs, exit 130."""
+    """In the first ≈ 0.2 s Python itself starts and imports nnadapt: a Ctrl-C then ends the process
+    as CPython does (by the signal, the shell's status 130, or exit 1 during the interpreter's own start;
+    with its traceback), or, once main() runs, exit 130. Either way it stops at once, having written nothing."""
     f = study_file(tmp_path, runs=2000, chunk=5, horizon=6.0) if command == "study" else tmp_path / "t.toml"
     if command == "tune":
         f.write_text(TUNE.replace("trials = 6", "trials = 400"))
     proc = subprocess.Popen([str(EXE), command, str(f), "--out", str(tmp_path / "o"), "--workers", "1"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     time.sleep(after)
+    t0 = time.perf_counter()
     os.killpg(proc.pid, signal.SIGINT)
     proc.communicate(timeout=60)
-    assert proc.returncode in (130, -signal.SIGINT), proc.returncode
+    assert proc.returncode in (130, -signal.SIGINT, 1), proc.returncode
+    assert time.perf_counter() - t0 < 2.0
     assert not (tmp_path / "o").exists()  # stopped before anything was written
 
 
