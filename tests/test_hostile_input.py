@@ -423,3 +423,26 @@ def test_the_signal_tests_pass_with_sigint_ignored_as_in_the_background(tmp_path
     r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", test],
                        capture_output=True, text=True, cwd=ROOT, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
     assert r.returncode == 0 and "2 passed" in r.stdout, r.stdout[-2000:]
+
+
+def test_the_c_abi_refuses_the_deep_urdf_and_a_fifo_without_crashing(tmp_path, fifo):
+    """`nnadapt_controller_from_toml` reads a scenario's URDF through the same opener and parser
+    (it died of SIGSEGV on the 20,000-deep file); called through ctypes in a child process."""
+    subprocess.run(["cargo", "build", "--release", "-q", "-p", "nnadapt-capi"], cwd=ROOT, check=True)
+    lib = ROOT / "target/release/libnnadapt.so"
+    deep = _urdf(tmp_path, "deep.urdf", "<robot name='r'><link name='a'/>" + "<x>" * 20000 + "</x>" * 20000 + "</robot>")
+    script = f"""
+import ctypes, sys
+lib = ctypes.CDLL({str(lib)!r})
+for f in sys.argv[1:]:
+    err = ctypes.create_string_buffer(512)
+    out = ctypes.c_void_p()
+    text = f'[plant]\\nmodel = "urdf"\\nfile = "{{f}}"\\n[controller]\\nkind = "computed_torque"\\n'.encode()
+    rc = lib.nnadapt_controller_from_toml(text, ctypes.byref(out), err, 512)
+    print(rc, out.value, err.value.decode())
+"""
+    r = subprocess.run([sys.executable, "-c", script, str(deep), str(fifo)], capture_output=True, text=True, timeout=10)
+    assert r.returncode == 0, (r.returncode, r.stderr)
+    lines = r.stdout.strip().splitlines()
+    assert len(lines) == 2 and all(not l.startswith(("0 ", "None")) and " None " in l for l in lines), lines
+    assert "elements nested more than 256 deep" in lines[0] and "is a FIFO (named pipe)" in lines[1], lines
