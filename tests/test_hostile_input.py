@@ -203,7 +203,8 @@ def test_every_file_argument_refuses_what_is_not_a_regular_file_within_2_s(tmp_p
         assert not any((tmp_path / f"o{i}").exists() for i in range(1, 6)), f"{name}: something was written"
 
 
-@pytest.mark.xfail(strict=True, reason="a scenario file is read by scenario.read_text_file (python/nnadapt/scenario.py), "
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="a scenario file is read by scenario.read_text_file (python/nnadapt/scenario.py), "
                    "which is to call nnadapt.inputs.read_text; remove this mark when it does")
 def test_a_fifo_as_the_scenario_file_is_refused(tmp_path, fifo):
     try:
@@ -446,3 +447,49 @@ for f in sys.argv[1:]:
     lines = r.stdout.strip().splitlines()
     assert len(lines) == 2 and all(not l.startswith(("0 ", "None")) and " None " in l for l in lines), lines
     assert "elements nested more than 256 deep" in lines[0] and "is a FIFO (named pipe)" in lines[1], lines
+
+
+# --- 7. Python values: the parts in files another change rewrites (scenario.py, api.py) -------------
+#
+# Each is xfail(strict=True): it fails today, and passes once the named function is fixed, which turns
+# the mark into a failure to remove.
+
+
+def _nested(n: int, leaf=None):
+    v = [] if leaf is None else leaf
+    for _ in range(n):
+        v = [v]
+    return v
+
+
+HANDOFF = "python/nnadapt/{} ({}); issue 19, part of another change"
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason=HANDOFF.format("scenario.py", "_toml_literal: json.dumps(v, ensure_ascii=False)"))
+def test_non_bmp_text_is_kept_as_given():
+    assert nnadapt.load_scenario("2a").set(name="r🤖").name == "r🤖"
+
+
+@pytest.mark.xfail(strict=True, raises=RecursionError,
+                   reason=HANDOFF.format("scenario.py", "from_dict/set: RecursionError -> ScenarioError"))
+@pytest.mark.parametrize("call", ["from_dict", "set"])
+def test_a_5000_deep_value_is_a_config_error(call):
+    sc = nnadapt.load_scenario("2a")
+    with pytest.raises(nnadapt.ConfigError):
+        if call == "from_dict":
+            nnadapt.Scenario.from_dict({"description": _nested(5000)})
+        else:
+            sc.set(description=_nested(5000))
+
+
+@pytest.mark.xfail(strict=True, raises=OverflowError,
+                   reason=HANDOFF.format("api.py", "threads and initial_state: OverflowError -> ConfigError"))
+@pytest.mark.parametrize("kw", [{"threads": 2**70}, {"initial_state": [10**400] * 4}])
+def test_integers_past_any_range_are_config_errors(kw):
+    sc = nnadapt.load_scenario("2a").set(sim__horizon=0.01)
+    with pytest.raises(nnadapt.ConfigError):
+        if "threads" in kw:
+            nnadapt.simulate_many([sc], **kw)
+        else:
+            nnadapt.simulate(sc, **kw)
