@@ -62,14 +62,14 @@ MAX_XML_DEPTH = 256
 _FILE_ATTRS = ("file", "fileright", "fileleft", "fileup", "filedown", "filefront", "fileback")
 
 
-def _scan(text: str, shown: str) -> tuple[list[str], list[str], dict[str, str]]:
+def _scan(text: str, shown: str) -> tuple[list[str], list[tuple[str, str]], dict[str, str]]:
     """One streaming pass (expat: no recursion) over an MJCF text: refuses nesting past
     :data:`MAX_XML_DEPTH` and entity declarations (nothing is expanded); returns the ``<include>`` files,
-    the asset files and the ``<compiler>`` folders (``meshdir``, ``texturedir``, ``assetdir``)."""
+    the asset files ``(tag, file)`` and the ``<compiler>`` folders (``meshdir``, ``texturedir``, ``assetdir``)."""
     from xml.parsers import expat
 
     includes: list[str] = []
-    assets: list[str] = []
+    assets: list[tuple[str, str]] = []
     dirs: dict[str, str] = {}
     depth = 0
 
@@ -85,7 +85,10 @@ def _scan(text: str, shown: str) -> tuple[list[str], list[str], dict[str, str]]:
             dirs.update({k: v for k, v in attrs.items() if k in ("meshdir", "texturedir", "assetdir")})
         for k in _FILE_ATTRS:
             if k in attrs:
-                (includes if tag == "include" else assets).append(attrs[k])
+                if tag == "include":
+                    includes.append(attrs[k])
+                else:
+                    assets.append((tag, attrs[k]))
 
     def end(tag: str) -> None:
         nonlocal depth
@@ -130,8 +133,9 @@ def check_files(path: str, text: str, *, allow_outside: bool = False) -> None:
             if full not in seen:
                 seen.add(full)
                 todo.append((f, read_text(full, ScenarioError, shown=f"plant.file: {path}: include {f!r}")))
-        for f in assets:
-            sub = dirs.get("meshdir") or dirs.get("texturedir") or dirs.get("assetdir") or ""
+        for tag, f in assets:
+            # MuJoCo's folders: textures in texturedir, the other assets in meshdir; assetdir for both.
+            sub = dirs.get("texturedir" if tag == "texture" else "meshdir") or dirs.get("assetdir") or ""
             full = inside(os.path.join(sub, f), "asset", shown)
             if os.path.lexists(full):  # a missing asset is MuJoCo's to name; a FIFO, a device or a loop is ours
                 check_input(full, ScenarioError, shown=f"plant.file: {path}: asset {f!r}")
