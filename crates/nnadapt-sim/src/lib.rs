@@ -29,6 +29,7 @@ pub mod event;
 pub mod experiment;
 pub mod external;
 pub mod foreign;
+pub mod input;
 pub mod metrics;
 pub mod plant_config;
 pub mod plugin;
