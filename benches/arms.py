@@ -47,10 +47,10 @@ def main() -> int:
         "crba": per_call_us(lambda: pin.crba(model, data, q)),
         "aba": per_call_us(lambda: pin.aba(model, data, q, v, a)),
     }
-    from nnadapt.mujoco_engine import _rigid_only, _urdf_for_mujoco
+    from nnadapt.engines.mujoco import rigid_only, urdf_for_mujoco
 
-    m = mujoco.MjModel.from_xml_string(_urdf_for_mujoco((ROOT / "crates/nnadapt-sim/models/panda.urdf").read_text()))
-    _rigid_only(mujoco, m)
+    m = mujoco.MjModel.from_xml_string(urdf_for_mujoco((ROOT / "crates/nnadapt-sim/models/panda.urdf").read_text()))
+    rigid_only(mujoco, m)
     d = mujoco.MjData(m)
     mj_step = per_call_us(lambda: mujoco.mj_step(m, d))
     print("\nPanda, µs per call (Pinocchio and MuJoCo from Python: call overhead included)")

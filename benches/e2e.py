@@ -32,7 +32,7 @@ sys.path.insert(0, str(ROOT / "benches"))
 import baselines  # noqa: E402
 
 import nnadapt  # noqa: E402
-from nnadapt.study_spec import load_study  # noqa: E402
+from nnadapt.studies.spec import load_study  # noqa: E402
 
 RK4_TOL = 1e-9  # same algorithm, same step: only rounding differs
 IVP_TOL = 1e-4  # adaptive RK45 at rtol 1e-8 against RK4 at 1 ms

@@ -29,16 +29,16 @@ sys.path.insert(0, str(ROOT / "benches"))
 from e2e import cpu_name  # noqa: E402
 
 import nnadapt  # noqa: E402
-from nnadapt import study  # noqa: E402
-from nnadapt.study_spec import load_study  # noqa: E402
+from nnadapt.studies import study  # noqa: E402
+from nnadapt.studies.spec import load_study  # noqa: E402
 
 STUDY = ROOT / "studies" / "montecarlo_3c.toml"
 
 DRIVER = """
 import json, resource, sys, time
 from pathlib import Path
-from nnadapt import study
-from nnadapt.study_spec import load_study
+from nnadapt.studies import study
+from nnadapt.studies.spec import load_study
 t = time.perf_counter()
 spec = load_study(sys.argv[1], runs=int(sys.argv[2]))
 study.run_study(spec, Path(sys.argv[3]), say=lambda s: None)

@@ -10,7 +10,8 @@ from pathlib import Path
 import pytest
 
 import nnadapt
-from nnadapt import cli, results
+from nnadapt import cli
+from nnadapt import output as results
 from nnadapt.scenario import PAPER_DIR
 
 SHORT = ["--set", "sim.horizon=3.0"]

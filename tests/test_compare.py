@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 import nnadapt
-from nnadapt import CONTROLLER_KINDS, ScenarioError, cli, plots
+from nnadapt import CONTROLLER_KINDS, ScenarioError, cli
+from nnadapt.report import plots
 from nnadapt.compare import _marked, csv_columns
-from nnadapt.report import Best
+from nnadapt.report.document import Best
 from nnadapt.scenario import PAPER_DIR
 
 from test_cli import nnadapt_cmd

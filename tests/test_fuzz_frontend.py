@@ -221,8 +221,8 @@ def spec_dir(tmp_path_factory):
 @FUZZ
 @given(spec_texts, st.sampled_from(["study", "tune"]), st.none() | st.integers(-3, 2**70))
 def test_study_and_tune_files_load_or_are_refused_naming_the_file(spec_dir, text, kind, count):
-    from nnadapt.study_spec import load_study
-    from nnadapt.tune import load_tune
+    from nnadapt.studies.spec import load_study
+    from nnadapt.studies.tune import load_tune
 
     f = spec_dir / "f.toml"
     f.write_text(text, encoding="utf-8", errors="surrogatepass")
@@ -247,7 +247,7 @@ MJCF_BITS = ["<include file='../x.xml'/>", "<include file='/etc/hostname'/>", "<
                                              max_size=3))
 def test_mjcf_text_is_read_or_refused_with_a_scenario_error(spec_dir, seed, inserts):
     pytest.importorskip("mujoco")
-    from nnadapt.mjcf import chain_table
+    from nnadapt.engines.mjcf import chain_table
 
     text = seed
     for at, bit in inserts:

@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 import nnadapt
-from nnadapt.study import load_runs
+from nnadapt.studies.study import load_runs
 
 from test_cli import nnadapt_cmd
 from test_study import study_file
@@ -203,9 +203,6 @@ def test_every_file_argument_refuses_what_is_not_a_regular_file_within_2_s(tmp_p
         assert not any((tmp_path / f"o{i}").exists() for i in range(1, 6)), f"{name}: something was written"
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="a scenario file is read by scenario.read_text_file (python/nnadapt/scenario.py), "
-                   "which is to call nnadapt.inputs.read_text; remove this mark when it does")
 def test_a_fifo_as_the_scenario_file_is_refused(tmp_path, fifo):
     try:
         r = subprocess.run([str(EXE), "check", str(fifo)], capture_output=True, text=True, timeout=5)
@@ -256,7 +253,7 @@ def test_urdf_duplicates_two_roots_inf_and_huge_axes_are_named(tmp_path):
 
 def test_mjcf_includes_outside_the_models_folder_depth_and_prefixes(tmp_path):
     pytest.importorskip("mujoco")
-    from nnadapt.mjcf import chain_table
+    from nnadapt.engines.mjcf import chain_table
 
     (tmp_path / "outside.xml").write_text("<mujoco><option timestep=\"0.002\"/></mujoco>")
     model = tmp_path / "m" / "arm.xml"
@@ -449,10 +446,7 @@ for f in sys.argv[1:]:
     assert "elements nested more than 256 deep" in lines[0] and "is a FIFO (named pipe)" in lines[1], lines
 
 
-# --- 7. Python values: the parts in files another change rewrites (scenario.py, api.py) -------------
-#
-# Each is xfail(strict=True): it fails today, and passes once the named function is fixed, which turns
-# the mark into a failure to remove.
+# --- 7. Python values: depth, range, text kept as given ------------------------------------------
 
 
 def _nested(n: int, leaf=None):
@@ -462,17 +456,10 @@ def _nested(n: int, leaf=None):
     return v
 
 
-HANDOFF = "python/nnadapt/{} ({}); issue 19, part of another change"
-
-
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason=HANDOFF.format("scenario.py", "_toml_literal: json.dumps(v, ensure_ascii=False)"))
 def test_non_bmp_text_is_kept_as_given():
     assert nnadapt.load_scenario("2a").set(name="r🤖").name == "r🤖"
 
 
-@pytest.mark.xfail(strict=True, raises=RecursionError,
-                   reason=HANDOFF.format("scenario.py", "from_dict/set: RecursionError -> ScenarioError"))
 @pytest.mark.parametrize("call", ["from_dict", "set"])
 def test_a_5000_deep_value_is_a_config_error(call):
     sc = nnadapt.load_scenario("2a")
@@ -483,8 +470,6 @@ def test_a_5000_deep_value_is_a_config_error(call):
             sc.set(description=_nested(5000))
 
 
-@pytest.mark.xfail(strict=True, raises=OverflowError,
-                   reason=HANDOFF.format("api.py", "threads and initial_state: OverflowError -> ConfigError"))
 @pytest.mark.parametrize("kw", [{"threads": 2**70}, {"initial_state": [10**400] * 4}])
 def test_integers_past_any_range_are_config_errors(kw):
     sc = nnadapt.load_scenario("2a").set(sim__horizon=0.01)

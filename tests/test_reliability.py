@@ -47,7 +47,7 @@ def test_scenarios_and_results_pickle_and_copy():
 
 @pytest.mark.parametrize("threads", [-1, 0, 1.5, True])
 def test_bad_thread_counts_are_config_errors(threads):
-    with pytest.raises(nnadapt.ConfigError, match=r"threads: expected an integer >= 1 or None"):
+    with pytest.raises(nnadapt.ConfigError, match=r"threads: expected an integer in 1..4096 or None"):
         nnadapt.simulate_many([nnadapt.load_scenario("2a")], threads=threads)
 
 
@@ -141,7 +141,7 @@ def test_a_read_only_folder_is_refused_before_any_run(tmp_path):
 def test_not_enough_space_is_refused_before_writing(tmp_path, monkeypatch):
     from collections import namedtuple
 
-    from nnadapt import results
+    from nnadapt import output as results
     from nnadapt.exceptions import OutputError
 
     usage = namedtuple("usage", "total used free")

@@ -89,22 +89,28 @@ def python_graph(pkg: Path) -> dict[str, set[str]]:
     mods = {".".join(f.relative_to(pkg.parent).with_suffix("").parts).removesuffix(".__init__"): f for f in pkg.rglob("*.py")}
     graph: dict[str, set[str]] = {m: set() for m in mods}
     for m, f in mods.items():
-        is_pkg = f.name == "__init__.py"
+        here = m.split(".") if f.name == "__init__.py" else m.split(".")[:-1]
         for node in ast.walk(ast.parse(f.read_text())):
-            if not isinstance(node, ast.ImportFrom) or node.level == 0:
+            if isinstance(node, ast.ImportFrom):
+                base = here[: len(here) - (node.level - 1)] if node.level else []
+                target = ".".join(base + ([node.module] if node.module else []))
+                candidates = [f"{target}.{a.name}" for a in node.names] + [target]
+            elif isinstance(node, ast.Import):
+                candidates = [a.name for a in node.names]
+            else:
                 continue
-            base = m.split(".")
-            base = base if is_pkg else base[:-1]
-            base = base[: len(base) - (node.level - 1)]
-            target = ".".join(base + ([node.module] if node.module else []))
-            names = [f"{target}.{a.name}" for a in node.names] if node.module is None else [target]
-            for t in names:
-                if t in mods and t != m and not m.startswith(t + ".") and t.rsplit(".", 1)[0] != m:
+            for t in candidates:
+                # The deepest module named; a package's __init__ only for a name it defines itself.
+                while t and t not in mods:
+                    t = t.rpartition(".")[0]
+                if t and t != m and not (mods[t].name == "__init__.py" and m.startswith(t + ".")):
                     graph[m].add(t)
-                elif t not in mods and target in mods and target != m:
-                    graph[m].add(target)
-    # A package's __init__ re-exports its modules; those importing siblings through it are not circles.
-    return {m: {t for t in ts if not (mods[t].name == "__init__.py" and m.startswith(t + "."))} for m, ts in graph.items()}
+    return graph
+
+
+def test_the_python_graph_sees_imports():
+    g = python_graph(ROOT / "python" / "nnadapt")
+    assert "nnadapt.scenario" in g["nnadapt.api"] and "nnadapt.studies.dask_runner" in g["nnadapt.studies.study"]
 
 
 def test_python_modules_have_no_circles():

@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from nnadapt.study import load_runs, todo_chunks
-from nnadapt.study_spec import SpecError, load_study
+from nnadapt.studies.study import load_runs, todo_chunks
+from nnadapt.studies.spec import SpecError, load_study
 
 from test_cli import nnadapt_cmd
 
@@ -368,7 +368,7 @@ def test_scenarios_and_results_travel_to_workers():
 def test_progress_is_a_bar_on_a_terminal_and_lines_otherwise():
     import io
 
-    from nnadapt.study import Progress, Tally
+    from nnadapt.studies.study import Progress, Tally
 
     class Tty(io.StringIO):
         def isatty(self):

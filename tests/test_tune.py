@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from nnadapt.study_spec import SpecError
-from nnadapt.tune import load_tune, replace_controller
+from nnadapt.studies.spec import SpecError
+from nnadapt.studies.tune import load_tune, replace_controller
 
 from test_cli import nnadapt_cmd
 from test_study import assert_refused_before_running

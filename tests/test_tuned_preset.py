@@ -14,7 +14,7 @@ import pytest
 import nnadapt
 from nnadapt.claims import PRESET_BOUNDS, preset_bounds
 from nnadapt.scenario import PAPER_DIR, PAPER_IDS
-from nnadapt.study_spec import load_study
+from nnadapt.studies.spec import load_study
 
 ROOT = Path(__file__).resolve().parents[1]
 TUNED = ROOT / "scenarios" / "tuned"

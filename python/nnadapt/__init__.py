@@ -12,21 +12,43 @@ Rust core::
     pd = nnadapt.simulate(sc.with_controller("pd"))
 """
 
-from ._core import __version__
-from .api import Result, Trace, simulate, simulate_many
-from .controller import Controller
-from .protocol import ControllerProtocol
-from .plant import Plant, load_plant
-from .exceptions import ConfigError, InternalError, NnadaptError, OutputError, ScenarioError, SimulationDiverged, StepError
-from .state import load_state, save_state
-from .scenario import CONTROLLER_KINDS, PAPER_IDS, Scenario, load_scenario, paper_scenarios
+# The names below load on first use (PEP 562), so that `import nnadapt.cli` is quick and the
+# command can honour Ctrl-C from its first instruction; `import nnadapt` then costs nothing.
+_EXPORTS = {
+    "__version__": "nnadapt._core",
+    "Result": "nnadapt.result", "Trace": "nnadapt.result",
+    "simulate": "nnadapt.api", "simulate_many": "nnadapt.api",
+    "Controller": "nnadapt.controller",
+    "ControllerProtocol": "nnadapt.protocol",
+    "Plant": "nnadapt.plant", "load_plant": "nnadapt.plant",
+    "ConfigError": "nnadapt.exceptions", "InternalError": "nnadapt.exceptions", "NnadaptError": "nnadapt.exceptions",
+    "OutputError": "nnadapt.exceptions", "ScenarioError": "nnadapt.exceptions",
+    "SimulationDiverged": "nnadapt.exceptions", "StepError": "nnadapt.exceptions",
+    "load_state": "nnadapt.state", "save_state": "nnadapt.state",
+    "CONTROLLER_KINDS": "nnadapt.scenario", "PAPER_IDS": "nnadapt.scenario", "Scenario": "nnadapt.scenario",
+    "load_scenario": "nnadapt.scenario", "paper_scenarios": "nnadapt.scenario",
+}
 
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'nnadapt' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))
 
 
 def load_study(path, *, frame: str = "pandas"):
     """A study's runs (``DIR/runs/part-*.parquet``) as one DataFrame, one row
     per run sorted by run_id: ``frame`` = ``"pandas"``, ``"polars"`` or ``"arrow"``."""
-    from .study import load_runs
+    from nnadapt.studies.study import load_runs
 
     table = load_runs(path)
     if frame == "arrow":
@@ -37,6 +59,8 @@ def load_study(path, *, frame: str = "pandas"):
         return pl.from_arrow(table)
     if frame == "pandas":
         return table.to_pandas()
+    from nnadapt.exceptions import ConfigError
+
     raise ConfigError(f"frame: expected \"pandas\", \"polars\" or \"arrow\", got {frame!r}", "frame",
                       "expected pandas, polars or arrow")
 

@@ -12,7 +12,7 @@ from typing import Callable, Mapping
 
 import numpy as np
 
-from .api import Result
+from nnadapt.result import Result
 
 #: Default thresholds of the numeric tests [rad unless stated].
 THRESHOLDS: dict[str, float] = {

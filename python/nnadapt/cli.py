@@ -14,16 +14,38 @@ file, the key path and what was expected).
 
 from __future__ import annotations
 
-import argparse
+import os
+import signal
 import sys
-from pathlib import Path
-from typing import Sequence
 
-from . import __version__
-from .exceptions import InternalError, NnadaptError, OutputError, SimulationDiverged
-from .scenario import CONTROLLER_KINDS
+
+def _stopped_early(signum, frame):
+    """Ctrl-C or SIGTERM before the command has started (while Python imports it): one line, nothing written."""
+    name = "Ctrl-C (SIGINT)" if signum == signal.SIGINT else "SIGTERM"
+    print(f"nnadapt: interrupted by {name} before the command started; nothing was written", file=sys.stderr)
+    os._exit(130 if signum == signal.SIGINT else 143)
+
+
+# First of all: the imports below take a moment, and a signal meanwhile must not end in a traceback.
+# (A signal this process inherited as ignored stays ignored.)
+for _sig in (signal.SIGINT, signal.SIGTERM):
+    if signal.getsignal(_sig) is not signal.SIG_IGN:
+        signal.signal(_sig, _stopped_early)
+
+import argparse  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Sequence  # noqa: E402
+
+from nnadapt.exceptions import InternalError, NnadaptError, OutputError, SimulationDiverged  # noqa: E402
+from nnadapt.scenario import CONTROLLER_KINDS  # noqa: E402
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+
+def _version() -> str:
+    from nnadapt._core import __version__
+
+    return __version__
 
 
 class BadInput(Exception):
@@ -32,7 +54,7 @@ class BadInput(Exception):
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="nnadapt", description="Neural-network adaptive control of robot manipulators.")
-    p.add_argument("--version", action="version", version=f"nnadapt {__version__}")
+    p.add_argument("--version", action="version", version=f"nnadapt {_version()}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     def common(sp, files: str | None):
@@ -45,7 +67,7 @@ def _parser() -> argparse.ArgumentParser:
 
     def outputs(sp):
         sp.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
-        sp.add_argument("--force", action="store_true", help="write into a non-empty output folder")
+        sp.add_argument("--force", action="store_true", help="replace what is in the output folder (run: the folders it writes)")
         sp.add_argument("--only", metavar="IDS", help="comma-separated subset, e.g. --only 3b,3c")
 
     sp = sub.add_parser("run", help="run scenarios; write DIR/<name>/trace.csv and metrics.json")
@@ -57,6 +79,7 @@ def _parser() -> argparse.ArgumentParser:
                     help="write the controller's final adaptive state (what it learned) to FILE (one scenario only)")
     sp.add_argument("--initial-state", type=Path, metavar="FILE",
                     help="start the controller from a state saved by --save-state (one scenario only)")
+    sp.add_argument("--no-trace", action="store_true", help="write only metrics.json (and the figure), no trace")
 
     sp = sub.add_parser("compare", help="run every experiment under every controller; write a comparison table, figures and report")
     sp.add_argument("files", nargs="*", metavar="FILE", help="scenario TOML files (default: the paper's six experiments)")
@@ -67,6 +90,7 @@ def _parser() -> argparse.ArgumentParser:
                     help=f"comma-separated controllers (default: {','.join(CONTROLLER_KINDS)}; "
                     "nn_adaptive_tuned: the paper's controller with the tuned preset's table)")
     sp.add_argument("--threads", type=int, default=None, help="worker threads (default: all cores)")
+    sp.add_argument("--no-trace", action="store_true", help="write no trace per run (the figures and tables still use them)")
 
     sp = sub.add_parser("reproduce", help="reproduce the paper's six experiments with figures and a report")
     common(sp, None)
@@ -110,7 +134,7 @@ def _only(arg: str | None, available: Sequence[str]) -> list[str]:
 
 
 def _controllers(arg: str) -> list[str]:
-    from .compare import CONTROLLERS
+    from nnadapt.compare import CONTROLLERS
 
     want = list(dict.fromkeys(x.strip() for x in arg.split(",") if x.strip()))
     unknown = [w for w in want if w not in CONTROLLERS]
@@ -134,10 +158,11 @@ def _check_threads(threads: int | None) -> None:
     _check_count("--threads", threads)
 
 
-def _check_out(out: Path, force: bool) -> None:
-    """Refuses a non-empty ``out`` (unless ``force``), then holds its lock for the rest of the command."""
-    from .locks import LOCK_NAME, hold
-    from .results import check_writable
+def _check_out(out: Path, force: bool, writes: Sequence[str] | None = None) -> None:
+    """Refuses a non-empty ``out`` (unless ``force``; with ``writes``, only when one of those
+    entries exists already), then holds its lock for the rest of the command."""
+    from nnadapt.locks import LOCK_NAME, hold
+    from nnadapt.output import check_writable
 
     try:
         if out.exists() and not out.is_dir():
@@ -147,7 +172,11 @@ def _check_out(out: Path, force: bool) -> None:
     check_writable(out)  # an OutputError (exit 1) before any simulation
     hold(out)  # one writer per folder; checked for files only once held, so no other writer adds any
     try:
-        if any(f.name != LOCK_NAME for f in out.iterdir()) and not force:
+        if writes is not None:
+            taken = sorted(n for n in writes if (out / n).exists())
+            if taken and not force:
+                raise BadInput(f"--out {out}: {', '.join(taken)} exist already (use --force to replace them)")
+        elif any(f.name != LOCK_NAME for f in out.iterdir()) and not force:
             raise BadInput(f"--out {out}: folder is not empty (use --force to write into it)")
     except OSError as e:
         raise OutputError(f"cannot write {out}: {e.strerror or e}") from None
@@ -159,7 +188,7 @@ def _say(msg: str) -> None:
 
 def _load(files: Sequence[str], sets: Sequence[str], only: str | None):
     """The scenarios of ``files`` with ``sets`` applied, ``--only`` kept; names must be unique (they name folders)."""
-    from .scenario import load_scenario
+    from nnadapt.scenario import load_scenario
 
     scs = [load_scenario(f, overrides=sets) for f in files]
     names = [s.name for s in scs]
@@ -171,9 +200,8 @@ def _load(files: Sequence[str], sets: Sequence[str], only: str | None):
 
 
 def cmd_run(a) -> int:
-    from . import plots
-    from .api import simulate_many
-    from .results import ensure_space, estimated_bytes, run_folder, write_bytes, write_run, write_text
+    from nnadapt.report import plots
+    from nnadapt.run import run_scenarios
 
     _check_threads(a.threads)
     scs = _load(a.files, a.sets, a.only)
@@ -183,63 +211,34 @@ def cmd_run(a) -> int:
         raise BadInput(f"--save-state/--initial-state: expected one scenario, got {len(scs)}")
     initial = None
     if a.initial_state:
-        from .controller import Controller
-        from .state import load_state
+        from nnadapt.controller import Controller
+        from nnadapt.state import load_state
 
         ctl = Controller.from_scenario(scs[0])
         initial = load_state(a.initial_state, controller=ctl.kind, state_len=ctl.state_len)
-    _check_out(a.out, a.force)
+    # Another run's folders may share --out; only a folder this run would write needs --force.
+    _check_out(a.out, a.force, writes=[s.name for s in scs])
     if a.plot:
-        plots._plt()  # fail before running anything if matplotlib is missing
-    if initial is not None or a.save_state:
-        from .api import simulate
-
-        try:
-            results = [simulate(scs[0], initial_state=initial)]
-        except SimulationDiverged as e:
-            results = [e]
-    else:
-        # All scenarios at once, in parallel inside the core; a failed run does not stop the others.
-        results = simulate_many(scs, trace=True, threads=a.threads, raise_on_failure=False)
-    status = EXIT_OK
-    ensure_space(a.out, estimated_bytes(results))
-    for s, res in zip(scs, results):
-        if isinstance(res, SimulationDiverged):
-            print(f"nnadapt: run failed: {s.source}: {res}", file=sys.stderr)
-            with run_folder(a.out / s.name) as d:
-                write_text(d / "FAILED.txt", f"{res}\n")
-            status = EXIT_FAILED
-            continue
-        with run_folder(a.out / s.name) as d:
-            write_run(d, res)
-            if a.plot:
-                write_bytes(d / "figure.png", plots.experiment_figure(res))
-        if a.save_state:
-            from .state import save_state
-
-            save_state(a.save_state, res.final_state, controller=s.controller_kind, nq=s.nq, scenario=s.name)
-            _say(f"{s.name}: final adaptive state ({res.final_state.size} values) -> {a.save_state}")
-        m = res.metrics
-        rms = ", ".join(f"{x:.4g}" for x in m["rms_e_last5"])
-        _say(f"{s.name}: RMS e last {s.to_dict()['sim']['metrics_window']:g} s = [{rms}] rad; "
-             f"bounds held: {'yes' if m['bounds_held'] else 'NO'} -> {a.out / s.name}")
-    return status
+        plots.pyplot()  # fail before running anything if matplotlib is missing
+    return run_scenarios(scs, a.out, threads=a.threads, plot=a.plot, save_state=a.save_state, initial_state=initial,
+                         say=_say, warn=lambda m: print(m, file=sys.stderr), trace=not a.no_trace)
 
 
 def cmd_compare(a) -> int:
-    from . import compare, plots
-    from .reproduce import progress_printer
-    from .scenario import PAPER_IDS
+    from nnadapt import compare
+    from nnadapt.report import plots
+    from nnadapt.reproduce import progress_printer
+    from nnadapt.scenario import PAPER_IDS
 
     controllers = _controllers(a.controllers)
     _check_threads(a.threads)
     # --set acts on each experiment as written; compare.plan then switches its controller.
     runs = compare.plan(_load(a.files or list(PAPER_IDS), a.sets, a.only), controllers)
     _check_out(a.out, a.force)
-    plots._plt()  # fail before running anything if matplotlib is missing
+    plots.pyplot()  # fail before running anything if matplotlib is missing
     tty = sys.stderr.isatty()
     code = compare.run_comparison(runs, a.out, threads=a.threads, progress=progress_printer(),
-                                  say=None if tty else _say)
+                                  say=None if tty else _say, traces=not a.no_trace)
     for r in runs:
         if not r.ok:
             print(f"nnadapt: run failed: {r.label}: {r.result}", file=sys.stderr)
@@ -249,13 +248,13 @@ def cmd_compare(a) -> int:
 
 
 def cmd_reproduce(a) -> int:
-    from . import plots
-    from .reproduce import progress_printer, reproduce
-    from .scenario import PAPER_IDS
+    from nnadapt.report import plots
+    from nnadapt.reproduce import progress_printer, reproduce
+    from nnadapt.scenario import PAPER_IDS
 
     ids = _only(a.only, PAPER_IDS)
     _check_out(a.out, a.force)
-    plots._plt()  # fail before running anything if matplotlib is missing
+    plots.pyplot()  # fail before running anything if matplotlib is missing
     code = reproduce(a.out, ids=ids, overrides=a.sets, progress=progress_printer())
     _say(f"report: {a.out / 'report.html'} (and report.md); controllers compared: {a.out / 'comparison' / 'comparison.html'}")
     if code != EXIT_OK:
@@ -264,7 +263,7 @@ def cmd_reproduce(a) -> int:
 
 
 def cmd_show(a) -> int:
-    from .scenario import load_scenario
+    from nnadapt.scenario import load_scenario
 
     sc = load_scenario(a.file, overrides=a.sets)
     sc.check()  # show what would run: an invalid scenario is exit 2, as check says
@@ -273,7 +272,7 @@ def cmd_show(a) -> int:
 
 
 def cmd_check(a) -> int:
-    from .scenario import load_scenario
+    from nnadapt.scenario import load_scenario
 
     for f in a.files:
         sc = load_scenario(f, overrides=a.sets)
@@ -286,7 +285,7 @@ def _check_dask(a, extra_modules: Sequence[str]) -> None:
     """The arguments of study and tune, and their extra installed, before anything is read or written."""
     import importlib.util
 
-    from .dask_runner import check_scheduler
+    from nnadapt.studies.dask_runner import check_scheduler
 
     missing = [m for m in extra_modules if importlib.util.find_spec(m) is None]
     if missing:
@@ -302,8 +301,8 @@ def _check_dask(a, extra_modules: Sequence[str]) -> None:
 
 
 def cmd_study(a) -> int:
-    from . import study
-    from .study_spec import load_study
+    from nnadapt.studies import study
+    from nnadapt.studies.spec import load_study
 
     _check_dask(a, ("distributed", "pyarrow", "rich", "matplotlib"))
     spec = load_study(a.file, runs=a.runs)
@@ -314,7 +313,8 @@ def cmd_study(a) -> int:
 
 
 def cmd_tune(a) -> int:
-    from . import study, tune
+    from nnadapt.studies import study
+    from nnadapt.studies import tune
 
     _check_dask(a, ("distributed", "optuna", "rich", "matplotlib"))
     spec = tune.load_tune(a.file, trials=a.trials)
@@ -337,10 +337,10 @@ def _on_sigterm(signum, frame):
 
 
 def _interrupted(what: str, code: int) -> int:
-    from .results import COMPLETED
+    from nnadapt.output import COMPLETED
 
     done = f"{len(COMPLETED)} run folder(s) were complete, the last {COMPLETED[-1]}" if COMPLETED else "no run folder was complete"
-    saved = sys.modules.get("nnadapt.study") and sys.modules["nnadapt.study"].STATE
+    saved = sys.modules.get("nnadapt.studies.study") and sys.modules["nnadapt.studies.study"].STATE
     if saved:  # a study or a tune: what is saved, and how to go on
         done = f"{saved['what']()}; rerun the same command to continue"
     print(f"nnadapt: interrupted by {what}: {done}; no file is half-written", file=sys.stderr)
@@ -348,8 +348,10 @@ def _interrupted(what: str, code: int) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    import signal
-
+    if signal.getsignal(signal.SIGINT) is _stopped_early:  # from here on, Ctrl-C is KeyboardInterrupt
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    if signal.getsignal(signal.SIGTERM) is _stopped_early:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
     args = _parser().parse_args(argv)
     # SIGTERM stops the core's runs (its own handler) and then ends the command cleanly here.
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
@@ -373,7 +375,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Terminated:
         return _interrupted("SIGTERM", 143)
     finally:
-        from .locks import release_held
+        from nnadapt.locks import release_held
 
         release_held()
         signal.signal(signal.SIGTERM, previous)

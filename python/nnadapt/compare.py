@@ -18,12 +18,13 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from . import plots
-from .api import Result, simulate_many
-from .exceptions import SimulationDiverged
-from .report import Best, Block, Figure, Heading, Para, Table, to_html, to_markdown
-from .results import ensure_space, estimated_bytes, run_folder, write_bytes, write_run, write_text
-from .scenario import CONTROLLER_KINDS, PAPER_DIR, Scenario, _toml_literal
+from nnadapt.report import plots
+from nnadapt.result import Result
+from nnadapt.api import simulate_many
+from nnadapt.exceptions import SimulationDiverged
+from nnadapt.report.document import Best, Block, Figure, Heading, Para, Table, to_html, to_markdown
+from nnadapt.output import ensure_space, estimated_bytes, run_folder, write_bytes, write_run, write_text
+from nnadapt.scenario import CONTROLLER_KINDS, PAPER_DIR, Scenario, toml_literal
 
 #: The paper's controller with the tuned preset's table (scenarios/tuned/, docs/studies.md), a
 #: controller of ``nnadapt compare --controllers`` beside the kinds.
@@ -67,7 +68,7 @@ def for_controller(sc: Scenario, kind: str) -> Scenario:
     """``sc`` run by ``kind``: its own table if it already is of that kind, else that kind's defaults;
     :data:`TUNED`: the tuned preset's table."""
     if kind == TUNED:
-        return sc.with_overrides([f"controller={_toml_literal(tuned_table())}"])
+        return sc.with_overrides([f"controller={toml_literal(tuned_table())}"])
     return sc if sc.controller_kind == kind else sc.with_controller(kind)
 
 
@@ -84,24 +85,29 @@ def plan(scenarios: Sequence[Scenario], controllers: Sequence[str] = CONTROLLER_
 
 
 def run_comparison(runs: Sequence[Run], out: Path, *, threads: int | None = None, progress: Progress | None = None,
-                   say: Callable[[str], None] | None = None) -> int:
+                   say: Callable[[str], None] | None = None, traces: bool = True) -> int:
     """Runs ``runs`` (from :func:`plan`) in one parallel batch and writes
     ``out/<experiment>/<controller>/`` (as ``nnadapt run``; ``FAILED.txt`` for a
     failed run), ``out/<experiment>/comparison.png``, ``out/comparison.csv``,
-    ``out/comparison.md`` and ``out/comparison.html``. ``say`` gets one line per
-    run written. Returns 0, or 1 if any run failed (the others are all written)."""
+    ``out/comparison.md`` and ``out/comparison.html``. Each run's trace is Parquet
+    (CSV without pyarrow), or none with ``traces=False`` (the figures still use it).
+    ``say`` gets one line per run written, and the expected disk use first when it
+    is large. Returns 0, or 1 if any run failed (the others are all written)."""
     progress = progress or (lambda k, n, label: None)
     experiments = list(dict.fromkeys(r.experiment for r in runs))
     steps = len(runs) + len(experiments) + 1
     progress(0, steps, f"running {len(runs)} simulations in parallel")
     results = simulate_many([r.scenario for r in runs], trace=True, threads=threads, raise_on_failure=False)
-    ensure_space(out, estimated_bytes(results))
+    need = estimated_bytes(results, csv=False, trace=traces)
+    ensure_space(out, need)
+    if say and need > 100e6:
+        say(f"writing about {need / 1e6:.0f} MB into {out}")
     for k, (r, res) in enumerate(zip(runs, results)):
         r.result = res
         progress(k + 1, steps, f"writing {r.label}")
         with run_folder(out / r.experiment / r.controller) as folder:
             if r.ok:
-                write_run(folder, res)
+                write_run(folder, res, csv=False, trace=traces)
             else:
                 write_text(folder / "FAILED.txt", f"{res}\n")
         if say:

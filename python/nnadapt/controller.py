@@ -8,10 +8,10 @@ import os
 
 import numpy as np
 
-from . import _core
-from .exceptions import ConfigError
-from .scenario import Scenario, _with_source
-from .state import load_state, save_state
+from nnadapt import _core
+from nnadapt.exceptions import ConfigError
+from nnadapt.scenario import Scenario, with_source
+from nnadapt.state import load_state, save_state
 
 
 def _vec(name: str, v, n: int) -> np.ndarray:
@@ -49,7 +49,7 @@ class Controller:
         try:
             return cls(_core.Controller.from_scenario(scenario._inner), scenario)
         except ConfigError as e:
-            raise _with_source(e, scenario.source) from None
+            raise with_source(e, scenario.source) from None
 
     @property
     def kind(self) -> str:

@@ -17,7 +17,7 @@ import os
 import stat
 from typing import Type
 
-from .exceptions import ConfigError, ScenarioError
+from nnadapt.exceptions import ConfigError, ScenarioError
 
 #: Largest input file read (64 MiB, as the core's model files): scenarios and studies are kilobytes.
 MAX_INPUT_BYTES = 64 << 20

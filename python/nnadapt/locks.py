@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 from typing import Iterator
 
-from .exceptions import OutputError
+from nnadapt.exceptions import OutputError
 
 LOCK_NAME = ".nnadapt.lock"
 

@@ -10,7 +10,7 @@ from typing import Iterable, Mapping
 
 import numpy as np
 
-from . import _core
+from nnadapt import _core
 
 #: Bundled models by name (crates/nnadapt-sim/models/README.md).
 BUNDLED = ("panda", "ur5", "two_link")
@@ -81,8 +81,8 @@ class Plant:
 def plant_table(path_or_name: str | os.PathLike[str], *, joints: Iterable[str] | None = None,
                 locked_q: Mapping[str, float] | None = None, gravity=None) -> dict:
     """The scenario ``[plant]`` table that ``load_plant`` reads."""
-    from .exceptions import ScenarioError
-    from .inputs import check_path
+    from nnadapt.exceptions import ScenarioError
+    from nnadapt.inputs import check_path
 
     spec = check_path(path_or_name, ScenarioError, key="plant.file")  # NUL, a lone surrogate: ScenarioError
     if spec == "two_link":
@@ -111,7 +111,7 @@ def load_plant(path_or_name: str | os.PathLike[str], *, joints: Iterable[str] | 
     Raises:
         ScenarioError: missing file, unknown joint type, bad inertia, a loop... naming file and element.
     """
-    from .scenario import Scenario
+    from nnadapt.scenario import Scenario
 
     table = plant_table(path_or_name, joints=joints, locked_q=locked_q, gravity=gravity)
     if table["model"] == "urdf" and table["file"] not in BUNDLED:

@@ -9,13 +9,15 @@ from typing import Callable, Iterable, Sequence
 
 import numpy as np
 
-from . import claims as claims_mod
-from . import compare, plots
-from .api import Result, simulate
-from .exceptions import ConfigError, SimulationDiverged
-from .report import Block, Bullets, Figure, Heading, Para, Table, to_html, to_markdown
-from .results import ensure_space, estimated_bytes, run_folder, write_bytes, write_run, write_text
-from .scenario import CONTROLLER_KINDS, PAPER_DIR, PAPER_IDS, Scenario, load_scenario
+from nnadapt import claims as claims_mod
+from nnadapt import compare
+from nnadapt.report import plots
+from nnadapt.result import Result
+from nnadapt.api import simulate
+from nnadapt.exceptions import ConfigError, SimulationDiverged
+from nnadapt.report.document import Block, Bullets, Figure, Heading, Para, Table, to_html, to_markdown
+from nnadapt.output import ensure_space, estimated_bytes, run_folder, write_bytes, write_run, write_text
+from nnadapt.scenario import CONTROLLER_KINDS, PAPER_DIR, PAPER_IDS, Scenario, load_scenario
 
 #: The tuned preset's Monte Carlo of 3c as recorded (in a source checkout; docs/studies.md says how it was made).
 RECORDED_MC = Path(__file__).resolve().parents[2] / "studies" / "montecarlo_3c_tuned.summary.json"
@@ -271,7 +273,7 @@ def _report(out: Path, main: dict[str, Scenario], runs, results, comparison: lis
 
 
 def _adaptation_figure(pairs) -> bytes:
-    plt = plots._plt()
+    plt = plots.pyplot()
     fig, axes = plt.subplots(1, len(pairs), figsize=(3.6 * len(pairs), 3.2), squeeze=False)
     for ax, (i, a, z) in zip(axes[0], pairs):
         ax.set_title(i)

@@ -9,8 +9,8 @@ import os
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
-from . import _core
-from .exceptions import ConfigError, ScenarioError
+from nnadapt import _core
+from nnadapt.exceptions import ConfigError, ScenarioError
 
 PAPER_DIR = Path(__file__).resolve().parent / "scenarios" / "paper"
 PAPER_IDS = ("2a", "2b", "2c", "3a", "3b", "3c")
@@ -42,7 +42,7 @@ class Scenario:
             inner = _core.Scenario.from_toml(text, overrides, name)
             inner = _expand_plant(inner, Path(source).parent if source else Path.cwd())
         except ScenarioError as e:
-            raise _with_source(e, source) from None
+            raise with_source(e, source) from None
         return cls(inner, source)
 
     @classmethod
@@ -53,9 +53,12 @@ class Scenario:
             d["name"] = name
         d.setdefault("name", "scenario")  # as from_toml's default: a name is an output folder
         try:
-            text = json.dumps(d, allow_nan=False, default=_plain)
+            text = json.dumps(d, allow_nan=False, default=_plain, ensure_ascii=False)
         except (TypeError, ValueError) as e:
             raise ScenarioError(f"scenario dict: {e}", "", str(e)) from None
+        except RecursionError:
+            raise ScenarioError("scenario dict: nested too deeply (expected the tables of a scenario file)", "",
+                                "nested too deeply") from None
         return cls(_expand_plant(_core.Scenario.from_json(text), Path.cwd()))
 
     def __reduce__(self):
@@ -88,12 +91,17 @@ class Scenario:
                 inner = _expand_plant(inner, Path.cwd())
             return Scenario(inner, self.source)
         except ScenarioError as e:
-            raise _with_source(e, self.source) from None
+            raise with_source(e, self.source) from None
 
     def set(self, **values: Any) -> "Scenario":
         """A copy with settings changed by key path, ``__`` for the dots:
         ``sc.set(controller__gamma_f=0.0, sim__horizon=5.0)``."""
-        return self.with_overrides(f"{k.replace('__', '.')}={_toml_literal(v)}" for k, v in values.items())
+        try:
+            overrides = [f"{k.replace('__', '.')}={toml_literal(v)}" for k, v in values.items()]
+        except RecursionError:
+            raise ScenarioError("set: a value nested too deeply (expected the values of a scenario file)", "",
+                                "nested too deeply") from None
+        return self.with_overrides(overrides)
 
     def with_controller(self, kind: str, **settings: Any) -> "Scenario":
         """A copy whose whole ``[controller]`` table is ``{kind = kind, **settings}``;
@@ -111,9 +119,9 @@ class Scenario:
         if kind not in CONTROLLER_KINDS:
             expected = f"expected one of {', '.join(CONTROLLER_KINDS)}"
             err = ScenarioError(f"controller.kind: unknown controller {kind!r}; {expected}", "controller.kind", expected)
-            raise _with_source(err, self.source)
+            raise with_source(err, self.source)
         table = {"kind": kind, **{(k[:-1] if k.endswith("_") else k): v for k, v in settings.items()}}
-        return self.with_overrides([f"controller={_toml_literal(table)}"])
+        return self.with_overrides([f"controller={toml_literal(table)}"])
 
     def with_name(self, name: str) -> "Scenario":
         return Scenario(self._inner.with_name(name), self.source)
@@ -131,7 +139,7 @@ class Scenario:
         try:
             self._inner.check()
         except ConfigError as e:
-            raise _with_source(e, self.source) from None
+            raise with_source(e, self.source) from None
 
     def __repr__(self) -> str:
         src = f", source={self.source!r}" if self.source else ""
@@ -172,15 +180,15 @@ def _expand_plant(inner: _core.Scenario, base: Path) -> _core.Scenario:
         file = str((base / file).resolve())
         inner = inner.with_overrides([f"plant.file={json.dumps(file)}"])
     if model == "mjcf":
-        from .mjcf import chain_table
+        from nnadapt.engines.mjcf import chain_table
 
-        table = chain_table(file)
+        table = chain_table(file, allow_outside=bool(plant.get("allow_outside", False)))
         for key in ("joints", "locked_q"):
             if key in plant:
                 table[key] = plant[key]
         if plant.get("gravity") not in (None, [0.0, 0.0, -9.81]):
             table["gravity"] = plant["gravity"]
-        inner = inner.with_overrides([f"plant={_toml_literal(table)}"])
+        inner = inner.with_overrides([f"plant={toml_literal(table)}"])
     return inner
 
 
@@ -204,22 +212,22 @@ def _utf8(what: str, v: Any, source: str | None) -> None:
         raise ScenarioError(f"{source}: {msg}" if source else msg, "", msg) from None
 
 
-def _toml_literal(v: Any) -> str:
+def toml_literal(v: Any) -> str:
     """A Python value as a TOML value: lists (and numpy arrays) as arrays, dicts as inline tables."""
     if hasattr(v, "tolist"):  # numpy arrays and scalars
         v = v.tolist()
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, str):
-        return json.dumps(v)
+        return json.dumps(v, ensure_ascii=False)  # text kept as given (TOML strings are UTF-8)
     if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_literal(x) for x in v) + "]"
+        return "[" + ", ".join(toml_literal(x) for x in v) + "]"
     if isinstance(v, Mapping):
-        return "{" + ", ".join(f"{json.dumps(str(k))} = {_toml_literal(x)}" for k, x in v.items()) + "}"
+        return "{" + ", ".join(f"{json.dumps(str(k), ensure_ascii=False)} = {toml_literal(x)}" for k, x in v.items()) + "}"
     return repr(float(v)) if isinstance(v, float) else str(v)
 
 
-def _with_source(e: ConfigError, source: str | None) -> ConfigError:
+def with_source(e: ConfigError, source: str | None) -> ConfigError:
     """The same error with the file name in front of its message."""
     if not source:
         return e
@@ -244,15 +252,9 @@ def load_scenario(path: str | os.PathLike[str], *, overrides: Iterable[str] = ()
 def read_text_file(path: str | os.PathLike[str], error: type[ConfigError] = ScenarioError, *, shown: str | None = None) -> str:
     """A TOML file's text (scenario, study, tune); a missing, unreadable or non-UTF-8 file raises
     ``error`` with the file's name (``shown``, the path by default) in front."""
-    src = str(path) if shown is None else shown
-    try:
-        return Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise error(f"{src}: no such file", "", "no such file") from None
-    except IsADirectoryError:
-        raise error(f"{src}: is a directory, expected a .toml file", "", "is a directory") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise error(f"{src}: cannot read: {e}", "", str(e)) from None
+    from nnadapt.inputs import read_text  # regular files only, size checked, never blocking
+
+    return read_text(path, error, shown=shown)
 
 
 def paper_scenarios(ids: Iterable[str] = PAPER_IDS) -> list[Scenario]:

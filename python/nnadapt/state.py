@@ -15,9 +15,9 @@ from typing import Sequence
 
 import numpy as np
 
-from .exceptions import ConfigError
-from .inputs import check_path, read_text
-from .results import write_text
+from nnadapt.exceptions import ConfigError
+from nnadapt.inputs import check_path, read_text
+from nnadapt.output import write_text
 
 FORMAT = "nnadapt-state/1"
 

@@ -277,7 +277,8 @@ fn sim_settings(r: &Resolved) -> Result<SimSettings, ConfigError> {
             LoopKind::Sampled
         }
     };
-    if t.trace_every == 0 {
+    let trace_every = t.trace_every.unwrap_or_else(|| crate::scenario::default_trace_every(r.rigid_model(), control_period));
+    if trace_every == 0 {
         return Err(ConfigError::new("sim.trace_every", "expected an integer >= 1, got 0"));
     }
     positive("sim.metrics_window", t.metrics_window)?;
@@ -317,7 +318,7 @@ fn sim_settings(r: &Resolved) -> Result<SimSettings, ConfigError> {
         dt,
         loop_kind,
         control_period,
-        trace_every: t.trace_every,
+        trace_every,
         // A window longer than the run covers the whole run.
         metrics_window: t.metrics_window.min(t.horizon),
         threshold,
@@ -374,8 +375,8 @@ fn check_step(exp: &Experiment) -> Result<(), ConfigError> {
     Err(ConfigError::new(
         key,
         format!(
-            "{} s is too large for this arm: {what} makes {} grow by {:.3e}× per control period at the initial state, where the closed loop itself changes by {:.3}×; {advice} (sim.check_step = false skips this check)",
-            num(value), name(joint), rho, fine
+            "{} s is too large for this arm: {what} makes {} grow by {}× per control period at the initial state, where the closed loop itself changes by {:.3}×; {advice} (sim.check_step = false skips this check)",
+            num(value), name(joint), if rho < 1e3 { format!("{rho:.3}") } else { format!("{rho:.2e}") }, fine
         ),
     ))
 }

@@ -112,7 +112,7 @@ pub fn set_python_factory(f: PythonFactory) {
 
 impl ControllerKind for PythonConfig {
     type Controller = Foreign;
-    fn resolve(&mut self, _nq: usize, _plant: &RigidModel) {}
+    fn resolve(&mut self, _nq: usize, _plant: &RigidModel, _scale: Option<&nnadapt_core::control::derived::ArmScale>) {}
     fn build(&self, nq: usize, _plant: &RigidModel) -> Result<Foreign, ConfigError> {
         if !self.object.contains(':') {
             return Err(ConfigError::new("object", format!("expected \"package.module:Class\", got {:?}", self.object)));

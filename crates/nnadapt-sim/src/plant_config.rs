@@ -41,6 +41,9 @@ pub struct ChainFile {
     /// Gravity in the base link's frame \[m/s²\].
     #[serde(default = "default_gravity")]
     pub gravity: [f64; 3],
+    /// MJCF: read `<include>`d files and assets outside the model's folder too (refused by default).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub allow_outside: bool,
 }
 
 /// `[plant]` with `model = "chain"`: `[[plant.links]]` tables.

@@ -173,7 +173,7 @@ pub struct PluginConfig {
 
 impl ControllerKind for PluginConfig {
     type Controller = Foreign;
-    fn resolve(&mut self, _nq: usize, _plant: &RigidModel) {}
+    fn resolve(&mut self, _nq: usize, _plant: &RigidModel, _scale: Option<&nnadapt_core::control::derived::ArmScale>) {}
     fn build(&self, nq: usize, _plant: &RigidModel) -> Result<Foreign, ConfigError> {
         let law = Plugin::load(&self.library, &self.options, nq)?;
         Foreign::new(Arc::new(law), nq)

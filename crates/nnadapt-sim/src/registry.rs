@@ -87,11 +87,11 @@ macro_rules! __controller_types {
                 out
             };
 
-            /// Fills every default that depends on the joints or on the plant.
-            pub fn resolve(&mut self, nq: usize, plant: &nnadapt_core::plant::RigidModel) {
+            /// Fills every default that depends on the joints or on the plant (`scale`: a chain's inertia, for the derived defaults).
+            pub fn resolve(&mut self, nq: usize, plant: &nnadapt_core::plant::RigidModel, scale: Option<&nnadapt_core::control::derived::ArmScale>) {
                 match self {
-                    ControllerConfig::$first(c) => $crate::registry::ControllerKind::resolve(c, nq, plant),
-                    $(ControllerConfig::$var(c) => $crate::registry::ControllerKind::resolve(c, nq, plant),)*
+                    ControllerConfig::$first(c) => $crate::registry::ControllerKind::resolve(c, nq, plant, scale),
+                    $(ControllerConfig::$var(c) => $crate::registry::ControllerKind::resolve(c, nq, plant, scale),)*
                 }
             }
 

@@ -11,6 +11,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use nnadapt_core::control::derived::ArmScale;
 use nnadapt_core::control::ScalarOrList;
 use nnadapt_core::plant::RigidModel;
 use nnadapt_core::plant::Term;
@@ -201,7 +202,10 @@ pub struct SimConfig {
     /// Sampled loop: the control period (a multiple of dt); equals dt by default.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub control_period: Option<f64>,
-    pub trace_every: usize,
+    /// Record every k-th control sample; by default every one on the two-link arm and, on chains,
+    /// as many as make a 1-kHz trace (k = round(1 ms / control period), at least 1).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub trace_every: Option<usize>,
     pub metrics_window: f64,
     /// Budget: the most RK4 steps a run may take (horizon / dt), checked before it starts.
     pub max_steps: u64,
@@ -221,7 +225,7 @@ impl Default for SimConfig {
             loop_kind: LoopConfig::Continuous,
             engine: EngineConfig::Native,
             control_period: None,
-            trace_every: 1,
+            trace_every: None,
             metrics_window: 5.0,
             // ≈ 2 minutes of the paper's loop on one core; 4 GiB of trace (this machine has 24 GiB, 2 cores).
             max_steps: 100_000_000,
@@ -250,6 +254,40 @@ pub struct ActuatorsConfig {
 impl Default for ActuatorsConfig {
     fn default() -> Self {
         Self { torque_limit: None, saturate: true }
+    }
+}
+
+/// The poses the derived defaults look at: the initial pose, then the reference at 50 times of the horizon.
+fn poses(s: &Scenario, nq: usize) -> Vec<Vec<f64>> {
+    let mut out = vec![s.initial.q.clone().unwrap_or_else(|| vec![0.0; nq])];
+    let horizon = s.sim.horizon;
+    for k in 0..=50 {
+        let t = horizon * k as f64 / 50.0;
+        let q: Option<Vec<f64>> = match &s.reference {
+            ReferenceConfig::Constant(c) => c.value.clone(),
+            ReferenceConfig::Sines(r) => (0..nq)
+                .map(|i| {
+                    let (a, w) = (r.amplitude.get(i)?, r.frequency.get(i)?);
+                    let phase = r.phase.as_ref().and_then(|p| p.get(i).cloned()).unwrap_or_default();
+                    let sum: f64 = a.iter().zip(w).enumerate().map(|(k, (a, w))| a * (w * t + phase.get(k).copied().unwrap_or(0.0)).sin()).sum();
+                    Some(r.offset.as_ref().and_then(|o| o.get(i).copied()).unwrap_or(0.0) + sum)
+                })
+                .collect(),
+        };
+        match q {
+            Some(q) if q.len() == nq && q.iter().all(|x| x.is_finite()) => out.push(q),
+            _ => break,
+        }
+    }
+    out.retain(|q| q.len() == nq && q.iter().all(|x| x.is_finite()));
+    out
+}
+
+/// A 1-kHz trace on chains (their control periods are short and their traces wide), every sample on the two-link arm.
+pub fn default_trace_every(model: &RigidModel, control_period: f64) -> usize {
+    match model {
+        RigidModel::TwoLink(_) => 1,
+        RigidModel::Chain(_) => ((1e-3 / control_period).round() as usize).max(1),
     }
 }
 
@@ -463,7 +501,11 @@ impl Scenario {
                 }
             }
         }
-        s.controller.resolve(nq, arm);
+        let scale = match &model {
+            RigidModel::Chain(_) => ArmScale::of(&model, &poses(&s, nq)),
+            RigidModel::TwoLink(_) => None,
+        };
+        s.controller.resolve(nq, arm, scale.as_ref());
         if s.actuators.saturate && s.actuators.torque_limit.is_none() {
             if let RigidModel::Chain(m) = &model {
                 if m.limits.iter().any(|l| l.effort.is_some()) {
@@ -472,7 +514,8 @@ impl Scenario {
             }
         }
         if let Step::Seconds(dt) = s.sim.dt {
-            s.sim.control_period.get_or_insert(dt);
+            let period = *s.sim.control_period.get_or_insert(dt);
+            s.sim.trace_every.get_or_insert(default_trace_every(&model, period));
         }
         Ok(Resolved(s, model))
     }

@@ -20,6 +20,7 @@ use crate::closed_loop::ClosedLoop;
 use crate::experiment::{Experiment, LoopKind, Setup, SimSettings};
 use crate::with_setup;
 
+
 /// How much finer the reference integration is.
 const REFINE: usize = 64;
 /// ρ may exceed max(1, ρ_fine) by this much (rounding, the adaptive state's drift).
@@ -105,9 +106,12 @@ fn rho_fine<P: Plant, C: Controller>(s: Setup<'_, P, C>, sim: &SimSettings, k: u
     }
 }
 
-/// Checks the step settings `sim` of the experiment's loop.
+/// Checks the step settings `sim` of the experiment's loop, on the rigid arm (friction's
+/// sign(q̇) would make the finite differences meaningless at rest).
 pub fn check(exp: &Experiment, sim: &SimSettings) -> StepVerdict {
     with_setup!(exp, |s| {
+        let rigid = s.plant.rigid();
+        let s = Setup { plant: &rigid, ..s };
         let p = probe(s, sim);
         if p.rho <= 1.0 + SLACK {
             return StepVerdict::Stable;

@@ -28,7 +28,7 @@ fn measurements(tr: &nnadapt_sim::Trace, nq: usize) -> (Vec<f64>, Vec<f64>, Vec<
 fn replaying_a_runs_own_measurements_gives_back_its_trace_and_metrics() {
     for (text, sets, nq) in [
         (file("scenarios/paper/3c.toml"), vec!["sim.loop=\"sampled\"", "sim.control_period=0.005", "sim.horizon=25.0"], 2),
-        (file("scenarios/panda/payload.toml"), vec!["sim.horizon=0.5", "events.0.t=0.2"], 7),
+        (file("scenarios/panda/payload.toml"), vec!["sim.horizon=0.5", "events.0.t=0.2", "sim.trace_every=1"], 7),
     ] {
         let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
         let exp = Scenario::from_toml(&text, &sets, "x").unwrap().build().unwrap();

@@ -29,7 +29,7 @@ fn build_err(text: &str) -> String {
 fn schema_errors_name_the_key() {
     assert_eq!(
         parse_err("[sim]\nhorzon = 3.0"),
-        "sim.horzon: unknown key `horzon`; did you mean `horizon`? (valid keys: horizon, dt, loop, engine, control_period, trace_every, metrics_window, max_steps, max_trace_bytes, check_plausibility)"
+        "sim.horzon: unknown key `horzon`; did you mean `horizon`? (valid keys: horizon, dt, loop, engine, control_period, trace_every, metrics_window, max_steps, max_trace_bytes, check_plausibility, check_step)"
     );
     assert_eq!(parse_err("[sim]\nhorizon = \"long\""), "sim.horizon: expected a number, got \"long\"");
     assert_eq!(parse_err("[sim]\ntrace_every = -2"), "sim.trace_every: expected a whole number >= 0, got -2");
@@ -113,7 +113,7 @@ fn overrides_reach_every_level() {
     let sc = Scenario::from_toml("", &["controller.gamma_f=0.5".into(), "sim.loop=sampled".into()], "t");
     assert!(sc.is_err(), "an empty text stays an error");
     let sc = Scenario::from_toml("[sim]\nhorizon = 1.0", &["controller.gamma_f=0.5".into(), "sim.loop=sampled".into()], "t").unwrap();
-    assert_eq!(nn(&sc).gamma_f, 0.5);
+    assert_eq!(nn(&sc).gamma_f, Some(0.5));
     assert_eq!(sc.sim.loop_kind, nnadapt_sim::scenario::LoopConfig::Sampled);
     let e = Scenario::from_toml("[sim]\nhorizon = 1.0", &["sim.horizon.x=1".into()], "t").unwrap_err();
     assert_eq!(e.to_string(), "--set sim.horizon.x=1: `sim.horizon` is a float, not a table");
@@ -121,7 +121,7 @@ fn overrides_reach_every_level() {
     assert_eq!(nn(&sc).rbf.position.centres, Some(5));
     // A whole table replaced: another controller kind with its defaults.
     let pd = sc.with_overrides(&["controller={kind = \"pd\", gravity_compensation = true}".into()]).unwrap();
-    assert!(matches!(&pd.controller, ControllerConfig::Pd(c) if c.gravity_compensation));
+    assert!(matches!(&pd.controller, ControllerConfig::Pd(c) if c.gravity_compensation == Some(true)));
 }
 
 /// An axis table that names only some keys takes the others from its kind's

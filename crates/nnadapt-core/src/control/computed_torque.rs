@@ -13,15 +13,15 @@ use crate::error::{ConfigError, StepStatus};
 #[derive(Debug, Clone, PartialEq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(default, deny_unknown_fields))]
 pub struct ComputedTorqueConfig {
-    /// K_i = [k_p, k_d] per joint; [16, 8] each by default.
+    /// K_i = [k_p, k_d] per joint; [16, 8] each on the paper's arm, [ω², 2ζω] on a chain (control/derived.rs).
     #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub gains: Option<Vec<[f64; 2]>>,
     pub model: NominalModel,
 }
 
 impl ComputedTorqueConfig {
-    pub fn resolve(&mut self, nq: usize, plant: &RigidModel) {
-        self.gains.get_or_insert_with(|| super::default_gains(nq));
+    pub fn resolve(&mut self, nq: usize, plant: &RigidModel, scale: Option<&super::derived::ArmScale>) {
+        self.gains.get_or_insert_with(|| scale.map_or_else(|| super::default_gains(nq), |s| s.accel_gains()));
         self.model.resolve(plant);
     }
 }
@@ -42,7 +42,7 @@ pub struct ComputedTorqueData {
 impl ComputedTorque {
     pub fn build(nq: usize, c: &ComputedTorqueConfig, plant: &RigidModel) -> Result<Self, ConfigError> {
         let mut c = c.clone();
-        c.resolve(nq, plant);
+        c.resolve(nq, plant, None);
         let gains = c.gains.unwrap_or_default();
         check_gains("gains", &gains, nq)?;
         Ok(Self { gains, model: c.model.build(plant)? })

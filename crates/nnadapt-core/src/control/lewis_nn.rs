@@ -49,7 +49,7 @@ impl Default for LewisNnConfig {
 }
 
 impl LewisNnConfig {
-    pub fn resolve(&mut self, nq: usize) {
+    pub fn resolve(&mut self, nq: usize, _scale: Option<&super::derived::ArmScale>) {
         self.lambda.get_or_insert_with(|| vec![5.0; nq]);
         self.kv.get_or_insert_with(|| vec![20.0; nq]);
     }
@@ -96,7 +96,7 @@ fn splitmix(state: &mut u64) -> f64 {
 impl LewisNn {
     pub fn build(nq: usize, c: &LewisNnConfig) -> Result<Self, ConfigError> {
         let mut c = c.clone();
-        c.resolve(nq);
+        c.resolve(nq, None);
         if c.hidden == 0 || c.hidden > 10_000 {
             return Err(ConfigError::new("hidden", format!("expected 1 to 10000 hidden units, got {}", c.hidden)));
         }

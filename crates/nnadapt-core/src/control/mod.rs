@@ -16,6 +16,7 @@
 //! | `nn_adaptive` | [`nn_adaptive`] | Debbache, Bennia & Goléa (2007), the paper |
 
 pub mod computed_torque;
+pub mod derived;
 pub mod lewis_nn;
 pub mod nn_adaptive;
 pub mod nominal;
@@ -144,8 +145,9 @@ pub trait Controller: Send + Sync {
 pub trait ControllerKind: Clone + Default + PartialEq + core::fmt::Debug {
     type Controller: Controller + Clone + core::fmt::Debug;
     /// Fills every default that depends on the number of joints or on the plant
-    /// (what `nnadapt show` prints).
-    fn resolve(&mut self, nq: usize, plant: &RigidModel);
+    /// (what `nnadapt show` prints); `scale` is the arm's inertia for defaults derived
+    /// from it (chain plants; `None` for the paper's arm, whose defaults are the paper's).
+    fn resolve(&mut self, nq: usize, plant: &RigidModel, scale: Option<&derived::ArmScale>);
     /// Checks every setting and builds the controller for `nq` joints.
     fn build(&self, nq: usize, plant: &RigidModel) -> Result<Self::Controller, crate::ConfigError>;
 }
@@ -156,8 +158,8 @@ macro_rules! controller_kind {
     ($cfg:ty => $ctl:ty) => {
         impl $crate::control::ControllerKind for $cfg {
             type Controller = $ctl;
-            fn resolve(&mut self, nq: usize, plant: &$crate::plant::RigidModel) {
-                <$cfg>::resolve(self, nq, plant)
+            fn resolve(&mut self, nq: usize, plant: &$crate::plant::RigidModel, scale: Option<&$crate::control::derived::ArmScale>) {
+                <$cfg>::resolve(self, nq, plant, scale)
             }
             fn build(&self, nq: usize, plant: &$crate::plant::RigidModel) -> Result<$ctl, $crate::ConfigError> {
                 <$ctl>::build(nq, self, plant)
@@ -167,8 +169,8 @@ macro_rules! controller_kind {
     ($cfg:ty => $ctl:ty, no_plant) => {
         impl $crate::control::ControllerKind for $cfg {
             type Controller = $ctl;
-            fn resolve(&mut self, nq: usize, _plant: &$crate::plant::RigidModel) {
-                <$cfg>::resolve(self, nq)
+            fn resolve(&mut self, nq: usize, _plant: &$crate::plant::RigidModel, scale: Option<&$crate::control::derived::ArmScale>) {
+                <$cfg>::resolve(self, nq, scale)
             }
             fn build(&self, nq: usize, _plant: &$crate::plant::RigidModel) -> Result<$ctl, $crate::ConfigError> {
                 <$ctl>::build(nq, self)

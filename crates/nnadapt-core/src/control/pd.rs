@@ -14,18 +14,20 @@ use crate::error::{ConfigError, StepStatus};
 #[derive(Debug, Clone, PartialEq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(default, deny_unknown_fields))]
 pub struct PdConfig {
-    /// K_i = [k_p, k_d] per joint; [16, 8] each by default (the paper's K).
+    /// K_i = [k_p, k_d] per joint; the paper's [16, 8] on its arm, [ω² M_ii, 2ζω M_ii] on a chain (control/derived.rs).
     #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub gains: Option<Vec<[f64; 2]>>,
-    /// Add ĝ(q) of the nominal model.
-    pub gravity_compensation: bool,
+    /// Add ĝ(q) of the nominal model; off on the paper's arm, on for a chain by default.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub gravity_compensation: Option<bool>,
     /// The nominal arm (used only with gravity compensation).
     pub model: NominalModel,
 }
 
 impl PdConfig {
-    pub fn resolve(&mut self, nq: usize, plant: &RigidModel) {
-        self.gains.get_or_insert_with(|| super::default_gains(nq));
+    pub fn resolve(&mut self, nq: usize, plant: &RigidModel, scale: Option<&super::derived::ArmScale>) {
+        self.gains.get_or_insert_with(|| scale.map_or_else(|| super::default_gains(nq), |s| s.torque_gains()));
+        self.gravity_compensation.get_or_insert(scale.is_some());
         self.model.resolve(plant);
     }
 }
@@ -47,10 +49,10 @@ pub struct PdData {
 impl Pd {
     pub fn build(nq: usize, c: &PdConfig, plant: &RigidModel) -> Result<Self, ConfigError> {
         let mut c = c.clone();
-        c.resolve(nq, plant);
+        c.resolve(nq, plant, None);
         let gains = c.gains.unwrap_or_default();
         check_gains("gains", &gains, nq)?;
-        let gravity = if c.gravity_compensation { Some(c.model.build(plant)?) } else { None };
+        let gravity = if c.gravity_compensation == Some(true) { Some(c.model.build(plant)?) } else { None };
         Ok(Self { gains, gravity })
     }
 }

@@ -87,10 +87,10 @@ mod serde_scalar_or_list {
 #[derive(Debug, Clone, PartialEq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(default, deny_unknown_fields))]
 pub struct SlotineLiConfig {
-    /// Λ, one value > 0 per joint; 5 each by default \[1/s\].
+    /// Λ, one value > 0 per joint; 5 each on the paper's arm, ω on a chain \[1/s\].
     #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub lambda: Option<Vec<f64>>,
-    /// K_D, one value > 0 per joint; 20 each by default \[N·m·s/rad\].
+    /// K_D, one value > 0 per joint; 20 each on the paper's arm, 2ζω M_ii on a chain \[N·m·s/rad\].
     #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub kd: Option<Vec<f64>>,
     /// Γ (diagonal): a scalar or one value ≥ 0 per parameter; 1 by default.
@@ -108,9 +108,11 @@ pub struct SlotineLiConfig {
 }
 
 impl SlotineLiConfig {
-    pub fn resolve(&mut self, nq: usize, plant: &RigidModel) {
-        self.lambda.get_or_insert_with(|| vec![5.0; nq]);
-        self.kd.get_or_insert_with(|| vec![20.0; nq]);
+    pub fn resolve(&mut self, nq: usize, plant: &RigidModel, scale: Option<&super::derived::ArmScale>) {
+        use super::derived::{OMEGA, ZETA};
+        // On a chain: e decays at Λ = ω and s at K_D / M_ii = 2ζω.
+        self.lambda.get_or_insert_with(|| if scale.is_some() { vec![OMEGA; nq] } else { vec![5.0; nq] });
+        self.kd.get_or_insert_with(|| scale.map_or_else(|| vec![20.0; nq], |s| s.m_diag.iter().map(|m| 2.0 * ZETA * OMEGA * m).collect()));
         self.gamma.get_or_insert(ScalarOrList::Scalar(1.0));
         self.model.resolve(plant);
         if self.p_hat0.is_none() {
@@ -158,7 +160,7 @@ impl SlotineLi {
         let mut c = c.clone();
         let model = c.model.build(plant)?;
         let np = model.nparams();
-        c.resolve(nq, plant);
+        c.resolve(nq, plant, None);
         let lambda = c.lambda.unwrap_or_default();
         let kd = c.kd.unwrap_or_default();
         check_positive_list("lambda", &lambda, nq)?;

@@ -25,6 +25,11 @@ pub trait Plant: Send + Sync {
 
     /// Number of joints.
     fn nq(&self) -> usize;
+    /// The same plant without its unmodelled terms (friction, disturbances): the rigid arm,
+    /// smooth in (q, q̇), which the step check linearises.
+    fn rigid(&self) -> Self
+    where
+        Self: Sized;
     /// The joints' names, in the order of q (`q1`…`qn` unless the model names them).
     fn joint_names(&self) -> Vec<String> {
         (1..=self.nq()).map(|i| format!("q{i}")).collect()

@@ -157,6 +157,9 @@ impl TwoLinkPlant {
 
 impl Plant for TwoLinkPlant {
     type Data = TwoLinkData;
+    fn rigid(&self) -> Self {
+        Self::nominal(self.arm)
+    }
     type Param = TwoLinkParam;
 
     fn nq(&self) -> usize {

@@ -46,7 +46,14 @@ impl NnAdaptive {
     /// [`NnAdaptiveConfig::resolve`] first), solves (12) per joint, builds the networks.
     pub fn build(nq: usize, c: &NnAdaptiveConfig) -> Result<Self, ConfigError> {
         let mut s = c.clone();
-        s.resolve(nq);
+        s.resolve(nq, None);
+        let nan = f64::NAN;
+        let (gamma_f, gamma_g) = (s.gamma_f.unwrap_or(nan), s.gamma_g.unwrap_or(nan));
+        let (f_max, g_min, g_max) = (s.f_max.unwrap_or(nan), s.g_min.unwrap_or(nan), s.g_max.unwrap_or(nan));
+        let theta_g0 = s.theta_g0.as_ref().map_or_else(Vec::new, |t| t.expand(nq));
+        if theta_g0.len() != nq {
+            return Err(ConfigError::size("theta_g0", nq, theta_g0.len()));
+        }
         let (gains, q_lyap) = (s.gains.clone().unwrap_or_default(), s.q_lyap.clone().unwrap_or_default());
         let f_inputs = parse_inputs("f_inputs", s.f_inputs.as_deref().unwrap_or_default(), nq)?;
         let g_inputs = parse_inputs("g_inputs", s.g_inputs.as_deref().unwrap_or_default(), nq)?;
@@ -55,16 +62,16 @@ impl NnAdaptive {
                 return Err(ConfigError::size(name, nq, len));
             }
         }
-        for (name, v) in [("gamma_f", s.gamma_f), ("gamma_g", s.gamma_g)] {
+        for (name, v) in [("gamma_f", gamma_f), ("gamma_g", gamma_g)] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(ConfigError::new(name, format!("expected a finite value >= 0, got {}", num(v))));
             }
         }
-        positive("f_max", s.f_max)?;
-        positive("g_min", s.g_min)?;
-        positive("g_max", s.g_max)?;
-        if s.g_min >= s.g_max {
-            return Err(ConfigError::new("g_min", format!("expected g_min < g_max, got g_min = {} and g_max = {}", s.g_min, s.g_max)));
+        positive("f_max", f_max)?;
+        positive("g_min", g_min)?;
+        positive("g_max", g_max)?;
+        if g_min >= g_max {
+            return Err(ConfigError::new("g_min", format!("expected g_min < g_max, got g_min = {g_min} and g_max = {g_max}")));
         }
         if s.law_sign != 1.0 && s.law_sign != -1.0 {
             return Err(ConfigError::new("law_sign", format!("expected 1 or -1, got {}", s.law_sign)));
@@ -86,7 +93,7 @@ impl NnAdaptive {
         for i in 0..nq {
             let p = lyapunov_p(i, gains[i], q_lyap[i])?;
             p_lyap.push(p);
-            law.push(super::law::consts(gains[i], p, s.law_sign, s.gamma_f, s.gamma_g));
+            law.push(super::law::consts(gains[i], p, s.law_sign, gamma_f, gamma_g));
         }
 
         let axis_of = |sig: Signal| -> Axis {
@@ -144,18 +151,19 @@ impl NnAdaptive {
             ProjectionKind::Stacked => (vec![0..nf], vec![0..ng]),
             _ => (f_ranges.clone(), g_ranges.clone()),
         };
-        check_initial_weights(&s, &f_groups, &g_groups)?;
+        let bounds = Bounds { f_max, g_min, g_max };
+        check_initial_weights(&s, &bounds, &theta_g0, &g_ranges, &f_groups, &g_groups)?;
 
         Ok(Self {
             nq,
             law,
             p_lyap,
-            f_max: s.f_max,
-            g_min: s.g_min,
-            g_max: s.g_max,
+            f_max,
+            g_min,
+            g_max,
             projection: s.projection,
             theta_f0: s.theta_f0,
-            theta_g0: s.theta_g0,
+            theta_g0,
             bank,
             uniform: {
                 let (f, g) = (f_ranges[0].len(), g_ranges[0].len());
@@ -169,48 +177,68 @@ impl NnAdaptive {
     }
 }
 
-/// Initial weights must lie in the constraint set, which must have interior.
-fn check_initial_weights(s: &NnAdaptiveConfig, f_groups: &[Range<usize>], g_groups: &[Range<usize>]) -> Result<(), ConfigError> {
-    if !s.theta_g0.is_finite() || s.theta_g0 < s.g_min {
-        return Err(ConfigError::new(
-            "theta_g0",
-            format!("expected theta_g0 >= g_min = {} (eq. 13 keeps θ_g ≥ g_m), got {}", s.g_min, s.theta_g0),
-        ));
+struct Bounds {
+    f_max: f64,
+    g_min: f64,
+    g_max: f64,
+}
+
+/// Initial weights must lie in the constraint set, which must have interior; θ_g(0) is one
+/// value per joint (`theta_g0`), joint i's weights at `g_ranges[i]`.
+fn check_initial_weights(
+    s: &NnAdaptiveConfig,
+    b: &Bounds,
+    theta_g0: &[f64],
+    g_ranges: &[Range<usize>],
+    f_groups: &[Range<usize>],
+    g_groups: &[Range<usize>],
+) -> Result<(), ConfigError> {
+    let Bounds { f_max, g_min, g_max } = *b;
+    for (i, &t) in theta_g0.iter().enumerate() {
+        let at = if theta_g0.iter().all(|x| *x == t) { "theta_g0".to_string() } else { format!("theta_g0[{i}]") };
+        if !t.is_finite() || t < g_min {
+            return Err(ConfigError::new(at, format!("expected theta_g0 >= g_min = {g_min} (eq. 13 keeps θ_g ≥ g_m), got {t}")));
+        }
+        if s.projection == ProjectionKind::Box && t > g_max {
+            return Err(ConfigError::new(at, format!("expected theta_g0 <= g_max = {g_max}, got {t}")));
+        }
     }
     if !s.theta_f0.is_finite() {
         return Err(ConfigError::new("theta_f0", format!("expected a finite value, got {}", num(s.theta_f0))));
     }
     if s.projection == ProjectionKind::Box {
-        if s.theta_g0 > s.g_max {
-            return Err(ConfigError::new("theta_g0", format!("expected theta_g0 <= g_max = {}, got {}", s.g_max, s.theta_g0)));
-        }
-        if s.theta_f0.abs() > s.f_max {
-            return Err(ConfigError::new("theta_f0", format!("expected |theta_f0| <= f_max = {}, got {}", s.f_max, s.theta_f0)));
+        if s.theta_f0.abs() > f_max {
+            return Err(ConfigError::new("theta_f0", format!("expected |theta_f0| <= f_max = {f_max}, got {}", s.theta_f0)));
         }
         return Ok(());
     }
+    // θ_g(0) weight by weight, for the norms of its groups.
+    let mut init = vec![0.0; g_ranges.last().map_or(0, |r| r.end)];
+    for (r, t) in g_ranges.iter().zip(theta_g0) {
+        init[r.clone()].fill(*t);
+    }
     for g in g_groups {
         let n = (g.len() as f64).sqrt();
-        if s.g_min * n >= s.g_max {
+        if g_min * n >= g_max {
             return Err(ConfigError::new(
                 "g_max",
                 format!(
-                    "the set θ_g ≥ g_min, |θ_g| ≤ g_max is empty or flat for {} weights: need g_max > g_min·√{} = {}, got {}",
+                    "the set θ_g ≥ g_min, |θ_g| ≤ g_max is empty or flat for {} weights: need g_max > g_min·√{} = {}, got {g_max}",
                     g.len(),
                     g.len(),
-                    s.g_min * n,
-                    s.g_max
+                    g_min * n
                 ),
             ));
         }
-        if s.theta_g0 * n > s.g_max {
-            return Err(ConfigError::new("theta_g0", format!("|θ_g(0)| = {} exceeds g_max = {}", s.theta_g0 * n, s.g_max)));
+        let norm = init[g.clone()].iter().map(|x| x * x).sum::<f64>().sqrt();
+        if norm > g_max {
+            return Err(ConfigError::new("theta_g0", format!("|θ_g(0)| = {norm} exceeds g_max = {g_max}")));
         }
     }
     for g in f_groups {
         let n0 = s.theta_f0.abs() * (g.len() as f64).sqrt();
-        if n0 > s.f_max {
-            return Err(ConfigError::new("theta_f0", format!("|θ_f(0)| = {n0} exceeds f_max = {}", s.f_max)));
+        if n0 > f_max {
+            return Err(ConfigError::new("theta_f0", format!("|θ_f(0)| = {n0} exceeds f_max = {f_max}")));
         }
     }
     Ok(())

@@ -8,25 +8,36 @@
 use std::collections::BTreeMap;
 use std::f64::consts::PI;
 
+use super::super::derived::ArmScale;
 use super::super::projection::ProjectionKind;
+use super::super::slotine_li::ScalarOrList;
 use crate::nn::Axis;
 
 /// The paper's controller's settings (units: SI; every key in docs/scenarios.md).
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(default, deny_unknown_fields))]
 pub struct NnAdaptiveConfig {
-    /// γ1, γ2: learning rates of (10), (11).
-    pub gamma_f: f64,
-    pub gamma_g: f64,
-    /// f_M, g_m, g_M: weight bounds (Assumption 3, eqs. 10, 11, 13).
-    pub f_max: f64,
-    pub g_min: f64,
-    pub g_max: f64,
+    /// γ1, γ2: learning rates of (10), (11); the paper's 0.01 and 0.001 on its arm, 2·10⁴ and 0.5
+    /// on a chain (the tuned preset's γ1; docs/arms.md).
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub gamma_f: Option<f64>,
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub gamma_g: Option<f64>,
+    /// f_M, g_m, g_M: weight bounds (Assumption 3, eqs. 10, 11, 13); the paper's 20, 0.5, 2.5 on
+    /// its arm, from the range of M⁻¹ and the drift M⁻¹g on a chain (control/derived.rs).
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub f_max: Option<f64>,
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub g_min: Option<f64>,
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub g_max: Option<f64>,
     /// Which reading of |Θ| in (10), (11) (docs/method.md §7).
     pub projection: ProjectionKind,
-    /// Initial weights, every element: θ_f(0), θ_g(0).
+    /// Initial weights, every element: θ_f(0); θ_g(0) one value or one per joint (the paper's 0.5
+    /// on its arm, (M⁻¹)_ii at the initial pose on a chain, so that ĝ_ii(0) is the arm's).
     pub theta_f0: f64,
-    pub theta_g0: f64,
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub theta_g0: Option<ScalarOrList>,
     /// +1: the laws of docs/method.md §4; −1: both laws with flipped sign (a sanity check).
     pub law_sign: f64,
     /// K_i = [k_p, k_d] per joint, eq. (8); [16, 8] each by default.
@@ -45,17 +56,17 @@ pub struct NnAdaptiveConfig {
 }
 
 impl Default for NnAdaptiveConfig {
-    /// The paper's Section 5 values (docs/method.md §5).
+    /// The paper's Section 5 values (docs/method.md §5), filled in by `resolve`.
     fn default() -> Self {
         Self {
-            gamma_f: 0.01,
-            gamma_g: 0.001,
-            f_max: 20.0,
-            g_min: 0.5,
-            g_max: 2.5,
+            gamma_f: None,
+            gamma_g: None,
+            f_max: None,
+            g_min: None,
+            g_max: None,
             projection: ProjectionKind::PerJoint,
             theta_f0: 0.0,
-            theta_g0: 0.5,
+            theta_g0: None,
             law_sign: 1.0,
             gains: None,
             q_lyap: None,
@@ -128,9 +139,21 @@ impl AxisConfig {
 }
 
 impl NnAdaptiveConfig {
-    /// Fills the per-joint defaults of docs/method.md §3–§4 and the RBF axes.
-    pub fn resolve(&mut self, nq: usize) {
-        self.gains.get_or_insert_with(|| vec![[16.0, 8.0]; nq]);
+    /// Fills the per-joint defaults of docs/method.md §3–§4 and the RBF axes; on a chain
+    /// (`scale`) the gains, bounds, rates and θ_g(0) derived from the arm instead of the paper's.
+    pub fn resolve(&mut self, nq: usize, scale: Option<&ArmScale>) {
+        match scale {
+            None => {
+                self.gains.get_or_insert_with(|| vec![[16.0, 8.0]; nq]);
+                self.gamma_f.get_or_insert(0.01);
+                self.gamma_g.get_or_insert(0.001);
+                self.f_max.get_or_insert(20.0);
+                self.g_min.get_or_insert(0.5);
+                self.g_max.get_or_insert(2.5);
+                self.theta_g0.get_or_insert(ScalarOrList::Scalar(0.5));
+            }
+            Some(s) => self.derive(s),
+        }
         self.q_lyap.get_or_insert_with(|| vec![[[100.0, 0.0], [0.0, 100.0]]; nq]);
         let positions: Vec<String> = (1..=nq).map(|i| format!("q{i}")).collect();
         if nq <= 2 {
@@ -149,5 +172,34 @@ impl NnAdaptiveConfig {
         for (name, a) in self.rbf.inputs.iter_mut() {
             a.resolve(if name.starts_with("qd") { vel } else { pos });
         }
+    }
+}
+
+impl NnAdaptiveConfig {
+    /// The chain defaults (docs/arms.md): K = [ω², 2ζω] (ĝ_ii ≈ (M⁻¹)_ii absorbs M);
+    /// θ_g(0)_i = (M⁻¹)_ii(q0); g_m = ½ min (M⁻¹)_ii and g_M = 2√N max (M⁻¹)_ii over the
+    /// poses (N = the largest g-network: a network of N weights that all equal g has |θ| = g√N);
+    /// f_M = 4√N max |(M⁻¹g)_i| (at least 1), γ1 = 2·10⁴ (the tuned preset's order), γ2 = 0.5.
+    fn derive(&mut self, s: &ArmScale) {
+        self.gains.get_or_insert_with(|| s.accel_gains());
+        self.gamma_f.get_or_insert(2e4);
+        self.gamma_g.get_or_insert(0.5);
+        // The network sizes follow from the inputs (resolved just below in `resolve`); 3 centres per input.
+        let centres = |lists: &Option<Vec<Vec<String>>>, k: usize| -> f64 {
+            let axes = |name: &String| {
+                let a = self.rbf.inputs.get(name).map(|a| a.centres).unwrap_or(None);
+                a.or(if name.starts_with("qd") { self.rbf.velocity.centres } else { self.rbf.position.centres }).unwrap_or(3)
+            };
+            lists.as_ref().map_or(3f64.powi(k as i32), |l| l.iter().map(|net| net.iter().map(axes).product::<usize>()).max().unwrap_or(1) as f64)
+        };
+        let nq = s.m_diag.len();
+        let (ng, nf) = (centres(&self.g_inputs, if nq <= 2 { nq } else { 1 }), centres(&self.f_inputs, if nq <= 2 { nq + 1 } else { 2 }));
+        let lo = s.minv_min.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = s.minv_max.iter().copied().fold(0.0, f64::max);
+        let g_min = *self.g_min.get_or_insert(0.5 * lo);
+        self.g_max.get_or_insert((2.0 * hi * ng.sqrt()).max(2.0 * g_min * ng.sqrt()));
+        let drift = s.drift_max.iter().copied().fold(0.0, f64::max);
+        self.f_max.get_or_insert((4.0 * drift * nf.sqrt()).max(1.0));
+        self.theta_g0.get_or_insert_with(|| ScalarOrList::List(s.minv0.iter().map(|g| g.max(g_min)).collect()));
     }
 }

@@ -46,7 +46,8 @@ pub struct NnAdaptive {
     g_max: f64,
     projection: ProjectionKind,
     theta_f0: f64,
-    theta_g0: f64,
+    /// θ_g(0), one value per joint.
+    theta_g0: Vec<f64>,
     /// Networks 0..nq are f_1..f_n, nq..2nq are g_11..g_nn.
     bank: RbfBank,
     /// Per joint, where its weights sit in the flat θ_f / θ_g vectors.
@@ -355,7 +356,9 @@ impl Controller for NnAdaptive {
     fn initial_state(&self, state: &mut [f64]) {
         let (f, g) = state.split_at_mut(self.nf());
         f.fill(self.theta_f0);
-        g.fill(self.theta_g0);
+        for (r, t) in self.g_ranges.iter().zip(&self.theta_g0) {
+            g[r.clone()].fill(*t);
+        }
     }
 
     #[inline(always)]

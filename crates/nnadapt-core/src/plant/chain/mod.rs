@@ -422,6 +422,9 @@ impl Plant for ChainPlant {
     fn joint_names(&self) -> Vec<String> {
         self.model.joint_names.clone()
     }
+    fn rigid(&self) -> Self {
+        Self { model: self.model.clone(), terms: Vec::new() }
+    }
     fn make_data(&self) -> ChainData {
         self.model.make_data()
     }

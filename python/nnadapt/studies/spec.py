@@ -27,9 +27,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .exceptions import ScenarioError
-from .inputs import read_text
-from .scenario import PAPER_DIR, PAPER_IDS, Scenario, _toml_literal
+from nnadapt.exceptions import ScenarioError
+from nnadapt.inputs import read_text
+from nnadapt.scenario import PAPER_DIR, PAPER_IDS, Scenario, toml_literal
 
 DISTRIBUTIONS = ("uniform", "normal", "loguniform", "choice")
 OPS = ("set", "scale", "add")
@@ -102,7 +102,7 @@ def apply(base: dict, sets: dict[str, Any]) -> list[str]:
             target = target[i]
         target[idx[-1]] = value
         merged[path] = whole
-    return [f"{k}={_toml_literal(v)}" for k, v in merged.items()]
+    return [f"{k}={toml_literal(v)}" for k, v in merged.items()]
 
 
 def base_value(base: dict, key: str, source: str, where: str) -> Any:

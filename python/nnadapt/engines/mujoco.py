@@ -21,8 +21,8 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
-from . import _core
-from .exceptions import ConfigError, SimulationDiverged
+from nnadapt import _core
+from nnadapt.exceptions import ConfigError, SimulationDiverged
 
 
 def _need_mujoco():
@@ -34,7 +34,7 @@ def _need_mujoco():
     return mujoco
 
 
-def _urdf_for_mujoco(text: str) -> str:
+def urdf_for_mujoco(text: str) -> str:
     """The URDF as the loader reads it (visuals, collisions... dropped: MuJoCo would look for their
     meshes), its own ``<mujoco>`` options replaced by ours: static links fused, inertias as given."""
     root = ET.fromstring(_core.urdf_dynamics_only(text))
@@ -45,7 +45,7 @@ def _urdf_for_mujoco(text: str) -> str:
     return ET.tostring(root, encoding="unicode")
 
 
-def _rigid_only(mujoco, m) -> None:
+def rigid_only(mujoco, m) -> None:
     """Eq. (1)'s rigid arm: no contacts, joint limits, equality constraints, actuators (the torque is
     applied as qfrc_applied), passive forces (springs, damping, gravity compensation), friction loss or
     armature."""
@@ -83,14 +83,14 @@ class _Arm:
         elif plant["model"] == "urdf":
             text = _core.bundled_model(plant["file"], "urdf")
             if text is None:
-                from .inputs import read_text
+                from nnadapt.inputs import read_text
 
                 text = read_text(plant["file"], ConfigError, shown=f"plant.file: {plant['file']}")
             self.source = plant["file"]
-            m = _compile(mujoco, _urdf_for_mujoco(text), plant["file"])
+            m = _compile(mujoco, urdf_for_mujoco(text), plant["file"])
             m.opt.gravity[:] = plant.get("gravity", [0.0, 0.0, -9.81])
         elif plant["model"] == "chain" and str(plant.get("source", "")).startswith("mjcf:"):
-            from .mjcf import load_model
+            from nnadapt.engines.mjcf import load_model
 
             self.source = plant["source"][5:]
             m = load_model(self.source)
@@ -98,12 +98,12 @@ class _Arm:
         else:
             raise ConfigError("sim.engine: \"mujoco\" needs the plant as a URDF or MJCF file (or model = \"two_link\")",
                               "sim.engine", "the plant has no file for MuJoCo")
-        _rigid_only(mujoco, m)
+        rigid_only(mujoco, m)
         self.m = m
         if self.two_link:
             ids = [0, 1]
         else:
-            from .mjcf import mujoco_id
+            from nnadapt.engines.mjcf import mujoco_id
 
             ids = []
             for name in joint_names:
@@ -161,7 +161,7 @@ class _Arm:
             self.arm[what] = values[0]
             self._set_two_link(m, self.arm)
             return
-        from .mjcf import mujoco_id
+        from nnadapt.engines.mjcf import mujoco_id
 
         b = mujoco_id(m, True, what)
         if b < 0:
@@ -181,8 +181,8 @@ class _Arm:
 
 def run(scenario, *, trace: bool = True, initial_state=None):
     """One scenario with MuJoCo as the plant (see the module's notes)."""
-    from .api import _result
-    from .controller import Controller
+    from nnadapt.result import from_core
+    from nnadapt.controller import Controller
 
     mujoco = _need_mujoco()
     init = None if initial_state is None else [float(x) for x in np.asarray(initial_state, dtype=float).ravel()]
@@ -224,4 +224,4 @@ def run(scenario, *, trace: bool = True, initial_state=None):
         out = ext.replay(Q.ravel().tolist(), QD.ravel().tolist(), U.ravel().tolist(), trace)
     except SimulationDiverged as e:
         raise type(e)(f"{scenario.name}: {e}", e.time, e.signal, e.reason) from None
-    return _result(scenario, out)
+    return from_core(scenario, out)

@@ -20,13 +20,13 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-from .dask_runner import bounded_map, cluster, nworkers, run_batch
-from .exceptions import ConfigError
-from .inputs import read_text
-from .results import write_text
-from .scenario import Scenario
-from .study_spec import Table, apply, base_value, check_int, fail, read_head
+from nnadapt import __version__
+from nnadapt.studies.dask_runner import bounded_map, cluster, nworkers, run_batch
+from nnadapt.exceptions import ConfigError
+from nnadapt.inputs import read_text
+from nnadapt.output import write_text
+from nnadapt.scenario import Scenario
+from nnadapt.studies.spec import Table, apply, base_value, check_int, fail, read_head
 
 SAMPLERS = ("tpe", "cmaes")
 #: Finished trials a tuning may ask for: Optuna keeps every trial in its storage and reads them each ask.
@@ -240,8 +240,8 @@ def _optuna_study(spec: TuneSpec, out: Path):
 def run_tune(spec: TuneSpec, out: Path, *, scheduler: str | None = None, workers: int | None = None,
              force: bool = False, say=print) -> int:
     """Runs (or continues) the tuning into ``out``. Returns 0, or 1 if no trial met every constraint."""
-    from . import study as study_mod
-    from .locks import folder_lock
+    from nnadapt.studies import study as study_mod
+    from nnadapt.locks import folder_lock
 
     study_mod.check_writable(out)  # before the lock makes the folder
     with folder_lock(out):  # one driver per folder: two would each run the trials still missing
@@ -251,8 +251,8 @@ def run_tune(spec: TuneSpec, out: Path, *, scheduler: str | None = None, workers
 def _run_locked(spec: TuneSpec, out: Path, *, scheduler, workers, force, say) -> int:
     import optuna
 
-    from . import study as study_mod
-    from . import tune_report
+    from nnadapt.studies import study as study_mod
+    from nnadapt.studies import tune_report
 
     meta = out / "tune.json"
     existing, foreign = study_mod.read_meta(out, meta)
@@ -290,7 +290,7 @@ def _run_locked(spec: TuneSpec, out: Path, *, scheduler, workers, force, say) ->
                 asked[trial.number] = trial
                 yield trial.number, spec.values(draws)
 
-        with cluster(scheduler, workers, out) as client, study_mod.Progress(tally, "tune", "trials") as bar:
+        with cluster(scheduler, workers, out, task_modules=(__name__,)) as client, study_mod.Progress(tally, "tune", "trials") as bar:
             for (number, vals), runs in bounded_map(client, evaluate_trial, spec, jobs(), in_flight=nworkers(client)):
                 trial = asked.pop(number)
                 if isinstance(runs, Exception):  # the cluster lost the task: the trial failed, not the tuning
@@ -310,6 +310,8 @@ def _run_locked(spec: TuneSpec, out: Path, *, scheduler, workers, force, say) ->
                 bar.update()
     study_mod.STATE.clear()
     summary = tune_report.write(out, spec, st)
+    if summary["chosen"] is not None:
+        write_best(out / "best", spec, summary["chosen"]["values"])
     best = summary.get("chosen")
     if best is None:
         say(f"no trial of {tally.done} met every constraint; report {out / 'tune.html'}")
@@ -342,7 +344,7 @@ def controller_table(spec: TuneSpec, values: dict[str, float], index: int = 0) -
 
 def toml_table(name: str, table: dict) -> str:
     """A (nested) table as TOML text: scalars and arrays first, then sub-tables."""
-    from .scenario import _toml_literal
+    from nnadapt.scenario import toml_literal
 
     lines = [f"[{name}]"]
     subs = []
@@ -350,7 +352,7 @@ def toml_table(name: str, table: dict) -> str:
         if isinstance(v, dict):
             subs.append((f"{name}.{k}", v))
         else:
-            lines.append(f"{k} = {_toml_literal(_short(v))}")
+            lines.append(f"{k} = {toml_literal(_short(v))}")
     text = "\n".join(lines) + "\n"
     for n, t in subs:
         text += "\n" + toml_table(n, t)

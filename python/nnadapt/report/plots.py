@@ -8,14 +8,14 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from .api import Result
+from nnadapt.result import Result
 
 
-def _plt():
+def pyplot():
     try:
         import matplotlib
     except ImportError:
-        from .exceptions import NnadaptError
+        from nnadapt.exceptions import NnadaptError
 
         raise NnadaptError("figures need matplotlib: pip install 'nnadapt[plot]' (or matplotlib)") from None
 
@@ -37,7 +37,7 @@ def _mark(ax, res: Result) -> None:
 def _png(fig) -> bytes:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
-    _plt().close(fig)
+    pyplot().close(fig)
     return buf.getvalue()
 
 
@@ -61,7 +61,7 @@ def experiment_figure(res: Result, title: str | None = None) -> bytes:
     """One experiment: q and q_r per joint, errors, torques and the controller's
     own signals (weight norms and ĝ_i, p̂, or |Ŵ|, |V̂|) against time; the
     payload change marked by a dashed line. PNG bytes."""
-    plt = _plt()
+    plt = pyplot()
     tr = res.trace
     n = res.scenario.nq
     t = tr["t"]
@@ -101,7 +101,7 @@ def comparison_figure(runs: Sequence[tuple[str, Result | Exception]], title: str
     """Controllers on one experiment: e_i(t) = q_ri − q_i (top row, one panel
     per joint) and u_i(t) (bottom row), one colour per controller, named in the
     legend; a failed run is named "(failed)" and drawn nowhere."""
-    plt = _plt()
+    plt = pyplot()
     ok = [r for _, r in runs if isinstance(r, Result)]
     n = ok[0].scenario.nq if ok else 2
     fig, axes = plt.subplots(2, n, figsize=(5.5 * n, 6.5), sharex=True, squeeze=False)
@@ -131,7 +131,7 @@ def comparison_figure(runs: Sequence[tuple[str, Result | Exception]], title: str
 
 def summary_figure(results: Sequence[tuple[str, Result | Exception]], title: str) -> bytes:
     """Experiments side by side (one column each): q vs q_r per joint, and u."""
-    plt = _plt()
+    plt = pyplot()
     cols = len(results)
     fig, axes = plt.subplots(3, cols, figsize=(4.2 * cols, 8), sharex="col", squeeze=False)
     for c, (eid, res) in enumerate(results):

@@ -18,7 +18,7 @@ from typing import Any, Callable, Iterable, Iterator, Sequence
 
 import numpy as np
 
-from .exceptions import ConfigError, OutputError, SimulationDiverged
+from nnadapt.exceptions import ConfigError, OutputError, SimulationDiverged
 
 
 def check_scheduler(address: str) -> str | None:
@@ -52,15 +52,17 @@ def check_scheduler(address: str) -> str | None:
 
 
 @contextlib.contextmanager
-def cluster(scheduler: str | None, workers: int | None, local_directory: "Path | None" = None) -> Iterator[Any]:
+def cluster(scheduler: str | None, workers: int | None, local_directory: "Path | None" = None, *,
+            task_modules: tuple[str, ...] = ()) -> Iterator[Any]:
     """A ``distributed.Client``: on ``scheduler`` (``tcp://host:port``) if given, else on a
     ``LocalCluster`` of ``workers`` single-threaded processes (default: one per core) on
-    127.0.0.1, dashboard off, its scratch space in a temporary folder of ``local_directory``."""
+    127.0.0.1, dashboard off, its scratch space in a temporary folder of ``local_directory``;
+    each worker imports ``task_modules`` (the modules whose functions the tasks run) before the first task."""
     import distributed
 
     if scheduler:
         with distributed.Client(scheduler, timeout="20s") as client:
-            client.run(_warm)
+            client.run(_warm, task_modules)
             yield client
         return
     import multiprocessing.spawn
@@ -94,7 +96,7 @@ def cluster(scheduler: str | None, workers: int | None, local_directory: "Path |
                 lc.close()
                 signal.raise_signal(deferred[0])
             with lc, distributed.Client(lc) as client:
-                client.run(_warm)
+                client.run(_warm, task_modules)
                 yield client
     finally:
         multiprocessing.spawn.set_executable(python)
@@ -128,9 +130,15 @@ def _signals_deferred() -> Iterator[list[int]]:
             signal.signal(s, h)
 
 
-def _warm() -> None:
-    """Imports the core and the task code on a worker once, before the first task is timed or waited for."""
-    from . import study, tune  # noqa: F401
+def _warm(modules: tuple[str, ...]) -> None:
+    """Imports the core and the caller's task code (by module name) on a worker once, before the first
+    task is timed or waited for."""
+    import importlib
+
+    import nnadapt  # noqa: F401
+
+    for m in modules:
+        importlib.import_module(m)
 
 
 def nworkers(client) -> int:
@@ -224,7 +232,7 @@ def _watch_workers(client, pending, stop: threading.Event, gone: threading.Event
 def run_batch(scenarios: Sequence, *, trace: bool = False) -> tuple[list[tuple[str, str, object]], float]:
     """Runs scenarios through the core's batch runner on one thread. Returns, per scenario,
     ``(status, message, Result or None)`` (status ``ok``, ``diverged`` or ``invalid``) and the wall time."""
-    from .api import simulate_many
+    from nnadapt.api import simulate_many
 
     t0 = time.perf_counter()
     out: list[tuple[str, str, object]] = [("", "", None)] * len(scenarios)

@@ -21,12 +21,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from . import __version__
-from .dask_runner import bounded_map, cluster, metric_columns, metric_value, nworkers, run_batch
-from .exceptions import OutputError
-from .locks import LOCK_NAME, folder_lock
-from .results import atomic_path, check_writable, ensure_space, write_text
-from .study_spec import StudySpec
+from nnadapt import __version__
+from nnadapt.studies.dask_runner import bounded_map, cluster, metric_columns, metric_value, nworkers, run_batch
+from nnadapt.exceptions import OutputError
+from nnadapt.locks import LOCK_NAME, folder_lock
+from nnadapt.output import atomic_path, check_writable, ensure_space, write_text
+from nnadapt.studies.spec import StudySpec
 
 PART = re.compile(r"^part-(\d{8})-(\d{8})\.parquet$")
 #: Where parts of another study, schema or nnadapt version are moved (kept for the user to look at).
@@ -50,7 +50,7 @@ def schema(spec: StudySpec):
     the varied values, every metric (from a 5-step probe run of each base), status, message, wall_s."""
     import pyarrow as pa
 
-    from .api import simulate
+    from nnadapt.api import simulate
 
     metrics: dict[str, tuple[str, int | None]] = {}
     for b in spec.bases:
@@ -81,7 +81,7 @@ def run_chunk(payload: tuple[StudySpec, dict, Path], run_ids: tuple[int, int]) -
     """One task: runs ``first … last`` of the study (on one thread) and returns their rows by column.
     With ``study.trace`` it also writes each run's trace, ``traces/run-<run_id>.parquet``, itself: a name
     fixed by the run_id, written whole, so a rerun task replaces it by the same file."""
-    from .results import write_parquet
+    from nnadapt.output import write_parquet
 
     spec, metrics, out = payload
     ids = list(range(run_ids[0], run_ids[1] + 1))
@@ -378,7 +378,7 @@ def run_study(spec: StudySpec, out: Path, *, scheduler: str | None = None, worke
 
 
 def _run_locked(spec: StudySpec, out: Path, sch, metrics, *, scheduler, workers, force, progress, say) -> int:
-    from . import study_report
+    from nnadapt.studies import study_report
 
     done = prepare(out, spec, sch, force=force, say=say)
     todo = todo_chunks(spec.runs, spec.chunk, done)
@@ -396,7 +396,7 @@ def _run_locked(spec: StudySpec, out: Path, sch, metrics, *, scheduler, workers,
     TIMINGS.clear()
     if todo:
         t0 = time.perf_counter()
-        with cluster(scheduler, workers, out) as client, (progress or _default_progress)(tally) as bar:
+        with cluster(scheduler, workers, out, task_modules=(__name__,)) as client, (progress or _default_progress)(tally) as bar:
             t1 = time.perf_counter()
             TIMINGS["cluster_start_s"] = t1 - t0
             payload = (spec, metrics, out.resolve())

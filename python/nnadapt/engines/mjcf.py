@@ -10,7 +10,7 @@ import os
 
 import numpy as np
 
-from .exceptions import ScenarioError
+from nnadapt.exceptions import ScenarioError
 
 
 def _rpy(r: np.ndarray) -> list[float]:
@@ -111,7 +111,7 @@ def check_files(path: str, text: str, *, allow_outside: bool = False) -> None:
     """Every file an MJCF model reads, checked before MuJoCo opens any: its includes (at any depth)
     and assets are regular files (:func:`~nnadapt.inputs.read_input`), nested at most
     :data:`MAX_XML_DEPTH` deep, inside the model's folder unless ``allow_outside``."""
-    from .inputs import read_text
+    from nnadapt.inputs import read_text
 
     folder = os.path.dirname(os.path.realpath(path))
 
@@ -122,7 +122,7 @@ def check_files(path: str, text: str, *, allow_outside: bool = False) -> None:
             raise ScenarioError(f"plant.file: {shown}: {msg}", "plant.file", msg)
         return full
 
-    from .inputs import check_input
+    from nnadapt.inputs import check_input
 
     todo, seen = [(path, text)], {os.path.realpath(path)}
     while todo:
@@ -149,8 +149,8 @@ def load_model(path: str, *, allow_outside: bool = False):
     except ImportError:
         raise ScenarioError(f"{path}: reading MJCF needs the mujoco package (pip install 'nnadapt[engines]')",
                             "plant.file", "mujoco is not installed") from None
-    from ._core import bundled_model
-    from .inputs import check_path, read_text
+    from nnadapt._core import bundled_model
+    from nnadapt.inputs import check_path, read_text
 
     text = bundled_model(path, "mjcf")
     if text is None:

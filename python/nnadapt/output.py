@@ -16,8 +16,8 @@ from typing import Iterator
 
 import numpy as np
 
-from .api import Result, Trace
-from .exceptions import OutputError
+from nnadapt.result import Result, Trace
+from nnadapt.exceptions import OutputError
 
 #: The files nnadapt writes in a run folder: what ``--force`` replaces there (and nothing else).
 RUN_FILES = ("trace.csv", "trace.parquet", "metrics.json", "FAILED.txt", "figure.png", "comparison.png", "INCOMPLETE")
@@ -52,9 +52,11 @@ def ensure_space(out: Path, nbytes: float) -> None:
         raise OutputError(f"cannot write {out}: about {nbytes / 1e6:.0f} MB needed, {free / 1e6:.0f} MB free")
 
 
-def estimated_bytes(results) -> float:
+def estimated_bytes(results, *, csv: bool = True, trace: bool = True) -> float:
     """Disk use of writing these runs: ≈ 20 bytes per traced value in CSV, 9 in Parquet, 64 kB of the rest."""
-    per_value = 20 + (9 if have_parquet() else 0)
+    if not trace:
+        return 65536.0 * len(results)
+    per_value = (20 if csv or not have_parquet() else 0) + (9 if have_parquet() else 0)
     return sum(r.trace.array.size * per_value + 65536 for r in results if isinstance(r, Result) and r.trace is not None)
 
 
@@ -153,14 +155,17 @@ def run_folder(folder: str | os.PathLike[str]) -> Iterator[Path]:
     COMPLETED.append(d)
 
 
-def write_run(folder: str | os.PathLike[str], result: Result, *, parquet: bool = True) -> list[Path]:
-    """Writes ``trace.csv``, ``metrics.json`` and, when pyarrow is installed,
-    ``trace.parquet`` into ``folder``. Returns the paths written."""
+def write_run(folder: str | os.PathLike[str], result: Result, *, parquet: bool = True, csv: bool = True,
+              trace: bool = True) -> list[Path]:
+    """Writes ``metrics.json`` and the trace: ``trace.csv`` (unless ``csv`` is false and pyarrow can write
+    ``trace.parquet`` instead) and, when pyarrow is installed, ``trace.parquet``; no trace with
+    ``trace=False``. Returns the paths written."""
     d = Path(folder)
     written = []
-    if result.trace is not None:
-        write_text(d / "trace.csv", trace_csv(result.trace))
-        written.append(d / "trace.csv")
+    if result.trace is not None and trace:
+        if csv or not have_parquet():
+            write_text(d / "trace.csv", trace_csv(result.trace))
+            written.append(d / "trace.csv")
         if parquet and have_parquet():
             write_parquet(d / "trace.parquet", result.trace)
             written.append(d / "trace.parquet")

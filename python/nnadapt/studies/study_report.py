@@ -7,10 +7,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import plots
-from .report import Figure, Heading, Para, Table, to_html, to_markdown
-from .results import write_bytes, write_text
-from .study_spec import StudySpec
+from nnadapt.report import plots
+from nnadapt.report.document import Figure, Heading, Para, Table, to_html, to_markdown
+from nnadapt.output import write_bytes, write_text
+from nnadapt.studies.spec import StudySpec
 
 #: Metrics drawn against every varied key (worst joint), and shown as histograms.
 FIGURE_METRICS = ("rms_e_last5", "max_abs_e_last5", "max_abs_u", "recovery_time")
@@ -56,7 +56,7 @@ def _worst(table, metric: str) -> np.ndarray:
 def _figures(spec: StudySpec, table) -> list[tuple[str, bytes, str]]:
     """One figure of every metric of FIGURE_METRICS (worst joint) against every varied value, one row per
     varied value; histograms for drawn studies. One figure each keeps the report's cost small (≈ 1 s)."""
-    plt = plots._plt()
+    plt = plots.pyplot()
     ok = np.array([s == "ok" for s in table["status"].to_pylist()])
     ys = {m: _worst(table, m) for m in FIGURE_METRICS}
     keys = spec.varied_columns
@@ -100,7 +100,7 @@ def _png(fig) -> bytes:
 
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=80)
-    plots._plt().close(fig)
+    plots.pyplot().close(fig)
     return buf.getvalue()
 
 

@@ -11,9 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import plots
-from .report import Bullets, Figure, Heading, Para, Table, to_html, to_markdown
-from .results import write_bytes, write_text
+from nnadapt.report import plots
+from nnadapt.report.document import Bullets, Figure, Heading, Para, Table, to_html, to_markdown
+from nnadapt.output import write_bytes, write_text
 
 
 def _rows(spec, st) -> list[dict]:
@@ -50,8 +50,6 @@ def pareto(rows: list[dict], x: str, y: str, skip: str | None) -> list[dict]:
 
 
 def write(out: Path, spec, st) -> dict:
-    from .tune import write_best
-
     rows = _rows(spec, st)
     feasible = [r for r in rows if r["feasible"] and not r["failed"]]
     spare = [r for r in feasible if all(r["measures"][m.name] <= m.max - spec.margin * abs(m.max)
@@ -69,8 +67,6 @@ def write(out: Path, spec, st) -> dict:
                                                     for r in front]} if y else None}
     write_text(out / "summary.json", json.dumps(summary, indent=1, default=list) + "\n")
     write_text(out / "trials.csv", _csv(spec, rows))
-    if chosen is not None:
-        write_best(out / "best", spec, chosen["values"])
     blocks = [Heading(f"Tuning: {spec.source}", 1),
               Para(f"{spec.description} {len(rows)} trials ({spec.sampler}, seed {spec.seed}), {len(feasible)} meeting "
                    "every constraint."),
@@ -113,7 +109,7 @@ def _csv(spec, rows) -> str:
 
 
 def _pareto_png(rows, front, chosen, x, y) -> bytes:
-    plt = plots._plt()
+    plt = plots.pyplot()
     fig, ax = plt.subplots(figsize=(5.5, 4))
     ok = [r for r in rows if not r["failed"]]
     ax.scatter([r["measures"][x] for r in ok], [r["measures"][y] for r in ok], s=6, c="0.75", label="trials")
