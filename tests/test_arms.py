@@ -169,7 +169,7 @@ def test_computed_torque_with_the_exact_model_follows_the_closed_form_on_a_chain
     (a double root at −4), e(0) = 0 and ė(0) = q̇_r(0) − q̇(0) = A_i ω_i: e(t) = ė(0) t e^{−4t}.
     The sampled loop holds u over T = 1 ms, a perturbation of relative size O(ωT) with ω ≈ 4 to 8
     rad/s of these error dynamics, i.e. ≈ 1 %: we allow 2 % of the peak e(1/4) = ė(0)/(4e)."""
-    sc = nnadapt.load_scenario(ROOT / "scenarios" / "ur5" / "tracking.toml").with_controller("computed_torque")
+    sc = nnadapt.load_scenario(ROOT / "scenarios" / "ur5" / "tracking.toml").with_controller("computed_torque", gains=[[16.0, 8.0]] * 6)
     res = nnadapt.simulate(sc.set(sim__horizon=3.0))
     t = res.trace["t"]
     d = sc.to_dict()["reference"]
@@ -205,7 +205,7 @@ def test_panda_free_fall_native_vs_mujoco():
     amplified by the chain's sensitivity over 1 s — we allow 1e-8 rad."""
     pytest.importorskip("mujoco")
     sc = nnadapt.load_scenario(ROOT / "scenarios" / "panda" / "tracking.toml")
-    sc = sc.with_controller("pd", gains=[[0.0, 0.0]] * 7).set(sim__horizon=1.0)
+    sc = sc.with_controller("pd", gains=[[0.0, 0.0]] * 7, gravity_compensation=False).set(sim__horizon=1.0)
     a = nnadapt.simulate(sc)
     b = nnadapt.simulate(sc.set(sim__engine="mujoco"))
     moved = max(np.max(np.abs(a.trace[f"q{i}"] - a.trace[f"q{i}"][0])) for i in range(1, 8))
@@ -392,7 +392,7 @@ def test_mjcf_quirks_read_and_run_the_same_in_both_engines(tmp_path):
     assert p.joint_names == ["mjcf_joint_0", "slider"]
     sc = tmp_path / "s.toml"
     sc.write_text('[plant]\nmodel = "mjcf"\nfile = "quirks.xml"\n[initial]\nq = [0.3, 0.02]\n'
-                  '[controller]\nkind = "pd"\ngains = [[0.0, 0.0], [0.0, 0.0]]\n'
+                  '[controller]\nkind = "pd"\ngains = [[0.0, 0.0], [0.0, 0.0]]\ngravity_compensation = false\n'
                   '[sim]\nhorizon = 1.0\ndt = 0.0005\nloop = "sampled"\ncontrol_period = 0.001\n')
     s = nnadapt.load_scenario(sc)
     a, b = nnadapt.simulate(s), nnadapt.simulate(s.set(sim__engine="mujoco"))

@@ -72,7 +72,7 @@ def test_reproduce_two_experiments(tmp_path):
     with open(out / "comparison/comparison.csv") as f:
         rows = list(csv.DictReader(f))
     assert [(r["experiment"], r["status"]) for r in rows] == [(e, "ok") for e in ("2c", "3b") for _ in range(6)]  # 5 kinds + tuned
-    assert (out / "comparison/3b/lewis_nn/trace.csv").exists()
+    assert (out / "comparison/3b/lewis_nn/trace.parquet").exists()  # compare writes Parquet traces
     assert "[comparison/comparison.html](comparison/comparison.html)" in md
     assert "<a href='comparison/comparison.html'>" in html and "under PD, computed torque, Slotine–Li" in html
 
@@ -155,14 +155,20 @@ def test_reproduce_marks_a_failed_experiment(tmp_path):
     assert (tmp_path / "out/2b/trace.csv").exists()
 
 
-def test_out_folder_must_be_empty_unless_force(tmp_path):
+def test_run_into_a_used_folder_needs_force_only_for_a_collision(tmp_path):
     out = tmp_path / "o"
     out.mkdir()
     (out / "keep.txt").write_text("x")
-    p = nnadapt_cmd("run", PAPER_DIR / "2a.toml", "--out", out, *SHORT)
-    assert p.returncode == 2 and "folder is not empty (use --force" in p.stderr
+    p = nnadapt_cmd("run", PAPER_DIR / "2a.toml", "--out", out, *SHORT)  # other files: fine
+    assert p.returncode == 0 and (out / "2a/trace.csv").exists() and (out / "keep.txt").exists()
+    p = nnadapt_cmd("run", PAPER_DIR / "2b.toml", "--out", out, *SHORT)  # another run folder: fine
+    assert p.returncode == 0 and (out / "2b/metrics.json").exists()
+    p = nnadapt_cmd("run", PAPER_DIR / "2a.toml", "--out", out, *SHORT)  # the same folder again: refused
+    assert p.returncode == 2 and "2a exist already (use --force to replace them)" in p.stderr
     p = nnadapt_cmd("run", PAPER_DIR / "2a.toml", "--out", out, *SHORT, "--force")
     assert p.returncode == 0 and (out / "2a/trace.csv").exists() and (out / "keep.txt").exists()
+    p = nnadapt_cmd("compare", PAPER_DIR / "2a.toml", "--controllers", "pd", "--out", out, *SHORT)
+    assert p.returncode == 2 and "folder is not empty (use --force" in p.stderr  # compare still wants its own folder
 
 
 def test_interrupted_write_leaves_no_partial_file(tmp_path, monkeypatch):

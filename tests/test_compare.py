@@ -28,6 +28,12 @@ CSV_COLUMNS = (["experiment", "controller", "status", "message"]
                + ["settle_time", "recovery_time", "bounds_held", "nsamples"])
 
 
+def trace_table(folder):
+    import pyarrow.parquet as pq
+
+    return pq.read_table(folder / "trace.parquet")
+
+
 def read_csv(path):
     with open(path, newline="") as f:
         return list(csv.DictReader(f))
@@ -86,8 +92,7 @@ def test_compare_end_to_end(tmp_path):
             d = out / e / c
             m = json.loads((d / "metrics.json").read_text())
             assert {"rms_e", "settle_time", "recovery_time", "max_abs_u"} <= set(m)
-            with open(d / "trace.csv") as f:
-                assert next(csv.reader(f)) == COMMON + OWN_COLUMNS[c]
+            assert trace_table(d).column_names == COMMON + OWN_COLUMNS[c]  # compare writes Parquet traces
             assert not (d / "FAILED.txt").exists()
     # Each baseline ran with its defaults, not the experiment's table.
     sl = json.loads((out / "3c/slotine_li/metrics.json").read_text())
@@ -129,9 +134,7 @@ def test_nn_adaptive_row_is_the_paper_run(tmp_path):
             assert float(row[f"{m}_{i}"]) == ref.metrics[m][i - 1]  # exact: the CSV writes every digit
     assert float(row["settle_time"]) == ref.metrics["settle_time"] == 3.325 and row["recovery_time"] == ""
     assert rows[1]["settle_time"] == ""  # PD without gravity compensation never settles on the upright target
-    with open(out / "2a/nn_adaptive/trace.csv") as f:
-        last = list(csv.reader(f))[-1]
-    assert float(last[1]) == pytest.approx(ref.trace["q1"][-1], rel=1e-11)
+    assert trace_table(out / "2a/nn_adaptive").column("q1").to_numpy()[-1] == ref.trace["q1"][-1]
 
 
 def test_failed_run_is_a_row_and_exit_1(tmp_path):
@@ -153,7 +156,7 @@ def test_failed_run_is_a_row_and_exit_1(tmp_path):
     assert all(r["status"] == "ok" for k, r in rows.items() if k != ("wild", "slotine_li"))
     assert "simulation stopped" in (out / "wild/slotine_li/FAILED.txt").read_text()
     assert not (out / "wild/slotine_li/metrics.json").exists()
-    assert (out / "wild/pd/metrics.json").exists() and (out / "2b/slotine_li/trace.csv").exists()
+    assert (out / "wild/pd/metrics.json").exists() and (out / "2b/slotine_li/trace.parquet").exists()
     md = (out / "comparison.md").read_text()
     assert "| slotine_li | failed |" in md and "slotine_li failed: " in md
     assert (out / "comparison.html").exists()
@@ -190,8 +193,7 @@ def test_default_files_only_and_set_before_the_switch(tmp_path):
     rows = read_csv(out / "comparison.csv")
     assert [(r["experiment"], r["controller"]) for r in rows] == [("2b", "pd"), ("2b", "lewis_nn")]
     assert all(r["nsamples"] == "1001" for r in rows)
-    with open(out / "2b/lewis_nn/trace.csv") as f:
-        assert len(list(csv.reader(f))) == 1 + 101
+    assert trace_table(out / "2b/lewis_nn").num_rows == 101 and not (out / "2b/lewis_nn/trace.csv").exists()
 
 
 def test_best_marking_and_figures_of_every_controller():

@@ -26,12 +26,22 @@ def scenario(kind):
 ARGS = (0.0, np.array([0.3, -0.2]), np.array([0.5, 0.1]), np.array([0.4, 0.0]), np.zeros(2), np.zeros(2))
 
 
+# Whose state a step of 1e308 s sends past the largest float: slotine_li's and lewis_nn's rates are
+# O(1); nn_adaptive's put-back brings any finite overshoot back onto its bounded set, so its state
+# stays finite either way (and that is what must hold for every kind).
+OVERFLOWS = {"slotine_li", "lewis_nn"}
+
+
 @pytest.mark.parametrize("kind", KINDS)
 def test_a_huge_step_leaves_the_python_controllers_state_as_it_was(kind):
     ctl = nnadapt.Controller.from_scenario(scenario(kind))
     before = ctl.state.copy()
-    if before.size == 0:  # no adaptive state: a huge dt changes nothing and the step succeeds
-        assert np.all(np.isfinite(ctl.step(*ARGS, 1e308)))
+    if kind not in OVERFLOWS:
+        try:
+            ctl.step(*ARGS, 1e308)
+        except nnadapt.StepError:
+            assert np.array_equal(ctl.state, before)
+        assert np.all(np.isfinite(ctl.state))
         return
     with pytest.raises(nnadapt.StepError):
         ctl.step(*ARGS, 1e308)
@@ -61,11 +71,13 @@ def test_a_huge_step_leaves_the_c_controllers_state_as_it_was(lib, kind):
         args = [x.ctypes.data_as(dbl) for x in ARGS[1:]]
         tau = np.zeros(2)
         status = lib.nnadapt_controller_step(handle, ctypes.c_double(0.0), *args, ctypes.c_double(1e308), tau.ctypes.data_as(dbl))
-        if n == 0:
-            assert status == 0
+        after = state()
+        assert np.all(np.isfinite(after))
+        if kind not in OVERFLOWS:
+            assert status == 0 or np.array_equal(after, before)
             return
         assert status != 0
-        assert np.array_equal(state(), before)
+        assert np.array_equal(after, before)
         assert lib.nnadapt_controller_step(handle, ctypes.c_double(0.0), *args, ctypes.c_double(1e-3), tau.ctypes.data_as(dbl)) == 0
         assert np.all(np.isfinite(tau))
     finally:

@@ -1,0 +1,94 @@
+"""Defaults derived from the arm, tried on arms: the bundled Panda and UR5 and every fixed-base
+URDF of example-robot-data with 2-12 joints, each controller with only [plant], [initial],
+[reference] and `kind` given. Prints a Markdown table (arm, joints, controller, verdict, worst
+last-5-s RMS, max |u|, max saturation) and the counts; docs/arms.md records a run.
+
+    .venv/bin/python benches/arms_defaults.py [--horizon 20] [--max-joints 12]
+
+The reference: each joint sweeps ±0.2 rad (or ±a fifth of its range) about the middle of its
+position limits (0 without limits) at 0.5…1.1 rad/s, starting at rest on it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+import nnadapt
+
+KINDS = ["nn_adaptive", "pd", "computed_torque", "slotine_li"]
+
+
+def arms(max_joints: int) -> list[tuple[str, str]]:
+    out = [("panda", "panda"), ("ur5", "ur5")]
+    for root in (Path(p) for p in sys.path if p.endswith("site-packages")):
+        for f in sorted((root / "cmeel.prefix" / "share" / "example-robot-data" / "robots").glob("**/*.urdf")):
+            out.append((f"{f.parent.parent.name}/{f.name}", str(f)))
+    keep = []
+    for name, file in out:
+        try:
+            p = nnadapt.load_plant(file)
+        except nnadapt.NnadaptError:
+            continue
+        if 2 <= p.nq <= max_joints:
+            keep.append((name, file))
+    return keep
+
+
+def scenario(file: str, kind: str, horizon: float) -> nnadapt.Scenario:
+    sc = nnadapt.Scenario.from_dict({"plant": {"model": "urdf", "file": file}, "controller": {"kind": kind}})
+    lim = sc.to_dict()  # the model's limits are not in the scenario; read them from the chain
+    n = sc.nq
+    lo, hi = np.full(n, -np.inf), np.full(n, np.inf)
+    try:
+        import re
+
+        text = Path(file).read_text() if Path(file).exists() else ""
+        names = lim["plant"]["joints"]
+        for i, j in enumerate(names):
+            m = re.search(r'<joint[^>]*name="%s"[^>]*>.*?<limit([^>]*)>' % re.escape(j), text, re.S)
+            if m:
+                a = dict(re.findall(r'(\w+)="([^"]*)"', m.group(1)))
+                if "lower" in a and "upper" in a and float(a["lower"]) < float(a["upper"]):
+                    lo[i], hi[i] = float(a["lower"]), float(a["upper"])
+    except (OSError, KeyError):
+        pass
+    mid = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
+    amp = np.where(np.isfinite(lo) & np.isfinite(hi), np.minimum(0.2, 0.2 * (hi - lo)), 0.2)
+    freq = 0.5 + 0.6 * np.arange(n) / max(n - 1, 1)
+    # Start on the reference at rest: q_r(0) = mid with sines of phase 0 (q̇_r(0) = amp·freq ≠ 0 is fine).
+    return sc.set(initial__q=mid.tolist(), reference={"kind": "sines", "offset": mid.tolist(),
+                  "amplitude": [[a] for a in amp], "frequency": [[w] for w in freq]}, sim__horizon=horizon)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--horizon", type=float, default=20.0)
+    ap.add_argument("--max-joints", type=int, default=12)
+    a = ap.parse_args()
+    rows, counts = [], {"tracking": 0, "not tracking": 0, "refused": 0, "failed": 0}
+    print("| arm | joints | controller | verdict | worst RMS e last 5 s [rad] | max abs u [N m] | saturation |")
+    print("|---|---|---|---|---|---|---|")
+    for name, file in arms(a.max_joints):
+        for kind in KINDS:
+            try:
+                sc = scenario(file, kind, a.horizon)
+                sc.check()
+                m = nnadapt.simulate(sc, trace=False).metrics
+                verdict, key = m["verdict"], ("tracking" if m["tracking"] else "not tracking")
+                cells = (f"{m['rms_e_last5'].max():.2g}", f"{m['max_abs_u'].max():.3g}", f"{m['saturation_fraction'].max():.0%}")
+            except nnadapt.ConfigError as e:
+                verdict, key, cells = f"refused: {str(e).split(': ', 1)[-1][:90]}", "refused", ("–", "–", "–")
+            except nnadapt.SimulationDiverged as e:
+                verdict, key, cells = f"failed: {e}"[:100], "failed", ("–", "–", "–")
+            counts[key] += 1
+            print(f"| {name} | {sc.nq if 'sc' in dir() else '?'} | {kind} | {verdict} | {' | '.join(cells)} |", flush=True)
+    print(f"\n{counts}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
