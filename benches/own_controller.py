@@ -1,7 +1,8 @@
 """Cost of your own controller in the loop: a Python PD (`nnadapt.simulate(sc, controller=obj)`)
 and the C plugin of examples/plugin/pd_plugin.c against the built-in `pd`, on the paper's 3b
-(continuous loop: 4 compute calls per 1-ms RK4 step). Prints the overhead per compute call;
-the target is <= 3 us for Python (issue 17). Best of 5, the three measured in turn.
+(continuous loop: 4 compute calls per 1-ms RK4 step). Prints the time per compute call over the
+built-in's: "Python zero" (a law that returns the same arrays) is the harness's own overhead,
+whose target is <= 3 us (issue 17); "Python PD" adds the law's own numpy arithmetic. Best of 5.
 
     .venv/bin/python benches/own_controller.py
 """
@@ -33,6 +34,20 @@ class Pd:
         return self.kp * (q_ref - q) + self.kd * (qd_ref - qd), self._none
 
 
+class Constant:
+    """The loop's own cost: a law that does no work (returns the same arrays)."""
+
+    def __init__(self, nq=2):
+        self.nq, self.state_len = nq, 0
+        self._u, self._none = np.zeros(nq), np.zeros(0)
+
+    def initial_state(self):
+        return self._none
+
+    def compute(self, t, q, qd, q_ref, qd_ref, qdd_ref, state):
+        return self._u, self._none
+
+
 def best(f, n=5) -> float:
     out = []
     for _ in range(n):
@@ -46,7 +61,8 @@ def main() -> None:
     sc = nnadapt.load_scenario("3b").with_controller("pd", gains=[[16.0, 8.0], [16.0, 8.0]])
     calls = 4 * round(sc.to_dict()["sim"]["horizon"] / sc.to_dict()["sim"]["dt"])
     runs = {"built-in pd": lambda: nnadapt.simulate(sc, trace=False),
-            "Python PD": lambda: nnadapt.simulate(sc, trace=False, controller=Pd())}
+            "Python PD": lambda: nnadapt.simulate(sc, trace=False, controller=Pd()),
+            "Python zero": lambda: nnadapt.simulate(sc, trace=False, controller=Constant())}
     cc = shutil.which("cc")
     if cc:
         lib = Path(tempfile.mkdtemp()) / "libpd_plugin.so"

@@ -173,3 +173,13 @@ def test_the_trace_is_a_dataframe():
     assert table.column_names == tr.columns and table.num_rows == tr.nrow
     assert np.array_equal(table.column("t").to_numpy(), tr["t"])
     assert tr.to_arrow().equals(table)
+
+
+def test_jupyter_shows_the_scenario_and_the_result():
+    sc = nnadapt.load_scenario("3b").set(sim__horizon=1.0)
+    html = sc._repr_html_()
+    assert "<table>" in html and "3b" in html and "nn_adaptive" in html and "sines" in html
+    res = nnadapt.simulate(sc, trace=False)
+    html = res._repr_html_()
+    assert res.metrics["verdict"].replace(">", "&gt;") in html and "bounds held: yes" in html
+    assert html.count("<tr><th>joint ") == 2 and "rms_e_last5" in html and "overflow-x:auto" in html

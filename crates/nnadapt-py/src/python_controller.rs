@@ -34,6 +34,23 @@ fn describe(py: Python<'_>, e: &PyErr) -> String {
     format!("{name}: {}", e.value(py))
 }
 
+/// Copies `n` floats from `v` into `out`: a contiguous float64 array directly (the fast path),
+/// anything else (list, tuple, other dtypes) through numpy.asarray.
+fn copy_floats(py: Python<'_>, v: &Bound<'_, PyAny>, out: &mut [f64], what: &str) -> Result<(), String> {
+    if let Ok(a) = v.cast::<PyArray1<f64>>() {
+        if let Ok(r) = a.try_readonly() {
+            if let Ok(s) = r.as_slice() {
+                if s.len() == out.len() {
+                    out.copy_from_slice(s);
+                    return Ok(());
+                }
+            }
+        }
+    }
+    out.copy_from_slice(&floats(py, v, out.len(), what)?);
+    Ok(())
+}
+
 /// A 1-D float array of `n` values from whatever `v` is (numpy array, list, tuple).
 fn floats(py: Python<'_>, v: &Bound<'_, PyAny>, n: usize, what: &str) -> Result<Vec<f64>, String> {
     let np = py.import("numpy").map_err(|e| describe(py, &e))?;
@@ -106,7 +123,7 @@ impl ForeignLaw for PyLaw {
         Python::attach(|py| {
             let n = self.nq;
             let arrays = [n, n, n, n, n, self.state_len].map(|k| PyArray1::<f64>::zeros(py, k, false).unbind());
-            Box::new(PyInstance { obj: self.obj.clone_ref(py), arrays, nq: n, state_len: self.state_len, error: None }) as Box<dyn ForeignInstance>
+            Box::new(PyInstance { obj: self.obj.clone_ref(py), arrays, error: None }) as Box<dyn ForeignInstance>
         })
     }
 }
@@ -115,8 +132,6 @@ impl ForeignLaw for PyLaw {
 struct PyInstance {
     obj: Py<PyAny>,
     arrays: [Py<PyArray1<f64>>; 6],
-    nq: usize,
-    state_len: usize,
     error: Option<String>,
 }
 
@@ -132,8 +147,8 @@ impl PyInstance {
             .map_err(|e| describe(py, &e))?;
         let out = self.obj.bind(py).call_method1("compute", args).map_err(|e| describe(py, &e))?;
         let (uo, ro): (Bound<'_, PyAny>, Bound<'_, PyAny>) = out.extract().map_err(|_| "compute must return (u, rate)".to_string())?;
-        u.copy_from_slice(&floats(py, &uo, self.nq, "u")?);
-        rate.copy_from_slice(&floats(py, &ro, self.state_len, "rate")?);
+        copy_floats(py, &uo, u, "u")?;
+        copy_floats(py, &ro, rate, "rate")?;
         Ok(())
     }
 }
