@@ -125,3 +125,16 @@ def test_chain_traces_are_decimated_to_1_khz():
     assert np.allclose(np.diff(res.trace["t"]), 1e-3)
     every = nnadapt.simulate(sc.set(sim__trace_every=1))
     assert every.trace.nrow == 4001 and np.array_equal(every.trace["q3"][::4], res.trace["q3"])
+
+
+def test_a_7_joint_run_draws_7_labelled_panels(monkeypatch):
+    from nnadapt.report import plots
+
+    monkeypatch.setattr(plots, "_png", lambda fig: fig)  # the figure itself, not its PNG
+    res = nnadapt.simulate(nnadapt.load_scenario(ROOT / "scenarios" / "panda" / "tracking.toml").set(sim__horizon=0.2))
+    fig = plots.experiment_figure(res)
+    titles = [ax.get_title() for ax in fig.axes if ax.get_visible() and ax.get_title()]
+    assert titles == [f"joint {i}: panda_joint{i}" for i in range(1, 8)]
+    cmp = plots.comparison_figure([("nn_adaptive", res)], "panda")
+    assert [ax.get_title(loc="left") for ax in cmp.axes if ax.get_title(loc="left")] == [f"joint {i}: panda_joint{i}" for i in range(1, 8)]
+    assert cmp.get_size_inches()[0] <= 12  # one row per joint: as wide for 7 joints as for 2

@@ -84,6 +84,15 @@ def plan(scenarios: Sequence[Scenario], controllers: Sequence[str] = CONTROLLER_
     return runs
 
 
+def _joints_phrase(runs: Sequence[Run]) -> str:
+    """"both joints", "all 7 joints", or "the joints (2 to 7)" when the experiments differ."""
+    counts = sorted({r.scenario.nq for r in runs})
+    if len(counts) > 1:
+        return f"the joints ({counts[0]} to {counts[-1]})"
+    n = counts[0]
+    return "the joint" if n == 1 else "both joints" if n == 2 else f"all {n} joints"
+
+
 def run_comparison(runs: Sequence[Run], out: Path, *, threads: int | None = None, progress: Progress | None = None,
                    say: Callable[[str], None] | None = None, traces: bool = True) -> int:
     """Runs ``runs`` (from :func:`plan`) in one parallel batch and writes
@@ -236,7 +245,7 @@ def report_blocks(runs: Sequence[Run], figures: dict[str, bytes]) -> list[Block]
              + (f"; `{TUNED}` is the paper's controller with the tuned preset's table (scenarios/tuned/, found by "
                 "`nnadapt tune studies/tune_paper.toml`, docs/studies.md)." if TUNED in controllers else ".")),
         Heading("Summary"),
-        Para(f"Lowest RMS error over the last {window:g} s, |e| over both joints (sqrt(Σ_i RMS e_i²)): "
+        Para(f"Lowest RMS error over the last {window:g} s, |e| over {_joints_phrase(runs)} (sqrt(Σ_i RMS e_i²)): "
              f"{summary_sentence(runs)}."),
     ]
     rows = []

@@ -57,54 +57,68 @@ def _controller_panels(tr, n: int) -> list[tuple[str, list[tuple[str, str, str]]
     return []
 
 
+def joint_names(res: Result) -> list[str]:
+    """The joints' names (a chain's from its model; q1, q2 for the two-link arm)."""
+    names = res.scenario.to_dict().get("plant", {}).get("joints")
+    return list(names) if names else [f"q{i}" for i in range(1, res.scenario.nq + 1)]
+
+
 def experiment_figure(res: Result, title: str | None = None) -> bytes:
-    """One experiment: q and q_r per joint, errors, torques and the controller's
-    own signals (weight norms and ĝ_i, p̂, or |Ŵ|, |V̂|) against time; the
-    payload change marked by a dashed line. PNG bytes."""
+    """One experiment: q and q_r in one panel per joint (small multiples, two columns, shared
+    time axis, labelled with the joint's name), then the errors, the torques and the
+    controller's own signals (weight norms and ĝ_i, p̂, or |Ŵ|, |V̂|); the payload change
+    marked by a dashed line. Readable for 1 to 12 joints. PNG bytes."""
     plt = pyplot()
     tr = res.trace
     n = res.scenario.nq
+    names = joint_names(res)
     t = tr["t"]
     extra = _controller_panels(tr, n)
-    rows = 2 + (1 if extra else 0)
-    fig, axes = plt.subplots(rows, 2, figsize=(11, 2.9 * rows), sharex=True)
-    for i in range(1, n + 1):
-        ax = axes.flat[i - 1] if i <= 2 else axes.flat[0]
-        ax.plot(t, tr[f"q_ref{i}"], "k--", lw=1, label=f"$q_{{r{i}}}$")
-        ax.plot(t, tr[f"q{i}"], lw=1.3, label=f"$q_{i}$")
-        ax.set_ylabel(f"joint {i} [rad]")
-        ax.legend(loc="upper right", fontsize=8)
     j = range(1, n + 1)
     panels = [("error $e_i = q_{ri} - q_i$ [rad]", [(tr[f"q_ref{i}"] - tr[f"q{i}"], f"e{i}", "-") for i in j]),
               ("torque $u_i$ [N·m]", [(tr[f"u{i}"], f"u{i}", "-") for i in j])]
     panels += [(label, [(tr[c], name, ls) for c, name, ls in lines]) for label, lines in extra]
-    for ax, (label, lines) in zip(axes.flat[2:], panels):
+    joint_rows = (n + 1) // 2
+    rows = joint_rows + (len(panels) + 1) // 2
+    fig, axes = plt.subplots(rows, 2, figsize=(11, 2.3 * rows), sharex=True, squeeze=False)
+    for i in j:
+        ax = axes.flat[i - 1]
+        ax.plot(t, tr[f"q_ref{i}"], "k--", lw=1, label=f"$q_{{r{i}}}$")
+        ax.plot(t, tr[f"q{i}"], lw=1.3, label=f"$q_{{{i}}}$")
+        ax.set_title(f"joint {i}: {names[i - 1]}" if names[i - 1] != f"q{i}" else f"joint {i}", fontsize=9)
+        ax.set_ylabel("[rad]")
+        ax.legend(loc="upper right", fontsize=7)
+    if n % 2:
+        axes.flat[n].set_visible(False)
+    first = 2 * joint_rows
+    for ax, (label, lines) in zip(axes.flat[first:], panels):
         for y, name, ls in lines:
             ax.plot(t, y, lw=1.1, ls=ls, label=name)
-        ax.set_ylabel(label)
-        ax.legend(loc="upper right", fontsize=8, ncol=2)
-    for k in range(2 + len(panels), axes.size):  # an empty last panel: the one above it gets the time axis
+        ax.set_ylabel(label, fontsize=8)
+        ax.legend(loc="upper right", fontsize=7, ncol=2 if n <= 6 else 3)
+    for k in range(first + len(panels), axes.size):
         axes.flat[k].set_visible(False)
-        axes.flat[k - 2].tick_params(labelbottom=True)
-        axes.flat[k - 2].set_xlabel("t [s]")
     for ax in axes.flat:
         _mark(ax, res)
         ax.grid(alpha=0.3)
-    for ax in axes[-1]:
-        ax.set_xlabel("t [s]")
+    for ax in axes.flat:  # the time axis under every bottom-most visible panel
+        ax.tick_params(labelbottom=True)
+    axes[-1, 0].set_xlabel("t [s]")
+    axes[-1, 1].set_xlabel("t [s]")
     fig.suptitle(title or res.scenario.name)
     fig.tight_layout()
     return _png(fig)
 
 
 def comparison_figure(runs: Sequence[tuple[str, Result | Exception]], title: str) -> bytes:
-    """Controllers on one experiment: e_i(t) = q_ri − q_i (top row, one panel
-    per joint) and u_i(t) (bottom row), one colour per controller, named in the
-    legend; a failed run is named "(failed)" and drawn nowhere."""
+    """Controllers on one experiment, one row per joint (small multiples, labelled with the
+    joint's name): e_i(t) = q_ri − q_i (left) and u_i(t) (right), one colour per controller,
+    named in the legend; a failed run is named "(failed)" and drawn nowhere. 1 to 12 joints."""
     plt = pyplot()
     ok = [r for _, r in runs if isinstance(r, Result)]
     n = ok[0].scenario.nq if ok else 2
-    fig, axes = plt.subplots(2, n, figsize=(5.5 * n, 6.5), sharex=True, squeeze=False)
+    names = joint_names(ok[0]) if ok else [f"q{i}" for i in range(1, n + 1)]
+    fig, axes = plt.subplots(n, 2, figsize=(11, 1.2 + 2.0 * n), sharex=True, squeeze=False)
     for k, (label, r) in enumerate(runs):
         colour = f"C{k % 10}"
         if not isinstance(r, Result):
@@ -112,13 +126,15 @@ def comparison_figure(runs: Sequence[tuple[str, Result | Exception]], title: str
             continue
         tr = r.trace
         for i in range(1, n + 1):
-            axes[0, i - 1].plot(tr["t"], tr[f"q_ref{i}"] - tr[f"q{i}"], color=colour, lw=1, label=label if i == 1 else None)
-            axes[1, i - 1].plot(tr["t"], tr[f"u{i}"], color=colour, lw=1)
+            axes[i - 1, 0].plot(tr["t"], tr[f"q_ref{i}"] - tr[f"q{i}"], color=colour, lw=1, label=label if i == 1 else None)
+            axes[i - 1, 1].plot(tr["t"], tr[f"u{i}"], color=colour, lw=1)
     for i in range(1, n + 1):
-        axes[0, i - 1].set_title(f"joint {i}")
-        axes[0, i - 1].set_ylabel(f"$e_{i} = q_{{r{i}}} - q_{i}$ [rad]")
-        axes[1, i - 1].set_ylabel(f"$u_{i}$ [N·m]")
-        axes[1, i - 1].set_xlabel("t [s]")
+        name = f"joint {i}" + (f": {names[i - 1]}" if names[i - 1] != f"q{i}" else "")
+        axes[i - 1, 0].set_ylabel(f"$e_{{{i}}}$ [rad]")
+        axes[i - 1, 1].set_ylabel(f"$u_{{{i}}}$ [N·m]")
+        axes[i - 1, 0].set_title(name, fontsize=9, loc="left")
+    axes[-1, 0].set_xlabel("t [s]")
+    axes[-1, 1].set_xlabel("t [s]")
     for ax in axes.flat:
         if ok:
             _mark(ax, ok[0])
