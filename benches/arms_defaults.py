@@ -46,7 +46,9 @@ def scenario(file: str, kind: str, horizon: float) -> nnadapt.Scenario:
     try:
         import re
 
-        text = Path(file).read_text() if Path(file).exists() else ""
+        from nnadapt import _core
+
+        text = Path(file).read_text() if Path(file).exists() else (_core.bundled_model(file, "urdf") or "")
         names = lim["plant"]["joints"]
         for i, j in enumerate(names):
             m = re.search(r'<joint[^>]*name="%s"[^>]*>.*?<limit([^>]*)>' % re.escape(j), text, re.S)
@@ -56,8 +58,9 @@ def scenario(file: str, kind: str, horizon: float) -> nnadapt.Scenario:
                     lo[i], hi[i] = float(a["lower"]), float(a["upper"])
     except (OSError, KeyError):
         pass
-    mid = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
-    amp = np.where(np.isfinite(lo) & np.isfinite(hi), np.minimum(0.2, 0.2 * (hi - lo)), 0.2)
+    bounded = np.isfinite(lo) & np.isfinite(hi)
+    mid = np.where(bounded, 0.5 * (np.where(bounded, lo, 0.0) + np.where(bounded, hi, 0.0)), 0.0)
+    amp = np.where(bounded, np.minimum(0.2, 0.2 * (np.where(bounded, hi, 1.0) - np.where(bounded, lo, 0.0))), 0.2)
     freq = 0.5 + 0.6 * np.arange(n) / max(n - 1, 1)
     # Start on the reference at rest: q_r(0) = mid with sines of phase 0 (q̇_r(0) = amp·freq ≠ 0 is fine).
     return sc.set(initial__q=mid.tolist(), reference={"kind": "sines", "offset": mid.tolist(),
@@ -85,8 +88,15 @@ def main() -> int:
             except nnadapt.SimulationDiverged as e:
                 verdict, key, cells = f"failed: {e}"[:100], "failed", ("–", "–", "–")
             counts[key] += 1
-            print(f"| {name} | {sc.nq if 'sc' in dir() else '?'} | {kind} | {verdict} | {' | '.join(cells)} |", flush=True)
+            nq = nnadapt.load_plant(file).nq
+            print(f"| {name} | {nq} | {kind} | {verdict} | {' | '.join(cells)} |", flush=True)
+            short = {"tracking": f"✓ {cells[0]}", "not tracking": f"✗ {cells[0]}", "refused": "refused: dt", "failed": "failed"}[key]
+            rows.append((name, nq, kind, short + (f" (sat. {cells[2]})" if key != "refused" and cells[2] not in ("0%", "–") else "")))
     print(f"\n{counts}")
+    print("\n| arm | joints | " + " | ".join(KINDS) + " |\n|---|---|" + "---|" * len(KINDS))
+    for arm in dict.fromkeys(r[0] for r in rows):
+        mine = {r[2]: r for r in rows if r[0] == arm}
+        print(f"| {arm} | {next(iter(mine.values()))[1]} | " + " | ".join(mine[k][3] if k in mine else "" for k in KINDS) + " |")
     return 0
 
 
