@@ -105,28 +105,36 @@ def run_comparison(runs: Sequence[Run], out: Path, *, threads: int | None = None
     progress = progress or (lambda k, n, label: None)
     experiments = list(dict.fromkeys(r.experiment for r in runs))
     steps = len(runs) + len(experiments) + 1
-    progress(0, steps, f"running {len(runs)} simulations in parallel")
-    results = simulate_many([r.scenario for r in runs], trace=True, threads=threads, raise_on_failure=False)
-    need = estimated_bytes(results, csv=False, trace=traces)
-    ensure_space(out, need)
-    if say and need > 100e6:
-        say(f"writing about {need / 1e6:.0f} MB into {out}")
-    for k, (r, res) in enumerate(zip(runs, results)):
-        r.result = res
-        progress(k + 1, steps, f"writing {r.label}")
-        with run_folder(out / r.experiment / r.controller) as folder:
-            if r.ok:
-                write_run(folder, res, csv=False, trace=traces)
-            else:
-                write_text(folder / "FAILED.txt", f"{res}\n")
-        if say:
-            say(f"{r.label}: {_line(r)} -> {folder}")
+    done = 0
     figures: dict[str, bytes] = {}
-    for k, e in enumerate(experiments):
-        progress(len(runs) + k + 1, steps, f"figure {e}")
+    # One experiment at a time (its controllers in one parallel batch): only its traces are in
+    # memory at once; each is dropped once its files and the experiment's figure are written.
+    for e in experiments:
         mine = [r for r in runs if r.experiment == e]
+        progress(done, steps, f"running {e}: {len(mine)} simulations in parallel")
+        results = simulate_many([r.scenario for r in mine], trace=True, threads=threads, raise_on_failure=False)
+        need = estimated_bytes(results, csv=False, trace=traces) * len(experiments)
+        ensure_space(out, need / len(experiments))
+        if say and e == experiments[0] and need > 100e6:
+            say(f"writing about {need / 1e6:.0f} MB into {out}")
+        for r, res in zip(mine, results):
+            r.result = res
+            done += 1
+            progress(done, steps, f"writing {r.label}")
+            with run_folder(out / r.experiment / r.controller) as folder:
+                if r.ok:
+                    write_run(folder, res, csv=False, trace=traces)
+                else:
+                    write_text(folder / "FAILED.txt", f"{res}\n")
+            if say:
+                say(f"{r.label}: {_line(r)} -> {folder}")
+        progress(done, steps, f"figure {e}")
         figures[e] = plots.comparison_figure([(r.controller, r.result) for r in mine], _title(mine))
         write_bytes(out / e / "comparison.png", figures[e])
+        for r in mine:
+            if r.ok:
+                r.result.trace = None
+        done += 1
     write_text(out / "comparison.csv", comparison_csv(runs))
     blocks = report_blocks(runs, figures)
     write_text(out / "comparison.md", to_markdown(blocks))

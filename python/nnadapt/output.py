@@ -126,7 +126,9 @@ def write_parquet(path: str | os.PathLike[str], trace: Trace) -> None:
 
     table = pa.table({c: trace[c] for c in trace.columns})
     with atomic_path(path) as tmp:
-        pq.write_table(table, tmp)
+        # Float columns: byte-stream split + zstd is ≈ 40 % smaller than the default (and faster);
+        # dictionaries do not help floats.
+        pq.write_table(table, tmp, compression="zstd", use_dictionary=False, use_byte_stream_split=True)
 
 
 #: Run folders completed by this process, in order (what an interrupted command reports).
