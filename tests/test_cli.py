@@ -216,3 +216,17 @@ def test_missing_matplotlib_is_a_clear_error(tmp_path, monkeypatch, capsys):
     err = capsys.readouterr().err
     assert "figures need matplotlib: pip install 'nnadapt[plot]'" in err and "Traceback" not in err
     assert not (tmp_path / "r").exists()
+
+
+def test_reproduce_only_leaves_no_stale_folders_and_names_the_overrides(tmp_path):
+    from nnadapt.reproduce import reproduce
+
+    out = tmp_path / "rep"
+    assert reproduce(out, ids=["2a", "2b"], overrides=["sim.horizon=2.0"]) in (0, 1)
+    assert (out / "2a" / "metrics.json").exists() and (out / "comparison" / "2a").exists()
+    (out / "2a" / "notes.txt").write_text("mine")  # a folder with a file nnadapt did not write stays
+    assert reproduce(out, ids=["2b"], overrides=["sim.horizon=2.0", "controller.gamma_f=0.05"]) in (0, 1)
+    assert (out / "2a" / "notes.txt").exists() and not (out / "comparison" / "2a").exists()
+    assert (out / "2b" / "metrics.json").exists()
+    md = (out / "report.md").read_text()
+    assert "Settings overridden with `--set`" in md and "`controller.gamma_f=0.05`" in md

@@ -103,6 +103,7 @@ def reproduce(out: Path, *, ids: Sequence[str] = PAPER_IDS, overrides: Iterable[
 
     results = {i: runs[("main", i)] for i in ids}
     ensure_space(out, estimated_bytes(results.values()))
+    _remove_stale(out, [i for i in PAPER_IDS if i not in ids])
     for i, r in results.items():
         with run_folder(out / i) as d:
             if isinstance(r, Result):
@@ -121,9 +122,29 @@ def reproduce(out: Path, *, ids: Sequence[str] = PAPER_IDS, overrides: Iterable[
 
     compared = compare.run_comparison(comparison, out / "comparison", progress=progress)
     blocks = _report(out, main, runs, results, comparison, tuned_results)
+    if overrides:  # the report's numbers are the overridden run's: say which settings differ from the files
+        blocks.insert(1, Para("Settings overridden with `--set` (the report's numbers are for these, not the paper's): "
+                              + ", ".join(f"`{o}`" for o in overrides) + "."))
     write_text(out / "report.md", to_markdown(blocks))
     write_text(out / "report.html", to_html(blocks, "nnadapt: reproduction of Debbache, Bennia & Goléa (2007)"))
     return 0 if compared == 0 and all(isinstance(r, Result) for r in [*results.values(), *tuned_results.values()]) else 1
+
+
+def _remove_stale(out: Path, ids: Sequence[str]) -> None:
+    """The run folders of experiments this reproduction does not run (an earlier, fuller one's):
+    removed where every file in them is one nnadapt writes, so the new report stands alone."""
+    import shutil
+
+    from nnadapt.output import RUN_FILES
+
+    def ours(d: Path) -> bool:
+        return d.is_dir() and all((f.is_file() and f.name in RUN_FILES) or (f.is_dir() and ours(f)) or f.name == "comparison.png"
+                                  for f in d.iterdir())
+
+    for i in ids:
+        for d in (out / i, out / "tuned" / i, out / "comparison" / i):
+            if d.exists() and ours(d):
+                shutil.rmtree(d)
 
 
 _HELD = {True: "held", False: "not held", None: "not tested"}
