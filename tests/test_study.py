@@ -173,6 +173,9 @@ def test_failed_and_invalid_runs_are_rows_not_the_end(tmp_path):
     assert by[(0.001, 0.1)]["status"] == "invalid" and "theta_g0" in by[(0.001, 0.1)]["message"]
     summary = json.loads((tmp_path / "out/summary.json").read_text())
     assert summary["failed"] == 6 and summary["status"] == {"diverged": 2, "invalid": 4, "ok": 2}  # 4 cells, twice
+    # A grid over two keys is drawn as one: a heatmap per metric, in the report.
+    assert (tmp_path / "out/figures/grid.png").read_bytes()[:4] == b"\x89PNG"
+    assert "figures/grid.png" in (tmp_path / "out/study.md").read_text()
     assert (tmp_path / "out/study.html").stat().st_size > 10_000  # self-contained: figures inline
 
 

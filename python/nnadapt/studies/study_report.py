@@ -79,6 +79,9 @@ def _figures(spec: StudySpec, table) -> list[tuple[str, bytes, str]]:
         fig.subplots_adjust(left=0.07, right=0.98, bottom=0.3 / len(keys), top=1 - 0.1 / len(keys), wspace=0.45, hspace=0.6)
         out.append(("figures/metrics_vs_varied.png", _png(fig),
                     "each metric (worst joint) against each varied value, one row per value (red x: failed runs)"))
+    grid = [v.key for v in spec.vary if v.dist is None]
+    if len(grid) >= 2:
+        out.append(_grid_figure(plt, table, grid[0], grid[1], ys, ok))
     if any(v.dist is not None for v in spec.vary):
         fig, axes = plt.subplots(1, len(ys), figsize=(2.4 * len(ys), 2.2), squeeze=False)
         for ax, (m, y) in zip(axes[0], ys.items()):
@@ -92,6 +95,32 @@ def _figures(spec: StudySpec, table) -> list[tuple[str, bytes, str]]:
         out.append(("figures/histograms.png", _png(fig), "histograms (worst joint) over the runs that finished "
                     "(dashed: 95th percentile)"))
     return out
+
+
+def _grid_figure(plt, table, kx: str, ky: str, ys: dict, ok: np.ndarray) -> tuple[str, bytes, str]:
+    """A heatmap of each metric (worst joint; the median over the runs of a cell) over the first two
+    grid keys; a cell none of whose runs finished is blank."""
+    x, y = column(table, kx), column(table, ky)
+    xs, yy = np.unique(x[np.isfinite(x)]), np.unique(y[np.isfinite(y)])
+    fig, axes = plt.subplots(1, len(ys), figsize=(2.9 * len(ys), 2.6), squeeze=False)
+    for ax, (m, v) in zip(axes[0], ys.items()):
+        z = np.full((yy.size, xs.size), np.nan)
+        for i, b in enumerate(yy):
+            for j, a in enumerate(xs):
+                cell = v[ok & (x == a) & (y == b)]
+                cell = cell[np.isfinite(cell)]
+                if cell.size:
+                    z[i, j] = np.median(cell)
+        im = ax.imshow(z, origin="lower", aspect="auto", cmap="viridis")
+        ax.set_xticks(range(xs.size), [f"{a:.3g}" for a in xs], fontsize=6, rotation=45)
+        ax.set_yticks(range(yy.size), [f"{b:.3g}" for b in yy], fontsize=6)
+        ax.set_xlabel(kx, fontsize=7)
+        ax.set_ylabel(ky, fontsize=7)
+        ax.set_title(m, fontsize=8)
+        fig.colorbar(im, ax=ax, shrink=0.8).ax.tick_params(labelsize=6)
+    fig.tight_layout()
+    return ("figures/grid.png", _png(fig), f"each metric (worst joint, median of a cell's runs) over the grid of {kx} × {ky}; "
+            "blank: no run of the cell finished")
 
 
 def _png(fig) -> bytes:
