@@ -257,6 +257,14 @@ impl Default for ActuatorsConfig {
     }
 }
 
+/// The keys a controller table sets (serialised: `None` keys are left out).
+fn given_keys(c: &ControllerConfig) -> Vec<String> {
+    match toml::Value::try_from(c) {
+        Ok(toml::Value::Table(t)) => t.keys().cloned().collect(),
+        _ => Vec::new(),
+    }
+}
+
 /// The poses the derived defaults look at: the initial pose, then the reference at 50 times of the horizon.
 fn poses(s: &Scenario, nq: usize) -> Vec<Vec<f64>> {
     let mut out = vec![s.initial.q.clone().unwrap_or_else(|| vec![0.0; nq])];
@@ -308,7 +316,7 @@ impl Default for MetricsConfig {
 /// A scenario with every default that depends on the number of joints (or
 /// on the plant) filled in: what `nnadapt show` prints and what [`Resolved::build`] checks.
 #[derive(Debug, Clone)]
-pub struct Resolved(Scenario, RigidModel);
+pub struct Resolved(Scenario, RigidModel, Vec<String>);
 
 impl Resolved {
     pub fn scenario(&self) -> &Scenario {
@@ -319,9 +327,15 @@ impl Resolved {
         &self.1
     }
 
-    /// As TOML text.
+    /// As TOML text, after comment lines that say which values were derived from the arm.
     pub fn to_toml(&self) -> String {
-        toml::to_string(&self.0).expect("a scenario always serialises")
+        let notes: String = self.2.iter().map(|n| format!("# {n}\n")).collect();
+        notes + &toml::to_string(&self.0).expect("a scenario always serialises")
+    }
+
+    /// What the defaults were derived from, one line each (for `nnadapt show`).
+    pub fn notes(&self) -> &[String] {
+        &self.2
     }
 
     /// As JSON text.
@@ -505,11 +519,23 @@ impl Scenario {
             RigidModel::Chain(_) => ArmScale::of(&model, &poses(&s, nq)),
             RigidModel::TwoLink(_) => None,
         };
+        let before = given_keys(&s.controller);
         s.controller.resolve(nq, arm, scale.as_ref());
+        let mut notes = Vec::new();
+        if scale.is_some() {
+            let derived: Vec<String> = given_keys(&s.controller).into_iter().filter(|k| !before.contains(k) && k != "model").map(|k| format!("controller.{k}")).collect();
+            if !derived.is_empty() {
+                notes.push(format!(
+                    "derived from the arm's inertia M(q) at the initial pose and along the reference (omega = {} rad/s, zeta = {}; docs/scenarios.md): {}",
+                    nnadapt_core::control::derived::OMEGA, nnadapt_core::control::derived::ZETA, derived.join(", ")
+                ));
+            }
+        }
         if s.actuators.saturate && s.actuators.torque_limit.is_none() {
             if let RigidModel::Chain(m) = &model {
                 if m.limits.iter().any(|l| l.effort.is_some()) {
                     s.actuators.torque_limit = Some(ScalarOrList::List(m.limits.iter().map(|l| l.effort.unwrap_or(f64::INFINITY)).collect()));
+                    notes.push("actuators.torque_limit: the model's effort limits".to_string());
                 }
             }
         }
@@ -517,7 +543,7 @@ impl Scenario {
             let period = *s.sim.control_period.get_or_insert(dt);
             s.sim.trace_every.get_or_insert(default_trace_every(&model, period));
         }
-        Ok(Resolved(s, model))
+        Ok(Resolved(s, model, notes))
     }
 
     /// Checks every setting and builds the experiment.
