@@ -60,6 +60,10 @@ def test_derived_values_follow_the_inertia(tmp_path):
     # K = [ω² M_ii, 2ζω M_ii]: M scales with the masses, so do the gains (100×); gravity compensated.
     assert np.allclose(np.array(heavy["gains"]), 100 * np.array(light["gains"]), rtol=1e-12)
     assert heavy["gravity_compensation"] is True
+    shown = nnadapt.Scenario.from_dict({"plant": {"model": "urdf", "file": str(scaled_two_link(tmp_path, 10.0))},
+                                        "controller": {"kind": "pd", "gains": [[1.0, 1.0]] * 2}}).to_toml()
+    assert "# derived from the arm's inertia" in shown and "controller.gravity_compensation" in shown
+    assert "controller.gains" not in shown.splitlines()[0]  # given, not derived
     nn = nnadapt.Scenario.from_dict({"plant": {"model": "urdf", "file": str(scaled_two_link(tmp_path, 10.0))}}).to_dict()["controller"]
     plant = nnadapt.load_plant(str(scaled_two_link(tmp_path, 10.0)))
     minv = np.linalg.inv(plant.mass_matrix(np.zeros(2))).diagonal()
