@@ -13,18 +13,6 @@ import numpy as np
 from .exceptions import ScenarioError
 
 
-def _rpy(r: np.ndarray) -> list[float]:
-    """URDF roll-pitch-yaw of a rotation matrix (R = Rz(y) Ry(p) Rx(r))."""
-    pitch = math.asin(max(-1.0, min(1.0, -r[2, 0])))
-    if abs(r[2, 0]) < 1 - 1e-12:
-        roll = math.atan2(r[2, 1], r[2, 2])
-        yaw = math.atan2(r[1, 0], r[0, 0])
-    else:  # gimbal lock: put everything in yaw
-        roll = 0.0
-        yaw = math.atan2(-r[0, 1], r[1, 1])
-    return [roll, pitch, yaw]
-
-
 def unnamed(body: bool, i: int) -> str:
     """The name given to an unnamed MJCF body or joint: its MuJoCo id (see :func:`mujoco_id`)."""
     return f"mjcf_{'body' if body else 'joint'}_{i}"
@@ -41,9 +29,12 @@ def mujoco_id(m, body: bool, name: str) -> int:
     return i
 
 
-def _axis_angle(a: np.ndarray, angle: float) -> np.ndarray:
-    k = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-    return np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * (k @ k)
+def _quat_mul(a, b) -> np.ndarray:
+    """The Hamilton product a ⊗ b of quaternions [w, x, y, z] (the rotation b, then a)."""
+    aw, ax, ay, az = (float(v) for v in a)
+    bw, bx, by, bz = (float(v) for v in b)
+    return np.array([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw])
 
 
 def _quat_mat(q) -> np.ndarray:
@@ -165,6 +156,36 @@ def load_model(path: str, *, allow_outside: bool = False):
         raise ScenarioError(f"plant.file: {path}: not a valid MJCF model: {msg}", "plant.file", msg) from None
 
 
+def _limits(m, j: int) -> dict:
+    """URDF's ``<limit>`` of joint ``j`` in MuJoCo's terms: ``range`` (when limited) → lower/upper, and
+    effort from the joint's ``actuatorfrcrange`` (when actuatorfrclimited) and from each actuator on
+    the joint (``forcerange`` × gear; a motor's ``ctrlrange`` × gain × gear), the smallest of them;
+    an asymmetric range gives its smaller side (our limit is |u| ≤ effort)."""
+    import mujoco
+
+    out: dict = {}
+    if m.jnt_limited[j]:
+        out["lower"], out["upper"] = (float(x) for x in m.jnt_range[j])
+    efforts = []
+    if m.jnt_actfrclimited[j]:
+        efforts.append(float(np.min(np.abs(m.jnt_actfrcrange[j]))))
+    for a in range(m.nu):
+        if int(m.actuator_trntype[a]) != int(mujoco.mjtTrn.mjTRN_JOINT) or int(m.actuator_trnid[a, 0]) != j:
+            continue
+        gear = abs(float(m.actuator_gear[a, 0]))
+        if m.actuator_forcelimited[a]:
+            efforts.append(gear * float(np.min(np.abs(m.actuator_forcerange[a]))))
+        motor = (int(m.actuator_gaintype[a]) == int(mujoco.mjtGain.mjGAIN_FIXED)
+                 and int(m.actuator_biastype[a]) == int(mujoco.mjtBias.mjBIAS_NONE)
+                 and int(m.actuator_dyntype[a]) == int(mujoco.mjtDyn.mjDYN_NONE))
+        if motor and m.actuator_ctrllimited[a]:
+            efforts.append(gear * abs(float(m.actuator_gainprm[a, 0])) * float(np.min(np.abs(m.actuator_ctrlrange[a]))))
+    efforts = [e for e in efforts if e > 0.0]  # a one-sided range (a side of 0) has no symmetric limit
+    if efforts:
+        out["effort"] = min(efforts)
+    return out
+
+
 def chain_table(path: str, *, allow_outside: bool = False) -> dict:
     """``{"model": "chain", "links": [...], "gravity": [...], "source": "mjcf:<path>"}`` of an MJCF file.
     Gravity is the file's ``<option gravity>``; unnamed bodies and joints are named by their ids."""
@@ -201,14 +222,20 @@ def chain_table(path: str, *, allow_outside: bool = False) -> dict:
             ref = float(m.qpos0[m.jnt_qposadr[j]])
         # Our link frame is MuJoCo's body frame moved to the joint's anchor.
         origin = np.array(m.body_pos[b], dtype=float) - shift[parent] + rot @ anchor
+        # The rotation as MuJoCo's quaternion, not roll-pitch-yaw: read back from a rotation near ±90°
+        # pitch, rpy is ill-conditioned (asin near 1 loses half the digits: 2e-8 rad on UR5e).
+        quat = np.array(m.body_quat[b], dtype=float)
         if nj == 1 and ref != 0.0:
             # MuJoCo's frames are those at qpos = ref (the joint's `ref`); ours at q = 0, with q = qpos.
+            u = axis / np.linalg.norm(axis)
             if link["type"] == "revolute":
-                rot = rot @ _axis_angle(axis / np.linalg.norm(axis), -ref)
+                quat = _quat_mul(quat, np.r_[math.cos(-ref / 2), math.sin(-ref / 2) * u])
             else:
-                origin = origin - ref * (rot @ (axis / np.linalg.norm(axis)))
+                origin = origin - ref * (rot @ u)
         link["xyz"] = [float(x) for x in origin]
-        link["rpy"] = _rpy(rot)
+        link["quat"] = [float(x) for x in quat]
+        if nj == 1 and (limits := _limits(m, j)):
+            link["limits"] = limits
         ri = _quat_mat(m.body_iquat[b])
         ic = ri @ np.diag(m.body_inertia[b]) @ ri.T
         link["mass"] = float(m.body_mass[b])

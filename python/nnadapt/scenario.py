@@ -178,7 +178,7 @@ def _expand_plant(inner: _core.Scenario, base: Path) -> _core.Scenario:
         for key in ("joints", "locked_q"):
             if key in plant:
                 table[key] = plant[key]
-        if plant.get("gravity") not in (None, [0.0, 0.0, -9.81]):
+        if plant.get("gravity") is not None:  # given in the scenario (the default included): it wins over the file's
             table["gravity"] = plant["gravity"]
         inner = inner.with_overrides([f"plant={_toml_literal(table)}"])
     return inner

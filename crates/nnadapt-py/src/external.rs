@@ -39,6 +39,11 @@ impl PyExternal {
         self.inner.timing()
     }
 
+    /// Per joint, the |u_i| at which u is clipped before the plant sees it (inf: none).
+    fn torque_limit(&self) -> Vec<f64> {
+        self.inner.torque_limit()
+    }
+
     /// (q0, qd0).
     fn initial(&self) -> (Vec<f64>, Vec<f64>) {
         self.inner.initial()

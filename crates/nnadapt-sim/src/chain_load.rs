@@ -52,7 +52,7 @@ pub fn rigid_model(p: &PlantConfig) -> Result<RigidModel, ConfigError> {
         PlantConfig::Urdf(f) => {
             let (text, name) = read_model_file(&f.file, "urdf")?;
             let desc = crate::urdf::parse(&text, &name)?;
-            (desc, ChainOptions { joints: f.joints.clone(), locked_q: f.locked_q.clone().into_iter().collect(), gravity: f.gravity }, Some(name))
+            (desc, ChainOptions { joints: f.joints.clone(), locked_q: f.locked_q.clone().into_iter().collect(), gravity: f.gravity() }, Some(name))
         }
         PlantConfig::Chain(c) => (
             ChainDescription { links: c.links.clone() },

@@ -39,6 +39,12 @@ impl External {
         (s.control_period, s.substeps(), s.nperiods(), s.dt)
     }
 
+    /// Per joint, the |u_i| at which the loop clips the controller's torque (∞: none), as
+    /// [`crate::experiment::SimSettings::saturate`] does: the external loop applies the same clipped u.
+    pub fn torque_limit(&self) -> Vec<f64> {
+        self.exp.sim.torque_limit.clone()
+    }
+
     /// (q0, qd0).
     pub fn initial(&self) -> (Vec<f64>, Vec<f64>) {
         (self.exp.q0.clone(), self.exp.qd0.clone())

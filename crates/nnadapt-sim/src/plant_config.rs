@@ -38,9 +38,17 @@ pub struct ChainFile {
     /// Positions of the moving joints left out of `joints` \[rad or m\]; 0 by default.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub locked_q: BTreeMap<String, f64>,
-    /// Gravity in the base link's frame \[m/s²\].
-    #[serde(default = "default_gravity")]
-    pub gravity: [f64; 3],
+    /// Gravity in the base link's frame \[m/s²\]; [0, 0, −9.81] if not given. Kept as given (`None`:
+    /// not given) so that a scenario's gravity, the default included, overrides an MJCF file's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gravity: Option<[f64; 3]>,
+}
+
+impl ChainFile {
+    /// The gravity the arm is simulated under: the scenario's, else [0, 0, −9.81].
+    pub fn gravity(&self) -> [f64; 3] {
+        self.gravity.unwrap_or_else(default_gravity)
+    }
 }
 
 /// `[plant]` with `model = "chain"`: `[[plant.links]]` tables.

@@ -27,7 +27,10 @@ pub fn without_ignored(text: &str) -> Result<String, String> {
     let (mut depth, mut root) = (0usize, None::<String>);
     loop {
         let before = reader.buffer_position() as usize;
-        let ev = reader.read_event().map_err(|e| format!("not a valid XML document at byte {}: {e}", reader.error_position()))?;
+        let ev = reader.read_event().map_err(|e| {
+            let at = reader.error_position() as usize;
+            format!("not a valid XML document at line {} (byte {at}): {e}", line_of(text, at))
+        })?;
         let after = reader.buffer_position() as usize;
         if let Event::Start(e) | Event::Empty(e) = &ev {
             if depth == 0 {
@@ -77,10 +80,68 @@ pub fn without_ignored(text: &str) -> Result<String, String> {
     let mut at = 0;
     for (a, b) in cuts {
         out.push_str(&text[at..a]);
+        // The dropped element's line breaks kept: lines in messages are the file's.
+        out.extend(std::iter::repeat_n('\n', text[a..b].matches('\n').count()));
         at = b;
     }
     out.push_str(&text[at..]);
     Ok(out)
+}
+
+/// The line (from 1) of a byte offset.
+fn line_of(text: &str, at: usize) -> usize {
+    1 + text.as_bytes()[..at.min(text.len())].iter().filter(|&&b| b == b'\n').count()
+}
+
+/// The first `<link>` or `<joint>` (children of the root) that urdf-rs refuses when read alone, as
+/// `joint 'j' (line 12): missing field `xyz``: urdf-rs's own errors name a field, not where it is.
+fn locate(text: &str) -> Option<String> {
+    use quick_xml::events::Event;
+    let mut reader = quick_xml::Reader::from_str(text);
+    let (mut depth, mut root, mut open) = (0usize, "", None::<(usize, String)>);
+    let probe = |root: &str, start: usize, end: usize, what: String| -> Option<String> {
+        let alone = format!("{root}{}</robot>", &text[start..end]);
+        urdf_rs::read_from_string(&alone).err().map(|e| format!("{what} (line {}): {e}", line_of(text, start)))
+    };
+    loop {
+        let before = reader.buffer_position() as usize;
+        let ev = reader.read_event().ok()?;
+        let after = reader.buffer_position() as usize;
+        let element = |e: &quick_xml::events::BytesStart| {
+            let tag = e.local_name();
+            (tag.as_ref() == b"link" || tag.as_ref() == b"joint").then(|| describe(e).replace(['<', '>'], "").replacen(" name=", " ", 1))
+        };
+        match &ev {
+            Event::Eof => return None,
+            Event::Start(e) if depth == 0 => {
+                if e.name().as_ref() != b"robot" {
+                    return None;
+                }
+                root = &text[before..after];
+                depth = 1;
+            }
+            Event::Empty(e) if depth == 1 => {
+                if let Some(found) = element(e).and_then(|what| probe(root, before, after, what)) {
+                    return Some(found);
+                }
+            }
+            Event::Start(e) => {
+                if depth == 1 {
+                    open = element(e).map(|what| (before, what));
+                }
+                depth += 1;
+            }
+            Event::End(_) => {
+                depth = depth.saturating_sub(1);
+                if depth == 1 {
+                    if let Some(found) = open.take().and_then(|(start, what)| probe(root, start, after, what)) {
+                        return Some(found);
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
 }
 
 /// An element as a message shows it: `<robot name='a'>`.
@@ -102,7 +163,10 @@ fn duplicate<'a>(names: impl Iterator<Item = &'a str>) -> Option<&'a str> {
 pub fn parse(text: &str, file: &str) -> Result<ChainDescription, ConfigError> {
     let bad = |m: String| ConfigError::new("file", format!("{file}: {m}"));
     let text = without_ignored(text).map_err(bad)?;
-    let robot = urdf_rs::read_from_string(&text).map_err(|e| bad(format!("not a valid URDF document: {e}")))?;
+    let robot = urdf_rs::read_from_string(&text).map_err(|e| match locate(&text) {
+        Some(found) => bad(format!("not a valid URDF document: {found}")),
+        None => bad(format!("not a valid URDF document: {e}")),
+    })?;
     // Names are how joints are picked and links found: two of one name would make either one silently.
     if let Some(n) = duplicate(robot.links.iter().map(|l| l.name.as_str())) {
         return Err(bad(format!("two links are named '{n}' (names must be unique)")));

@@ -160,3 +160,38 @@ fn an_index_into_a_list_that_is_not_there_says_so() {
     let e = Scenario::from_toml(&text, &["events.0.t=3.0".into()], "x").unwrap_err();
     assert_eq!(e.to_string(), "--set events.0.t=3.0: `events` is not set, so it has no element 0 (set the whole list: events=[...])");
 }
+
+/// A URDF element urdf-rs refuses ("missing field `xyz`") is named with its line in the file, the
+/// lines of dropped elements (visuals) counted; a malformed document gives its line too.
+#[test]
+fn urdf_parse_errors_name_the_element_and_its_line() {
+    let text = "<robot name='r'>\n<link name='a'>\n  <visual>\n    <geometry><box size='1 1 1'/></geometry>\n  </visual>\n</link>\n\
+                <link name='b'/>\n<joint name='elbow' type='revolute'>\n  <parent link='a'/><child link='b'/>\n  <axis xzy='0 0 1'/>\n</joint>\n</robot>\n";
+    let e = nnadapt_sim::urdf::parse(text, "arm.urdf").unwrap_err().to_string();
+    assert!(e.contains("arm.urdf: not a valid URDF document: joint 'elbow' (line 8): ") && e.contains("xyz"), "{e}");
+    let e = nnadapt_sim::urdf::parse("<robot name='r'>\n<link name='a'>\n</robot>", "arm.urdf").unwrap_err().to_string();
+    assert!(e.contains("at line 3"), "{e}");
+}
+
+/// A URDF whose last two links have no <inertial>: both joints named at once, with the links, and
+/// the advice works — the arm without those two joints loads.
+#[test]
+fn joints_that_move_no_mass_are_named_together_with_advice_that_works() {
+    let inertial = "<inertial><mass value='1'/><origin xyz='0.1 0 0'/><inertia ixx='0.1' ixy='0' ixz='0' iyy='0.1' iyz='0' izz='0.1'/></inertial>";
+    let joint = |n: &str, p: &str, c: &str| format!("<joint name='{n}' type='revolute'><parent link='{p}'/><child link='{c}'/><axis xyz='0 0 1'/><origin xyz='0.2 0 0'/></joint>");
+    let text = format!("<robot name='r'><link name='base'/><link name='l1'>{inertial}</link><link name='l2'/><link name='l3'/>{}{}{}</robot>",
+                       joint("j1", "base", "l1"), joint("j2", "l1", "l2"), joint("j3", "l2", "l3"));
+    let path = std::env::temp_dir().join(format!("nnadapt_massless_{}.urdf", std::process::id()));
+    std::fs::write(&path, &text).unwrap();
+    let err = |extra: &str| {
+        let toml = format!("[plant]\nmodel = \"urdf\"\nfile = {:?}\n{extra}", path.to_str().unwrap());
+        Scenario::from_toml(&toml, &[], "x").unwrap().build().err().map(|e| e.to_string())
+    };
+    let e = err("").unwrap();
+    assert!(e.contains("joints 'j2', 'j3' move no mass or inertia (the links 'l2', 'l3' have none): give those links a mass and an inertia (in a URDF, an <inertial>")
+            && e.contains("or make those joints fixed (or leave 'j2', 'j3' out of joints)"), "{e}");
+    let locked = err("joints = [\"j1\"]");
+    // Only j1 actuated: the reference and initial state are for one joint.
+    assert!(locked.as_deref().map_or(true, |e| !e.contains("mass matrix")), "{locked:?}");
+    std::fs::remove_file(&path).ok();
+}

@@ -56,6 +56,10 @@ pub struct LinkDescription {
     pub xyz: [f64; 3],
     #[cfg_attr(feature = "serde", serde(default))]
     pub rpy: [f64; 3],
+    /// The same rotation as a quaternion [w, x, y, z] (MuJoCo's convention; normalised at build), in
+    /// place of `rpy`: exact at any pitch, where roll–pitch–yaw read back from a rotation is not.
+    #[cfg_attr(feature = "serde", serde(default, skip_serializing_if = "Option::is_none"))]
+    pub quat: Option<[f64; 4]>,
     /// Mass \[kg\], centre of mass in the link frame \[m\].
     #[cfg_attr(feature = "serde", serde(default))]
     pub mass: f64,
@@ -87,6 +91,14 @@ pub struct ChainDescription {
 }
 
 impl LinkDescription {
+    /// The link frame's axes in the parent's coordinates at q = 0 (from `quat` if given, else `rpy`).
+    pub fn rotation(&self) -> super::spatial::M3 {
+        match self.quat {
+            Some(q) => super::spatial::quat(q),
+            None => super::spatial::rpy(self.rpy),
+        }
+    }
+
     /// Checks this link's own numbers (finite, mass ≥ 0, a joint axis); the inertia by [`Self::check_inertia`].
     pub fn validate(&self) -> Result<(), ConfigError> {
         let finite = |key: &str, v: &[f64]| -> Result<(), ConfigError> {
@@ -98,6 +110,15 @@ impl LinkDescription {
         finite("axis", &self.axis)?;
         finite("xyz", &self.xyz)?;
         finite("rpy", &self.rpy)?;
+        if let Some(q) = &self.quat {
+            finite("quat", q)?;
+            if q.iter().fold(0.0_f64, |m, a| m.max(a.abs())) < 1e-9 {
+                return Err(ConfigError::new("quat", "expected a non-zero quaternion [w, x, y, z]"));
+            }
+            if self.rpy != [0.0; 3] {
+                return Err(ConfigError::new("quat", "give the link frame's rotation as rpy or as quat, not both"));
+            }
+        }
         finite("com", &self.com)?;
         finite("inertia", &self.inertia)?;
         if !(self.mass.is_finite() && self.mass >= 0.0) {

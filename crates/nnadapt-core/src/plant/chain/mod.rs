@@ -24,7 +24,7 @@ pub mod spatial;
 use std::sync::Arc;
 
 pub use description::{ChainDescription, JointKind, JointLimits, LinkDescription};
-use spatial::{axis_angle, rpy, Inertia6, RigidInertia, Sv, Xform, M3, V3};
+use spatial::{axis_angle, Inertia6, RigidInertia, Sv, Xform, M3, V3};
 
 use super::{Plant, Term};
 use crate::error::{num, ConfigError};
@@ -227,7 +227,7 @@ impl ChainModel {
             let l = &links[k];
             if k != root {
                 let (carrier, xp) = site_of[parent[k]];
-                let origin = xp.then(&Xform::from_pose(&rpy(l.rpy), &V3::from(l.xyz)));
+                let origin = xp.then(&Xform::from_pose(&l.rotation(), &V3::from(l.xyz)));
                 // (A fixed joint's axis is meaningless and may be zero: never normalised.)
                 // Scaled by its largest component first: an axis of 1e200s would overflow its length to inf.
                 let axis = if l.kind == JointKind::Fixed { V3::z() } else { (V3::from(l.axis) / V3::from(l.axis).amax()).normalize() };
@@ -265,9 +265,19 @@ impl ChainModel {
         m.crba(&mut d, &vec![0.0; nq], &mut mm);
         let mut b = vec![1.0; nq];
         if !super::cholesky_solve_in_place(&mut mm, nq, &mut b) || b.iter().any(|x| !x.is_finite()) {
-            let why = match (0..nq).find(|&i| m.subtree_mass(i) <= 0.0) {
-                Some(i) => format!("joint '{}' moves no mass or inertia (leave it out of joints to lock it)", m.joint_names[i]),
-                None => "two joints move the same inertia the same way (or an inertia is degenerate)".to_string(),
+            // Every joint that moves nothing, named at once: the advice for one alone (lock it)
+            // would only move the error to the next (a file without inertias has many).
+            let empty: Vec<usize> = (0..nq).filter(|&i| m.subtree_mass(i) <= 0.0).collect();
+            let why = if empty.is_empty() {
+                "two joints move the same inertia the same way (or an inertia is degenerate)".to_string()
+            } else {
+                let list = |v: Vec<&str>| v.iter().map(|s| format!("'{s}'")).collect::<Vec<_>>().join(", ");
+                let joints = list(empty.iter().map(|&i| m.joint_names[i].as_str()).collect());
+                let links = list(m.sites.iter().filter(|s| s.body.is_some_and(|b| empty.contains(&b))).map(|s| s.link.as_str()).collect());
+                let (joint, moves) = if empty.len() == 1 { ("joint", "moves") } else { ("joints", "move") };
+                let give = "give those links a mass and an inertia (in a URDF, an <inertial> with <mass> and <inertia>)";
+                let or_fix = if empty.len() < nq { format!(", or make those {joint} fixed (or leave {joints} out of joints)") } else { String::new() };
+                format!("{joint} {joints} {moves} no mass or inertia (the links {links} have none): {give}{or_fix}")
             };
             return Err(ConfigError::new("links", format!("the mass matrix is not positive definite at q = 0: {why}")));
         }

@@ -87,6 +87,19 @@ pub fn rpy(r: [f64; 3]) -> M3 {
     axis_angle(&z, r[2]) * axis_angle(&y, r[1]) * axis_angle(&x, r[0])
 }
 
+/// The rotation of the quaternion [w, x, y, z] (any non-zero length: scaled to unit length).
+pub fn quat(q: [f64; 4]) -> M3 {
+    // Scaled by the largest component first: the squared length of 1e200s would overflow.
+    let big = q.iter().fold(0.0_f64, |m, a| m.max(a.abs()));
+    let [w, x, y, z] = q.map(|v| v / big);
+    let s = 2.0 / (w * w + x * x + y * y + z * z);
+    M3::new(
+        1.0 - s * (y * y + z * z), s * (x * y - z * w), s * (x * z + y * w),
+        s * (x * y + z * w), 1.0 - s * (x * x + z * z), s * (y * z - x * w),
+        s * (x * z - y * w), s * (y * z + x * w), 1.0 - s * (x * x + y * y),
+    )
+}
+
 /// A rigid motion from a parent frame to a child frame: the child's origin
 /// at `r` and its axes `Eᵀ` (columns), both in parent coordinates.
 /// (Featherstone's X = rot(E) xlt(r).)
