@@ -128,6 +128,16 @@ BAD = {
              '<joint name="j1" type="fixed"><parent link="a"/><child link="b"/></joint>'
              '<joint name="j2" type="fixed"><parent link="b"/><child link="a"/></joint></robot>',
              "links a <- b form a loop"),
+    # urdf-rs alone says "missing field `xyz`": the joint and its line are named.
+    "axis typo": ('<robot name="r">\n<link name="a"/>\n<link name="b"/>\n'
+                  '<joint name="elbow" type="revolute">\n<parent link="a"/><child link="b"/>\n<axis xzy="0 0 1"/>\n</joint>\n</robot>',
+                  "joint 'elbow' (line 4): missing field `xyz`"),
+    # No inertia anywhere beyond the base: the advice is the inertial (locking cannot help).
+    "no inertia": ('<robot name="r"><link name="a"/><link name="b"/><link name="c"/>'
+                   '<joint name="j1" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/></joint>'
+                   '<joint name="j2" type="revolute"><parent link="b"/><child link="c"/><axis xyz="0 1 0"/></joint></robot>',
+                   "joints 'j1', 'j2' move no mass or inertia (the links 'b', 'c' have none): give those links a mass "
+                   "and an inertia (in a URDF, an <inertial> with <mass> and <inertia>)"),
 }
 
 
@@ -398,3 +408,157 @@ def test_mjcf_quirks_read_and_run_the_same_in_both_engines(tmp_path):
     a, b = nnadapt.simulate(s), nnadapt.simulate(s.set(sim__engine="mujoco"))
     assert np.max(np.abs(a.trace["q1"] - a.trace["q1"][0])) > 0.1  # it swung
     assert max(np.max(np.abs(a.trace[c] - b.trace[c])) for c in ("q1", "q2")) < 1e-9
+
+
+PITCH_90 = """<mujoco>
+  <worldbody>
+    <body name="b1" pos="0 0 0.3" quat="1 0 1 0">
+      <joint name="j1" axis="0 0 1"/>
+      <inertial pos="0.1 0.02 0.03" mass="2" fullinertia="0.03 0.025 0.02 0.001 0.002 0.003"/>
+      <body name="b2" pos="0.2 0 0.1" quat="1 0 -1 0">
+        <joint name="j2" axis="1 0 0" pos="0 0 0.05" ref="0.3"/>
+        <inertial pos="0 0.1 0.05" mass="1.2" diaginertia="0.01 0.02 0.015"/>
+        <body name="b3" pos="0 0.15 0.2" quat="0 1 0 1">
+          <joint name="j3" axis="0 1 0"/>
+          <inertial pos="0.05 0 0.1" mass="0.8" diaginertia="0.004 0.005 0.006"/>
+          <body name="b4" pos="0.1 0 0" euler="0 -90 0">
+            <joint name="j4" type="slide" axis="0 0 1"/>
+            <inertial pos="0.02 0.01 0" mass="0.3" diaginertia="0.001 0.002 0.0015"/>
+          </body>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+</mujoco>"""
+
+
+@pytest.mark.oracle
+def test_mjcf_bodies_at_plus_minus_90_degrees_pitch_agree_with_mujoco(tmp_path):
+    """Bodies rotated ±90° in pitch (URDF's roll-pitch-yaw at gimbal lock, where reading rpy back
+    from a rotation loses half the digits: the UR5e of MuJoCo Menagerie, quat="1 0 1 0", was 2e-8 rad
+    off; read as rpy, this file's M is 2e-8 and its bias 5e-8 off) and a joint ref: M(q), the bias c + g and the energy (which depends on every frame through the centres of
+    mass) agree with MuJoCo's own at 20 random states to ≤ 1e-12 relative."""
+    mujoco = pytest.importorskip("mujoco")
+    f = tmp_path / "pitch.xml"
+    f.write_text(PITCH_90)
+    p = nnadapt.load_plant(f)
+    m = mujoco.MjModel.from_xml_path(str(f))
+    # The case this test is for: body rotations whose URDF pitch is ±90° to rounding (|R_20| = 1 − 2e-16
+    # for Menagerie's quat="1 0 1 0", where asin(−R_20) is 2e-8 rad off).
+    off = [1 - abs(2 * (q[1] * q[3] - q[2] * q[0])) for q in m.body_quat[1:]]
+    assert sum(x < 1e-12 for x in off) >= 3, off
+    m.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_ENERGY)
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(11)
+    worst = {}
+    for _ in range(20):
+        q, qd = rng.uniform(-2, 2, 4), rng.uniform(-2, 2, 4)
+        d.qpos[:], d.qvel[:] = q, qd
+        mujoco.mj_forward(m, d)
+        mm = np.zeros((4, 4))
+        mujoco.mj_fullM(m, d, mm)
+        checks = {"M": (p.mass_matrix(q), mm), "bias": (p.bias(q, qd), d.qfrc_bias),
+                  "energy": (np.array([p.energy(q, qd)]), np.array([d.energy.sum()]))}
+        for k, (a, b) in checks.items():
+            worst[k] = max(worst.get(k, 0.0), _rel(a, b))
+    assert all(v <= 1e-12 for v in worst.values()), worst
+
+
+def _gravity_scenario(tmp_path, model: str, file: str, gravity: str) -> "nnadapt.Scenario":
+    sc = tmp_path / "s.toml"
+    sc.write_text(f'[plant]\nmodel = "{model}"\nfile = "{file}"\n{gravity}')
+    return nnadapt.load_scenario(sc)
+
+
+def test_a_scenarios_gravity_overrides_the_files_even_when_it_is_the_default(tmp_path):
+    """An MJCF file with <option gravity="0 0 -5">: the file's gravity when the scenario gives none,
+    the scenario's when it gives one, [0, 0, −9.81] included. A URDF has no gravity of its own: the
+    scenario's, [0, 0, −9.81] when none is given."""
+    pytest.importorskip("mujoco")
+    (tmp_path / "arm.xml").write_text(PITCH_90.replace("<worldbody>", '<option gravity="0 0 -5"/><worldbody>', 1))
+    g = lambda sc: sc.to_dict()["plant"]["gravity"]  # noqa: E731
+    assert g(_gravity_scenario(tmp_path, "mjcf", "arm.xml", "")) == [0.0, 0.0, -5.0]
+    assert g(_gravity_scenario(tmp_path, "mjcf", "arm.xml", "gravity = [0.0, 0.0, -9.81]\n")) == [0.0, 0.0, -9.81]
+    assert g(_gravity_scenario(tmp_path, "mjcf", "arm.xml", "gravity = [0.0, 0.0, -3.0]\n")) == [0.0, 0.0, -3.0]
+    # ... and the arm is simulated under it: the gravity torques scale with it.
+    q = np.array([0.3, -0.4, 0.5, 0.1])
+    tau = lambda sc: nnadapt._core.Plant.from_scenario(sc._inner).gravity(q)  # noqa: E731
+    t5 = tau(_gravity_scenario(tmp_path, "mjcf", "arm.xml", ""))
+    t981 = tau(_gravity_scenario(tmp_path, "mjcf", "arm.xml", "gravity = [0.0, 0.0, -9.81]\n"))
+    assert np.max(np.abs(t5)) > 0.1 and np.allclose(t981, t5 * 9.81 / 5.0, rtol=1e-12, atol=1e-14)
+    u = lambda extra: tau(_gravity_scenario(tmp_path, "urdf", str(MODELS / "ur5.urdf"), extra))  # noqa: E731
+    q = np.array([0.3, -0.4, 0.5, 0.1, 0.2, 0.0])
+    assert np.array_equal(u(""), u("gravity = [0.0, 0.0, -9.81]\n"))
+    assert np.allclose(u("gravity = [0.0, 0.0, -3.0]\n"), u("") * 3.0 / 9.81, rtol=1e-12, atol=1e-14)
+
+
+MJCF_LIMITS = """<mujoco>
+  <worldbody>
+    <body name="b1">
+      <joint name="ranged" axis="0 0 1" range="-90 45" actuatorfrcrange="-30 30"/>
+      <inertial pos="0.1 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>
+      <body name="b2" pos="0.2 0 0">
+        <joint name="motor" axis="0 1 0"/>
+        <inertial pos="0.1 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>
+        <body name="b3" pos="0.2 0 0">
+          <joint name="forced" axis="0 1 0" range="-0.5 0.5" limited="false"/>
+          <inertial pos="0.1 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>
+          <body name="b4" pos="0.2 0 0">
+            <joint name="free_of_limits" axis="0 1 0"/>
+            <inertial pos="0.1 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>
+          </body>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+  <actuator>
+    <motor joint="motor" gear="4" ctrlrange="-2.5 2.5"/>
+    <motor joint="ranged" gear="2" forcerange="-20 20"/>
+    <position joint="forced" kp="10" forcerange="-6 7"/>
+  </actuator>
+</mujoco>"""
+
+
+def test_mjcf_joint_ranges_and_force_limits_become_the_chains_limits(tmp_path):
+    """range (when limited; degrees as MuJoCo compiles them) → lower/upper; effort the smallest of the
+    joint's actuatorfrcrange, an actuator's forcerange × gear and a motor's ctrlrange × gear; and
+    they are the run's default torque limits."""
+    pytest.importorskip("mujoco")
+    from nnadapt.mjcf import chain_table
+
+    f = tmp_path / "limits.xml"
+    f.write_text(MJCF_LIMITS)
+    links = {l.get("joint"): l for l in chain_table(str(f))["links"]}
+    assert links["ranged"]["limits"] == pytest.approx({"lower": -np.pi / 2, "upper": np.pi / 4, "effort": 30.0}, rel=1e-15)
+    assert links["motor"]["limits"] == {"effort": 10.0}  # 2.5 × 4
+    assert links["forced"]["limits"] == {"effort": 6.0}  # limited = "false": no range
+    assert "limits" not in links["free_of_limits"]
+    sc = nnadapt.load_scenario(_write(tmp_path, '[plant]\nmodel = "mjcf"\nfile = "limits.xml"\n[sim]\ncheck_step = false\n'))
+    ext = nnadapt._core.External.from_scenario(sc._inner, None)
+    assert ext.torque_limit() == [30.0, 10.0, 6.0, float("inf")]
+
+
+def _write(tmp_path, text: str) -> Path:
+    f = tmp_path / "s.toml"
+    f.write_text(text)
+    return f
+
+
+@pytest.mark.oracle
+def test_torques_saturate_at_the_limit_on_both_engines():
+    """The Panda with [actuators] torque_limit far below what tracking asks: every recorded |u_i| is
+    ≤ its limit at every sample, on the native engine and on MuJoCo (which must apply the same clipped
+    torque, or the replay refuses its measurements), some joints saturate, and the runs agree as the
+    other engine tests require (1e-9 rad over 0.5 s)."""
+    pytest.importorskip("mujoco")
+    limit = [8.0, 8.0, 5.0, 5.0, 2.0, 2.0, 1.0]
+    sc = nnadapt.load_scenario(ROOT / "scenarios" / "panda" / "tracking.toml")
+    sc = sc.with_overrides([f"actuators.torque_limit={limit}", "sim.horizon=0.5"])
+    runs = {e: nnadapt.simulate(sc.set(sim__engine=e)) for e in ("native", "mujoco")}
+    for e, r in runs.items():
+        for i in range(7):
+            assert np.max(np.abs(r.trace[f"u{i + 1}"])) <= limit[i], (e, i)
+        assert max(r.metrics["saturation_fraction"]) > 0.0, e
+    a, b = runs["native"], runs["mujoco"]
+    assert np.allclose(a.metrics["saturation_fraction"], b.metrics["saturation_fraction"], rtol=0, atol=1e-3)
+    assert max(np.max(np.abs(a.trace[f"q{i}"] - b.trace[f"q{i}"])) for i in range(1, 8)) < 1e-9

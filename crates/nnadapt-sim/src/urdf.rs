@@ -101,7 +101,11 @@ fn locate(text: &str) -> Option<String> {
     let (mut depth, mut root, mut open) = (0usize, "", None::<(usize, String)>);
     let probe = |root: &str, start: usize, end: usize, what: String| -> Option<String> {
         let alone = format!("{root}{}</robot>", &text[start..end]);
-        urdf_rs::read_from_string(&alone).err().map(|e| format!("{what} (line {}): {e}", line_of(text, start)))
+        // (serde's "custom: " prefix says nothing to a reader of the file.)
+        urdf_rs::read_from_string(&alone).err().map(|e| {
+            let e = e.to_string();
+            format!("{what} (line {}): {}", line_of(text, start), e.strip_prefix("custom: ").unwrap_or(&e))
+        })
     };
     loop {
         let before = reader.buffer_position() as usize;
