@@ -322,3 +322,50 @@ fn bad_trees_are_refused_naming_the_link() {
     let e = ChainModel::build(&desc, &ChainOptions { joints: Some(vec!["j_l9".into()]), ..Default::default() }).unwrap_err().to_string();
     assert!(e.contains("joints[0]") && e.contains("j_l9") && e.contains("j_l0"), "{e}");
 }
+
+/// A link frame given as a quaternion is the same frame as its roll–pitch–yaw (any scale of the
+/// quaternion; q and −q alike), and a quaternion that is zero, not finite or given beside rpy is refused.
+#[test]
+fn a_link_frame_given_as_a_quaternion_is_the_same_as_its_rpy() {
+    use nnadapt_core::plant::chain::spatial::{quat, rpy};
+    let desc = random_chain(5, 6, true);
+    let (q, qd, _) = state(9, 6);
+    let mut as_quat = desc.clone();
+    for (k, l) in as_quat.links.iter_mut().enumerate().skip(1) {
+        // The rotation's quaternion by Shepperd's method (from the largest of w, x, y, z).
+        let r = rpy(l.rpy);
+        let t = [r[(0, 0)] + r[(1, 1)] + r[(2, 2)], r[(0, 0)], r[(1, 1)], r[(2, 2)]];
+        let big = (0..4).max_by(|&a, &b| (if a == 0 { t[0] } else { 2.0 * t[a] - t[0] }).total_cmp(&(if b == 0 { t[0] } else { 2.0 * t[b] - t[0] }))).unwrap();
+        let (w, x, y, z) = match big {
+            0 => { let w = 0.5 * (1.0 + t[0]).sqrt(); (w, (r[(2, 1)] - r[(1, 2)]) / (4.0 * w), (r[(0, 2)] - r[(2, 0)]) / (4.0 * w), (r[(1, 0)] - r[(0, 1)]) / (4.0 * w)) }
+            1 => { let x = 0.5 * (1.0 + 2.0 * t[1] - t[0]).sqrt(); ((r[(2, 1)] - r[(1, 2)]) / (4.0 * x), x, (r[(0, 1)] + r[(1, 0)]) / (4.0 * x), (r[(0, 2)] + r[(2, 0)]) / (4.0 * x)) }
+            2 => { let y = 0.5 * (1.0 + 2.0 * t[2] - t[0]).sqrt(); ((r[(0, 2)] - r[(2, 0)]) / (4.0 * y), (r[(0, 1)] + r[(1, 0)]) / (4.0 * y), y, (r[(1, 2)] + r[(2, 1)]) / (4.0 * y)) }
+            _ => { let z = 0.5 * (1.0 + 2.0 * t[3] - t[0]).sqrt(); ((r[(1, 0)] - r[(0, 1)]) / (4.0 * z), (r[(0, 2)] + r[(2, 0)]) / (4.0 * z), (r[(1, 2)] + r[(2, 1)]) / (4.0 * z), z) }
+        };
+        let (w, v) = (w, [x, y, z]);
+        let s = if k % 2 == 0 { 3.0 } else { -0.5 };
+        l.quat = Some([s * w, s * v[0], s * v[1], s * v[2]]);
+        assert!((quat(l.quat.unwrap()) - r).amax() < 1e-15);
+        l.rpy = [0.0; 3];
+    }
+    let (a, b) = (model(&desc), model(&as_quat));
+    let (mut ma, mut mb) = (vec![0.0; 36], vec![0.0; 36]);
+    let (mut ca, mut cb) = (vec![0.0; 6], vec![0.0; 6]);
+    a.crba(&mut a.make_data(), &q, &mut ma);
+    b.crba(&mut b.make_data(), &q, &mut mb);
+    a.rnea(&mut a.make_data(), &q, &qd, None, true, &mut ca);
+    b.rnea(&mut b.make_data(), &q, &qd, None, true, &mut cb);
+    close(&mb, &ma, 1e-13, "M");
+    close(&cb, &ca, 1e-13, "c + g");
+    let opts = ChainOptions::default();
+    for (bad, expected) in [
+        (Some([0.0; 4]), "quat: expected a non-zero quaternion"),
+        (Some([1.0, f64::NAN, 0.0, 0.0]), "quat: expected finite values"),
+        (Some([1.0, 0.0, 0.0, 0.0]), "quat: give the link frame's rotation as rpy or as quat, not both"),
+    ] {
+        let mut d = desc.clone();
+        d.links[1].quat = bad;
+        let e = ChainModel::build(&d, &opts).unwrap_err().to_string();
+        assert!(e.contains(expected), "{e}");
+    }
+}
