@@ -188,7 +188,8 @@ def _limits(m, j: int) -> dict:
 
 def chain_table(path: str, *, allow_outside: bool = False) -> dict:
     """``{"model": "chain", "links": [...], "gravity": [...], "source": "mjcf:<path>"}`` of an MJCF file.
-    Gravity is the file's ``<option gravity>``; unnamed bodies and joints are named by their ids."""
+    Gravity is the file's ``<option gravity>``; unnamed bodies and joints are named by their ids; each
+    link frame's rotation is MuJoCo's quaternion (``quat``), each joint's limits from :func:`_limits`."""
     import mujoco
 
     m = load_model(path, allow_outside=allow_outside)
