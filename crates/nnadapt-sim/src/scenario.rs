@@ -493,6 +493,10 @@ impl Scenario {
                 c.joints.get_or_insert_with(|| m.joint_names.clone());
             }
         }
+        if let PlantConfig::Urdf(f) = &mut s.plant {
+            // `show` prints the gravity the arm runs under (a URDF has none of its own).
+            f.gravity.get_or_insert([0.0, 0.0, -9.81]);
+        }
         let zeros = vec![0.0; nq];
         s.initial.q.get_or_insert_with(|| zeros.clone());
         s.initial.qd.get_or_insert_with(|| zeros.clone());
