@@ -524,7 +524,7 @@ def test_mjcf_joint_ranges_and_force_limits_become_the_chains_limits(tmp_path):
     joint's actuatorfrcrange, an actuator's forcerange × gear and a motor's ctrlrange × gear; and
     they are the run's default torque limits."""
     pytest.importorskip("mujoco")
-    from nnadapt.mjcf import chain_table
+    from nnadapt.engines.mjcf import chain_table
 
     f = tmp_path / "limits.xml"
     f.write_text(MJCF_LIMITS)
