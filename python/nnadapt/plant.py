@@ -74,6 +74,24 @@ class Plant:
         """Kinetic plus potential energy."""
         return self._inner.energy(_vec("q", q, self.nq), _vec("qd", qd, self.nq))
 
+    @property
+    def frame_names(self) -> list[str]:
+        """Every frame: a chain's links (fixed ones included), the two-link arm's base, link1, link2."""
+        return self._inner.frame_names
+
+    def frame_pose(self, q, frame: str) -> np.ndarray:
+        """The frame's world pose at q, a 4 × 4 homogeneous transform (docs/method.md §9.1)."""
+        return self._inner.frame_pose(_vec("q", q, self.nq), frame)
+
+    def frame_jacobian(self, q, frame: str, reference: str = "world_aligned") -> np.ndarray:
+        """The frame's Jacobian, 6 × nq with the linear rows first, at the frame's origin in
+        world-aligned axes (Pinocchio's LOCAL_WORLD_ALIGNED) or, with ``reference="local"``, its own."""
+        return self._inner.frame_jacobian(_vec("q", q, self.nq), frame, reference)
+
+    def frame_acceleration_bias(self, q, qd, frame: str, reference: str = "world_aligned") -> np.ndarray:
+        """J̇(q, q̇) q̇: the frame's classical acceleration (linear, angular) at q̈ = 0, shape (6,)."""
+        return self._inner.frame_acceleration_bias(_vec("q", q, self.nq), _vec("qd", qd, self.nq), frame, reference)
+
     def __repr__(self) -> str:
         return f"Plant({self.source!r}, nq={self.nq}, joints={self.joint_names})"
 

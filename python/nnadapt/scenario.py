@@ -163,14 +163,18 @@ class Scenario:
 
 
 def _expand_plant(inner: _core.Scenario, base: Path) -> _core.Scenario:
-    """A plant file relative to ``base`` (the scenario file's folder) made absolute,
-    and an MJCF file read with ``mujoco`` into ``model = "chain"``."""
+    """A plant file (and a reference file) relative to ``base`` (the scenario file's folder) made
+    absolute, and an MJCF file read with ``mujoco`` into ``model = "chain"``."""
     given = json.loads(inner.to_json())
     ctl = given.get("controller", {})
     lib = ctl.get("library")
     if ctl.get("kind") == "plugin" and isinstance(lib, str) and lib and not os.path.isabs(lib) and (base / lib).exists():
         # A plugin library relative to the scenario file (else the system's search path).
         inner = inner.with_overrides([f"controller.library={json.dumps(str((base / lib).resolve()))}"])
+    ref = given.get("reference", {})
+    if ref.get("kind") == "csv" and isinstance(ref.get("file"), str) and not os.path.isabs(ref["file"]):
+        # A reference file relative to the scenario file.
+        inner = inner.with_overrides([f"reference.file={json.dumps(str((base / ref['file']).resolve()))}"])
     plant = given.get("plant", {})
     model, file = plant.get("model"), plant.get("file")
     if model not in ("urdf", "mjcf") or not isinstance(file, str):

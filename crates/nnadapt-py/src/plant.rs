@@ -4,7 +4,7 @@ use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use nnadapt_core::plant::{RigidData, RigidModel};
+use nnadapt_core::plant::{FrameAxes, RigidData, RigidModel};
 
 use crate::controller::vec_arg;
 use crate::errors::*;
@@ -21,6 +21,18 @@ pub struct PyPlant {
 impl PyPlant {
     fn n(&self) -> usize {
         self.model.nq()
+    }
+
+    fn frame(&self, name: &str) -> PyResult<usize> {
+        self.model.frame_index(name).ok_or_else(|| PyValueError::new_err(format!("no frame is named '{name}' (frames: {})", self.model.frame_names().join(", "))))
+    }
+}
+
+fn axes(reference: &str) -> PyResult<FrameAxes> {
+    match reference {
+        "world_aligned" => Ok(FrameAxes::WorldAligned),
+        "local" => Ok(FrameAxes::Local),
+        other => Err(PyValueError::new_err(format!("reference: expected \"world_aligned\" or \"local\", got {other:?}"))),
     }
 }
 
@@ -114,5 +126,41 @@ impl PyPlant {
     fn energy(&mut self, q: PyReadonlyArray1<'_, f64>, qd: PyReadonlyArray1<'_, f64>) -> PyResult<f64> {
         let n = self.n();
         Ok(self.model.energy(&mut self.data, vec_arg("q", &q, n)?, vec_arg("qd", &qd, n)?))
+    }
+
+    /// Every frame (a chain's links; the two-link arm's base, link1, link2).
+    #[getter]
+    fn frame_names(&self) -> Vec<String> {
+        self.model.frame_names()
+    }
+
+    /// The frame's world pose at q, a 4 × 4 homogeneous transform.
+    fn frame_pose<'py>(&mut self, py: Python<'py>, q: PyReadonlyArray1<'py, f64>, frame: &str) -> PyResult<Bound<'py, PyAny>> {
+        let (f, n) = (self.frame(frame)?, self.n());
+        let (rot, pos) = self.model.frame_pose(&mut self.data, vec_arg("q", &q, n)?, f);
+        let mut t = vec![0.0; 16];
+        for r in 0..3 {
+            for c in 0..3 {
+                t[4 * r + c] = rot[(r, c)];
+            }
+            t[4 * r + 3] = pos[r];
+        }
+        t[15] = 1.0;
+        Ok(PyArray1::from_vec(py, t).reshape([4, 4])?.into_any())
+    }
+
+    /// The frame's Jacobian (6 × nq, linear rows first) in `reference` axes.
+    fn frame_jacobian<'py>(&mut self, py: Python<'py>, q: PyReadonlyArray1<'py, f64>, frame: &str, reference: &str) -> PyResult<Bound<'py, PyAny>> {
+        let (f, ax, n) = (self.frame(frame)?, axes(reference)?, self.n());
+        let mut j = vec![0.0; 6 * n];
+        self.model.frame_jacobian(&mut self.data, vec_arg("q", &q, n)?, f, ax, &mut j);
+        Ok(PyArray1::from_vec(py, j).reshape([6, n])?.into_any())
+    }
+
+    /// J̇q̇: the frame's classical acceleration (linear, angular) at q̈ = 0.
+    fn frame_acceleration_bias<'py>(&mut self, py: Python<'py>, q: PyReadonlyArray1<'py, f64>, qd: PyReadonlyArray1<'py, f64>, frame: &str, reference: &str) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let (f, ax, n) = (self.frame(frame)?, axes(reference)?, self.n());
+        let a = self.model.frame_acceleration_bias(&mut self.data, vec_arg("q", &q, n)?, vec_arg("qd", &qd, n)?, f, ax);
+        Ok(PyArray1::from_vec(py, a.to_vec()))
     }
 }

@@ -2,7 +2,6 @@
 
 use nnadapt_core::plant::RigidModel;
 use nnadapt_core::plant::{ChainModel, ChainParam, ChainPlant, Plant, TwoLinkArm, TwoLinkParam, TwoLinkPlant};
-use nnadapt_core::reference::{Reference, Sines};
 use nnadapt_core::error::num;
 use nnadapt_core::ConfigError;
 
@@ -10,7 +9,7 @@ use crate::experiment::{Event, Experiment, LoopKind, SimSettings};
 use crate::registry::AnyPlant;
 use crate::with_controller;
 use nnadapt_core::control::Controller;
-use crate::scenario::{EngineConfig, EventConfig, EventParam, LoopConfig, ReferenceConfig, Resolved, Step};
+use crate::scenario::{EngineConfig, EventConfig, EventParam, LoopConfig, Resolved, Step};
 use crate::step_check::{self, StepVerdict};
 
 fn finite_n(path: &str, v: &[f64], nq: usize) -> Result<(), ConfigError> {
@@ -49,22 +48,17 @@ impl Resolved {
         finite_n("initial.q", &q0, nq)?;
         finite_n("initial.qd", &qd0, nq)?;
 
-        // Reference.
-        let reference = match &s.reference {
-            ReferenceConfig::Constant(c) => Reference::Constant { value: c.value.clone().unwrap_or_default() },
-            ReferenceConfig::Sines(r) => Reference::Sines(
-                Sines::new(nq, r.offset.clone().unwrap_or_default(), &r.amplitude, &r.frequency, &r.phase.clone().unwrap_or_default())
-                    .map_err(|e| e.within("reference"))?,
-            ),
-        };
-        reference.validate(nq).map_err(|e| e.within("reference"))?;
+        // Reference (sampled ones on a grid that holds every control sample).
+        let sim = sim_settings(self)?;
+        let cx = crate::reference::RefContext { model, q0: &q0, horizon: sim.horizon, step: crate::reference::grid_step(sim.control_period) };
+        let reference = s.reference.build(&cx).map_err(|e| e.within("reference"))?;
 
         // Controller.
         let controller = s.controller.build(nq, model).map_err(|e| e.within("controller"))?;
 
-        let sim = sim_settings(self)?;
         let obs = with_controller!(&controller, |c| c.observables().iter().map(|o| o.len(nq)).sum::<usize>());
-        let mut exp = Experiment { name: s.name.clone(), plant, controller, reference, q0, qd0, sim, initial_state: None };
+        let task = task_frame(s, model)?;
+        let mut exp = Experiment { name: s.name.clone(), plant, controller, reference, q0, qd0, sim, task, initial_state: None };
         if s.sim.dt == Step::Auto {
             exp.sim = auto_step(&exp)?;
         } else if s.sim.check_step {
@@ -73,6 +67,17 @@ impl Resolved {
         check_budgets(&s.sim, &exp.sim, 1 + 5 * nq + obs)?;
         Ok(exp)
     }
+}
+
+/// The frame of the task-space metrics: `[metrics] frame`, else a cartesian reference's.
+fn task_frame(s: &crate::Scenario, model: &RigidModel) -> Result<Option<crate::task_space::TaskFrame>, ConfigError> {
+    let (name, key) = match (&s.metrics.frame, &s.reference) {
+        (Some(f), _) => (f.clone(), "metrics.frame"),
+        (None, crate::reference::ReferenceConfig::Cartesian(c)) => (c.frame.clone(), "reference.frame"),
+        _ => return Ok(None),
+    };
+    let frame = model.frame_index(&name).ok_or_else(|| ConfigError::new(key, format!("no frame is named '{name}' (frames: {})", model.frame_names().join(", "))))?;
+    Ok(Some(crate::task_space::TaskFrame { model: model.clone(), frame, name }))
 }
 
 /// The uncertainty terms' errors at the scenario's keys.

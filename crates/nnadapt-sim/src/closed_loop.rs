@@ -21,6 +21,7 @@ use crate::error::SimError;
 use crate::experiment::{Experiment, LoopKind, Setup};
 use crate::metrics::{Accumulator, Metrics};
 use crate::rk4::Rk4;
+use crate::task_space::TaskRecorder;
 use crate::trace::Trace;
 use crate::with_setup;
 
@@ -70,28 +71,33 @@ fn run_inline<P: Plant, C: Controller>(s: Setup<'_, P, C>, record_trace: bool) -
         }
         lp.advance()?;
     }
-    Ok(RunResult { metrics: rec.acc.finish(), trace: rec.trace, final_state: lp.state().to_vec() })
+    let (metrics, trace) = rec.finish();
+    Ok(RunResult { metrics, trace, final_state: lp.state().to_vec() })
 }
 
 /// Metrics and trace, fed once per control sample.
-struct Recorder {
+struct Recorder<'a> {
     acc: Accumulator,
+    task: Option<TaskRecorder<'a>>,
     trace: Option<Trace>,
     every: usize,
     e: Vec<f64>,
     obs: Vec<f64>,
 }
 
-impl Recorder {
-    fn new<P: Plant, C: Controller>(s: Setup<'_, P, C>, record_trace: bool, nsamples: usize) -> Self {
+impl<'a> Recorder<'a> {
+    fn new<P: Plant, C: Controller>(s: Setup<'a, P, C>, record_trace: bool, nsamples: usize) -> Self {
         let nq = s.plant.nq();
         let observables = s.controller.observables();
         let nobs = observables.iter().map(|o| o.len(nq)).sum();
         let last_event = s.events.iter().map(|e| e.t).filter(|&t| t <= s.sim.horizon).fold(None, |a: Option<f64>, t| Some(a.map_or(t, |a| a.max(t))));
+        let window_start = s.sim.horizon - s.sim.metrics_window - EVENT_SLACK;
+        let extra: &[&str] = if s.task.is_some() { &TaskRecorder::columns() } else { &[] };
         Recorder {
-            acc: Accumulator::new(nq, s.sim.horizon - s.sim.metrics_window - EVENT_SLACK, s.sim.metrics_window, s.sim.threshold, last_event, observables)
+            acc: Accumulator::new(nq, window_start, s.sim.metrics_window, s.sim.threshold, last_event, observables)
                 .with_limits(&s.sim.position_limits, &s.sim.velocity_limit),
-            trace: record_trace.then(|| Trace::new(Trace::columns_for(nq, observables), nsamples / s.sim.trace_every + 2)),
+            task: s.task.map(|t| TaskRecorder::new(t, window_start)),
+            trace: record_trace.then(|| Trace::new(Trace::columns_for(nq, observables, extra), nsamples / s.sim.trace_every + 2)),
             every: s.sim.trace_every,
             e: vec![0.0; nq],
             obs: vec![0.0; nobs],
@@ -115,14 +121,26 @@ impl Recorder {
         let ok = c.observe(cdata, state, &mut self.obs);
         self.acc.add(t, &self.e, u, &self.obs, ok);
         self.acc.add_limits(q, qd, sat);
+        if let Some(task) = self.task.as_mut() {
+            task.add(t, q, rq);
+        }
         if let Some(tr) = self.trace.as_mut() {
             if k % self.every == 0 {
                 tr.data.push(t);
                 for v in [q, qd, rq, rqd, u, &self.obs] {
                     tr.data.extend_from_slice(v);
                 }
+                if let Some(task) = &self.task {
+                    tr.data.extend_from_slice(&task.pos);
+                }
             }
         }
+    }
+
+    fn finish(self) -> (Metrics, Option<Trace>) {
+        let mut m = self.acc.finish();
+        m.task = self.task.map(|t| t.finish());
+        (m, self.trace)
     }
 }
 
@@ -175,7 +193,8 @@ fn replay_setup<P: Plant, C: Controller>(s: Setup<'_, P, C>, q: &[f64], qd: &[f6
             return Err(SimError { time: t, signal: "state_rate".into(), reason: "is not finite: the controller's adaptive state diverged".into() });
         }
     }
-    Ok(RunResult { metrics: rec.acc.finish(), trace: rec.trace, final_state: state })
+    let (metrics, trace) = rec.finish();
+    Ok(RunResult { metrics, trace, final_state: state })
 }
 
 /// The adaptive state a run starts from: the set initial state put back on the

@@ -98,6 +98,8 @@ pub struct Experiment {
     pub q0: Vec<f64>,
     pub qd0: Vec<f64>,
     pub sim: SimSettings,
+    /// The frame the task-space metrics follow, if any.
+    pub task: Option<crate::task_space::TaskFrame>,
     /// The adaptive state to start from (`--initial-state`); the controller's own when `None`.
     /// Private: [`Experiment::set_initial_state`] checks it.
     pub(crate) initial_state: Option<Vec<f64>>,
@@ -140,6 +142,7 @@ impl Experiment {
             q0: &self.q0,
             qd0: &self.qd0,
             sim: &self.sim,
+            task: self.task.as_ref(),
             initial_state: self.initial_state.as_deref(),
         }
     }
@@ -155,6 +158,7 @@ pub struct Setup<'a, P: Plant, C: Controller> {
     pub q0: &'a [f64],
     pub qd0: &'a [f64],
     pub sim: &'a SimSettings,
+    pub task: Option<&'a crate::task_space::TaskFrame>,
     /// The adaptive state to start from instead of the controller's own;
     /// set through [`Experiment::set_initial_state`], which checks it.
     pub(crate) initial_state: Option<&'a [f64]>,

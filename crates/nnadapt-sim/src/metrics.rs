@@ -43,6 +43,9 @@ pub struct Metrics {
     pub verdict: String,
     /// Number of control samples the metrics were taken over.
     pub nsamples: usize,
+    /// The end effector's errors, on a chain with a frame (`[metrics] frame`, a cartesian reference).
+    #[serde(flatten)]
+    pub task: Option<crate::task_space::TaskMetrics>,
 }
 
 impl Metrics {
@@ -235,6 +238,7 @@ impl Accumulator {
             tracking,
             verdict,
             nsamples: self.n,
+            task: None,
         }
     }
 }

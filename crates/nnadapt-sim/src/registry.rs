@@ -13,7 +13,7 @@
 //! and a [`Controller`](nnadapt_core::control::Controller)) + one line in
 //! [`for_each_controller!`]; docs/contributing.md walks through it.
 
-pub use nnadapt_core::control::{ComputedTorqueConfig, ControllerKind, LewisNnConfig, NnAdaptiveConfig, PdConfig, SlotineLiConfig};
+pub use nnadapt_core::control::{ComputedTorqueConfig, ControllerKind, LewisNnConfig, NnAdaptiveConfig, OperationalSpaceConfig, PdConfig, SlotineLiConfig};
 pub use nnadapt_core::plant::{ChainParam, ChainPlant, TwoLinkParam, TwoLinkPlant};
 
 /// The controller kinds: `Variant = "kind" built_in: Config,` — the first is the
@@ -30,6 +30,7 @@ macro_rules! for_each_controller {
             ComputedTorque = "computed_torque" true: $crate::registry::ComputedTorqueConfig,
             SlotineLi = "slotine_li" true: $crate::registry::SlotineLiConfig,
             LewisNn = "lewis_nn" true: $crate::registry::LewisNnConfig,
+            OperationalSpace = "operational_space" true: $crate::registry::OperationalSpaceConfig,
             Python = "python" false: $crate::foreign::PythonConfig,
             Plugin = "plugin" false: $crate::plugin::PluginConfig,
         }

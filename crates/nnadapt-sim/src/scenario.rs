@@ -84,42 +84,7 @@ pub struct InitialConfig {
     pub qd: Option<Vec<f64>>,
 }
 
-/// `[reference]`: q_r(t), tagged by `kind`.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(rename = "kind", rename_all = "snake_case")]
-pub enum ReferenceConfig {
-    /// q_r = value (regulation).
-    Constant(ConstantRef),
-    /// q_ri = offset_i + Σ_k amplitude\[i\]\[k\] sin(frequency\[i\]\[k\] t + phase\[i\]\[k\]).
-    Sines(SinesRef),
-}
-nnadapt_core::serialize_tagged!(ReferenceConfig, kind, { Constant => "constant", Sines => "sines" });
-
-impl Default for ReferenceConfig {
-    fn default() -> Self {
-        ReferenceConfig::Constant(ConstantRef::default())
-    }
-}
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
-#[serde(default, deny_unknown_fields)]
-pub struct ConstantRef {
-    /// Zeros by default.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub value: Option<Vec<f64>>,
-}
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SinesRef {
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub offset: Option<Vec<f64>>,
-    pub amplitude: Vec<Vec<f64>>,
-    pub frequency: Vec<Vec<f64>>,
-    /// Zeros by default.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub phase: Option<Vec<Vec<f64>>>,
-}
+pub use crate::reference::{ConstantRef, ReferenceConfig, SinesRef};
 
 pub use crate::registry::ControllerConfig;
 pub use nnadapt_core::control::nn_adaptive::{AxisConfig, NnAdaptiveConfig, RbfConfig};
@@ -281,6 +246,12 @@ fn poses(s: &Scenario, nq: usize) -> Vec<Vec<f64>> {
                     Some(r.offset.as_ref().and_then(|o| o.get(i).copied()).unwrap_or(0.0) + sum)
                 })
                 .collect(),
+            // The planned and sampled kinds: their points (a waypoint list), else the initial pose alone.
+            ReferenceConfig::Waypoints(w) => {
+                out.extend(w.points.iter().cloned());
+                None
+            }
+            _ => None,
         };
         match q {
             Some(q) if q.len() == nq && q.iter().all(|x| x.is_finite()) => out.push(q),
@@ -305,11 +276,14 @@ pub fn default_trace_every(model: &RigidModel, control_period: f64) -> usize {
 pub struct MetricsConfig {
     /// |e_i| below which a joint counts as settled, for `settle_time` and `recovery_time` \[rad\].
     pub threshold: f64,
+    /// The frame of the end-effector metrics (default: a cartesian reference's frame; none otherwise).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub frame: Option<String>,
 }
 
 impl Default for MetricsConfig {
     fn default() -> Self {
-        Self { threshold: 0.05 }
+        Self { threshold: 0.05, frame: None }
     }
 }
 
@@ -498,7 +472,13 @@ impl Scenario {
             f.gravity.get_or_insert([0.0, 0.0, -9.81]);
         }
         let zeros = vec![0.0; nq];
-        s.initial.q.get_or_insert_with(|| zeros.clone());
+        // Where the reference fixes its start (the first waypoint, a cartesian posture), the arm starts there.
+        let start = match &s.reference {
+            ReferenceConfig::Waypoints(w) => w.points.first().cloned(),
+            ReferenceConfig::Cartesian(c) => c.start(),
+            _ => None,
+        };
+        s.initial.q.get_or_insert_with(|| start.unwrap_or_else(|| zeros.clone()));
         s.initial.qd.get_or_insert_with(|| zeros.clone());
         match &mut s.reference {
             ReferenceConfig::Constant(c) => {
@@ -509,6 +489,7 @@ impl Scenario {
                 let shape: Vec<Vec<f64>> = r.amplitude.iter().map(|row| vec![0.0; row.len()]).collect();
                 r.phase.get_or_insert(shape);
             }
+            _ => {}
         }
         for t in &mut s.uncertainty {
             if let Term::Disturbance(d) = t {
@@ -523,6 +504,10 @@ impl Scenario {
             RigidModel::Chain(_) => ArmScale::of(&model, &poses(&s, nq)),
             RigidModel::TwoLink(_) => None,
         };
+        if let (ControllerConfig::OperationalSpace(c), ReferenceConfig::Cartesian(r)) = (&mut s.controller, &s.reference) {
+            // Operational-space control follows the frame the task is given for.
+            c.frame.get_or_insert_with(|| r.frame.clone());
+        }
         let before = given_keys(&s.controller);
         s.controller.resolve(nq, arm, scale.as_ref());
         let mut notes = Vec::new();

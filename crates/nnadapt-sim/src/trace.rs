@@ -12,8 +12,8 @@ pub struct Trace {
 
 impl Trace {
     /// Column names for `nq` joints: t, q1.., qd1.., q_ref1.., qd_ref1.., u1..,
-    /// then the controller's observables (`name1..` or `name` for a scalar).
-    pub fn columns_for(nq: usize, observables: &[Observable]) -> Vec<String> {
+    /// then the controller's observables (`name1..` or `name` for a scalar), then `extra`.
+    pub fn columns_for(nq: usize, observables: &[Observable], extra: &[&str]) -> Vec<String> {
         let mut c = vec!["t".to_string()];
         for group in ["q", "qd", "q_ref", "qd_ref", "u"] {
             for i in 1..=nq {
@@ -26,6 +26,7 @@ impl Trace {
                 n => c.extend((1..=n).map(|i| format!("{}{i}", o.name))),
             }
         }
+        c.extend(extra.iter().map(|s| s.to_string()));
         c
     }
 

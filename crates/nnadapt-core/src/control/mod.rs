@@ -14,12 +14,14 @@
 //! | `slotine_li` | [`slotine_li`] | Slotine & Li (1987) |
 //! | `lewis_nn` | [`lewis_nn`] | Lewis, Yeşildirek & Liu (1996) |
 //! | `nn_adaptive` | [`nn_adaptive`] | Debbache, Bennia & Goléa (2007), the paper |
+//! | `operational_space` | [`operational_space`] | Khatib (1987), task space |
 
 pub mod computed_torque;
 pub mod derived;
 pub mod lewis_nn;
 pub mod nn_adaptive;
 pub mod nominal;
+pub mod operational_space;
 pub mod pd;
 pub mod projection;
 pub mod slotine_li;
@@ -31,6 +33,7 @@ pub use computed_torque::{ComputedTorque, ComputedTorqueConfig};
 pub use lewis_nn::{LewisNn, LewisNnConfig};
 pub use nn_adaptive::{NnAdaptive, NnAdaptiveConfig, ProjectionKind};
 pub use nominal::NominalModel;
+pub use operational_space::{OperationalSpace, OperationalSpaceConfig};
 pub use pd::{Pd, PdConfig};
 pub use slotine_li::{ScalarOrList, SlotineLi, SlotineLiConfig};
 

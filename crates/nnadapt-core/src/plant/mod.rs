@@ -8,9 +8,10 @@ pub mod chain;
 pub mod rigid;
 pub mod terms;
 pub mod two_link;
+mod two_link_kinematics;
 
 use crate::error::ConfigError;
-pub use chain::{ChainData, ChainDescription, ChainModel, ChainOptions, ChainParam, ChainPlant, JointKind, JointLimits, LinkDescription};
+pub use chain::{ChainData, ChainDescription, ChainModel, ChainOptions, ChainParam, ChainPlant, FrameAxes, JointKind, JointLimits, LinkDescription};
 pub use rigid::{RigidData, RigidModel};
 pub use terms::Term;
 pub use two_link::{TwoLinkArm, TwoLinkParam, TwoLinkPlant};

@@ -4,7 +4,8 @@
 
 use std::sync::Arc;
 
-use super::{ChainData, ChainModel, Plant, TwoLinkArm, TwoLinkPlant};
+use super::chain::spatial::{M3, V3};
+use super::{ChainData, ChainModel, FrameAxes, Plant, TwoLinkArm, TwoLinkPlant};
 
 /// A rigid arm's model as a controller holds it: the plant's kind, without
 /// the unmodelled terms.
@@ -144,5 +145,50 @@ impl RigidModel {
             _ => unreachable!("data made by another model"),
         }
     }
-}
 
+    /// The frames of [`Self::frame_pose`]: a chain's links, or the two-link arm's
+    /// `base`, `link1` (the elbow, end of link 1) and `link2` (the end point of link 2).
+    pub fn frame_names(&self) -> Vec<String> {
+        match self {
+            RigidModel::TwoLink(_) => TwoLinkArm::FRAMES.iter().map(|s| s.to_string()).collect(),
+            RigidModel::Chain(c) => c.frame_names().map(str::to_string).collect(),
+        }
+    }
+
+    pub fn frame_index(&self, name: &str) -> Option<usize> {
+        match self {
+            RigidModel::TwoLink(_) => TwoLinkArm::FRAMES.iter().position(|f| *f == name),
+            RigidModel::Chain(c) => c.frame_index(name),
+        }
+    }
+
+    /// World pose (rotation, origin) of frame `f` at q.
+    pub fn frame_pose(&self, d: &mut RigidData, q: &[f64], f: usize) -> (M3, V3) {
+        match (self, d) {
+            (RigidModel::TwoLink(arm), _) => arm.frame_pose(q, f),
+            (RigidModel::Chain(c), RigidData::Chain(d)) => {
+                c.forward_kinematics(d, q);
+                c.frame_pose(d, f)
+            }
+            _ => unreachable!("data made by another model"),
+        }
+    }
+
+    /// The 6 × nq Jacobian of frame `f` (row-major, linear rows first) into `j`.
+    pub fn frame_jacobian(&self, d: &mut RigidData, q: &[f64], f: usize, axes: FrameAxes, j: &mut [f64]) {
+        match (self, d) {
+            (RigidModel::TwoLink(arm), _) => arm.frame_jacobian(q, f, axes, j),
+            (RigidModel::Chain(c), RigidData::Chain(d)) => c.frame_jacobian(d, q, f, axes, j),
+            _ => unreachable!("data made by another model"),
+        }
+    }
+
+    /// J̇q̇ of frame `f`: its classical acceleration (linear, angular) at q̈ = 0.
+    pub fn frame_acceleration_bias(&self, d: &mut RigidData, q: &[f64], qd: &[f64], f: usize, axes: FrameAxes) -> [f64; 6] {
+        match (self, d) {
+            (RigidModel::TwoLink(arm), _) => arm.frame_acceleration_bias(q, qd, f, axes),
+            (RigidModel::Chain(c), RigidData::Chain(d)) => c.frame_acceleration_bias(d, q, qd, f, axes),
+            _ => unreachable!("data made by another model"),
+        }
+    }
+}

@@ -13,10 +13,13 @@
 //! - [`ChainModel::aba`]: forward dynamics in O(n) (`aba.rs`)
 //! - [`ChainModel::regressor`]: Y with Y π = M a + C(q, q̇) v + g, π the
 //!   ten inertial parameters per body (`regressor.rs`)
+//! - [`ChainModel::forward_kinematics`], [`ChainModel::frame_jacobian`],
+//!   [`ChainModel::frame_acceleration_bias`]: frames (`kinematics.rs`)
 
 mod aba;
 mod crba;
 pub mod description;
+mod kinematics;
 mod regressor;
 mod rnea;
 pub mod spatial;
@@ -24,6 +27,7 @@ pub mod spatial;
 use std::sync::Arc;
 
 pub use description::{ChainDescription, JointKind, JointLimits, LinkDescription};
+pub use kinematics::FrameAxes;
 use spatial::{axis_angle, Inertia6, RigidInertia, Sv, Xform, M3, V3};
 
 use super::{Plant, Term};
@@ -96,6 +100,10 @@ pub struct ChainData {
     tau: Vec<f64>,
     /// Per body, the 10 columns of its force regressor (6 × 10).
     k: Vec<[Sv; 10]>,
+    /// Per body, world pose (rotation, origin), velocity (ω, ṗ) and its rate at q̈ = 0.
+    pose: Vec<(M3, V3)>,
+    vel: Vec<(V3, V3)>,
+    acc: Vec<(V3, V3)>,
 }
 
 impl ChainModel {
@@ -310,6 +318,9 @@ impl ChainModel {
             uu: vec![0.0; n],
             tau: vec![0.0; n],
             k: vec![[Sv::ZERO; 10]; n],
+            pose: vec![(M3::identity(), V3::zeros()); n],
+            vel: vec![(V3::zeros(), V3::zeros()); n],
+            acc: vec![(V3::zeros(), V3::zeros()); n],
         }
     }
 
@@ -351,26 +362,10 @@ impl ChainModel {
         Ok((b, [p.x, p.y, p.z]))
     }
 
-    /// World (root-frame) pose of every body at q: (rotation, origin), into `out`.
-    pub fn body_poses(&self, d: &mut ChainData, q: &[f64], out: &mut [(M3, V3)]) {
-        self.kinematics(d, q);
-        for i in 0..self.nq() {
-            let (rot, pos) = (d.x[i].rot(), d.x[i].r);
-            out[i] = match self.parent[i] {
-                ROOT => (rot, pos),
-                p => {
-                    let (rp, pp) = out[p];
-                    (rp * rot, pp + rp * pos)
-                }
-            };
-        }
-    }
-
     /// Kinetic plus potential energy of the bodies at the data's inertias.
     pub fn energy(&self, d: &mut ChainData, q: &[f64], qd: &[f64]) -> f64 {
         let n = self.nq();
-        let mut poses = vec![(M3::identity(), V3::zeros()); n];
-        self.body_poses(d, q, &mut poses);
+        self.forward_kinematics(d, q);
         let g = -self.a0.lin;
         let mut e = 0.0;
         for i in 0..n {
@@ -382,7 +377,7 @@ impl ChainModel {
             d.v[i] = v;
             let inertia = &d.inertia[i];
             e += 0.5 * v.dot(&inertia.mul(&v));
-            let (rot, pos) = poses[i];
+            let (rot, pos) = d.pose[i];
             e -= g.dot(&(pos * inertia.m + rot * inertia.h));
         }
         e

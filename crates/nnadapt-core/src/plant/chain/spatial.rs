@@ -246,3 +246,16 @@ impl Inertia6 {
         acc.c += c;
     }
 }
+
+/// log(E) of a rotation matrix as a rotation vector (axis × angle, the angle in [0, π]),
+/// accurate near 0 (the angle from atan2 of the skew part's length and (tr E − 1)/2).
+pub fn log_rotation(e: &M3) -> V3 {
+    let skew = V3::new(e[(2, 1)] - e[(1, 2)], e[(0, 2)] - e[(2, 0)], e[(1, 0)] - e[(0, 1)]) / 2.0;
+    let s = skew.norm();
+    let angle = s.atan2((e.trace() - 1.0) / 2.0);
+    if s < 1e-300 {
+        skew
+    } else {
+        skew * (angle / s)
+    }
+}
