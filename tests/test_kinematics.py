@@ -15,10 +15,8 @@ def _pin_frames(m, ours):
     """Our frames that Pinocchio has as body frames, with Pinocchio's frame id."""
     out = []
     for name in ours.frame_names:
-        if m.existFrame(name):
-            fid = m.getFrameId(name)
-            if m.frames[fid].type in (pin.FrameType.BODY, pin.FrameType.FIXED_JOINT):
-                out.append((name, fid))
+        if m.existFrame(name, pin.FrameType.BODY):
+            out.append((name, m.getFrameId(name, pin.FrameType.BODY)))
     return out
 
 

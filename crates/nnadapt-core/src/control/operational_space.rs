@@ -22,7 +22,7 @@ use crate::plant::{cholesky_solve_in_place, FrameAxes, RigidData, RigidModel};
 #[derive(Debug, Clone, PartialEq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(default, deny_unknown_fields))]
 pub struct OperationalSpaceConfig {
-    /// The controlled frame: by default a cartesian reference's frame, else the model's last link.
+    /// The controlled frame: by default a cartesian reference's frame, else the link of the last joint.
     #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub frame: Option<String>,
     /// Task gains [k_p, k_d] (default [ω², 2ζω], control/derived.rs).
@@ -46,7 +46,7 @@ impl OperationalSpaceConfig {
         let g = *self.gains.get_or_insert([w * w, 2.0 * super::derived::ZETA * w]);
         self.posture_gains.get_or_insert(g);
         self.damping.get_or_insert(1e-6);
-        self.frame.get_or_insert_with(|| plant.frame_names().pop().unwrap_or_default());
+        self.frame.get_or_insert_with(|| plant.end_frame());
         self.orientation.get_or_insert(matches!(plant, RigidModel::Chain(_)));
         self.model.resolve(plant);
     }

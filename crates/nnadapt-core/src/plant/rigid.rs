@@ -155,6 +155,15 @@ impl RigidModel {
         }
     }
 
+    /// The frame moved by the last joint (a chain's last actuated link; the two-link arm's `link2`):
+    /// the default end effector.
+    pub fn end_frame(&self) -> String {
+        match self {
+            RigidModel::TwoLink(_) => "link2".into(),
+            RigidModel::Chain(c) => c.link_names.last().cloned().unwrap_or_default(),
+        }
+    }
+
     pub fn frame_index(&self, name: &str) -> Option<usize> {
         match self {
             RigidModel::TwoLink(_) => TwoLinkArm::FRAMES.iter().position(|f| *f == name),
