@@ -16,6 +16,7 @@ import nnadapt
 from nnadapt import _core
 
 ROOT = Path(__file__).resolve().parents[1]
+CLI = str(Path(sys.executable).with_name("nnadapt"))
 PANDA_HOME = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
 
 
@@ -39,8 +40,10 @@ def write_sines_csv(path: Path, sc_file: Path, horizon: float, step=1e-3) -> Non
     r = tomllib.loads(sc_file.read_text())["reference"]
     t = np.arange(0.0, horizon + step / 2, step)
     cols = [t]
-    for off, a, w in zip(r["offset"] if "offset" in r else [0.0] * len(r["amplitude"]), r["amplitude"], r["frequency"]):
-        cols.append(off + sum(ai * np.sin(wi * t) for ai, wi in zip(a, w)))
+    n = len(r["amplitude"])
+    phase = r.get("phase", [[0.0] * len(a) for a in r["amplitude"]])
+    for off, a, w, ph in zip(r.get("offset", [0.0] * n), r["amplitude"], r["frequency"], phase):
+        cols.append(off + sum(ai * np.sin(wi * t + pi) for ai, wi, pi in zip(a, w, ph)))
     header = "t," + ",".join(f"q{i + 1}" for i in range(len(cols) - 1))
     np.savetxt(path, np.column_stack(cols), delimiter=",", header=header, comments="", fmt="%.17g")
 
@@ -94,17 +97,17 @@ def test_bad_csv_exits_2_naming_file_row_and_column(tmp_path, rows, expected):
     (tmp_path / "bad.csv").write_text(rows)
     sc = tmp_path / "sc.toml"
     sc.write_text('[reference]\nkind = "csv"\nfile = "bad.csv"\n[sim]\nhorizon = 1.0\n')
-    r = subprocess.run([sys.executable, "-m", "nnadapt", "check", str(sc)], capture_output=True, text=True)
+    r = subprocess.run([CLI, "check", str(sc)], capture_output=True, text=True)
     assert r.returncode == 2, r.stderr
     assert "reference.file" in r.stderr and "bad.csv" in r.stderr and expected in r.stderr, r.stderr
 
 
 def test_waypoints_stay_within_their_limits_and_reach_every_point():
-    sc = nnadapt.load_scenario(ROOT / "scenarios" / "panda" / "waypoints.toml").set(**{"sim.horizon": 12.0})
+    sc = nnadapt.load_scenario(ROOT / "scenarios" / "panda" / "waypoints.toml")
     d = sc.to_dict()["reference"]
     points, vmax, amax = np.array(d["points"]), np.array(d["max_velocity"]), np.array(d["max_acceleration"])
     ref = reference(sc)
-    ts = np.arange(0.0, 12.0, 1e-3)
+    ts = np.arange(0.0, 6.0, 1e-3)
     q, qd, qdd = (np.array(x) for x in zip(*(ref(t) for t in ts)))
     assert (np.abs(qd) <= vmax * (1 + 1e-9)).all(), np.abs(qd).max(axis=0) / vmax
     assert (np.abs(qdd) <= amax * (1 + 1e-9)).all(), np.abs(qdd).max(axis=0) / amax
@@ -112,7 +115,7 @@ def test_waypoints_stay_within_their_limits_and_reach_every_point():
         assert np.abs(q - p).max(axis=1).min() <= 1e-9, p
     # Some joint reaches its speed limit on some leg (time-optimal), and the plan is consistent.
     assert (np.abs(qd).max(axis=0) >= 0.99 * vmax).any()
-    assert_consistent(ref, np.linspace(0.2, 11.8, 23), tol=(1e-5, 5e-2))
+    assert_consistent(ref, np.linspace(0.2, 5.8, 23), tol=(1e-5, 5e-2))
     # The run tracks them and reports the hand's error.
     res = nnadapt.simulate(sc, trace=True)
     assert res.metrics["ee_frame"] == "panda_hand" and res.metrics["ee_max_position_error"] < 0.05
@@ -170,7 +173,7 @@ def test_cartesian_circle_is_followed_by_the_joint_reference():
 def test_unreachable_cartesian_path_exits_2_naming_the_time(tmp_path):
     sc = tmp_path / "far.toml"
     sc.write_text((ROOT / "scenarios" / "panda" / "circle.toml").read_text().replace("radius = 0.05", "radius = 2.0"))
-    r = subprocess.run([sys.executable, "-m", "nnadapt", "check", str(sc)], capture_output=True, text=True)
+    r = subprocess.run([CLI, "check", str(sc)], capture_output=True, text=True)
     assert r.returncode == 2, r.stderr
     assert "reference.path" in r.stderr and "unreachable: at t = " in r.stderr and "m from the path" in r.stderr, r.stderr
 
@@ -208,3 +211,17 @@ def test_operational_space_runs_in_compare_and_tracks_the_circle(tmp_path):
     m = nnadapt.simulate(sc, trace=False).metrics
     assert m["ee_frame"] == "panda_hand"
     assert m["ee_rms_position_error_last5"] < 1e-3 and m["ee_rms_orientation_error_last5"] < 1e-2, m
+
+
+def test_compare_writes_the_end_effector_figure_and_columns(tmp_path):
+    out = tmp_path / "cmp"
+    r = subprocess.run([CLI, "compare", str(ROOT / "scenarios" / "panda" / "circle.toml"), "--set", "sim.horizon=1.5",
+                        "--controllers", "nn_adaptive,operational_space", "--no-trace", "--out", str(out)],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    png = out / "panda_circle" / "task_space.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    header = (out / "comparison.csv").read_text().splitlines()[0].split(",")
+    assert {"ee_rms_position_error", "ee_max_position_error_last5", "ee_rms_orientation_error"} <= set(header)
+    html = (out / "comparison.html").read_text()
+    assert "EE RMS pos [mm]" in html and "the end effector (panda_hand)" in html

@@ -107,6 +107,7 @@ def run_comparison(runs: Sequence[Run], out: Path, *, threads: int | None = None
     steps = len(runs) + len(experiments) + 1
     done = 0
     figures: dict[str, bytes] = {}
+    task_figures: dict[str, bytes] = {}
     # One experiment at a time (its controllers in one parallel batch): only its traces are in
     # memory at once; each is dropped once its files and the experiment's figure are written.
     for e in experiments:
@@ -131,12 +132,15 @@ def run_comparison(runs: Sequence[Run], out: Path, *, threads: int | None = None
         progress(done, steps, f"figure {e}")
         figures[e] = plots.comparison_figure([(r.controller, r.result) for r in mine], _title(mine))
         write_bytes(out / e / "comparison.png", figures[e])
+        if any(plots.has_task_space(r.result) for r in mine):
+            task_figures[e] = plots.task_space_figure([(r.controller, r.result) for r in mine], _title(mine))
+            write_bytes(out / e / "task_space.png", task_figures[e])
         for r in mine:
             if r.ok:
                 r.result.trace = None
         done += 1
     write_text(out / "comparison.csv", comparison_csv(runs))
-    blocks = report_blocks(runs, figures)
+    blocks = report_blocks(runs, figures, task_figures)
     write_text(out / "comparison.md", to_markdown(blocks))
     write_text(out / "comparison.html", to_html(blocks, "nnadapt: controller comparison"))
     progress(steps, steps, "done")
@@ -166,12 +170,13 @@ def _message(r: Run) -> str:
 
 # -- comparison.csv ---------------------------------------------------------
 
-def csv_columns(nq: int) -> list[str]:
-    """experiment, controller, status, message, then every common metric; per-joint ones as ``<metric>_<joint>``."""
+def csv_columns(nq: int, task: bool = False) -> list[str]:
+    """experiment, controller, status, message, then every common metric; per-joint ones as ``<metric>_<joint>``;
+    then, where a run follows a frame, the end-effector metrics (m, rad)."""
     cols = ["experiment", "controller", "status", "message"]
     for m in COMMON_METRICS:
         cols += [f"{m}_{i}" for i in range(1, nq + 1)] if m in PER_JOINT_METRICS else [m]
-    return cols
+    return cols + (list(TASK_METRICS) if task else [])
 
 
 def _csv_value(v) -> str:
@@ -187,7 +192,8 @@ def comparison_csv(runs: Sequence[Run]) -> str:
     nq = max(r.scenario.nq for r in runs)
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(csv_columns(nq))
+    task = any(r.ok and "ee_frame" in r.result.metrics for r in runs)
+    w.writerow(csv_columns(nq, task))
     for r in runs:
         row = [r.experiment, r.controller, "ok" if r.ok else "failed", _message(r)]
         for m in COMMON_METRICS:
@@ -199,6 +205,8 @@ def comparison_csv(runs: Sequence[Run]) -> str:
                 row += [_csv_value(x) for x in v] + [""] * (nq - len(v))
             else:
                 row.append(_csv_value(r.result.metrics[m]))
+        if task:
+            row += [_csv_value(r.result.metrics.get(m)) if r.ok else "" for m in TASK_METRICS]
         w.writerow(row)
     return buf.getvalue()
 
@@ -237,8 +245,9 @@ def summary_sentence(runs: Sequence[Run]) -> str:
     return "; ".join(f"{e}: {best[e].controller if e in best else 'every run failed'}" for e in experiments)
 
 
-def report_blocks(runs: Sequence[Run], figures: dict[str, bytes]) -> list[Block]:
-    """The report: the summary, then per experiment its table and figure (``figures[experiment]``, PNG)."""
+def report_blocks(runs: Sequence[Run], figures: dict[str, bytes], task_figures: dict[str, bytes] | None = None) -> list[Block]:
+    """The report: the summary, then per experiment its table and figure (``figures[experiment]``, PNG),
+    and the end effector's figure where the experiment follows a frame (``task_figures``)."""
     experiments = list(dict.fromkeys(r.experiment for r in runs))
     controllers = list(dict.fromkeys(r.controller for r in runs))
     window = _window(runs[0])
@@ -268,14 +277,19 @@ def report_blocks(runs: Sequence[Run], figures: dict[str, bytes]) -> list[Block]
                   "\"never\" if it does not settle; the recovery time is the same counted from the last event."))
     for e in experiments:
         mine = [by[(e, c)] for c in controllers if (e, c) in by]
-        b += _experiment_blocks(e, mine, figures[e])
+        b += _experiment_blocks(e, mine, figures[e], (task_figures or {}).get(e))
     b.append(Para("Files: `comparison.csv` (one row per experiment × controller, every common metric), "
                   "`<experiment>/<controller>/` (`trace.csv`, `metrics.json`, `trace.parquet` with pyarrow, as `nnadapt run` "
                   "writes them; `FAILED.txt` for a failed run), `<experiment>/comparison.png`."))
     return b
 
 
-def _experiment_blocks(e: str, runs: Sequence[Run], png: bytes) -> list[Block]:
+#: End-effector metrics (m and rad), in the tables in mm and mrad.
+TASK_METRICS = ("ee_rms_position_error", "ee_max_position_error", "ee_rms_orientation_error",
+                "ee_rms_position_error_last5", "ee_max_position_error_last5", "ee_rms_orientation_error_last5")
+
+
+def _experiment_blocks(e: str, runs: Sequence[Run], png: bytes, task_png: bytes | None = None) -> list[Block]:
     nq = runs[0].scenario.nq
     has_events = bool(runs[0].scenario.to_dict().get("events"))
     window = _window(runs[0])
@@ -284,6 +298,11 @@ def _experiment_blocks(e: str, runs: Sequence[Run], png: bytes) -> list[Block]:
                        ("max_abs_e_last5", f"max |e| last {window:g} s"), ("max_abs_u", "max |u|")):
         for i in range(nq):
             cols.append((f"{label} j{i + 1}", lambda res, key=key, i=i: float(res.metrics[key][i])))
+    if any(r.ok and "ee_frame" in r.result.metrics for r in runs):
+        for key, label in (("ee_rms_position_error", "EE RMS pos [mm]"), ("ee_max_position_error", "EE max pos [mm]"),
+                           ("ee_rms_position_error_last5", f"EE RMS pos last {window:g} s [mm]"),
+                           ("ee_rms_orientation_error", "EE RMS orient [mrad]")):
+            cols.append((label, lambda res, key=key: 1e3 * float(res.metrics[key]) if key in res.metrics else None))
     cols.append(("settle time", lambda res: res.metrics["settle_time"]))
     if has_events:
         cols.append(("recovery time", lambda res: res.metrics["recovery_time"]))
@@ -297,4 +316,9 @@ def _experiment_blocks(e: str, runs: Sequence[Run], png: bytes) -> list[Block]:
     blocks += [Para(f"{r.controller} failed: {r.result}") for r in runs if not r.ok]
     blocks.append(Figure(f"{e}/comparison.png", png, f"{e}: position errors e_i = q_ri − q_i (top) and torques u_i "
                                                       "(bottom) of every controller" + ("; dashed line: payload change" if has_events else "")))
+    if task_png is not None:
+        frame = next(r.result.metrics["ee_frame"] for r in runs if r.ok and "ee_frame" in r.result.metrics)
+        blocks.append(Figure(f"{e}/task_space.png", task_png, f"{e}: the end effector ({frame}) of every controller: its path "
+                                                                "from above and from the side against the reference (dashed), "
+                                                                "and its position error (EE: end effector)"))
     return blocks

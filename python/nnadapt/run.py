@@ -17,7 +17,9 @@ def summary_line(sc: Scenario, m: dict, folder: Path) -> str:
     rms = ", ".join(f"{x:.4g}" for x in m["rms_e_last5"])
     window = sc.to_dict()["sim"]["metrics_window"]
     held = "yes" if m["bounds_held"] else "NO"
-    return f"{sc.name}: {m['verdict']}; bounds held: {held}; RMS e last {window:g} s = [{rms}] rad -> {folder}"
+    ee = (f"; {m['ee_frame']} RMS error last {window:g} s = {1e3 * m['ee_rms_position_error_last5']:.3g} mm"
+          if "ee_frame" in m else "")
+    return f"{sc.name}: {m['verdict']}; bounds held: {held}; RMS e last {window:g} s = [{rms}] rad{ee} -> {folder}"
 
 
 def run_scenarios(scs: Sequence[Scenario], out: Path, *, threads: int | None = None, plot: bool = False,
@@ -52,6 +54,8 @@ def run_scenarios(scs: Sequence[Scenario], out: Path, *, threads: int | None = N
             write_run(d, res, trace=trace)
             if plot:
                 write_bytes(d / "figure.png", plots.experiment_figure(res))
+                if plots.has_task_space(res):
+                    write_bytes(d / "task_space.png", plots.task_space_figure([(sc.name, res)], sc.name))
         if save_state:
             from nnadapt.state import save_state as save
 

@@ -145,6 +145,54 @@ def comparison_figure(runs: Sequence[tuple[str, Result | Exception]], title: str
     return _png(fig)
 
 
+def has_task_space(res) -> bool:
+    """Whether a run followed an end-effector frame (its trace has ``ee_x``...)."""
+    return isinstance(res, Result) and res.trace is not None and "ee_x" in res.trace
+
+
+def task_space_figure(runs: Sequence[tuple[str, Result | Exception]], title: str) -> bytes:
+    """The end effector of every controller on one experiment: the path seen from above (x–y) and
+    from the side (x–z) against its reference (black, dashed), and the position error |p_r − p| over
+    time in millimetres (log scale). Runs without a frame or that failed are left out."""
+    plt = pyplot()
+    ok = [(label, r) for label, r in runs if has_task_space(r)]
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4.4), squeeze=False)
+    top, side, err = axes[0]
+    if ok:
+        tr = ok[0][1].trace
+        top.plot(tr["ee_ref_x"], tr["ee_ref_y"], "k--", lw=1.2, label="reference", zorder=10)
+        side.plot(tr["ee_ref_x"], tr["ee_ref_z"], "k--", lw=1.2, zorder=10)
+        frame = ok[0][1].metrics.get("ee_frame", "frame")
+    else:
+        frame = "frame"
+    for k, (label, r) in enumerate(runs):
+        colour = f"C{k % 10}"
+        if not has_task_space(r):
+            top.plot([], [], color=colour, label=f"{label} ({'failed' if not isinstance(r, Result) else 'no frame'})")
+            continue
+        tr = r.trace
+        top.plot(tr["ee_x"], tr["ee_y"], color=colour, lw=1, label=label)
+        side.plot(tr["ee_x"], tr["ee_z"], color=colour, lw=1)
+        e = np.sqrt((tr["ee_ref_x"] - tr["ee_x"]) ** 2 + (tr["ee_ref_y"] - tr["ee_y"]) ** 2 + (tr["ee_ref_z"] - tr["ee_z"]) ** 2)
+        err.semilogy(tr["t"], np.maximum(1e3 * e, 1e-6), color=colour, lw=1)
+        _mark(err, r)
+    for ax, (xl, yl) in ((top, ("x [m]", "y [m]")), (side, ("x [m]", "z [m]"))):
+        ax.set_xlabel(xl)
+        ax.set_ylabel(yl)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(alpha=0.3)
+    top.set_title(f"{frame}: from above", fontsize=9, loc="left")
+    side.set_title(f"{frame}: from the side", fontsize=9, loc="left")
+    err.set_title(f"{frame}: position error", fontsize=9, loc="left")
+    err.set_xlabel("t [s]")
+    err.set_ylabel("|p_r − p| [mm]")
+    err.grid(alpha=0.3, which="both")
+    top.legend(loc="best", fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return _png(fig)
+
+
 def summary_figure(results: Sequence[tuple[str, Result | Exception]], title: str) -> bytes:
     """Experiments side by side (one column each): q vs q_r per joint, and u."""
     plt = pyplot()
