@@ -47,6 +47,27 @@ def main() -> int:
         "crba": per_call_us(lambda: pin.crba(model, data, q)),
         "aba": per_call_us(lambda: pin.aba(model, data, q, v, a)),
     }
+    # Frame kinematics of the hand: Pinocchio's from Python, ours from Python (both with call overhead).
+    import nnadapt
+
+    hand = model.getFrameId("panda_hand", pin.FrameType.BODY)
+    qd = rng.uniform(-1, 1, 7)
+
+    def pin_jacobian():
+        pin.computeFrameJacobian(model, data, q, hand, pin.LOCAL_WORLD_ALIGNED)
+
+    def pin_bias():
+        pin.forwardKinematics(model, data, q, qd, 0 * qd)
+        pin.getFrameClassicalAcceleration(model, data, hand, pin.LOCAL_WORLD_ALIGNED)
+
+    plant = nnadapt.load_plant("panda")
+    theirs_frames = {"frame_jacobian": per_call_us(pin_jacobian), "frame_acceleration_bias": per_call_us(pin_bias)}
+    ours_py = {"frame_jacobian": per_call_us(lambda: plant.frame_jacobian(q, "panda_hand")),
+               "frame_acceleration_bias": per_call_us(lambda: plant.frame_acceleration_bias(q, qd, "panda_hand"))}
+    for line in out.splitlines():
+        parts = line.split()
+        if parts[0] in ("panda_frame_jacobian_ns", "panda_frame_acceleration_bias_ns"):
+            ours[parts[0][6:-3]] = float(parts[1]) / 1000
     from nnadapt.engines.mujoco import rigid_only, urdf_for_mujoco
 
     m = mujoco.MjModel.from_xml_string(urdf_for_mujoco((ROOT / "crates/nnadapt-sim/models/panda.urdf").read_text()))
@@ -58,6 +79,9 @@ def main() -> int:
     for k in ("rnea", "crba", "aba"):
         print(f"{k:8}{ours[k]:10.3f}{theirs[k]:10.3f}{theirs[k] / ours[k]:10.1f}")
     print(f"MuJoCo mj_step (RK4: 4 forward passes): {mj_step:.3f} µs = {mj_step / ours['aba']:.1f}x our ABA")
+    print("\nPanda hand frame, µs per call: ours from Rust, ours from Python, Pinocchio from Python")
+    for k in ("frame_jacobian", "frame_acceleration_bias"):
+        print(f"{k:26}{ours[k]:10.3f}{ours_py[k]:10.3f}{theirs_frames[k]:10.3f}")
     print("\n" + "\n".join(l for l in out.splitlines() if not l.startswith("panda_") or l.startswith("panda_period")))
     return 0
 

@@ -71,7 +71,7 @@ def test_reproduce_two_experiments(tmp_path):
     # The same experiments under every controller, linked from the report.
     with open(out / "comparison/comparison.csv") as f:
         rows = list(csv.DictReader(f))
-    assert [(r["experiment"], r["status"]) for r in rows] == [(e, "ok") for e in ("2c", "3b") for _ in range(6)]  # 5 kinds + tuned
+    assert [(r["experiment"], r["status"]) for r in rows] == [(e, "ok") for e in ("2c", "3b") for _ in range(7)]  # 6 kinds + tuned
     assert (out / "comparison/3b/lewis_nn/trace.parquet").exists()  # compare writes Parquet traces
     assert "[comparison/comparison.html](comparison/comparison.html)" in md
     assert "<a href='comparison/comparison.html'>" in html and "under PD, computed torque, Slotine–Li" in html

@@ -21,6 +21,7 @@ SHORT = ["--set", "sim.horizon=3.0"]
 COMMON = ["t", "q1", "q2", "qd1", "qd2", "q_ref1", "q_ref2", "qd_ref1", "qd_ref2", "u1", "u2"]
 OWN_COLUMNS = {
     "pd": [], "computed_torque": [], "slotine_li": [f"p_hat{k}" for k in range(1, 6)], "lewis_nn": ["w_norm", "v_norm"],
+    "operational_space": [],
     "nn_adaptive": [f"{g}{i}" for g in ("f_hat", "g_hat", "theta_f_norm", "theta_g_norm", "theta_g_min") for i in (1, 2)],
 }
 CSV_COLUMNS = (["experiment", "controller", "status", "message"]
@@ -40,7 +41,7 @@ def read_csv(path):
 
 
 def test_controller_kinds_and_with_controller():
-    assert CONTROLLER_KINDS == ("nn_adaptive", "pd", "computed_torque", "slotine_li", "lewis_nn")  # the registry's order
+    assert CONTROLLER_KINDS == ("nn_adaptive", "pd", "computed_torque", "slotine_li", "lewis_nn", "operational_space")  # the registry's order
     sc = nnadapt.load_scenario("2a")
     assert sc.controller_kind == "nn_adaptive"
     sl = sc.with_controller("slotine_li", lambda_=np.array([3.0, 4.0]), gamma=2, model={"m2": 1.5})
@@ -54,7 +55,7 @@ def test_controller_kinds_and_with_controller():
     back = sl.with_controller("nn_adaptive")
     assert back.to_dict()["controller"] == nnadapt.Scenario.from_dict({}).to_dict()["controller"]
     with pytest.raises(ScenarioError, match=r"2a: controller\.kind: unknown controller 'mpc'; expected one of "
-                                            r"nn_adaptive, pd, computed_torque, slotine_li, lewis_nn"):
+                                            r"nn_adaptive, pd, computed_torque, slotine_li, lewis_nn, operational_space"):
         sc.with_controller("mpc")
     with pytest.raises(ScenarioError, match=r"controller\.kd: unknown key `kd`.*kind = \"pd\""):
         sc.with_controller("pd", kd=[1.0, 2.0])
@@ -81,7 +82,7 @@ def test_compare_end_to_end(tmp_path):
     p = nnadapt_cmd("compare", "2a", PAPER_DIR / "3c.toml", "--out", out, *SHORT)
     assert p.returncode == 0, p.stderr
     assert p.stderr == ""  # no progress display when not on a terminal; plain lines on stdout instead
-    assert p.stdout.count(" -> ") == 10 and "2a/lewis_nn: RMS e last 5 s = [" in p.stdout
+    assert p.stdout.count(" -> ") == 2 * len(CONTROLLER_KINDS) and "2a/lewis_nn: RMS e last 5 s = [" in p.stdout
     rows = read_csv(out / "comparison.csv")
     assert list(rows[0]) == CSV_COLUMNS == csv_columns(2)
     assert [(r["experiment"], r["controller"]) for r in rows] == [(e, c) for e in ("2a", "3c") for c in CONTROLLER_KINDS]
@@ -150,7 +151,7 @@ def test_failed_run_is_a_row_and_exit_1(tmp_path):
     assert "nnadapt: run failed: wild/slotine_li: " in p.stderr and "simulation stopped at t = " in p.stderr
     assert "Traceback" not in p.stderr
     rows = {(r["experiment"], r["controller"]): r for r in read_csv(out / "comparison.csv")}
-    assert len(rows) == 10
+    assert len(rows) == 2 * len(CONTROLLER_KINDS)
     bad = rows[("wild", "slotine_li")]
     assert bad["status"] == "failed" and "simulation stopped" in bad["message"] and bad["rms_e_1"] == ""
     assert all(r["status"] == "ok" for k, r in rows.items() if k != ("wild", "slotine_li"))
@@ -167,7 +168,7 @@ def test_bad_input_refused_before_running(tmp_path, monkeypatch, capsys):
     p = nnadapt_cmd("compare", "2a", "--controllers", "pd,mpc", "--out", out)
     assert p.returncode == 2 and "Traceback" not in p.stderr
     assert ("--controllers: unknown 'mpc'; expected a comma-separated subset of "
-            "nn_adaptive, pd, computed_torque, slotine_li, lewis_nn, nn_adaptive_tuned") in p.stderr
+            "nn_adaptive, pd, computed_torque, slotine_li, lewis_nn, operational_space, nn_adaptive_tuned") in p.stderr
     p = nnadapt_cmd("compare", "--only", "2a,9z", "--out", out)
     assert p.returncode == 2 and "--only: unknown '9z'" in p.stderr
     # A --set that is invalid for the experiment's own controller is caught with its key path.

@@ -11,6 +11,7 @@ use nnadapt_sim::closed_loop::ClosedLoop;
 use nnadapt_sim::{with_controller, with_setup, AnyController, Experiment, Scenario};
 
 const KINDS: [&str; 5] = ["nn_adaptive", "pd", "computed_torque", "slotine_li", "lewis_nn"];
+// operational_space is a task-space baseline for chains; its figures are in chain_timing (docs/performance.md).
 
 fn paper(id: &str, kind: &str, sets: &[&str]) -> Experiment {
     let text = std::fs::read_to_string(format!("{}/../../scenarios/paper/{id}.toml", env!("CARGO_MANIFEST_DIR"))).unwrap();
@@ -109,6 +110,10 @@ fn chain_benches(c: &mut Criterion) {
     c.bench_function("chain/panda_rnea", |b| b.iter(|| panda.rnea(&mut d, black_box(&q), &qd, Some(&a), true, &mut out)));
     c.bench_function("chain/panda_crba", |b| b.iter(|| panda.crba(&mut d, black_box(&q), &mut m)));
     c.bench_function("chain/panda_aba", |b| b.iter(|| panda.aba(&mut d, black_box(&q), &qd, &a, &mut out)));
+    let hand = panda.frame_index("panda_hand").unwrap();
+    let mut jac = [0.0; 42];
+    c.bench_function("chain/panda_frame_jacobian", |b| b.iter(|| panda.frame_jacobian(&mut d, black_box(&q), hand, nnadapt_core::plant::FrameAxes::WorldAligned, &mut jac)));
+    c.bench_function("chain/panda_frame_acceleration_bias", |b| b.iter(|| panda.frame_acceleration_bias(&mut d, black_box(&q), &qd, hand, nnadapt_core::plant::FrameAxes::WorldAligned)));
     for kind in ["nn_adaptive", "pd", "computed_torque", "slotine_li", "lewis_nn"] {
         let sets = if kind == "nn_adaptive" { vec![] } else { vec![format!("controller={{kind = \"{kind}\"}}")] };
         let exp = Scenario::from_toml(&text, &sets, "friction").unwrap().build().unwrap();

@@ -5,7 +5,7 @@
 //! `cargo run --release -p nnadapt-sim --example chain_timing`
 use std::hint::black_box;
 
-use nnadapt_core::plant::{ChainDescription, ChainModel, ChainOptions, JointKind, LinkDescription};
+use nnadapt_core::plant::{ChainDescription, ChainModel, ChainOptions, FrameAxes, JointKind, LinkDescription};
 use nnadapt_sim::closed_loop::ClosedLoop;
 use nnadapt_sim::{with_setup, Scenario};
 
@@ -81,6 +81,21 @@ fn main() {
     println!("panda_rnea_ns {rnea:.1} allocs {a1}");
     println!("panda_crba_ns {crba:.1} allocs {a2}");
     println!("panda_aba_ns {aba:.1} allocs {a3}");
+    // Frame kinematics of the hand (docs/method.md §9.1).
+    let hand = panda.frame_index("panda_hand").unwrap();
+    let mut jac = vec![0.0; 6 * n];
+    let (fk, a4) = time(calls, |k| {
+        panda.forward_kinematics(&mut d, black_box(&states[k % 1000][0]));
+        black_box(panda.frame_pose(&d, hand));
+    });
+    let (jn, a5) = time(calls, |k| panda.frame_jacobian(&mut d, black_box(&states[k % 1000][0]), hand, FrameAxes::WorldAligned, &mut jac));
+    let (jd, a6) = time(calls, |k| {
+        let [q, qd, _] = &states[k % 1000];
+        black_box(panda.frame_acceleration_bias(&mut d, black_box(q), qd, hand, FrameAxes::WorldAligned));
+    });
+    println!("panda_frame_pose_ns {fk:.1} allocs {a4}");
+    println!("panda_frame_jacobian_ns {jn:.1} allocs {a5}");
+    println!("panda_frame_acceleration_bias_ns {jd:.1} allocs {a6}");
     for links in [2usize, 4, 8, 16, 32] {
         let c = ChainModel::build(&serial_chain(links), &ChainOptions { gravity: [0.0, 0.0, -9.81], ..Default::default() }).unwrap();
         let mut d = c.make_data();
@@ -111,5 +126,33 @@ fn main() {
         });
         // The restarts allocate (a new loop each second); count only steady-state periods.
         println!("panda_period_ns {kind} {ns:.0} allocs_incl_restarts {allocs}");
+    }
+    // The cartesian reference (scenarios/panda/circle.toml): the inverse kinematics before the run,
+    // per sample of its 4-kHz grid, and then one control period per controller.
+    let circle = std::fs::read_to_string(format!("{root}circle.toml")).unwrap();
+    for kind in ["nn_adaptive", "computed_torque", "operational_space"] {
+        let sets = if kind == "nn_adaptive" { vec![] } else { vec![format!("controller={{kind = \"{kind}\"}}")] };
+        let sc = Scenario::from_toml(&circle, &sets, "circle").unwrap();
+        let t0 = std::time::Instant::now();
+        let exp = sc.build().unwrap();
+        let build = t0.elapsed().as_secs_f64();
+        let samples = (exp.sim.horizon / nnadapt_sim::reference::grid_step(exp.sim.control_period)).ceil() + 1.0;
+        if kind == "nn_adaptive" {
+            println!("panda_circle_ik_ns_per_sample {:.0} ({samples} samples, whole build {build:.3} s)", build / samples * 1e9);
+        }
+        let (ns, _) = with_setup!(&exp, |s| {
+            let mut lp = ClosedLoop::new(s);
+            let mut k = 0usize;
+            time(200_000, |_| {
+                if k == 4000 {
+                    lp = ClosedLoop::new(s);
+                    k = 0;
+                }
+                lp.sample().unwrap();
+                lp.advance().unwrap();
+                k += 1;
+            })
+        });
+        println!("panda_circle_period_ns {kind} {ns:.0}");
     }
 }

@@ -3,8 +3,9 @@
 //! points at those times. Without, time-optimal, jerk-limited,
 //! time-synchronised motion from rest at each point to rest at the next,
 //! within per-joint `max_velocity`, `max_acceleration`, `max_jerk`, planned
-//! by Ruckig (Berscheid & Kröger 2021; the community version plans
-//! state-to-state, so the arm stops at every point) with a `dwell` at each.
+//! by Ruckig (Berscheid & Kröger 2021) through its Rust port `rsruckig`,
+//! with a `dwell` at each (its time-optimal plans are state to state, so the
+//! arm stops at every point).
 //! The plan is sampled exactly (position, velocity, acceleration) at every
 //! knot of the grid and joined by quintic Hermite pieces.
 
@@ -98,7 +99,7 @@ impl WaypointsRef {
         for &t in &grid {
             // The leg under way at t, or rest at the point last reached.
             let (p, v, a) = match legs.iter().rev().find(|(s, _)| t >= *s) {
-                Some((s, leg)) if t - s <= leg.get_duration() => leg.at_time(t - s),
+                Some((s, leg)) if t - s <= leg.get_duration() => at_time(leg, t - s, n),
                 Some(_) | None => {
                     let reached = legs.iter().filter(|(s, leg)| t - s > leg.get_duration()).count();
                     (self.points[reached].clone(), vec![0.0; n], vec![0.0; n])
@@ -116,23 +117,33 @@ fn rename(e: ConfigError, from: &str, to: &str) -> ConfigError {
     ConfigError::new(e.path.replacen(from, to, 1), e.message)
 }
 
-/// Ruckig's time-optimal plan from rest at `a` to rest at `b`.
-fn plan(a: &[f64], b: &[f64], vmax: &[f64], amax: &[f64], jmax: &[f64]) -> Result<ruckig::Trajectory, String> {
+type Leg = rsruckig::prelude::Trajectory<0>;
+
+/// Ruckig's time-optimal, time-synchronised plan from rest at `a` to rest at `b`.
+fn plan(a: &[f64], b: &[f64], vmax: &[f64], amax: &[f64], jmax: &[f64]) -> Result<Leg, String> {
+    use rsruckig::prelude::*;
     let n = a.len();
-    let mut input = ruckig::InputParameter::new(n);
-    input.current_position = a.to_vec();
-    input.current_velocity = vec![0.0; n];
-    input.current_acceleration = vec![0.0; n];
-    input.target_position = b.to_vec();
-    input.target_velocity = vec![0.0; n];
-    input.target_acceleration = vec![0.0; n];
-    input.max_velocity = vmax.to_vec();
-    input.max_acceleration = amax.to_vec();
-    input.max_jerk = jmax.to_vec();
-    let mut planner = ruckig::Ruckig::new_direct_and_offline(n);
-    let mut trajectory = ruckig::Trajectory::new_direct(n);
-    match planner.calculate(&mut input, &mut trajectory) {
-        ruckig::Result::Working | ruckig::Result::Finished => Ok(trajectory),
-        other => Err(format!("Ruckig could not plan the motion to this point from the previous one ({other:?})")),
+    let mut input = InputParameter::<0>::new(Some(n));
+    for i in 0..n {
+        input.current_position[i] = a[i];
+        input.target_position[i] = b[i];
+        input.max_velocity[i] = vmax[i];
+        input.max_acceleration[i] = amax[i];
+        input.max_jerk[i] = jmax[i];
     }
+    let mut planner = Ruckig::<0, ThrowErrorHandler>::new(Some(n), 1e-3);
+    let mut leg = Trajectory::<0>::new(Some(n));
+    match planner.calculate(&input, &mut leg) {
+        Ok(RuckigResult::Working | RuckigResult::Finished) => Ok(leg),
+        Ok(other) => Err(format!("Ruckig could not plan the motion to this point from the previous one ({other:?})")),
+        Err(e) => Err(format!("Ruckig could not plan the motion to this point from the previous one ({e})")),
+    }
+}
+
+/// The leg's position, velocity and acceleration at time t of the leg.
+fn at_time(leg: &Leg, t: f64, n: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    use rsruckig::prelude::DataArrayOrVec;
+    let (mut p, mut v, mut a) = (DataArrayOrVec::<f64, 0>::new(Some(n), 0.0), DataArrayOrVec::<f64, 0>::new(Some(n), 0.0), DataArrayOrVec::<f64, 0>::new(Some(n), 0.0));
+    leg.at_time(t, &mut Some(&mut p), &mut Some(&mut v), &mut Some(&mut a), &mut None, &mut None);
+    ((0..n).map(|i| p[i]).collect(), (0..n).map(|i| v[i]).collect(), (0..n).map(|i| a[i]).collect())
 }
