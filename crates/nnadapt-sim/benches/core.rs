@@ -112,7 +112,7 @@ fn chain_benches(c: &mut Criterion) {
     c.bench_function("chain/panda_aba", |b| b.iter(|| panda.aba(&mut d, black_box(&q), &qd, &a, &mut out)));
     let hand = panda.frame_index("panda_hand").unwrap();
     let mut jac = [0.0; 42];
-    c.bench_function("chain/panda_frame_jacobian", |b| b.iter(|| panda.frame_jacobian(&mut d, black_box(&q), hand, nnadapt_core::plant::FrameAxes::WorldAligned, &mut jac)));
+    c.bench_function("chain/panda_frame_jacobian", |b| b.iter(|| black_box(panda.frame_jacobian(&mut d, black_box(&q), hand, nnadapt_core::plant::FrameAxes::WorldAligned, &mut jac))));
     c.bench_function("chain/panda_frame_acceleration_bias", |b| b.iter(|| panda.frame_acceleration_bias(&mut d, black_box(&q), &qd, hand, nnadapt_core::plant::FrameAxes::WorldAligned)));
     for kind in ["nn_adaptive", "pd", "computed_torque", "slotine_li", "lewis_nn"] {
         let sets = if kind == "nn_adaptive" { vec![] } else { vec![format!("controller={{kind = \"{kind}\"}}")] };

@@ -88,7 +88,9 @@ fn main() {
         panda.forward_kinematics(&mut d, black_box(&states[k % 1000][0]));
         black_box(panda.frame_pose(&d, hand));
     });
-    let (jn, a5) = time(calls, |k| panda.frame_jacobian(&mut d, black_box(&states[k % 1000][0]), hand, FrameAxes::WorldAligned, &mut jac));
+    let (jn, a5) = time(calls, |k| {
+        black_box(panda.frame_jacobian(&mut d, black_box(&states[k % 1000][0]), hand, FrameAxes::WorldAligned, &mut jac));
+    });
     let (jd, a6) = time(calls, |k| {
         let [q, qd, _] = &states[k % 1000];
         black_box(panda.frame_acceleration_bias(&mut d, black_box(q), qd, hand, FrameAxes::WorldAligned));
@@ -127,8 +129,8 @@ fn main() {
         // The restarts allocate (a new loop each second); count only steady-state periods.
         println!("panda_period_ns {kind} {ns:.0} allocs_incl_restarts {allocs}");
     }
-    // The cartesian reference (scenarios/panda/circle.toml): the inverse kinematics before the run,
-    // per sample of its 4-kHz grid, and then one control period per controller.
+    // The cartesian reference (scenarios/panda/circle.toml): the build (its inverse kinematics at 1 ms)
+    // spread over the run's control periods, and then one control period per controller.
     let circle = std::fs::read_to_string(format!("{root}circle.toml")).unwrap();
     for kind in ["nn_adaptive", "computed_torque", "operational_space"] {
         let sets = if kind == "nn_adaptive" { vec![] } else { vec![format!("controller={{kind = \"{kind}\"}}")] };
@@ -136,9 +138,9 @@ fn main() {
         let t0 = std::time::Instant::now();
         let exp = sc.build().unwrap();
         let build = t0.elapsed().as_secs_f64();
-        let samples = (exp.sim.horizon / nnadapt_sim::reference::grid_step(exp.sim.control_period)).ceil() + 1.0;
+        let periods = exp.sim.nperiods() as f64;
         if kind == "nn_adaptive" {
-            println!("panda_circle_ik_ns_per_sample {:.0} ({samples} samples, whole build {build:.3} s)", build / samples * 1e9);
+            println!("panda_circle_build_ns_per_period {:.0} (the scenario's build with its inverse kinematics, {build:.3} s, over its {periods} control periods)", build / periods * 1e9);
         }
         let (ns, _) = with_setup!(&exp, |s| {
             let mut lp = ClosedLoop::new(s);

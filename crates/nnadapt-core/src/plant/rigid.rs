@@ -183,8 +183,9 @@ impl RigidModel {
         }
     }
 
-    /// The 6 × nq Jacobian of frame `f` (row-major, linear rows first) into `j`.
-    pub fn frame_jacobian(&self, d: &mut RigidData, q: &[f64], f: usize, axes: FrameAxes, j: &mut [f64]) {
+    /// The 6 × nq Jacobian of frame `f` (row-major, linear rows first) into `j`; returns the frame's
+    /// world pose (computed on the way).
+    pub fn frame_jacobian(&self, d: &mut RigidData, q: &[f64], f: usize, axes: FrameAxes, j: &mut [f64]) -> (M3, V3) {
         match (self, d) {
             (RigidModel::TwoLink(arm), _) => arm.frame_jacobian(q, f, axes, j),
             (RigidModel::Chain(c), RigidData::Chain(d)) => c.frame_jacobian(d, q, f, axes, j),

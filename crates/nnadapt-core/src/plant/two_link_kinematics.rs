@@ -26,10 +26,10 @@ impl TwoLinkArm {
         (rot, p)
     }
 
-    /// The 6 × 2 Jacobian of frame `f` (row-major, linear rows first).
-    pub fn frame_jacobian(&self, q: &[f64], f: usize, axes: FrameAxes, j: &mut [f64]) {
+    /// The 6 × 2 Jacobian of frame `f` (row-major, linear rows first); returns the frame's pose.
+    pub fn frame_jacobian(&self, q: &[f64], f: usize, axes: FrameAxes, j: &mut [f64]) -> (M3, V3) {
         j.fill(0.0);
-        let (rot, _) = self.frame_pose(q, f);
+        let (rot, pos) = self.frame_pose(q, f);
         for (k, l, s, c) in self.links_to(q, f) {
             let lin = V3::new(l * c, 0.0, -l * s);
             // Absolute angles: the frame turns with the last joint's angle alone.
@@ -43,6 +43,7 @@ impl TwoLinkArm {
                 j[(r + 3) * 2 + k] = ang[r];
             }
         }
+        (rot, pos)
     }
 
     /// J̇q̇ of frame `f`: Σ_k −l_k q̇_k² (sin q_k, 0, cos q_k), no angular part.

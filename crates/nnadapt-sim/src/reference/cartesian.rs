@@ -12,7 +12,7 @@
 //! pieces, so q_r, q̇_r, q̈_r are smooth and consistent. A path that the frame
 //! cannot follow (IK residual above `tolerance`) is refused, naming the time.
 
-use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
 use nnadapt_core::plant::chain::spatial::log_rotation;
@@ -159,7 +159,7 @@ impl Path {
     }
 }
 
-/// The IK problem: model, frame, path, targets, gains.
+/// The IK problem: model, frame, path, targets, gains; buffers for one evaluation.
 struct Ik<'a> {
     model: &'a RigidModel,
     data: RigidData,
@@ -170,52 +170,61 @@ struct Ik<'a> {
     gain: f64,
     posture_gain: f64,
     damping: f64,
+    /// 6 × n, row-major; the orientation rows zero when the orientation is free.
     jac: Vec<f64>,
+    w: Vec<f64>,
 }
 
 impl Ik<'_> {
-    fn rows(&self) -> usize {
-        if self.rot.is_some() {
-            6
-        } else {
-            3
-        }
-    }
-
-    /// The task error e_x at (t, q) and the task Jacobian.
-    fn error(&mut self, t: f64, q: &[f64]) -> (DVector<f64>, DMatrix<f64>, [V3; 3]) {
+    /// The task error e_x at (t, q) (zero orientation rows when free), the path there, and J into `self.jac`.
+    fn error(&mut self, t: f64, q: &[f64]) -> (Vector6<f64>, [V3; 3]) {
         let n = q.len();
-        let (rot, pos) = self.model.frame_pose(&mut self.data, q, self.frame);
-        self.model.frame_jacobian(&mut self.data, q, self.frame, FrameAxes::WorldAligned, &mut self.jac);
-        let m = self.rows();
+        let (rot, pos) = self.model.frame_jacobian(&mut self.data, q, self.frame, FrameAxes::WorldAligned, &mut self.jac);
         let x = self.path.at(t);
-        let mut e = DVector::zeros(m);
+        let mut e = Vector6::zeros();
         e.fixed_rows_mut::<3>(0).copy_from(&(x[0] - pos));
-        if let Some(rr) = &self.rot {
-            e.fixed_rows_mut::<3>(3).copy_from(&log_rotation(&(rr * rot.transpose())));
+        match &self.rot {
+            Some(rr) => e.fixed_rows_mut::<3>(3).copy_from(&log_rotation(&(rr * rot.transpose()))),
+            None => self.jac[3 * n..].fill(0.0),
         }
-        (e, DMatrix::from_row_slice(m, n, &self.jac[..m * n]), x)
+        (e, x)
     }
 
-    /// J⁺ = Jᵀ (J Jᵀ + λ² I)⁻¹ applied to `v`, and the nullspace projector I − J⁺ J applied to `w`.
-    fn solve(&self, j: &DMatrix<f64>, v: &DVector<f64>, w: &DVector<f64>) -> DVector<f64> {
-        let m = j.nrows();
-        let a = j * j.transpose() + DMatrix::identity(m, m) * (self.damping * self.damping);
+    /// out = J⁺ v + (I − J⁺ J) w with J⁺ = Jᵀ (J Jᵀ + λ² I)⁻¹ (J from the last `error`).
+    fn solve(&self, v: &Vector6<f64>, w: &[f64], out: &mut [f64]) {
+        let n = w.len();
+        let j = &self.jac;
+        let mut a = Matrix6::identity() * (self.damping * self.damping);
+        for r in 0..6 {
+            for c in r..6 {
+                let x: f64 = (0..n).map(|i| j[r * n + i] * j[c * n + i]).sum();
+                a[(r, c)] += x;
+                if c != r {
+                    a[(c, r)] += x;
+                }
+            }
+        }
         let ch = a.cholesky().expect("J Jᵀ + λ² I is positive definite for λ > 0");
-        let jp_v = j.transpose() * ch.solve(v);
-        let jp_jw = j.transpose() * ch.solve(&(j * w));
-        jp_v + (w - jp_jw)
+        let jw = Vector6::from_fn(|r, _| (0..n).map(|i| j[r * n + i] * w[i]).sum());
+        let y = ch.solve(&(v - jw));
+        for i in 0..n {
+            out[i] = w[i] + (0..6).map(|r| j[r * n + i] * y[r]).sum::<f64>();
+        }
     }
 
-    /// q̇_r = f(t, q).
-    fn rate(&mut self, t: f64, q: &[f64]) -> DVector<f64> {
-        let (e, j, x) = self.error(t, q);
+    /// q̇_r = f(t, q) into `out`.
+    fn rate(&mut self, t: f64, q: &[f64], out: &mut [f64]) {
+        let (e, x) = self.error(t, q);
         let mut v = e * self.gain;
         for r in 0..3 {
             v[r] += x[1][r];
         }
-        let w = DVector::from_iterator(q.len(), self.posture.iter().zip(q).map(|(p, q)| self.posture_gain * (p - q)));
-        self.solve(&j, &v, &w)
+        let mut w = std::mem::take(&mut self.w);
+        for i in 0..q.len() {
+            w[i] = self.posture_gain * (self.posture[i] - q[i]);
+        }
+        self.solve(&v, &w, out);
+        self.w = w;
     }
 }
 
@@ -273,7 +282,7 @@ impl CartesianRef {
     }
 
     pub fn build(&self, cx: &RefContext<'_>) -> Result<Reference, ConfigError> {
-        let (model, n, h) = (cx.model, cx.model.nq(), cx.step);
+        let (model, n, h) = (cx.model, cx.model.nq(), cx.ik_step());
         let frame = model.frame_index(&self.frame).ok_or_else(|| ConfigError::new("frame", format!("no frame is named '{}' (frames: {})", self.frame, model.frame_names().join(", "))))?;
         for (key, v) in [("posture_gain", self.posture_gain), ("damping", self.damping), ("tolerance", self.tolerance)] {
             if !(v.is_finite() && v > 0.0) {
@@ -301,11 +310,10 @@ impl CartesianRef {
             return Err(ConfigError::new("gain", format!("expected a value > 0 and at most 1 / grid step = {:.4} (RK4 on the {h} s grid), got {gain}", 1.0 / h)));
         }
         let path = self.path(pos0)?;
-        let mut ik = Ik { model, data, frame, path, rot, posture, gain, posture_gain: self.posture_gain, damping: self.damping, jac: vec![0.0; 6 * n] };
+        let mut ik = Ik { model, data, frame, path, rot, posture, gain, posture_gain: self.posture_gain, damping: self.damping, jac: vec![0.0; 6 * n], w: vec![0.0; n] };
         let tol = [self.tolerance, self.tolerance / 0.1];
-        let unreachable = |t: f64, e: &DVector<f64>| -> Option<ConfigError> {
-            let ep = e.fixed_rows::<3>(0).norm();
-            let eo = if e.len() == 6 { e.fixed_rows::<3>(3).norm() } else { 0.0 };
+        let unreachable = |t: f64, e: &Vector6<f64>| -> Option<ConfigError> {
+            let (ep, eo) = (e.fixed_rows::<3>(0).norm(), e.fixed_rows::<3>(3).norm());
             if ep > tol[0] || eo > tol[1] {
                 let (what, d, unit, lim) = if ep > tol[0] { ("position", ep, "m", tol[0]) } else { ("orientation", eo, "rad", tol[1]) };
                 Some(ConfigError::new("path", format!("unreachable: at t = {t:.3} s the frame '{}' stays {d:.3e} {unit} from the path's {what} (inverse kinematics' residual; tolerance {lim:e} {unit}): a path within the arm's reach and away from singular poses, a slower one, or a larger tolerance", self.frame)))
@@ -314,36 +322,43 @@ impl CartesianRef {
             }
         };
         // The start: Newton steps with the damped pseudo-inverse from initial.q onto x_r(0).
-        let mut q = DVector::from_column_slice(cx.q0);
-        let zero = DVector::zeros(n);
+        let mut q = cx.q0.to_vec();
+        let (zero, mut dq) = (vec![0.0; n], vec![0.0; n]);
         for _ in 0..200 {
-            let (e, j, _) = ik.error(0.0, q.as_slice());
+            let (e, _) = ik.error(0.0, &q);
             if e.norm() < 1e-12 {
                 break;
             }
-            q += ik.solve(&j, &e, &zero);
+            ik.solve(&e, &zero, &mut dq);
+            for i in 0..n {
+                q[i] += dq[i];
+            }
         }
-        let grid = cx.grid();
+        let grid = cx.ik_grid();
         let (mut qs, mut qds, mut qdds) = (Vec::with_capacity(grid.len()), Vec::with_capacity(grid.len()), Vec::with_capacity(grid.len()));
         let eps = 1e-5;
+        let axpy = |x: &[f64], a: f64, y: &[f64]| -> Vec<f64> { x.iter().zip(y).map(|(x, y)| x + a * y).collect() };
+        let (mut qd, mut ka, mut kb, mut k2, mut k3, mut k4) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
         for (k, &t) in grid.iter().enumerate() {
-            let (e, _, _) = ik.error(t, q.as_slice());
+            let (e, _) = ik.error(t, &q);
             if let Some(err) = unreachable(t, &e) {
                 return Err(err);
             }
-            let qd = ik.rate(t, q.as_slice());
+            ik.rate(t, &q, &mut qd);
             // q̈_r = d/dt f(t, q_r(t)) along the solution.
-            let (ahead, behind) = (&q + &qd * eps, &q - &qd * eps);
-            let qdd = (ik.rate(t + eps, ahead.as_slice()) - ik.rate(t - eps, behind.as_slice())) / (2.0 * eps);
-            qs.push(q.as_slice().to_vec());
-            qds.push(qd.as_slice().to_vec());
-            qdds.push(qdd.as_slice().to_vec());
+            ik.rate(t + eps, &axpy(&q, eps, &qd), &mut ka);
+            ik.rate(t - eps, &axpy(&q, -eps, &qd), &mut kb);
+            qs.push(q.clone());
+            qds.push(qd.clone());
+            qdds.push(ka.iter().zip(&kb).map(|(a, b)| (a - b) / (2.0 * eps)).collect());
             if k + 1 < grid.len() {
-                let k1 = qd;
-                let k2 = ik.rate(t + h / 2.0, (&q + &k1 * (h / 2.0)).as_slice());
-                let k3 = ik.rate(t + h / 2.0, (&q + &k2 * (h / 2.0)).as_slice());
-                let k4 = ik.rate(t + h, (&q + &k3 * h).as_slice());
-                q += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
+                let h = grid[k + 1] - t;
+                ik.rate(t + h / 2.0, &axpy(&q, h / 2.0, &qd), &mut k2);
+                ik.rate(t + h / 2.0, &axpy(&q, h / 2.0, &k2), &mut k3);
+                ik.rate(t + h, &axpy(&q, h, &k3), &mut k4);
+                for i in 0..n {
+                    q[i] += h / 6.0 * (qd[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+                }
             }
         }
         Ok(Reference::Spline(Spline::quintic(&grid, &qs, &qds, &qdds)?))

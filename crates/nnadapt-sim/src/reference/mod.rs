@@ -128,6 +128,18 @@ impl RefContext<'_> {
         let n = (self.horizon / self.step).ceil() as usize;
         (0..=n).map(|k| k as f64 * self.step).collect()
     }
+
+    /// The inverse kinematics' grid step: 1 ms, or the control period's grid where that is coarser
+    /// (its quintic pieces keep the frame within 1e-6 m of the path: tests/test_references.py).
+    pub(crate) fn ik_step(&self) -> f64 {
+        self.step.max(1e-3_f64.min(self.horizon))
+    }
+
+    pub(crate) fn ik_grid(&self) -> Vec<f64> {
+        let h = self.ik_step();
+        let n = (self.horizon / h).ceil() as usize;
+        (0..=n).map(|k| k as f64 * h).collect()
+    }
 }
 
 /// The grid step for a control period: at most 1 ms, a whole fraction of the period.

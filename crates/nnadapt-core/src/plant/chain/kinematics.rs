@@ -59,8 +59,9 @@ impl ChainModel {
         }
     }
 
-    /// The 6 × nq Jacobian of frame `f` at q (row-major into `j`; linear rows first).
-    pub fn frame_jacobian(&self, d: &mut ChainData, q: &[f64], f: usize, axes: FrameAxes, j: &mut [f64]) {
+    /// The 6 × nq Jacobian of frame `f` at q (row-major into `j`; linear rows first); returns the
+    /// frame's world pose, computed on the way.
+    pub fn frame_jacobian(&self, d: &mut ChainData, q: &[f64], f: usize, axes: FrameAxes, j: &mut [f64]) -> (M3, V3) {
         let n = self.nq();
         self.forward_kinematics(d, q);
         let (rf, pf) = self.frame_pose(d, f);
@@ -80,6 +81,7 @@ impl ChainModel {
             }
             b = self.parent[b];
         }
+        (rf, pf)
     }
 
     /// J̇(q, q̇) q̇ of frame `f`: its classical acceleration (p̈, ω̇) at q̈ = 0.
