@@ -80,6 +80,7 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--initial-state", type=Path, metavar="FILE",
                     help="start the controller from a state saved by --save-state (one scenario only)")
     sp.add_argument("--no-trace", action="store_true", help="write only metrics.json (and the figure), no trace")
+    sp.add_argument("--animate", action="store_true", help="also write DIR/<name>/animation.gif: the arm in motion")
 
     sp = sub.add_parser("compare", help="run every experiment under every controller; write a comparison table, figures and report")
     sp.add_argument("files", nargs="*", metavar="FILE", help="scenario TOML files (default: the paper's six experiments)")
@@ -91,6 +92,12 @@ def _parser() -> argparse.ArgumentParser:
                     "nn_adaptive_tuned: the paper's controller with the tuned preset's table)")
     sp.add_argument("--threads", type=int, default=None, help="worker threads (default: all cores)")
     sp.add_argument("--no-trace", action="store_true", help="write no trace per run (the figures and tables still use them)")
+    sp.add_argument("--animate", action="store_true",
+                    help="also write DIR/<experiment>/animation.gif (every controller's arm) and show it in the report")
+
+    sp = sub.add_parser("animate", help="the arm of a run folder in motion, as an animated GIF")
+    sp.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="a folder written by nnadapt run or compare (DIR/<name>)")
+    sp.add_argument("--out", type=Path, metavar="FILE", help="the GIF to write (default: RUN_DIR/animation.gif)")
 
     sp = sub.add_parser("reproduce", help="reproduce the paper's six experiments with figures and a report")
     common(sp, None)
@@ -221,7 +228,21 @@ def cmd_run(a) -> int:
     if a.plot:
         plots.pyplot()  # fail before running anything if matplotlib is missing
     return run_scenarios(scs, a.out, threads=a.threads, plot=a.plot, save_state=a.save_state, initial_state=initial,
-                         say=_say, warn=lambda m: print(m, file=sys.stderr), trace=not a.no_trace)
+                         say=_say, warn=lambda m: print(m, file=sys.stderr), trace=not a.no_trace, animate=a.animate)
+
+
+def cmd_animate(a) -> int:
+    from nnadapt.output import load_run, write_bytes
+    from nnadapt.plant import plant_of
+    from nnadapt.report.animation import animation_gif
+
+    res = load_run(a.run_dir)
+    if res.trace is None:
+        raise BadInput(f"{a.run_dir}: the run was written without a trace (--no-trace); rerun it with one to animate it")
+    out = a.out or a.run_dir / "animation.gif"
+    write_bytes(out, animation_gif([(res.scenario.controller_kind, res)], plant_of(res.scenario), res.scenario.name))
+    _say(f"animation: {out}")
+    return 0
 
 
 def cmd_compare(a) -> int:
@@ -238,7 +259,7 @@ def cmd_compare(a) -> int:
     plots.pyplot()  # fail before running anything if matplotlib is missing
     tty = sys.stderr.isatty()
     code = compare.run_comparison(runs, a.out, threads=a.threads, progress=progress_printer(),
-                                  say=None if tty else _say, traces=not a.no_trace)
+                                  say=None if tty else _say, traces=not a.no_trace, animate=a.animate)
     for r in runs:
         if not r.ok:
             print(f"nnadapt: run failed: {r.label}: {r.result}", file=sys.stderr)
@@ -324,7 +345,7 @@ def cmd_tune(a) -> int:
         raise BadInput(str(e)) from None
 
 
-COMMANDS = {"run": cmd_run, "compare": cmd_compare, "reproduce": cmd_reproduce, "show": cmd_show, "check": cmd_check,
+COMMANDS = {"run": cmd_run, "compare": cmd_compare, "animate": cmd_animate, "reproduce": cmd_reproduce, "show": cmd_show, "check": cmd_check,
             "study": cmd_study, "tune": cmd_tune}
 
 

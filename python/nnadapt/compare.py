@@ -94,7 +94,7 @@ def _joints_phrase(runs: Sequence[Run]) -> str:
 
 
 def run_comparison(runs: Sequence[Run], out: Path, *, threads: int | None = None, progress: Progress | None = None,
-                   say: Callable[[str], None] | None = None, traces: bool = True) -> int:
+                   say: Callable[[str], None] | None = None, traces: bool = True, animate: bool = False) -> int:
     """Runs ``runs`` (from :func:`plan`) in one parallel batch and writes
     ``out/<experiment>/<controller>/`` (as ``nnadapt run``; ``FAILED.txt`` for a
     failed run), ``out/<experiment>/comparison.png``, ``out/comparison.csv``,
@@ -108,6 +108,7 @@ def run_comparison(runs: Sequence[Run], out: Path, *, threads: int | None = None
     done = 0
     figures: dict[str, bytes] = {}
     task_figures: dict[str, bytes] = {}
+    animations: dict[str, bytes] = {}
     # One experiment at a time (its controllers in one parallel batch): only its traces are in
     # memory at once; each is dropped once its files and the experiment's figure are written.
     for e in experiments:
@@ -135,12 +136,20 @@ def run_comparison(runs: Sequence[Run], out: Path, *, threads: int | None = None
         if any(plots.has_task_space(r.result) for r in mine):
             task_figures[e] = plots.task_space_figure([(r.controller, r.result) for r in mine], _title(mine))
             write_bytes(out / e / "task_space.png", task_figures[e])
+        if animate:
+            from nnadapt.plant import plant_of
+            from nnadapt.report.animation import animation_gif
+
+            progress(done, steps, f"animation {e}")
+            gif = animation_gif([(r.controller, r.result) for r in mine if r.ok], plant_of(mine[0].scenario), e)
+            write_bytes(out / e / "animation.gif", gif)
+            animations[e] = gif
         for r in mine:
             if r.ok:
                 r.result.trace = None
         done += 1
     write_text(out / "comparison.csv", comparison_csv(runs))
-    blocks = report_blocks(runs, figures, task_figures)
+    blocks = report_blocks(runs, figures, task_figures, animations)
     write_text(out / "comparison.md", to_markdown(blocks))
     write_text(out / "comparison.html", to_html(blocks, "nnadapt: controller comparison"))
     progress(steps, steps, "done")
@@ -245,7 +254,8 @@ def summary_sentence(runs: Sequence[Run]) -> str:
     return "; ".join(f"{e}: {best[e].controller if e in best else 'every run failed'}" for e in experiments)
 
 
-def report_blocks(runs: Sequence[Run], figures: dict[str, bytes], task_figures: dict[str, bytes] | None = None) -> list[Block]:
+def report_blocks(runs: Sequence[Run], figures: dict[str, bytes], task_figures: dict[str, bytes] | None = None,
+                  animations: dict[str, bytes] | None = None) -> list[Block]:
     """The report: the summary, then per experiment its table and figure (``figures[experiment]``, PNG),
     and the end effector's figure where the experiment follows a frame (``task_figures``)."""
     experiments = list(dict.fromkeys(r.experiment for r in runs))
@@ -278,6 +288,9 @@ def report_blocks(runs: Sequence[Run], figures: dict[str, bytes], task_figures: 
     for e in experiments:
         mine = [by[(e, c)] for c in controllers if (e, c) in by]
         b += _experiment_blocks(e, mine, figures[e], (task_figures or {}).get(e))
+        if animations and e in animations:
+            b.append(Figure(f"{e}/animation.gif", animations[e], f"{e}: every controller's arm in motion (colours as in the "
+                                                                  "figures), the reference pose in grey"))
     b.append(Para("Files: `comparison.csv` (one row per experiment × controller, every common metric), "
                   "`<experiment>/<controller>/` (`trace.csv`, `metrics.json`, `trace.parquet` with pyarrow, as `nnadapt run` "
                   "writes them; `FAILED.txt` for a failed run), `<experiment>/comparison.png`."))

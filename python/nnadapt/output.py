@@ -20,7 +20,8 @@ from nnadapt.result import Result, Trace
 from nnadapt.exceptions import OutputError
 
 #: The files nnadapt writes in a run folder: what ``--force`` replaces there (and nothing else).
-RUN_FILES = ("trace.csv", "trace.parquet", "metrics.json", "FAILED.txt", "figure.png", "comparison.png", "INCOMPLETE")
+RUN_FILES = ("trace.csv", "trace.parquet", "metrics.json", "scenario.toml", "FAILED.txt", "figure.png", "task_space.png",
+             "animation.gif", "comparison.png", "INCOMPLETE")
 INCOMPLETE = "INCOMPLETE"
 
 
@@ -159,7 +160,7 @@ def run_folder(folder: str | os.PathLike[str]) -> Iterator[Path]:
 
 def write_run(folder: str | os.PathLike[str], result: Result, *, parquet: bool = True, csv: bool = True,
               trace: bool = True) -> list[Path]:
-    """Writes ``metrics.json`` and the trace: ``trace.csv`` (unless ``csv`` is false and pyarrow can write
+    """Writes ``metrics.json``, ``scenario.toml`` (the resolved scenario) and the trace: ``trace.csv`` (unless ``csv`` is false and pyarrow can write
     ``trace.parquet`` instead) and, when pyarrow is installed, ``trace.parquet``; no trace with
     ``trace=False``. Returns the paths written."""
     d = Path(folder)
@@ -173,4 +174,37 @@ def write_run(folder: str | os.PathLike[str], result: Result, *, parquet: bool =
             written.append(d / "trace.parquet")
     write_metrics(d / "metrics.json", result)
     written.append(d / "metrics.json")
+    # The resolved scenario: what ran, to rerun it or to animate the run (`nnadapt animate`).
+    write_text(d / "scenario.toml", result.scenario.to_toml())
+    written.append(d / "scenario.toml")
     return written
+
+
+def load_run(folder: str | os.PathLike[str]) -> Result:
+    """A run folder written by ``nnadapt run`` or ``compare`` back as a :class:`Result`: its
+    ``scenario.toml``, ``metrics.json`` and trace (Parquet, else CSV; None if written without).
+
+    Raises:
+        OutputError: the folder is not a complete run folder (naming what is missing).
+    """
+    from nnadapt.result import metrics_from_json
+    from nnadapt.scenario import Scenario
+
+    d = Path(folder)
+    for name in ("scenario.toml", "metrics.json"):
+        if not (d / name).is_file():
+            why = "the run failed (FAILED.txt)" if (d / "FAILED.txt").exists() else f"no {name}"
+            raise OutputError(f"{d}: not a complete run folder: {why}")
+    sc = Scenario.from_toml((d / "scenario.toml").read_text(encoding="utf-8"), name=d.name)
+    metrics = metrics_from_json((d / "metrics.json").read_text(encoding="utf-8"))
+    trace = None
+    if (d / "trace.parquet").is_file() and have_parquet():
+        import pyarrow.parquet as pq
+
+        t = pq.read_table(d / "trace.parquet")
+        trace = Trace(np.column_stack([t.column(c).to_numpy() for c in t.column_names]), t.column_names)
+    elif (d / "trace.csv").is_file():
+        with open(d / "trace.csv", encoding="utf-8") as f:
+            columns = f.readline().strip().split(",")
+        trace = Trace(np.loadtxt(d / "trace.csv", delimiter=",", skiprows=1, ndmin=2), columns)
+    return Result(sc, metrics, trace)

@@ -79,6 +79,11 @@ class Plant:
         """Every frame: a chain's links (fixed ones included), the two-link arm's base, link1, link2."""
         return self._inner.frame_names
 
+    @property
+    def frame_parents(self) -> list[int | None]:
+        """Each frame's parent, as an index into ``frame_names`` (None for the root): the links' tree."""
+        return self._inner.frame_parents
+
     def frame_pose(self, q, frame: str) -> np.ndarray:
         """The frame's world pose at q, a 4 × 4 homogeneous transform (docs/method.md §9.1)."""
         return self._inner.frame_pose(_vec("q", q, self.nq), frame)
@@ -94,6 +99,11 @@ class Plant:
 
     def __repr__(self) -> str:
         return f"Plant({self.source!r}, nq={self.nq}, joints={self.joint_names})"
+
+
+def plant_of(sc) -> Plant:
+    """The rigid arm of a scenario (its ``[plant]`` at t = 0, without unmodelled terms)."""
+    return Plant(_core.Plant.from_scenario(sc._inner), sc.name)
 
 
 def plant_table(path_or_name: str | os.PathLike[str], *, joints: Iterable[str] | None = None,

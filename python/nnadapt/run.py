@@ -24,12 +24,13 @@ def summary_line(sc: Scenario, m: dict, folder: Path) -> str:
 
 def run_scenarios(scs: Sequence[Scenario], out: Path, *, threads: int | None = None, plot: bool = False,
                   save_state: str | None = None, initial_state=None, say: Callable[[str], None] = print,
-                  warn: Callable[[str], None] = print, trace: bool = True) -> int:
+                  warn: Callable[[str], None] = print, trace: bool = True, animate: bool = False) -> int:
     """Runs every scenario (in parallel in the core), writes ``out/<name>/`` for each and says one
     line per run; a failed run is ``FAILED.txt`` in its folder and exit 1, the others go on."""
     from nnadapt.api import simulate, simulate_many
     from nnadapt.output import ensure_space, estimated_bytes, run_folder, write_bytes, write_run, write_text
-    from nnadapt.report import plots
+    from nnadapt.report import animation, plots
+    from nnadapt.plant import plant_of
 
     if initial_state is not None or save_state:
         try:
@@ -55,7 +56,9 @@ def run_scenarios(scs: Sequence[Scenario], out: Path, *, threads: int | None = N
             if plot:
                 write_bytes(d / "figure.png", plots.experiment_figure(res))
                 if plots.has_task_space(res):
-                    write_bytes(d / "task_space.png", plots.task_space_figure([(sc.name, res)], sc.name))
+                    write_bytes(d / "task_space.png", plots.task_space_figure([(s.name, res)], s.name))
+            if animate:
+                write_bytes(d / "animation.gif", animation.animation_gif([(s.controller_kind, res)], plant_of(s), s.name))
         if save_state:
             from nnadapt.state import save_state as save
 

@@ -134,6 +134,12 @@ impl PyPlant {
         self.model.frame_names()
     }
 
+    /// Each frame's parent frame index (None for the root): the links' tree.
+    #[getter]
+    fn frame_parents(&self) -> Vec<Option<usize>> {
+        self.model.frame_parents()
+    }
+
     /// The frame's world pose at q, a 4 × 4 homogeneous transform.
     fn frame_pose<'py>(&mut self, py: Python<'py>, q: PyReadonlyArray1<'py, f64>, frame: &str) -> PyResult<Bound<'py, PyAny>> {
         let (f, n) = (self.frame(frame)?, self.n());

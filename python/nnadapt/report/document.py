@@ -30,7 +30,7 @@ class Table:
 @dataclass
 class Figure:
     path: str  # relative to the report
-    png: bytes
+    png: bytes  # the image's bytes: PNG, or GIF for an animation (by its path's suffix)
     caption: str
 
 
@@ -94,7 +94,8 @@ def to_html(blocks: Sequence[Block], title: str) -> str:
             out.append(f"<table><tr>{head}</tr>{body}</table>")
         elif isinstance(b, Figure):
             data = base64.b64encode(b.png).decode("ascii")
-            out.append(f"<figure><img alt='{html.escape(b.caption)}' src='data:image/png;base64,{data}'>"
+            mime = "image/gif" if b.path.endswith(".gif") else "image/png"
+            out.append(f"<figure><img alt='{html.escape(b.caption)}' src='data:{mime};base64,{data}'>"
                        f"<figcaption>{html.escape(b.caption)}</figcaption></figure>")
     out.append("</body></html>")
     return "\n".join(out)

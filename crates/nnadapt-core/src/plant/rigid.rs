@@ -164,6 +164,15 @@ impl RigidModel {
         }
     }
 
+    /// Each frame's parent frame, in the order of [`Self::frame_names`] (`None` for the root): the
+    /// links' tree, for drawing the arm.
+    pub fn frame_parents(&self) -> Vec<Option<usize>> {
+        match self {
+            RigidModel::TwoLink(_) => vec![None, Some(0), Some(1)],
+            RigidModel::Chain(c) => c.sites.iter().map(|s| s.parent).collect(),
+        }
+    }
+
     pub fn frame_index(&self, name: &str) -> Option<usize> {
         match self {
             RigidModel::TwoLink(_) => TwoLinkArm::FRAMES.iter().position(|f| *f == name),

@@ -51,6 +51,8 @@ pub struct Site {
     pub link: String,
     pub body: Option<usize>,
     pub x: Xform,
+    /// The site of the parent link (`None` for the root).
+    pub parent: Option<usize>,
 }
 
 /// A kinematic tree with one body per actuated joint; parents come first.
@@ -231,6 +233,7 @@ impl ChainModel {
             limits: Vec::new(),
         };
         let mut site_of = vec![(None::<usize>, Xform::IDENTITY); n];
+        let mut site_index = vec![0usize; n];
         for &k in &order {
             let l = &links[k];
             if k != root {
@@ -264,7 +267,9 @@ impl ChainModel {
                 let own = RigidInertia::from_com(l.mass, &V3::from(l.com), &ic);
                 m.inertia[b] = m.inertia[b].add(&own.to_parent(&x));
             }
-            m.sites.push(Site { link: l.name.clone(), body: carrier, x });
+            site_index[k] = m.sites.len();
+            let parent_site = (k != root).then(|| site_index[parent[k]]);
+            m.sites.push(Site { link: l.name.clone(), body: carrier, x, parent: parent_site });
         }
         // A body that carries nothing and has nothing beyond it makes M singular.
         let mut d = m.make_data();
