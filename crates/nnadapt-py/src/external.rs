@@ -2,6 +2,7 @@
 
 use pyo3::prelude::*;
 
+use nnadapt_sim::closed_loop::Io;
 use nnadapt_sim::external::{External, ExternalEvent};
 
 use crate::errors::*;
@@ -14,6 +15,10 @@ use crate::scenario::PyScenario;
 #[pyclass(name = "External", module = "nnadapt._core")]
 pub struct PyExternal {
     inner: External,
+    /// The sensors' and actuators' state of the run in progress (`measure`, `actuate`).
+    io: Io,
+    /// The torque limits' flags of the last `actuate` (the replay records its own).
+    sat: Vec<bool>,
 }
 
 #[pymethods]
@@ -25,7 +30,8 @@ impl PyExternal {
         guard(|| {
             let exp = sc.inner.build().map_err(config_err)?;
             let inner = External::new(exp, initial_state).map_err(|e| PyConfigError::new_err((e.to_string(), "initial_state".to_string(), e.to_string())))?;
-            Ok(Self { inner })
+            let (io, sat) = (inner.io(), vec![false; inner.exp.plant.nq()]);
+            Ok(Self { inner, io, sat })
         })
     }
 
@@ -39,9 +45,17 @@ impl PyExternal {
         self.inner.timing()
     }
 
-    /// Per joint, the |u_i| at which u is clipped before the plant sees it (inf: none).
-    fn torque_limit(&self) -> Vec<f64> {
-        self.inner.torque_limit()
+    /// What the controller sees of the plant's (q, q̇) at the next control sample (`[sensors]`).
+    fn measure(&mut self, q: Vec<f64>, qd: Vec<f64>) -> (Vec<f64>, Vec<f64>) {
+        let (a, b) = self.io.measure(&q, &qd);
+        (a.to_vec(), b.to_vec())
+    }
+
+    /// The controller's command of the next control period → the torque the plant gets
+    /// (`[actuators]`: delay, lag, noise, then the torque limit).
+    fn actuate(&mut self, mut u: Vec<f64>) -> Vec<f64> {
+        self.io.actuate(&self.inner.exp.sim, &mut u, &mut self.sat);
+        u
     }
 
     /// (q0, qd0).

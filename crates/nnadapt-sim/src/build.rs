@@ -6,11 +6,15 @@ use nnadapt_core::reference::{Reference, Sines};
 use nnadapt_core::error::num;
 use nnadapt_core::ConfigError;
 
+use nnadapt_core::control::ScalarOrList;
+
+use crate::actuators::ActuatorModel;
 use crate::experiment::{Event, Experiment, LoopKind, SimSettings};
+use crate::sensors::{SensorModel, Velocity};
 use crate::registry::AnyPlant;
 use crate::with_controller;
 use nnadapt_core::control::Controller;
-use crate::scenario::{EngineConfig, EventConfig, EventParam, LoopConfig, ReferenceConfig, Resolved, Step};
+use crate::scenario::{EngineConfig, EventConfig, EventParam, LoopConfig, ReferenceConfig, Resolved, SensorsConfig, Step, VelocityConfig};
 use crate::step_check::{self, StepVerdict};
 
 fn finite_n(path: &str, v: &[f64], nq: usize) -> Result<(), ConfigError> {
@@ -311,6 +315,7 @@ fn sim_settings(r: &Resolved) -> Result<SimSettings, ConfigError> {
         RigidModel::Chain(m) => m.limits.clone(),
         RigidModel::TwoLink(_) => vec![Default::default(); nq],
     };
+    let (sensors, actuators) = hardware(r.scenario(), nq, loop_kind, control_period, t.horizon)?;
     let position_limits = limits.iter().map(|l| (l.lower.unwrap_or(f64::NEG_INFINITY), l.upper.unwrap_or(f64::INFINITY))).collect();
     let velocity_limit = limits.iter().map(|l| l.velocity.unwrap_or(f64::INFINITY)).collect();
     Ok(SimSettings {
@@ -326,7 +331,98 @@ fn sim_settings(r: &Resolved) -> Result<SimSettings, ConfigError> {
         torque_limit,
         position_limits,
         velocity_limit,
+        sensors,
+        actuators,
     })
+}
+
+/// `key`'s per-joint values (a number: every joint), each checked by `ok` (which says what was expected).
+fn per_joint(key: &str, v: &ScalarOrList, nq: usize, ok: impl Fn(f64) -> bool, expected: &str) -> Result<Vec<f64>, ConfigError> {
+    let scalar = matches!(v, ScalarOrList::Scalar(_));
+    let v = v.expand(nq);
+    if v.len() != nq {
+        return Err(ConfigError::size(key, nq, v.len()));
+    }
+    match v.iter().enumerate().find(|(_, x)| !ok(**x)) {
+        Some((i, x)) => Err(ConfigError::new(if scalar { key.to_string() } else { format!("{key}[{i}]") }, format!("expected {expected}, got {}", num(*x)))),
+        None => Ok(v),
+    }
+}
+
+/// The sampled loop's sensor and actuator models (`[sensors]`, `[actuators]` beyond the torque limit),
+/// refused by name in the continuous loop.
+fn hardware(s: &crate::Scenario, nq: usize, loop_kind: LoopKind, period: f64, horizon: f64) -> Result<(Option<SensorModel>, Option<ActuatorModel>), ConfigError> {
+    let a = &s.actuators;
+    let sampled_only = |key: &str| {
+        ConfigError::new(key, "needs the sampled loop: set sim.loop = \"sampled\" (and sim.control_period); the continuous loop measures q, q̇ and applies u exactly")
+    };
+    let seed = s.seed.unwrap_or(0);
+    let periods = (horizon / period - 1e-9).ceil() as u64;
+    let delay = |key: &str, d: u64| {
+        if d > periods {
+            Err(ConfigError::new(key, format!("expected at most the run's {periods} control periods, got {d}")))
+        } else {
+            Ok(d as usize)
+        }
+    };
+    let sensors = match &s.sensors {
+        None => None,
+        Some(c) => {
+            if loop_kind == LoopKind::Continuous {
+                // The first key set to other than its default (an empty table names the table).
+                let table = |c: &SensorsConfig| toml::Value::try_from(c).ok().and_then(|v| v.as_table().cloned()).unwrap_or_default();
+                let (given, default) = (table(c), table(&SensorsConfig::default()));
+                let first = given.iter().find(|(k, v)| default.get(*k) != Some(v)).map(|(k, _)| k.clone());
+                return Err(sampled_only(&first.map_or("sensors".to_string(), |k| format!("sensors.{k}"))));
+            }
+            let quantum = match (&c.encoder_bits, &c.resolution) {
+                (Some(_), Some(_)) => return Err(ConfigError::new("sensors.resolution", "give encoder_bits or resolution, not both")),
+                (Some(b), None) => per_joint("sensors.encoder_bits", b, nq, |x| x == f64::INFINITY || (x >= 1.0 && x <= 1023.0 && x.fract() == 0.0), "a whole number of bits in 1 ... 1023 (inf: no quantisation)")?
+                    .iter()
+                    .map(|&bits| if bits.is_infinite() { 0.0 } else { std::f64::consts::TAU / bits.exp2() })
+                    .collect(),
+                (None, Some(r)) => per_joint("sensors.resolution", r, nq, |x| x.is_finite() && x >= 0.0, "a finite resolution >= 0 in rad (0: none)")?,
+                (None, None) => vec![0.0; nq],
+            };
+            let noise = match &c.position_noise {
+                Some(v) => per_joint("sensors.position_noise", v, nq, |x| x.is_finite() && x >= 0.0, "a finite standard deviation >= 0 in rad")?,
+                None => vec![0.0; nq],
+            };
+            let velocity = match (c.velocity, &c.velocity_cutoff) {
+                (VelocityConfig::Filtered, None) => return Err(ConfigError::new("sensors.velocity_cutoff", "expected the filter's cutoff in Hz (velocity = \"filtered\" needs it)")),
+                (VelocityConfig::Filtered, Some(f)) => Velocity::Filtered(
+                    per_joint("sensors.velocity_cutoff", f, nq, |x| x.is_finite() && x > 0.0, "a finite cutoff > 0 in Hz")?
+                        .iter()
+                        .map(|fc| (-std::f64::consts::TAU * fc * period).exp())
+                        .collect(),
+                ),
+                (_, Some(_)) => return Err(ConfigError::new("sensors.velocity_cutoff", "only used with velocity = \"filtered\"")),
+                (VelocityConfig::Exact, None) => Velocity::Exact,
+                (VelocityConfig::Difference, None) => Velocity::Difference,
+            };
+            Some(SensorModel { quantum, noise, velocity, delay: delay("sensors.delay", c.delay)?, period, seed })
+        }
+    };
+    let given = [("actuators.delay", a.delay.is_some()), ("actuators.bandwidth", a.bandwidth.is_some()), ("actuators.torque_noise", a.torque_noise.is_some())];
+    let actuators = match given.iter().find(|g| g.1) {
+        None => None,
+        Some((key, _)) if loop_kind == LoopKind::Continuous => return Err(sampled_only(key)),
+        Some(_) => {
+            let lag = match &a.bandwidth {
+                Some(f) => per_joint("actuators.bandwidth", f, nq, |x| x.is_finite() && x > 0.0, "a finite bandwidth > 0 in Hz")?
+                    .iter()
+                    .map(|fb| (-std::f64::consts::TAU * fb * period).exp())
+                    .collect(),
+                None => vec![0.0; nq],
+            };
+            let noise = match &a.torque_noise {
+                Some(v) => per_joint("actuators.torque_noise", v, nq, |x| x.is_finite() && x >= 0.0, "a finite standard deviation >= 0 in N·m")?,
+                None => vec![0.0; nq],
+            };
+            Some(ActuatorModel { delay: delay("actuators.delay", a.delay.unwrap_or(0))?, lag, noise, seed })
+        }
+    };
+    Ok((sensors, actuators))
 }
 
 /// The step settings with the largest 1-2-5 dt (and, if it must shrink, control period) that the step check passes.

@@ -17,7 +17,9 @@ use nnadapt_core::plant::Plant;
 use nnadapt_core::reference::Reference;
 use nnadapt_core::StepStatus;
 
+use crate::actuators::Actuators;
 use crate::error::SimError;
+use crate::sensors::Sensors;
 use crate::experiment::{Experiment, LoopKind, Setup};
 use crate::metrics::{Accumulator, Metrics};
 use crate::rk4::Rk4;
@@ -157,16 +159,18 @@ fn replay_setup<P: Plant, C: Controller>(s: Setup<'_, P, C>, q: &[f64], qd: &[f6
     let mut r = RefBuf { t: f64::NAN, q: vec![0.0; nq], qd: vec![0.0; nq], qdd: vec![0.0; nq] };
     let mut u = vec![0.0; nq];
     let mut sat = vec![false; nq];
+    let mut io = Io::new(s.sim, nq);
     for k in 0..rows {
         let t = k as f64 * s.sim.control_period;
         let (qk, qdk) = (&q[k * nq..(k + 1) * nq], &qd[k * nq..(k + 1) * nq]);
         check_state(t, qk, qdk)?;
+        let (qm, qdm) = io.measure(qk, qdk);
         let rs = r.at(s.reference, t);
-        let status = s.controller.compute(&mut cdata, t, qk, qdk, rs, &state, &mut u, &mut rate);
+        let status = s.controller.compute(&mut cdata, t, qm, qdm, rs, &state, &mut u, &mut rate);
         if status != StepStatus::Ok {
-            return Err(status_error(s.controller, &cdata, t, status, qk, qdk, &r, &u));
+            return Err(status_error(s.controller, &cdata, t, status, qm, qdm, &r, &u));
         }
-        s.sim.saturate(&mut u, &mut sat);
+        io.actuate(s.sim, &mut u, &mut sat);
         if let Some(i) = (0..nq).find(|&i| u[i].to_bits() != u_applied[k * nq + i].to_bits()) {
             return Err(SimError { time: t, signal: format!("u{}", i + 1), reason: format!("the replayed torque {} is not the applied {}: the measurements do not belong to this controller", u[i], u_applied[k * nq + i]) });
         }
@@ -176,6 +180,39 @@ fn replay_setup<P: Plant, C: Controller>(s: Setup<'_, P, C>, q: &[f64], qd: &[f6
         }
     }
     Ok(RunResult { metrics: rec.acc.finish(), trace: rec.trace, final_state: state })
+}
+
+/// The sensors and actuators of a loop that someone else integrates (an external engine, and its
+/// replay): the native sampled loop's models, one sample at a time.
+pub struct Io {
+    sensors: Option<Sensors>,
+    actuators: Option<Actuators>,
+}
+
+impl Io {
+    /// Fresh state for a run of `sim`, before its first sample.
+    pub fn new(sim: &crate::SimSettings, nq: usize) -> Self {
+        Self { sensors: sim.sensors.as_ref().map(|m| Sensors::new(m, nq)), actuators: sim.actuators.as_ref().map(|m| Actuators::new(m, nq)) }
+    }
+
+    /// What the controller sees of the plant's (q, q̇) at the next sample.
+    #[inline(always)]
+    pub fn measure<'a>(&'a mut self, q: &'a [f64], qd: &'a [f64]) -> (&'a [f64], &'a [f64]) {
+        match &mut self.sensors {
+            Some(m) => m.measure(q, qd),
+            None => (q, qd),
+        }
+    }
+
+    /// The controller's command `u` of the next period → the torque the plant gets, clipped at the limits
+    /// (`sat`: whether each joint's was beyond its limit).
+    #[inline(always)]
+    pub fn actuate(&mut self, sim: &crate::SimSettings, u: &mut [f64], sat: &mut [bool]) {
+        if let Some(a) = &mut self.actuators {
+            a.apply(u);
+        }
+        sim.saturate(u, sat);
+    }
 }
 
 /// The adaptive state a run starts from: the set initial state put back on the
@@ -251,6 +288,8 @@ pub struct ClosedLoop<'a, P: Plant, C: Controller> {
     sat: Vec<bool>,
     period: usize,
     next_event: usize,
+    /// Sampled: the sensors' and actuators' state (the ideal path where the scenario has none).
+    io: Io,
 }
 
 impl<'a, P: Plant, C: Controller> ClosedLoop<'a, P, C> {
@@ -273,6 +312,7 @@ impl<'a, P: Plant, C: Controller> ClosedLoop<'a, P, C> {
             sat: vec![false; nq],
             period: 0,
             next_event: 0,
+            io: Io::new(s.sim, nq),
             s,
         }
     }
@@ -317,12 +357,13 @@ impl<'a, P: Plant, C: Controller> ClosedLoop<'a, P, C> {
                 closed_loop_rate(*s, pdata, cdata, r, u, sat, t, x, rk.k1_mut())
             }
             LoopKind::Sampled => {
-                let Self { s, cdata, r, x, state, rate, u, sat, .. } = self;
+                let Self { s, cdata, r, x, state, rate, u, sat, io, .. } = self;
                 let (q, qd) = x.split_at(nq);
+                let (q, qd) = io.measure(q, qd);
                 let rs = r.at(s.reference, t);
                 let status = s.controller.compute(cdata, t, q, qd, rs, state, u, rate);
                 if status == StepStatus::Ok {
-                    s.sim.saturate(u, sat);
+                    io.actuate(s.sim, u, sat);
                     Ok(())
                 } else {
                     Err(status_error(s.controller, cdata, t, status, q, qd, r, u))

@@ -5,6 +5,9 @@ use nnadapt_core::control::Controller;
 use nnadapt_core::plant::Plant;
 use nnadapt_core::reference::Reference;
 
+use crate::actuators::ActuatorModel;
+use crate::sensors::SensorModel;
+
 /// How controller and plant are integrated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum LoopKind {
@@ -38,6 +41,10 @@ pub struct SimSettings {
     /// Per joint: the position range (−∞, ∞ where none) and the speed limit (∞), for the metrics.
     pub position_limits: Vec<(f64, f64)>,
     pub velocity_limit: Vec<f64>,
+    /// Sampled loop: what the controller measures ([`crate::sensors`]); exact q and q̇ when `None`.
+    pub sensors: Option<SensorModel>,
+    /// Sampled loop: delay, lag and noise of the applied torque ([`crate::actuators`]); none when `None`.
+    pub actuators: Option<ActuatorModel>,
 }
 
 impl SimSettings {

@@ -39,10 +39,11 @@ impl External {
         (s.control_period, s.substeps(), s.nperiods(), s.dt)
     }
 
-    /// Per joint, the |u_i| at which the loop clips the controller's torque (∞: none), as
-    /// [`crate::experiment::SimSettings::saturate`] does: the external loop applies the same clipped u.
-    pub fn torque_limit(&self) -> Vec<f64> {
-        self.exp.sim.torque_limit.clone()
+    /// The sensors and actuators of a run from its first sample, as the native sampled loop has them
+    /// ([`closed_loop::Io`]): the external loop measures and applies through them, and the replay
+    /// makes its own, so the two see the same measurements and torques bit for bit.
+    pub fn io(&self) -> closed_loop::Io {
+        closed_loop::Io::new(&self.exp.sim, self.exp.plant.nq())
     }
 
     /// (q0, qd0).

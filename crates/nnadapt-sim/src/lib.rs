@@ -18,6 +18,7 @@
 //! assert!(nnadapt_sim::run(&pd.build().unwrap(), false).is_ok());
 //! ```
 
+pub mod actuators;
 pub mod batch;
 mod build;
 pub mod cancel;
@@ -36,6 +37,7 @@ pub mod plugin;
 pub mod registry;
 pub mod rk4;
 pub mod scenario;
+pub mod sensors;
 pub mod step_check;
 pub mod stepper;
 pub mod trace;

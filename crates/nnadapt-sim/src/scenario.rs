@@ -32,6 +32,12 @@ pub struct Scenario {
     pub controller: ControllerConfig,
     pub sim: SimConfig,
     pub actuators: ActuatorsConfig,
+    /// What the controller measures (the sampled loop only); exact q and q̇ when absent.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sensors: Option<SensorsConfig>,
+    /// The seed of the sensor and actuator noise (0 by default; a study gives each run its own).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
     pub metrics: MetricsConfig,
     /// Unmodelled torques τ_c + τ_d (eq. 1); none by default (nominal plant).
     pub uncertainty: Vec<Term>,
@@ -249,12 +255,56 @@ pub struct ActuatorsConfig {
     pub torque_limit: Option<ScalarOrList>,
     /// false: no limit at all (the model's are ignored too).
     pub saturate: bool,
+    /// Sampled loop: u computed at period k is applied from period k + delay (zeros before) \[periods\].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub delay: Option<u64>,
+    /// Sampled loop: the applied torque lags the command by a first-order filter of this bandwidth \[Hz\].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bandwidth: Option<ScalarOrList>,
+    /// Sampled loop: σ of Gaussian noise added to the applied torque \[N·m or N\].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub torque_noise: Option<ScalarOrList>,
 }
 
 impl Default for ActuatorsConfig {
     fn default() -> Self {
-        Self { torque_limit: None, saturate: true }
+        Self { torque_limit: None, saturate: true, delay: None, bandwidth: None, torque_noise: None }
     }
+}
+
+/// How the controller's q̇ is measured.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum VelocityConfig {
+    /// The plant's q̇.
+    #[default]
+    Exact,
+    /// (q_m[k] − q_m[k−1]) / T.
+    Difference,
+    /// The difference through a first-order low-pass of `velocity_cutoff`.
+    Filtered,
+}
+
+/// `[sensors]` (the sampled loop only): encoders, noise, differentiated velocity, delay
+/// (crate::sensors holds the definitions). Lists are per joint; a number is for every joint.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct SensorsConfig {
+    /// Counts per revolution 2^bits: q_m = Δ·round(q/Δ), Δ = 2π / 2^bits (inf: no quantisation).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub encoder_bits: Option<ScalarOrList>,
+    /// The quantum Δ itself \[rad\] (0: none); instead of encoder_bits.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub resolution: Option<ScalarOrList>,
+    /// σ of Gaussian noise on q \[rad\].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub position_noise: Option<ScalarOrList>,
+    pub velocity: VelocityConfig,
+    /// The cutoff f_c of velocity = "filtered" \[Hz\].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub velocity_cutoff: Option<ScalarOrList>,
+    /// The controller sees measurements this many control periods old.
+    pub delay: u64,
 }
 
 /// The keys a controller table sets (serialised: `None` keys are left out).

@@ -190,9 +190,6 @@ def run(scenario, *, trace: bool = True, initial_state=None):
     d = scenario.to_dict()
     arm = _Arm(mujoco, d["plant"], _core.Plant.from_scenario(scenario._inner).joint_names)
     cp, sub, nper, dt = ext.timing()
-    # u clipped at the torque limits as the native loop clips it (np.clip gives f64::clamp's bits; inf: none),
-    # so that the replay finds the torques it computes.
-    lim = np.asarray(ext.torque_limit(), dtype=float)
     arm.m.opt.timestep = dt
     ctl = Controller.from_scenario(scenario)
     if init is not None:
@@ -218,7 +215,10 @@ def run(scenario, *, trace: bool = True, initial_state=None):
                                          ts, "q", "is not finite: the closed loop diverged")
             if j == 0:
                 r, rd, rdd = ext.reference(t)
-                u = np.clip(ctl.step(t, q, qd, r, rd, rdd, cp), -lim, lim)
+                # Measured, commanded and applied through the native loop's sensor and actuator models
+                # ([sensors], [actuators], the torque limit), so that the replay finds the torques it computes.
+                qm, qdm = ext.measure(list(q), list(qd))
+                u = np.asarray(ext.actuate(list(ctl.step(t, np.asarray(qm), np.asarray(qdm), r, rd, rdd, cp))))
                 Q[k], QD[k], U[k] = q, qd, u
                 if k == nper:
                     break
