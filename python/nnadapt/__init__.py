@@ -50,7 +50,19 @@ def load_study(path, *, frame: str = "pandas"):
     per run sorted by run_id: ``frame`` = ``"pandas"``, ``"polars"`` or ``"arrow"``."""
     from nnadapt.studies.study import load_runs
 
-    table = load_runs(path)
+    return _frame(load_runs(path), frame)
+
+
+def load_margins(path, *, frame: str = "pandas"):
+    """A margins folder's table (``DIR/summary.json``, as ``DIR/margins.csv``) as a DataFrame, one row per
+    scenario × controller × axis: ``frame`` = ``"pandas"``, ``"polars"`` or ``"arrow"``. ``margin`` and
+    ``first_failing`` are null where there is none."""
+    from nnadapt.studies.margins import load_table
+
+    return _frame(load_table(path), frame)
+
+
+def _frame(table, frame: str):
     if frame == "arrow":
         return table
     if frame == "polars":
@@ -82,6 +94,7 @@ __all__ = [
     "SimulationDiverged",
     "StepError",
     "Trace",
+    "load_margins",
     "load_plant",
     "load_study",
     "load_scenario",

@@ -7,6 +7,7 @@
     nnadapt check FILE... [--set ...]
     nnadapt study FILE --out DIR [--runs N] [--scheduler ADDRESS] [--workers N] [--force]
     nnadapt tune FILE --out DIR [--trials N] [--scheduler ADDRESS] [--workers N] [--force]
+    nnadapt margins FILE --out DIR [--scheduler ADDRESS] [--workers N] [--force]
 
 Exit codes: 0 success, 1 a run failed, 2 bad input (the message names the
 file, the key path and what was expected).
@@ -105,7 +106,7 @@ def _parser() -> argparse.ArgumentParser:
     def dask(sp):
         sp.add_argument("--out", required=True, type=Path, metavar="DIR",
                         help="output folder; the same command on the same folder continues where it stopped")
-        sp.add_argument("--force", action="store_true", help="replace the results of a different study in DIR")
+        sp.add_argument("--force", action="store_true", help="replace the results of a different study (or tuning, margins) in DIR")
         sp.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://10.0.0.5:8786 "
                         "(default: a local cluster on this machine)")
         sp.add_argument("--workers", type=int, default=None, help="local cluster size (default: one per core)")
@@ -118,6 +119,10 @@ def _parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("tune", help="tune a controller with Optuna on Dask (docs/studies.md); resumes after a crash")
     sp.add_argument("file", metavar="FILE", help="a tune TOML file, e.g. studies/tune_paper.toml")
     sp.add_argument("--trials", type=int, default=None, help="number of finished trials to reach (default: the file's tune.trials)")
+    dask(sp)
+
+    sp = sub.add_parser("margins", help="robustness margins along axes such as delay or noise, on Dask (docs/robustness.md); resumes after a crash")
+    sp.add_argument("file", metavar="FILE", help="a margins TOML file, e.g. studies/margins_3c.toml")
     dask(sp)
     return p
 
@@ -324,8 +329,19 @@ def cmd_tune(a) -> int:
         raise BadInput(str(e)) from None
 
 
+def cmd_margins(a) -> int:
+    from nnadapt.studies import margins, study
+
+    _check_dask(a, ("distributed", "rich", "matplotlib"))
+    spec = margins.load_margins_spec(a.file)
+    try:
+        return margins.run_margins(spec, a.out, scheduler=a.scheduler, workers=a.workers, force=a.force, say=_say)
+    except study.StudyRefused as e:
+        raise BadInput(str(e)) from None
+
+
 COMMANDS = {"run": cmd_run, "compare": cmd_compare, "reproduce": cmd_reproduce, "show": cmd_show, "check": cmd_check,
-            "study": cmd_study, "tune": cmd_tune}
+            "study": cmd_study, "tune": cmd_tune, "margins": cmd_margins}
 
 
 class Terminated(BaseException):

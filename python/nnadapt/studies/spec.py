@@ -362,7 +362,10 @@ class StudySpec:
                 val = v.combine(bv, draws.reshape(np.shape(bv)) if np.shape(bv) else float(draws[0]))
             sets[v.key] = val
             values.update(zip(cols, np.ravel(val).tolist()))
-        return b, values, apply(base, sets)
+        # Each run's noise (sensors, actuators) from its own seed: from (study seed, base's seed, run_id) alone,
+        # unless the study varies `seed` itself.
+        seed = [] if "seed" in sets else [f"seed={run_seed(self.seed, base.get('seed', 0), run_id)}"]
+        return b, values, seed + apply(base, sets)
 
     def _stratum(self, dim: int, run_id: int) -> int:
         # The Latin hypercube's stratum of run_id on one dimension: a permutation of 0 … runs-1 from (seed, dim).
@@ -375,6 +378,13 @@ class StudySpec:
         b, values, overrides = self.run(run_id)
         base = self.bases[b]
         return base.with_overrides(overrides).with_name(f"{base.name}-{run_id}"), values
+
+
+def run_seed(study_seed: int, base_seed: int, run_id: int) -> int:
+    """The scenario ``seed`` of a study's run: a 63-bit integer (TOML's) from the study's seed, the base
+    scenario's own and the run_id."""
+    state = np.random.SeedSequence([study_seed, base_seed, run_id]).generate_state(2, np.uint32)
+    return (int(state[0]) << 31) ^ int(state[1])
 
 
 def lookup_element(base: dict, key: str) -> Any:
