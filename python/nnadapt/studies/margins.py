@@ -220,17 +220,19 @@ def load_margins_spec(path: str | Path) -> MarginsSpec:
     for i, c in enumerate(ctrls):
         if c != OWN and c not in CONTROLLERS:
             raise fail(source, f"margins.controllers[{i}]", f"expected one of {', '.join(CONTROLLERS)} or \"own\", got {c!r}")
-    crit = [_criterion(c, source, f"margins.criteria[{i}]") for i, c in enumerate(head.take("criteria", list, what="a list of { metric, max } tables"))]
+    crit_raw, axes_raw = head.take("criteria", list, []), head.take("axis", list, [])
+    scan = head.integer("scan", 5, minimum=2, maximum=1000)
+    chunk = head.integer("chunk", 2, minimum=1, maximum=MAX_RUNS)
+    description = head.take("description", str, "")
+    head.done()  # an unknown key (a typo of `axis`, say) before "required"
+    crit = [_criterion(c, source, f"margins.criteria[{i}]") for i, c in enumerate(crit_raw)]
     if not crit:
-        raise fail(source, "margins.criteria", "expected at least one criterion")
-    axes = [_axis(a, source, f"margins.axis[{i}]") for i, a in enumerate(head.take("axis", list, what="[[margins.axis]] tables"))]
+        raise fail(source, "margins.criteria", "expected at least one criterion, e.g. criteria = [{ metric = \"rms_e_last5\", max = 0.02 }]")
+    axes = [_axis(a, source, f"margins.axis[{i}]") for i, a in enumerate(axes_raw)]
     if not axes:
-        raise fail(source, "margins.axis", "expected at least one [[margins.axis]]")
+        raise fail(source, "margins.axis", "expected at least one [[margins.axis]] table (key, from, to)")
     spec = MarginsSpec(source=source, bases=bases, texts=[read_text(b.source) for b in bases], controllers=list(dict.fromkeys(ctrls)),
-                       criteria=crit, axes=axes, scan=head.integer("scan", 5, minimum=2, maximum=1000),
-                       chunk=head.integer("chunk", 2, minimum=1, maximum=MAX_RUNS), sets=list(sets),
-                       description=head.take("description", str, ""))
-    head.done()
+                       criteria=crit, axes=axes, scan=scan, chunk=chunk, sets=list(sets), description=description)
     # Every axis' two ends make valid scenarios and every criterion names a metric, before anything runs.
     from nnadapt.api import simulate
 
