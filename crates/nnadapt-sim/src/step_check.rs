@@ -43,8 +43,17 @@ pub enum StepVerdict {
     PeriodTooLarge { joint: usize, rho: f64, rho_fine: f64 },
 }
 
-/// One control period from x0 + δ with the experiment's step settings `sim`.
+/// One control period from x0 + δ with the experiment's step settings `sim`, on the ideal loop: sensors and
+/// actuators (a differenced velocity's first sample is 0 whatever δ, a quantiser is flat) are the run's
+/// effects to study, not the step's.
 fn one_period<P: Plant, C: Controller>(s: Setup<'_, P, C>, sim: &SimSettings, q0: &[f64], qd0: &[f64]) -> Option<Vec<f64>> {
+    let ideal;
+    let sim = if sim.sensors.is_some() || sim.actuators.is_some() {
+        ideal = SimSettings { sensors: None, actuators: None, ..sim.clone() };
+        &ideal
+    } else {
+        sim
+    };
     let s = Setup { q0, qd0, sim, ..s };
     let mut lp = ClosedLoop::new(s);
     lp.sample().ok()?;

@@ -34,13 +34,13 @@ import numpy as np
 
 from nnadapt import __version__
 from nnadapt.compare import CONTROLLERS, for_controller
-from nnadapt.exceptions import OutputError
+from nnadapt.exceptions import ConfigError, OutputError
 from nnadapt.inputs import read_text
 from nnadapt.locks import folder_lock
 from nnadapt.output import check_writable, write_text
 from nnadapt.scenario import Scenario, toml_literal
 from nnadapt.studies.dask_runner import bounded_map, cluster, nworkers, run_batch
-from nnadapt.studies.spec import MAX_RUNS, SpecError, Table, apply, fail, lookup_element, read_head
+from nnadapt.studies.spec import MAX_RUNS, Table, apply, fail, lookup_element, read_head
 from nnadapt.studies.study import Progress, StudyRefused, Tally, read_meta, remove_leftovers
 
 OWN = "own"
@@ -112,6 +112,7 @@ class Axis:
     integer: bool = False
     op: str = "set"  # "scale": each key's base value × the axis value
     tolerance: float = 1.0
+    sets: tuple[str, ...] = ()  # this axis' own overrides, applied before its value
 
     @property
     def name(self) -> str:
@@ -154,8 +155,8 @@ class MarginsSpec:
     def scenario(self, case: tuple[int, str, int], x) -> Scenario:
         """The run of ``case`` at axis value ``x``."""
         b, c, a = case
-        sc = self.controlled(b, c)
         ax = self.axes[a]
+        sc = self.controlled(b, c).with_overrides(ax.sets)
         if ax.op == "set":
             sets = [f"{k}={toml_literal(x)}" for k in ax.keys]
         else:
@@ -192,8 +193,11 @@ def _axis(raw: Any, source: str, where: str) -> Axis:
     tol = t.number("tolerance", abs(stop - start) / 100, positive=True)
     if integer:
         tol = 1.0
+    sets = t.take("set", list, [])
+    if not all(isinstance(x, str) for x in sets):
+        raise fail(source, t.at("set"), "expected a list of \"key.path=value\" strings")
     t.done()
-    return Axis(keys, start, stop, integer, op, tol)
+    return Axis(keys, start, stop, integer, op, tol, tuple(sets))
 
 
 def _criterion(raw: Any, source: str, where: str) -> Criterion:
@@ -242,11 +246,12 @@ def load_margins_spec(path: str | Path) -> MarginsSpec:
                 for x in (ax.value(ax.start), ax.value(ax.stop)):
                     try:
                         sc = spec.scenario((b, c, a), x)
-                        sc.check()
-                    except SpecError:
+                    except ConfigError:
                         raise
                     except (KeyError, IndexError, TypeError, ValueError) as e:
-                        raise fail(source, f"margins.axis[{a}].key", f"{ax.keys} cannot be scaled ({e})") from None
+                        raise fail(source, f"margins.axis[{a}].key", f"{list(ax.keys)} cannot be scaled: not a number or "
+                                   f"list of numbers of the base scenario ({type(e).__name__}: {e})") from None
+                    sc.check()
             sim = spec.controlled(b, c).to_dict()["sim"]
             period = sim.get("control_period", sim["dt"])
             probe = simulate(spec.controlled(b, c).set(sim__horizon=5 * period), trace=False).metrics
