@@ -15,3 +15,24 @@ if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
 def paper_results():
     """The six experiments of docs/method.md §5 with the shipped settings (about 0.1 s each)."""
     return {sc.name: nnadapt.simulate(sc) for sc in nnadapt.paper_scenarios()}
+
+
+@pytest.fixture(scope="module")
+def importable(tmp_path_factory):
+    """``importable(name, source)``: the module written into a folder put on sys.path (the Dask workers that
+    this process starts inherit it), imported; the folder is taken off sys.path after the module's tests."""
+    import importlib
+    import sys
+
+    folders = []
+
+    def make(name: str, source: str):
+        d = tmp_path_factory.mktemp(name)
+        (d / f"{name}.py").write_text(source)
+        sys.path.insert(0, str(d))
+        folders.append(str(d))
+        return importlib.import_module(name)
+
+    yield make
+    for d in folders:
+        sys.path.remove(d)

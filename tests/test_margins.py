@@ -15,7 +15,6 @@ import textwrap
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 import nnadapt
@@ -42,12 +41,8 @@ MODULE = textwrap.dedent('''
 
 
 @pytest.fixture(scope="module")
-def bump(tmp_path_factory):
-    d = tmp_path_factory.mktemp("bump")
-    (d / "margin_controllers.py").write_text(MODULE)
-    sys.path.insert(0, str(d))
-    yield d
-    sys.path.remove(str(d))
+def bump(importable):
+    return importable("margin_controllers", MODULE)
 
 
 def margins_file(path: Path, body: str, sets=SHORT, controllers='["own"]') -> Path:

@@ -6,7 +6,6 @@ and tune and on the MuJoCo engine; bad input is exit 2 naming the file and key."
 from __future__ import annotations
 
 import math
-import sys
 import textwrap
 from pathlib import Path
 
@@ -45,14 +44,8 @@ MODULE = textwrap.dedent('''
 
 
 @pytest.fixture(scope="module")
-def mine(tmp_path_factory):
-    d = tmp_path_factory.mktemp("sensor_ctl")
-    (d / "sensor_controllers.py").write_text(MODULE)
-    sys.path.insert(0, str(d))
-    import sensor_controllers
-
-    yield sensor_controllers
-    sys.path.remove(str(d))
+def mine(importable):
+    return importable("sensor_controllers", MODULE)
 
 
 def sampled(**kw):

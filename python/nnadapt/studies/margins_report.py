@@ -28,7 +28,7 @@ def rows(spec, searches: dict, points: dict) -> list[dict]:
         past = points.get(case, {}).get(s.hi)
         out.append({
             "scenario": spec.bases[b].name,
-            "controller": spec.controlled(b, c).controller_kind if c == "own" else c,
+            "controller": _label(spec, b, c),
             "key": ax.name,
             "margin": s.lo,
             "first_failing": s.hi,
@@ -39,6 +39,11 @@ def rows(spec, searches: dict, points: dict) -> list[dict]:
             "runs": len(points.get(case, {})),
         })
     return out
+
+
+def _label(spec, b: int, c: str) -> str:
+    """A controller's name: ``own`` is the scenario's own kind."""
+    return spec.controlled(b, c).controller_kind if c == "own" else c
 
 
 def _fmt(v) -> str:
@@ -95,8 +100,8 @@ def _runs(spec, searches: dict, points: dict, a: int) -> bytes:
                 ax.text(0.5, 0.5 if what == "at" else 0.3, f"{what} {_fmt(x)}: {r['status']}", transform=ax.transAxes,
                         fontsize=6, ha="center")
         b, c, _ = case
-        ax.set_title(f"{spec.bases[b].name} · {c}", fontsize=7)
-        ax.tick_params(labelsize=6)
+        ax.set_title(f"{spec.bases[b].name} · {_label(spec, b, c)}", fontsize=7)
+        ax.tick_params(which="both", labelsize=6)
         ax.legend(fontsize=5)
     for k in range(len(cases), nrow * ncol):
         axes[k // ncol][k % ncol].axis("off")
