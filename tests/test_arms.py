@@ -535,7 +535,7 @@ def test_mjcf_joint_ranges_and_force_limits_become_the_chains_limits(tmp_path):
     assert "limits" not in links["free_of_limits"]
     sc = nnadapt.load_scenario(_write(tmp_path, '[plant]\nmodel = "mjcf"\nfile = "limits.xml"\n[sim]\ncheck_step = false\n'))
     ext = nnadapt._core.External.from_scenario(sc._inner, None)
-    assert ext.torque_limit() == [30.0, 10.0, 6.0, float("inf")]
+    assert ext.actuate([1e9, -1e9, 1e9, 1e9]) == [30.0, -10.0, 6.0, 1e9]  # the loop clips at the limits; none on the last
 
 
 def _write(tmp_path, text: str) -> Path:

@@ -245,13 +245,12 @@ def load_margins_spec(path: str | Path) -> MarginsSpec:
             for a, ax in enumerate(axes):
                 for x in (ax.value(ax.start), ax.value(ax.stop)):
                     try:
-                        sc = spec.scenario((b, c, a), x)
-                    except ConfigError:
-                        raise
+                        spec.scenario((b, c, a), x).check()
+                    except ConfigError as e:  # the base file's message, within this file's axis
+                        raise fail(source, f"margins.axis[{a}]", f"at {ax.keys[0]} = {x}: {e}") from None
                     except (KeyError, IndexError, TypeError, ValueError) as e:
                         raise fail(source, f"margins.axis[{a}].key", f"{list(ax.keys)} cannot be scaled: not a number or "
                                    f"list of numbers of the base scenario ({type(e).__name__}: {e})") from None
-                    sc.check()
             sim = spec.controlled(b, c).to_dict()["sim"]
             period = sim.get("control_period", sim["dt"])
             probe = simulate(spec.controlled(b, c).set(sim__horizon=5 * period), trace=False).metrics
