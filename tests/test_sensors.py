@@ -120,6 +120,12 @@ def test_continuous_loop_refuses_sensors_naming_file_and_key(tmp_path):
     assert r.returncode == 2 and "sensors.velocity" in r.stderr
 
 
+def test_run_writes_a_realistic_scenarios_trace(tmp_path):
+    r = nnadapt_cmd("run", ROOT / "scenarios/realistic/3c.toml", "--out", tmp_path, "--set", "sim.horizon=1.0")
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "3c" / "metrics.json").exists()
+
+
 def test_shipped_realistic_scenarios_run_with_every_model():
     for name in ("3b", "3c"):
         sc = nnadapt.load_scenario(ROOT / "scenarios/realistic" / f"{name}.toml")
@@ -133,7 +139,7 @@ def test_shipped_realistic_scenarios_run_with_every_model():
 
 
 NOISY = ["sim.loop=\"sampled\"", "sim.control_period=0.002", "sim.horizon=2.0", "events.0.t=1.0",
-         "sim.metrics_window=0.5", "sensors.position_noise=0.002", "actuators.torque_noise=0.5"]
+         "sim.metrics_window=0.5", "sensors.position_noise=0.002", "actuators.torque_noise=0.5", "actuators.delay=0"]
 
 
 def test_study_runs_get_their_own_reproducible_noise_seeds(tmp_path):
@@ -156,6 +162,12 @@ def test_study_runs_get_their_own_reproducible_noise_seeds(tmp_path):
     spec = load_study(p)
     seeds = [next(o for o in spec.run(r)[2] if o.startswith("seed=")) for r in range(4)]
     assert len(set(seeds)) == 4 and seeds == [next(o for o in spec.run(r)[2] if o.startswith("seed=")) for r in range(4)]
+    # Every key can be varied where the base sets it.
+    q = tmp_path / "g.toml"
+    q.write_text(p.read_text().replace("runs = 4\n", "").replace('key = "metrics.threshold"\ndist = "uniform"\nlow = 0.05\nhigh = 0.06',
+                                                             'key = "actuators.delay"\ngrid = [0, 2]'))
+    grid = load_study(q)
+    assert grid.runs == 2 and [grid.scenario(r)[0].to_dict()["actuators"]["delay"] for r in (0, 1)] == [0, 2]
     _, metrics = schema(spec)
     a = run_chunk((spec, metrics, tmp_path), (0, 3))
     b = run_chunk((spec, metrics, tmp_path), (2, 3))  # another chunking: the same rows

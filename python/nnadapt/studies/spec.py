@@ -259,7 +259,17 @@ class Vary:
         b = np.asarray(base, dtype=float)
         v = {"set": lambda: np.broadcast_to(draw, b.shape), "scale": lambda: b * draw, "add": lambda: b + draw}[self.op]()
         v = np.asarray(v, dtype=float)
-        return v.tolist() if v.shape else float(v)
+        return _like(base, v.tolist() if v.shape else float(v))
+
+
+def _like(base: Any, v: Any) -> Any:
+    """``v`` with the integers of ``base`` kept integers where it is whole (an integer key such as
+    ``actuators.delay`` refuses 2.0)."""
+    if isinstance(base, list) and isinstance(v, list):
+        return [_like(b, x) for b, x in zip(base, v)] if len(base) == len(v) else v
+    if isinstance(base, int) and not isinstance(base, bool) and isinstance(v, float) and v.is_integer():
+        return int(v)
+    return v
 
 
 def _vary(raw: Any, source: str, where: str) -> Vary:
