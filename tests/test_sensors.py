@@ -215,3 +215,12 @@ def test_the_mujoco_engine_applies_the_same_models():
     assert np.abs(u_of(res)).max() <= 30.0
     with pytest.raises(ConfigError, match="sensors.delay"):
         nnadapt.simulate(sc.set(sensors__delay=10**7))
+
+
+def test_noisy_runs_are_bit_identical_across_repeats_and_thread_counts():
+    scs = [nnadapt.load_scenario("3c", overrides=NOISY + [f"seed={s}"]) for s in (1, 2, 3, 1)]
+    one = nnadapt.simulate_many(scs, trace=True, threads=1)
+    two = nnadapt.simulate_many(scs, trace=True, threads=2)
+    for a, b in zip(one, two):
+        assert np.array_equal(u_of(a), u_of(b))
+    assert np.array_equal(u_of(one[0]), u_of(one[3])) and not np.array_equal(u_of(one[0]), u_of(one[1]))
