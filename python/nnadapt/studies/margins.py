@@ -166,7 +166,8 @@ class MarginsSpec:
         return sc.with_overrides(sets).with_name(f"{label}-{a}")
 
     def identity(self) -> dict:
-        return {"bases": [[t, list(self.sets)] for t in self.texts], "controllers": self.controllers,
+        """What decides the runs (not ``chunk``); the nnadapt version too: another version's runs are not reused."""
+        return {"nnadapt": __version__, "bases": [[t, list(self.sets)] for t in self.texts], "controllers": self.controllers,
                 "criteria": [c.__dict__ for c in self.criteria], "axes": [a.__dict__ for a in self.axes], "scan": self.scan}
 
     def digest(self) -> str:
@@ -405,10 +406,6 @@ def prepare(out: Path, spec: MarginsSpec, *, force: bool) -> None:
     (out / "points").mkdir(parents=True, exist_ok=True)
 
 
-#: Set while margins run: what an interrupted command says was saved (as a study's).
-TIMINGS: dict[str, float] = {}
-
-
 def run_margins(spec: MarginsSpec, out: Path, *, scheduler: str | None = None, workers: int | None = None,
                 force: bool = False, say: Callable[[str], None] = print) -> int:
     """Finds (or goes on finding) every margin into ``out``; writes ``margins.csv``, ``margins.md``,
@@ -425,7 +422,6 @@ def run_margins(spec: MarginsSpec, out: Path, *, scheduler: str | None = None, w
         lost: list[str] = []
         tally = Tally(0, started=time.perf_counter())
         study.STATE["what"] = lambda: f"{len(have)} runs are saved in {points_dir}"
-        t0 = time.perf_counter()
         with contextlib.ExitStack() as stack:
             started: list = []  # the client and the progress bar, once a run is needed (none when all are saved)
 
@@ -455,7 +451,6 @@ def run_margins(spec: MarginsSpec, out: Path, *, scheduler: str | None = None, w
                 searches = search(spec, have, run)
             except _Lost:
                 searches = None
-        TIMINGS["runs_s"] = time.perf_counter() - t0
         study.STATE.clear()
         if searches is None:
             for line in lost[:5]:
