@@ -242,6 +242,11 @@ def test_other_margins_in_the_folder_are_refused_unless_force(tmp_path, uninterr
     assert nnadapt_cmd("margins", q, "--out", out, "--workers", "1").returncode == 0
     r = nnadapt_cmd("margins", p.parent / "m.toml", "--out", out, "--workers", "1")
     assert r.returncode == 2 and "holds other margins" in r.stderr
+    (out / "mine.txt").write_text("kept")
+    r = nnadapt_cmd("margins", p.parent / "m.toml", "--out", out, "--workers", "2", "--force")
+    assert r.returncode == 0, r.stderr
+    assert (out / "mine.txt").read_text() == "kept"  # --force removes nnadapt's margins files only
+    assert (out / "margins.csv").read_text() == (uninterrupted[1] / "margins.csv").read_text()
     (tmp_path / "x").mkdir()
     (tmp_path / "x" / "mine.txt").write_text("not margins")
     r = nnadapt_cmd("margins", q, "--out", tmp_path / "x", "--workers", "1")
