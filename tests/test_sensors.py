@@ -5,6 +5,7 @@ and tune and on the MuJoCo engine; bad input is exit 2 naming the file and key."
 
 from __future__ import annotations
 
+import json
 import math
 import textwrap
 from pathlib import Path
@@ -202,8 +203,14 @@ def test_compare_and_tune_run_with_sensors(tmp_path):
     '''))
     r = nnadapt_cmd("tune", p, "--out", tmp_path / "tune", "--workers", "1")
     assert r.returncode == 0, r.stderr
-    best = (tmp_path / "tune" / "best" / "3c.toml").read_text()
-    assert "gamma_f" in best
+    summary = json.loads((tmp_path / "tune" / "summary.json").read_text())
+    assert summary["trials"] == 3 and summary["chosen"] is not None
+    # The chosen trial's objective is that of its setting run with the sensors' noise (the base's seed).
+    gamma_f = summary["chosen"]["values"]["gamma_f"]
+    noisy = nnadapt.simulate(sc.set(controller__gamma_f=gamma_f), trace=False).metrics["rms_e_last5"].max()
+    ideal = nnadapt.simulate(sc.set(controller__gamma_f=gamma_f, sensors={}, actuators__torque_noise=0.0), trace=False)
+    (objective,) = [v for k, v in summary["chosen"]["measures"].items()]
+    assert objective == pytest.approx(noisy, rel=1e-12) and objective != ideal.metrics["rms_e_last5"].max()
 
 
 def test_the_mujoco_engine_applies_the_same_models():

@@ -3,7 +3,9 @@
 nnadapt's controller computes u once per control period (held over the
 period), and the simulator replays the controller on MuJoCo's measurements to
 write the same trace and metrics as the native engine
-(``nnadapt_sim::closed_loop::replay``).
+(``nnadapt_sim::closed_loop::replay``). ``[sensors]`` and ``[actuators]`` act as
+in the native sampled loop, through the same Rust models and noise streams
+(``External.measure`` / ``actuate``; docs/robustness.md).
 
 Differences from the native engine, by construction:
 - the unmodelled torques (friction, disturbances) are evaluated once per
