@@ -259,7 +259,17 @@ class Vary:
         b = np.asarray(base, dtype=float)
         v = {"set": lambda: np.broadcast_to(draw, b.shape), "scale": lambda: b * draw, "add": lambda: b + draw}[self.op]()
         v = np.asarray(v, dtype=float)
-        return v.tolist() if v.shape else float(v)
+        return _like(base, v.tolist() if v.shape else float(v))
+
+
+def _like(base: Any, v: Any) -> Any:
+    """``v`` with the integers of ``base`` kept integers where it is whole (an integer key such as
+    ``actuators.delay`` refuses 2.0)."""
+    if isinstance(base, list) and isinstance(v, list):
+        return [_like(b, x) for b, x in zip(base, v)] if len(base) == len(v) else v
+    if isinstance(base, int) and not isinstance(base, bool) and isinstance(v, float) and v.is_integer():
+        return int(v)
+    return v
 
 
 def _vary(raw: Any, source: str, where: str) -> Vary:
@@ -362,7 +372,10 @@ class StudySpec:
                 val = v.combine(bv, draws.reshape(np.shape(bv)) if np.shape(bv) else float(draws[0]))
             sets[v.key] = val
             values.update(zip(cols, np.ravel(val).tolist()))
-        return b, values, apply(base, sets)
+        # Each run's noise (sensors, actuators) from its own seed: from (study seed, base's seed, run_id) alone,
+        # unless the study varies `seed` itself.
+        seed = [] if "seed" in sets else [f"seed={run_seed(self.seed, base.get('seed', 0), run_id)}"]
+        return b, values, seed + apply(base, sets)
 
     def _stratum(self, dim: int, run_id: int) -> int:
         # The Latin hypercube's stratum of run_id on one dimension: a permutation of 0 … runs-1 from (seed, dim).
@@ -375,6 +388,13 @@ class StudySpec:
         b, values, overrides = self.run(run_id)
         base = self.bases[b]
         return base.with_overrides(overrides).with_name(f"{base.name}-{run_id}"), values
+
+
+def run_seed(study_seed: int, base_seed: int, run_id: int) -> int:
+    """The scenario ``seed`` of a study's run: a 63-bit integer (TOML's) from the study's seed, the base
+    scenario's own and the run_id."""
+    state = np.random.SeedSequence([study_seed, base_seed, run_id]).generate_state(2, np.uint32)
+    return (int(state[0]) << 31) ^ int(state[1])
 
 
 def lookup_element(base: dict, key: str) -> Any:
