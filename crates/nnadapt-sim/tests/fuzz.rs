@@ -33,7 +33,7 @@ pub mod harness {
     /// serde's own wording, which the scenario's deserializer must never show (see `de.rs`).
     pub const SERDE_WORDS: [&str; 14] = [
         "invalid type", "invalid value", "invalid length", "struct ", "expected usize", "expected u64",
-        "expected f64", "newtype", "unknown variant", "unknown field", "sequence", "a map", "u64 value", "as i128",
+        "expected f64", "newtype", "unknown variant", "unknown field", "a sequence", "a map", "u64 value", "as i128",
     ];
 
     /// splitmix64: small, seedable, and the same on every platform; `bad`
@@ -363,7 +363,7 @@ pub mod harness {
     }
 
     fn controller(r: &mut Rng) -> toml::Value {
-        let kind = r.pick(&["nn_adaptive", "pd", "computed_torque", "slotine_li", "lewis_nn"]);
+        let kind = r.pick(&["nn_adaptive", "pd", "computed_torque", "slotine_li", "lewis_nn", "operational_space"]);
         let mut e = vec![("kind", string(kind))];
         let p5 = |r: &mut Rng| list((0..5).map(|_| num(r.range(0.0, 3.0))));
         match kind {
@@ -394,6 +394,13 @@ pub mod harness {
             }
             "pd" => e.extend([("gains", gains(r)), ("gravity_compensation", toml::Value::Boolean(r.chance(0.5))), ("model", model(r))]),
             "computed_torque" => e.extend([("gains", gains(r)), ("model", model(r))]),
+            "operational_space" => e.extend([
+                ("gains", list([num(r.range(0.0, 50.0)), num(r.range(0.0, 20.0))])),
+                ("posture_gains", list([num(r.range(0.0, 50.0)), num(r.range(0.0, 20.0))])),
+                ("orientation", toml::Value::Boolean(r.bad(0.2))),
+                ("damping", num(r.range(0.0, 0.1))),
+                ("model", model(r)),
+            ]),
             "slotine_li" => {
                 let gamma = if r.chance(0.5) { num(r.range(0.0, 5.0)) } else { p5(r) };
                 let (lo, hi) = (p5(r), list((0..5).map(|_| num(r.range(2.0, 10.0)))));
@@ -439,9 +446,19 @@ pub mod harness {
         r.bad = r.pick(&[0.0, 0.0, 0.02, 0.1, 0.3]);
         let horizon = r.pick(&[0.001, 0.01, 0.05, 0.1, 0.5, 1.0, 2.0, 5.0, 30.0]);
         let dt = r.pick(&[1e-3, 1e-3, 5e-4, 1e-4, 2e-3, 0.01, 0.05]);
-        let reference = if r.chance(0.5) {
+        let reference = if r.chance(0.4) {
             let e = vec![("kind", string("constant")), ("value", per_joint(r, -2.0, 2.0))];
             table(r, 0.8, 1, e)
+        } else if r.chance(0.15) {
+            // Waypoints (planned by Ruckig, or through given times) and sequences.
+            let points = list((0..1 + r.below(3)).map(|_| per_joint(r, -1.5, 1.5)));
+            let e = if r.chance(0.5) {
+                vec![("kind", string("waypoints")), ("points", points), ("max_velocity", num(r.range(0.0, 3.0))), ("dwell", num(r.range(0.0, 0.5)))]
+            } else {
+                let seg = |r: &mut Rng| toml::Value::Table([("kind".to_string(), string("constant")), ("duration".to_string(), num(r.range(0.0, 1.0))), ("value".to_string(), per_joint(r, -1.0, 1.0))].into_iter().collect());
+                vec![("kind", string("sequence")), ("segments", list((0..1 + r.below(3)).map(|_| seg(r)))), ("blend", num(r.range(0.0, 0.5)))]
+            };
+            table(r, 0.7, 1, e)
         } else {
             // One shape (2 joints × k sines) for all three, unless invalid.
             let k = 1 + r.below(3);
