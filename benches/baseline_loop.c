@@ -1,10 +1,18 @@
-/* Plain C baseline of experiment 3a (docs/method.md §5): the paper's continuous-time
+/* Plain C baselines of experiment 3a (docs/method.md §5): the paper's continuous-time
  * closed loop, fixed-step RK4 at 1 ms over 40 s, with the weights in the
  * state, u evaluated in every stage, projection of the rates and put-back
- * after every step -- written the way a researcher would: one exp() per
- * RBF (27 + 27 + 9 + 9 per evaluation), no tricks.
+ * after every step. Two ways to evaluate the Gaussians, one source:
  *
- * Build: gcc -O2 -o baseline_loop baseline_loop.c -lm   (benches/e2e.py does it)
+ * - default: one exp() per basis function (27 + 27 + 9 + 9 per evaluation), as a
+ *   researcher writes it first;
+ * - -DFACTORED: what a competent C programmer writes for a tensor grid. A Gaussian
+ *   of a sum of squares is the product of per-axis Gaussians, so each evaluation
+ *   takes 3 exp() per axis (q1, q2 shared by both joints' networks, then qd1, qd2:
+ *   12 in all) and multiplies them.
+ *
+ * Build: gcc -O2 -o baseline_loop baseline_loop.c -lm
+ *        gcc -O3 -march=native -DFACTORED -o baseline_factored baseline_loop.c -lm
+ *        (benches/e2e.py builds both, and the one-exp loop at -O3 -march=native too)
  * Run:   ./baseline_loop REPS OUT.bin   -> prints the median run time in
  *        seconds; OUT.bin holds q1, q2 at every step (float64, row-major). */
 #include <math.h>
@@ -37,9 +45,31 @@ static void rhs(double t, const double *x, double *dx) {
     const double *q = x, *qd = x + 2;
     double qr[2], qdr[2], qddr[2], u[2];
     reference(t, qr, qdr, qddr);
+#ifdef FACTORED
+    double e1[3], e2[3];
+    for (int a = 0; a < 3; a++) {
+        e1[a] = exp(-AP * (q[0] - CP[a]) * (q[0] - CP[a]));
+        e2[a] = exp(-AP * (q[1] - CP[a]) * (q[1] - CP[a]));
+    }
+#endif
     for (int i = 0; i < 2; i++) {
         const double *thf = x + 4 + i * NF, *thg = x + 4 + 2 * NF + i * NG;
         double phi[NF], psi[NG], sf = 0, sg = 0;
+#ifdef FACTORED
+        double ev[3];
+        for (int c = 0; c < 3; c++) ev[c] = exp(-AV * (qd[i] - CV[c]) * (qd[i] - CV[c]));
+        for (int a = 0; a < 3; a++)
+            for (int b = 0; b < 3; b++) {
+                double g = e1[a] * e2[b];
+                for (int c = 0; c < 3; c++) {
+                    double v = g * ev[c];
+                    phi[(a * 3 + b) * 3 + c] = v;
+                    sf += v;
+                }
+                psi[a * 3 + b] = g;
+                sg += g;
+            }
+#else
         for (int a = 0; a < 3; a++)
             for (int b = 0; b < 3; b++) {
                 double r2 = AP * ((q[0] - CP[a]) * (q[0] - CP[a]) + (q[1] - CP[b]) * (q[1] - CP[b]));
@@ -51,6 +81,7 @@ static void rhs(double t, const double *x, double *dx) {
                 psi[a * 3 + b] = exp(-r2);
                 sg += psi[a * 3 + b];
             }
+#endif
         double fh = 0, gh = 0, nf2 = 0, ng2 = 0;
         for (int k = 0; k < NF; k++) { phi[k] /= sf; fh += thf[k] * phi[k]; nf2 += thf[k] * thf[k]; }
         for (int k = 0; k < NG; k++) { psi[k] /= sg; gh += thg[k] * psi[k]; ng2 += thg[k] * thg[k]; }

@@ -5,8 +5,10 @@ write, on experiment 3a (40 s, 1 ms), in one run on one machine.
     .venv/bin/python benches/e2e.py --quick    # 4 s horizon, fewer repeats (a smoke run)
 
 First it checks that every baseline gives the same trajectory as nnadapt
-within a stated tolerance, then prints each time, µs per RK4 step and the
-ratios, then batch throughput (1 vs 2 threads) and a 1,000-run Monte Carlo
+within a stated tolerance, then prints each time, µs per RK4 step and
+nnadapt's time over each (three plain C loops: one exp() per basis function
+at -O2 and at -O3 -march=native, and per-axis Gaussian factors at -O3
+-march=native, the strongest), then batch throughput (1 vs 2 threads) and a 1,000-run Monte Carlo
 of 3c, and the controller step measured by a Rust example. No number here is
 asserted by a test: speed lives in benchmarks."""
 
@@ -57,12 +59,24 @@ def cpu_name() -> str:
     return platform.processor() or "unknown CPU"
 
 
-def build_c(tmp: Path) -> Path:
+#: The C baselines: (label, compiler flags). The one-exp loop as a researcher writes it first, at -O2 and
+#: at -O3 -march=native; the per-axis-factored loop (what a competent C programmer writes for a tensor
+#: grid: 12 exp() per evaluation instead of 72) at -O3 -march=native, the strongest plain C.
+C_BUILDS = (
+    ("C, one exp per RBF, gcc -O2", ["-O2"]),
+    ("C, one exp per RBF, gcc -O3 -march=native", ["-O3", "-march=native"]),
+    ("C, per-axis factors, gcc -O3 -march=native", ["-O3", "-march=native", "-DFACTORED"]),
+)
+
+
+def build_c(tmp: Path, flags: list[str], nstep: int) -> Path:
     cc = shutil.which("gcc") or shutil.which("cc")
     if cc is None:
-        raise SystemExit("e2e: gcc not found; the C baseline needs it")
-    exe = tmp / "baseline_loop"
-    subprocess.run([cc, "-O2", "-o", str(exe), str(ROOT / "benches" / "baseline_loop.c"), "-lm"], check=True)
+        raise SystemExit("e2e: gcc not found; the C baselines need it")
+    src = (ROOT / "benches" / "baseline_loop.c").read_text().replace("#define NSTEP 40000", f"#define NSTEP {nstep}")
+    (tmp / "loop.c").write_text(src)
+    exe = tmp / ("loop" + "".join(f.replace("-", "_").replace("=", "_") for f in flags))
+    subprocess.run([cc, *flags, "-o", str(exe), str(tmp / "loop.c"), "-lm"], check=True)
     return exe
 
 
@@ -83,15 +97,12 @@ def main() -> int:
     q_ref = np.stack([ref.trace["q1"], ref.trace["q2"]], axis=1)
     t_nn = median_time(lambda: nnadapt.simulate(sc), reps)
 
+    c_runs = []  # (label, time, trajectory)
     with tempfile.TemporaryDirectory() as d:
-        exe = build_c(Path(d))
-        if args.quick:
-            src = (ROOT / "benches" / "baseline_loop.c").read_text().replace("#define NSTEP 40000", f"#define NSTEP {nstep}")
-            (Path(d) / "q.c").write_text(src)
-            subprocess.run(["gcc", "-O2", "-o", str(exe), str(Path(d) / "q.c"), "-lm"], check=True)
-        out = subprocess.run([str(exe), str(reps), str(Path(d) / "c.bin")], check=True, capture_output=True, text=True)
-        t_c = float(out.stdout.strip())
-        q_c = np.fromfile(Path(d) / "c.bin").reshape(-1, 2)
+        for label, flags in C_BUILDS:
+            exe = build_c(Path(d), flags, nstep)
+            out = subprocess.run([str(exe), str(reps), str(Path(d) / "c.bin")], check=True, capture_output=True, text=True)
+            c_runs.append((label, float(out.stdout.strip()), np.fromfile(Path(d) / "c.bin").reshape(-1, 2)))
 
     t = time.perf_counter()
     q_np = baselines.rk4_loop(horizon)
@@ -102,35 +113,35 @@ def main() -> int:
 
     print("agreement with nnadapt (max |Δq| over every 1-ms sample, both joints):")
     ok = True
-    for name, q, tol in (("C loop (RK4)", q_c, RK4_TOL), ("numpy RK4", q_np, RK4_TOL), ("scipy solve_ivp RK45", q_ivp, IVP_TOL)):
+    for name, q, tol in ([(label, q_c, RK4_TOL) for label, _, q_c in c_runs]
+                         + [("numpy RK4", q_np, RK4_TOL), ("scipy solve_ivp RK45", q_ivp, IVP_TOL)]):
         err = float(np.abs(q - q_ref).max())
         good = err <= tol
         ok &= good
-        print(f"  {name:<22} {err:.2e} rad  (tolerance {tol:.0e})  {'ok' if good else 'MISMATCH'}")
+        print(f"  {name:<44} {err:.2e} rad  (tolerance {tol:.0e})  {'ok' if good else 'MISMATCH'}")
         figures[f"agreement_{name}"] = err
     if not ok:
         print("e2e: a baseline disagrees with nnadapt; timings are not comparable", file=sys.stderr)
         return 1
 
-    print(f"\n{'implementation':<34}{'time [s]':>10}{'µs/step':>10}{'ratio':>11}  target")
-    for name, tt, target, need in (
-        ("nnadapt.simulate (Python → Rust)", t_nn, "", None),
-        ("plain C loop, gcc -O2", t_c, "nnadapt ≤ 0.5× C", None),
-        (f"scipy solve_ivp RK45 ({nfev} f-evals)", t_ivp, "≥ 100× faster", 100),
-        ("plain numpy RK4 loop", t_np, "≥ 1000× faster", 1000),
-    ):
+    print(f"\n{'implementation':<46}{'time [s]':>10}{'µs/step':>10}{'nnadapt/this':>14}  target")
+    table = [("nnadapt.simulate (Python → Rust)", t_nn, "", None)]
+    table += [(label, tc, "nnadapt ≤ 0.40× this" if "factors" in label else "", "c") for label, tc, _ in c_runs]
+    table += [(f"scipy solve_ivp RK45 ({nfev} f-evals)", t_ivp, "≥ 100× faster", 100),
+              ("plain numpy RK4 loop", t_np, "≥ 1000× faster", 1000)]
+    for name, tt, target, need in table:
         ratio = tt / t_nn
-        if name.startswith("plain C"):
-            met = t_nn <= 0.5 * t_c
-            rtxt = f"{t_nn / t_c:.2f}× C"
+        if need == "c":
+            met = (t_nn <= 0.40 * tt) if target else None
+            rtxt = f"{t_nn / tt:.2f}×"
         elif need is not None:
             met = ratio >= need
-            rtxt = f"{ratio:.0f}×"
+            rtxt = f"1/{ratio:.0f}"
         else:
             met, rtxt = None, "1"
         flag = "" if met is None else ("met" if met else "MISSED")
-        print(f"{name:<34}{tt:>10.4f}{tt / nstep * 1e6:>10.2f}{rtxt:>11}  {target} {flag}")
-        rows.append({"name": name, "time_s": tt, "us_per_step": tt / nstep * 1e6, "ratio": ratio})
+        print(f"{name:<46}{tt:>10.4f}{tt / nstep * 1e6:>10.2f}{rtxt:>14}  {target} {flag}")
+        rows.append({"name": name, "time_s": tt, "us_per_step": tt / nstep * 1e6, "nnadapt_over_this": t_nn / tt})
     figures["rows"] = rows
 
     # Batch throughput: the same batch on 1 and 2 threads.
