@@ -92,6 +92,7 @@ def test_csv_quintic_with_derivative_columns_is_exact_at_the_rows(tmp_path):
     ("t,q1,q3\n0,0,0\n", "no column for joint 2"),
     ("t,q1,q2,extra\n0,0,0,0\n", "column 'extra' is not t"),
     ("t,q1,q2\n0,0,0\n0.1,1\n", "row 3"),
+    ("# logged by the robot\n#\nt,q1,q2\n0,0,0\n\n0.1,1,inf\n", "row 6, column 'q2'"),  # rows are the file's lines
 ])
 def test_bad_csv_exits_2_naming_file_row_and_column(tmp_path, rows, expected):
     (tmp_path / "bad.csv").write_text(rows)
@@ -129,6 +130,36 @@ def test_waypoints_with_times_pass_through_them():
     for t, p in zip([0, 1, 2.5], [[0, 0], [1, -1], [0.5, 0.2]]):
         assert np.allclose(ref(t)[0], p, atol=1e-12)
     assert_consistent(ref, [0.3, 0.9, 1.7, 2.2])
+
+
+def test_waypoints_with_times_refuse_the_planning_keys_and_start_and_end_at_rest():
+    ref = {"kind": "waypoints", "points": [[0, 0], [1, -1]], "times": [0, 1]}
+    with pytest.raises(nnadapt.ConfigError, match=r"reference\.max_velocity: is not used with times"):
+        nnadapt.Scenario.from_dict({"reference": {**ref, "max_velocity": 1.0}}).check()
+    r = reference(nnadapt.Scenario.from_dict({"reference": ref, "sim": {"horizon": 2.0}}))
+    assert np.abs(r(1e-9)[1]).max() < 1e-6 and np.abs(r(1.0 - 1e-9)[1]).max() < 1e-6
+
+
+def test_cartesian_line_and_waypoints_paths_are_consistent_and_bad_values_exit_2(tmp_path):
+    base = (ROOT / "scenarios" / "panda" / "circle.toml").read_text().split("[reference]")
+    rest = "\n[controller]" + base[1].split("[controller]", 1)[1]
+    for path in ('path = "line"\nend = [0.3, 0.1, 0.5]\nduration = 2.0\n',
+                 'path = "waypoints"\npoints = [[0.3, 0.05, 0.55], [0.25, -0.05, 0.6]]\ntimes = [1.0, 2.5]\n'):
+        f = tmp_path / "p.toml"
+        f.write_text(base[0] + '[reference]\nkind = "cartesian"\nframe = "panda_hand"\n' + path + rest)
+        sc = nnadapt.load_scenario(f).set(**{"sim.horizon": 3.0})
+        ref = reference(sc)
+        assert_consistent(ref, np.linspace(0.05, 2.95, 12), tol=(1e-5, 1e-3))
+        assert np.abs(ref(0.0)[2]).max() < 50.0  # no spike where the path starts from rest
+    f.write_text(base[0] + '[reference]\nkind = "cartesian"\nframe = "panda_hand"\npath = "circle"\nradius = 0.05\nperiod = 4.0\ncenter = [nan, 0.0, 0.5]\n' + rest)
+    r = subprocess.run([CLI, "check", str(f)], capture_output=True, text=True)
+    assert r.returncode == 2 and "reference.center: expected finite coordinates" in r.stderr, r.stderr
+
+
+def test_operational_space_refuses_a_frame_fixed_to_the_base():
+    sc = nnadapt.load_scenario(ROOT / "scenarios" / "panda" / "circle.toml").with_controller("operational_space", frame="panda_link0")
+    with pytest.raises(nnadapt.ConfigError, match=r"controller\.frame: 'panda_link0' is fixed to the base"):
+        sc.check()
 
 
 def test_sequence_of_a_constant_then_sines_is_continuous():

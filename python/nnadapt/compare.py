@@ -136,7 +136,7 @@ def run_comparison(runs: Sequence[Run], out: Path, *, threads: int | None = None
         if any(plots.has_task_space(r.result) for r in mine):
             task_figures[e] = plots.task_space_figure([(r.controller, r.result) for r in mine], _title(mine))
             write_bytes(out / e / "task_space.png", task_figures[e])
-        if animate:
+        if animate and any(r.ok for r in mine):
             from nnadapt.plant import plant_of
             from nnadapt.report.animation import animation_gif
 
@@ -292,8 +292,9 @@ def report_blocks(runs: Sequence[Run], figures: dict[str, bytes], task_figures: 
             b.append(Figure(f"{e}/animation.gif", animations[e], f"{e}: every controller's arm in motion (colours as in the "
                                                                   "figures), the reference pose in grey"))
     b.append(Para("Files: `comparison.csv` (one row per experiment × controller, every common metric), "
-                  "`<experiment>/<controller>/` (`trace.csv`, `metrics.json`, `trace.parquet` with pyarrow, as `nnadapt run` "
-                  "writes them; `FAILED.txt` for a failed run), `<experiment>/comparison.png`."))
+                  "`<experiment>/<controller>/` (`trace.csv`, `metrics.json`, `scenario.toml`, `trace.parquet` with pyarrow, "
+                  "as `nnadapt run` writes them; `FAILED.txt` for a failed run), `<experiment>/comparison.png`, and where the "
+                  "experiment follows a frame `<experiment>/task_space.png` (with `--animate`, `<experiment>/animation.gif`)."))
     return b
 
 

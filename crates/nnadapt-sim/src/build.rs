@@ -52,23 +52,25 @@ impl Resolved {
         finite_n("initial.q", &q0, nq)?;
         finite_n("initial.qd", &qd0, nq)?;
 
-        // Reference (sampled ones on a grid that holds every control sample).
         let sim = sim_settings(self)?;
+        let controller = s.controller.build(nq, model).map_err(|e| e.within("controller"))?;
+        let obs = with_controller!(&controller, |c| c.observables().iter().map(|o| o.len(nq)).sum::<usize>());
+        let task = task_frame(s, model)?;
+        let columns = 1 + 5 * nq + obs + if task.is_some() { 6 } else { 0 };
+        // Refused before a sampled reference allocates its grid (a horizon of days would take gigabytes).
+        check_budgets(&s.sim, &sim, columns)?;
+
+        // Reference (sampled ones on a grid of at most 1 ms).
         let cx = crate::reference::RefContext { model, q0: &q0, horizon: sim.horizon, step: crate::reference::grid_step(sim.control_period) };
         let reference = s.reference.build(&cx).map_err(|e| e.within("reference"))?;
 
-        // Controller.
-        let controller = s.controller.build(nq, model).map_err(|e| e.within("controller"))?;
-
-        let obs = with_controller!(&controller, |c| c.observables().iter().map(|o| o.len(nq)).sum::<usize>());
-        let task = task_frame(s, model)?;
         let mut exp = Experiment { name: s.name.clone(), plant, controller, reference, q0, qd0, sim, task, initial_state: None };
         if s.sim.dt == Step::Auto {
             exp.sim = auto_step(&exp)?;
         } else if s.sim.check_step {
             check_step(&exp)?;
         }
-        check_budgets(&s.sim, &exp.sim, 1 + 5 * nq + obs)?;
+        check_budgets(&s.sim, &exp.sim, columns)?;
         Ok(exp)
     }
 }

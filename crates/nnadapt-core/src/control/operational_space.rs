@@ -92,6 +92,12 @@ impl OperationalSpace {
         let model = c.model.build(plant)?;
         let name = c.frame.unwrap_or_default();
         let frame = model.frame_index(&name).ok_or_else(|| ConfigError::new("frame", format!("no frame is named '{name}' (frames: {})", model.frame_names().join(", "))))?;
+        // A frame no joint moves has J = 0 at every q (a revolute joint always turns what it moves).
+        let mut jac = vec![0.0; 6 * nq];
+        let _ = model.frame_jacobian(&mut model.make_data(), &vec![0.0; nq], frame, FrameAxes::WorldAligned, &mut jac);
+        if jac.iter().all(|x| *x == 0.0) {
+            return Err(ConfigError::new("frame", format!("'{name}' is fixed to the base: no joint moves it (frames: {})", model.frame_names().join(", "))));
+        }
         for (key, [kp, kd]) in [("gains", c.gains.unwrap_or_default()), ("posture_gains", c.posture_gains.unwrap_or_default())] {
             if !(kp.is_finite() && kd.is_finite() && kp >= 0.0 && kd >= 0.0) {
                 return Err(ConfigError::new(key, format!("expected finite gains >= 0, got [{kp}, {kd}]")));

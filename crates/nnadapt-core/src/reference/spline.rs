@@ -41,6 +41,32 @@ impl Spline {
         Ok(Self { nq, knots: t.to_vec(), coef })
     }
 
+    /// The C² cubic spline through `q[k]` at times `t` that starts and ends at rest (clamped:
+    /// q̇ = 0 at the first and last knot), so holding the end values outside is C¹.
+    pub fn cubic_rest_to_rest(t: &[f64], q: &[Vec<f64>]) -> Result<Self, ConfigError> {
+        let nq = check_rows(t, q, "q")?;
+        let m = t.len() - 1;
+        let h: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
+        let mut coef = vec![[0.0; 6]; m.max(1) * nq];
+        let mut y = vec![0.0; t.len()];
+        for i in 0..nq {
+            for (k, row) in q.iter().enumerate() {
+                y[k] = row[i];
+            }
+            if m == 0 {
+                coef[i] = [y[0], 0.0, 0.0, 0.0, 0.0, 0.0];
+                continue;
+            }
+            let s = clamped_second_derivatives(&h, &y);
+            for k in 0..m {
+                let (hk, a, b) = (h[k], s[k], s[k + 1]);
+                let slope = (y[k + 1] - y[k]) / hk - hk * (2.0 * a + b) / 6.0;
+                coef[k * nq + i] = [y[k], slope, a / 2.0, (b - a) / (6.0 * hk), 0.0, 0.0];
+            }
+        }
+        Ok(Self { nq, knots: t.to_vec(), coef })
+    }
+
     /// The quintic Hermite interpolant of positions, velocities and accelerations (rows per knot).
     pub fn quintic(t: &[f64], q: &[Vec<f64>], qd: &[Vec<f64>], qdd: &[Vec<f64>]) -> Result<Self, ConfigError> {
         let nq = check_rows(t, q, "q")?;
@@ -183,6 +209,38 @@ fn second_derivatives(h: &[f64], y: &[f64]) -> Vec<f64> {
     s
 }
 
+/// The second derivatives at the knots of the cubic spline through y with zero slope at both ends
+/// (the tridiagonal system with the clamped end rows, by the Thomas algorithm).
+fn clamped_second_derivatives(h: &[f64], y: &[f64]) -> Vec<f64> {
+    let m = h.len();
+    let slope = |k: usize| (y[k + 1] - y[k]) / h[k];
+    let n = m + 1;
+    let (mut lo, mut di, mut up, mut r) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    di[0] = 2.0 * h[0];
+    up[0] = h[0];
+    r[0] = 6.0 * slope(0);
+    for k in 1..m {
+        lo[k] = h[k - 1];
+        di[k] = 2.0 * (h[k - 1] + h[k]);
+        up[k] = h[k];
+        r[k] = 6.0 * (slope(k) - slope(k - 1));
+    }
+    lo[m] = h[m - 1];
+    di[m] = 2.0 * h[m - 1];
+    r[m] = -6.0 * slope(m - 1);
+    for k in 1..n {
+        let w = lo[k] / di[k - 1];
+        di[k] -= w * up[k - 1];
+        r[k] -= w * r[k - 1];
+    }
+    let mut s = vec![0.0; n];
+    s[n - 1] = r[n - 1] / di[n - 1];
+    for k in (0..n - 1).rev() {
+        s[k] = (r[k] - up[k] * s[k + 1]) / di[k];
+    }
+    s
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -239,6 +297,24 @@ mod tests {
         assert_eq!(at(&s, -1.0), (0.0, 0.0, 0.0));
         let end = at(&s, 5.0);
         assert!((end.0 - 1.1_f64.sin()).abs() < 1e-12 && end.1 == 0.0 && end.2 == 0.0);
+    }
+
+    /// Rest to rest: the spline passes every point, with q̇ = 0 at both ends, and is C² inside.
+    #[test]
+    fn rest_to_rest_spline_starts_and_ends_at_rest() {
+        let t = [0.0, 0.5, 1.7, 2.0];
+        let q = [vec![0.0], vec![1.0], vec![-0.5], vec![0.3]];
+        let s = Spline::cubic_rest_to_rest(&t, &q).unwrap();
+        for (x, y) in t.iter().zip(&q) {
+            assert!((at(&s, *x).0 - y[0]).abs() < 1e-12);
+        }
+        assert!(at(&s, 1e-12).1.abs() < 1e-9 && at(&s, 2.0 - 1e-12).1.abs() < 1e-9);
+        for &k in &t[1..3] {
+            let (a, b) = (at(&s, k - 1e-9), at(&s, k + 1e-9));
+            assert!((a.1 - b.1).abs() < 1e-7 && (a.2 - b.2).abs() < 1e-6);
+        }
+        let two = Spline::cubic_rest_to_rest(&[0.0, 1.0], &[vec![0.0], vec![1.0]]).unwrap();
+        assert!((at(&two, 0.5).0 - 0.5).abs() < 1e-12 && at(&two, 1e-12).1.abs() < 1e-9);
     }
 
     #[test]

@@ -33,7 +33,7 @@ pub struct CartesianRef {
     pub center: Option<[f64; 3]>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub radius: Option<f64>,
-    /// Circle: the plane's normal (default +z).
+    /// Circle: the plane's normal (default +z; the two-link arm: +y, its plane x–z).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub normal: Option<[f64; 3]>,
     /// Circle: one revolution \[s\].
@@ -54,8 +54,9 @@ pub struct CartesianRef {
     pub points: Option<Vec<[f64; 3]>>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub times: Option<Vec<f64>>,
-    #[serde(default)]
-    pub orientation: Orientation,
+    /// Default `"hold"` on chains, `"free"` on the two-link arm (it moves in a plane).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub orientation: Option<Orientation>,
     /// The nullspace target (default `initial.q`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub posture: Option<Vec<f64>>,
@@ -204,7 +205,11 @@ impl Ik<'_> {
                 }
             }
         }
-        let ch = a.cholesky().expect("J Jᵀ + λ² I is positive definite for λ > 0");
+        // Not positive definite only where J or λ is not finite (checked up front) or λ² underflows.
+        let Some(ch) = a.cholesky() else {
+            out.fill(f64::NAN);
+            return;
+        };
         let jw = Vector6::from_fn(|r, _| (0..n).map(|i| j[r * n + i] * w[i]).sum());
         let y = ch.solve(&(v - jw));
         for i in 0..n {
@@ -229,7 +234,7 @@ impl Ik<'_> {
 }
 
 impl CartesianRef {
-    fn path(&self, start: V3) -> Result<Path, ConfigError> {
+    fn path(&self, start: V3, normal: [f64; 3]) -> Result<Path, ConfigError> {
         let need = |v: Option<f64>, key: &str| -> Result<f64, ConfigError> {
             match v {
                 Some(x) if x.is_finite() && x > 0.0 => Ok(x),
@@ -241,7 +246,7 @@ impl CartesianRef {
             PathKind::Circle => {
                 let r = need(self.radius, "radius")?;
                 let period = need(self.period, "period")?;
-                let n = V3::from(self.normal.unwrap_or([0.0, 0.0, 1.0]));
+                let n = V3::from(self.normal.unwrap_or(normal));
                 if !(n.norm() > 0.0 && n.iter().all(|x| x.is_finite())) {
                     return Err(ConfigError::new("normal", "expected a finite, non-zero vector"));
                 }
@@ -266,9 +271,17 @@ impl CartesianRef {
                 if times.len() != points.len() {
                     return Err(ConfigError::size("times", points.len(), times.len()));
                 }
+                let mut prev = 0.0;
+                for (k, &t) in times.iter().enumerate() {
+                    if !(t.is_finite() && t > prev) {
+                        return Err(ConfigError::new(format!("times[{k}]"), format!("expected finite times that increase from 0 (the path starts at t = 0), got {t} after {prev}")));
+                    }
+                    prev = t;
+                }
                 let t: Vec<f64> = std::iter::once(0.0).chain(times.iter().copied()).collect();
                 let p: Vec<Vec<f64>> = std::iter::once(start).chain(points.iter().map(|p| V3::from(*p))).map(|v| v.iter().copied().collect()).collect();
-                Path::Spline(Spline::cubic(&t, &p).map_err(|e| ConfigError::new(e.path.replacen('t', "times", 1), e.message))?)
+                // From rest at the start to rest at the last point (holding there is then C¹).
+                Path::Spline(Spline::cubic_rest_to_rest(&t, &p)?)
             }
         })
     }
@@ -289,13 +302,35 @@ impl CartesianRef {
                 return Err(ConfigError::new(key, format!("expected a finite value > 0, got {v}")));
             }
         }
+        if self.damping < 1e-100 {
+            return Err(ConfigError::new("damping", format!("expected a value >= 1e-100 (λ² must not underflow), got {}", self.damping)));
+        }
+        for (key, v) in [("center", self.center), ("start", self.start), ("end", self.end), ("normal", self.normal)] {
+            if let Some(v) = v {
+                if v.iter().any(|x| !x.is_finite()) {
+                    return Err(ConfigError::new(key, format!("expected finite coordinates, got {v:?}")));
+                }
+            }
+        }
+        for (k, p) in self.points.iter().flatten().enumerate() {
+            if p.iter().any(|x| !x.is_finite()) {
+                return Err(ConfigError::new(format!("points[{k}]"), format!("expected finite coordinates, got {p:?}")));
+            }
+        }
+        if let Some(p) = &self.posture {
+            if let Some(x) = p.iter().find(|x| !x.is_finite()) {
+                return Err(ConfigError::new("posture", format!("expected finite positions, got {x}")));
+            }
+        }
         let posture = self.posture.clone().unwrap_or_else(|| cx.q0.to_vec());
         if posture.len() != n {
             return Err(ConfigError::size("posture", n, posture.len()));
         }
         let mut data = model.make_data();
         let (rot0, pos0) = model.frame_pose(&mut data, cx.q0, frame);
-        let rot = match &self.orientation {
+        let two_link = matches!(model, RigidModel::TwoLink(_));
+        let orientation = self.orientation.clone().unwrap_or(Orientation::Mode(if two_link { OrientationMode::Free } else { OrientationMode::Hold }));
+        let rot = match &orientation {
             Orientation::Mode(OrientationMode::Hold) => Some(rot0),
             Orientation::Mode(OrientationMode::Free) => None,
             Orientation::Given(qt) => {
@@ -309,13 +344,13 @@ impl CartesianRef {
         if !(gain.is_finite() && gain > 0.0 && gain * h <= 1.0) {
             return Err(ConfigError::new("gain", format!("expected a value > 0 and at most 1 / grid step = {:.4} (RK4 on the {h} s grid), got {gain}", 1.0 / h)));
         }
-        let path = self.path(pos0)?;
+        let path = self.path(pos0, if two_link { [0.0, 1.0, 0.0] } else { [0.0, 0.0, 1.0] })?;
         let mut ik = Ik { model, data, frame, path, rot, posture, gain, posture_gain: self.posture_gain, damping: self.damping, jac: vec![0.0; 6 * n], w: vec![0.0; n] };
         let tol = [self.tolerance, self.tolerance / 0.1];
         let unreachable = |t: f64, e: &Vector6<f64>| -> Option<ConfigError> {
             let (ep, eo) = (e.fixed_rows::<3>(0).norm(), e.fixed_rows::<3>(3).norm());
-            if ep > tol[0] || eo > tol[1] {
-                let (what, d, unit, lim) = if ep > tol[0] { ("position", ep, "m", tol[0]) } else { ("orientation", eo, "rad", tol[1]) };
+            if !(ep <= tol[0] && eo <= tol[1]) {
+                let (what, d, unit, lim) = if !(ep <= tol[0]) { ("position", ep, "m", tol[0]) } else { ("orientation", eo, "rad", tol[1]) };
                 Some(ConfigError::new("path", format!("unreachable: at t = {t:.3} s the frame '{}' stays {d:.3e} {unit} from the path's {what} (inverse kinematics' residual; tolerance {lim:e} {unit}): a path within the arm's reach and away from singular poses, a slower one, or a larger tolerance", self.frame)))
             } else {
                 None

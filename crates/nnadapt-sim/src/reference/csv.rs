@@ -52,13 +52,19 @@ impl CsvRef {
 
     fn parse(&self, text: &str, nq: usize, names: &[String]) -> Result<Table, ConfigError> {
         let mut rd = ::csv::ReaderBuilder::new().has_headers(true).trim(::csv::Trim::All).comment(Some(b'#')).from_reader(text.as_bytes());
-        let header: Vec<String> = rd.headers().map_err(|e| self.err(format!("row 1: {e}")))?.iter().map(str::to_string).collect();
+        // Rows are the file's lines (comments and blank lines counted), as an editor shows them:
+        // the line of each record (0: the header), as the reader skips them.
+        let lines: Vec<usize> = text.lines().enumerate().filter(|(_, l)| !(l.trim().is_empty() || l.starts_with('#'))).map(|(i, _)| i + 1).collect();
+        let line = |record: usize| lines.get(record).copied().unwrap_or(record + 1);
+        let head = rd.headers().map_err(|e| self.err(format!("row {}: {e}", line(0))))?.clone();
+        let hrow = line(0);
+        let header: Vec<String> = head.iter().map(str::to_string).collect();
         let find = |want: &[String]| want.iter().find_map(|w| header.iter().position(|h| h == w));
         let col = |prefix: &str, i: usize| find(&[format!("{prefix}{}", i + 1), format!("{prefix}_{}", names[i])]);
-        let tcol = find(&["t".to_string()]).ok_or_else(|| self.err(format!("row 1: no column 't' (columns: {})", header.join(", "))))?;
+        let tcol = find(&["t".to_string()]).ok_or_else(|| self.err(format!("row {hrow}: no column 't' (columns: {})", header.join(", "))))?;
         let mut q = Vec::with_capacity(nq);
         for i in 0..nq {
-            let c = find(&[names[i].clone(), format!("q{}", i + 1)]).ok_or_else(|| self.err(format!("row 1: no column for joint {} (expected '{}' or 'q{}'; columns: {})", i + 1, names[i], i + 1, header.join(", "))))?;
+            let c = find(&[names[i].clone(), format!("q{}", i + 1)]).ok_or_else(|| self.err(format!("row {hrow}: no column for joint {} (expected '{}' or 'q{}'; columns: {})", i + 1, names[i], i + 1, header.join(", "))))?;
             q.push(c);
         }
         let qd: Vec<Option<usize>> = (0..nq).map(|i| col("qd", i)).collect();
@@ -66,17 +72,17 @@ impl CsvRef {
         for (what, cols) in [("qd", &qd), ("qdd", &qdd)] {
             if cols.iter().any(Option::is_some) && cols.iter().any(Option::is_none) {
                 let i = cols.iter().position(Option::is_none).unwrap_or(0);
-                return Err(self.err(format!("row 1: {what} columns for some joints but not joint {} (expected '{what}{}' or '{what}_{}')", i + 1, i + 1, names[i])));
+                return Err(self.err(format!("row {hrow}: {what} columns for some joints but not joint {} (expected '{what}{}' or '{what}_{}')", i + 1, i + 1, names[i])));
             }
         }
         let known: Vec<usize> = std::iter::once(tcol).chain(q.iter().copied()).chain(qd.iter().flatten().copied()).chain(qdd.iter().flatten().copied()).collect();
         if let Some(extra) = (0..header.len()).find(|c| !known.contains(c)) {
-            return Err(self.err(format!("row 1: column '{}' is not t, a joint (names or q1…q{nq}), qd… or qdd…", header[extra])));
+            return Err(self.err(format!("row {hrow}: column '{}' is not t, a joint (names or q1…q{nq}), qd… or qdd…", header[extra])));
         }
         let (has_qd, has_qdd) = (qd[0].is_some(), qdd[0].is_some());
         let mut out = Table { t: Vec::new(), q: Vec::new(), qd: has_qd.then(Vec::new), qdd: has_qdd.then(Vec::new) };
         for (k, rec) in rd.records().enumerate() {
-            let row = k + 2;
+            let row = line(k + 1);
             let rec = rec.map_err(|e| self.err(format!("row {row}: {e}")))?;
             let num = |c: usize| -> Result<f64, ConfigError> {
                 let s = rec.get(c).unwrap_or("");

@@ -1,6 +1,6 @@
 //! `kind = "waypoints"`: joint-space points reached one after another
 //! (docs/method.md §9.2). With `times`, the C² cubic spline through the
-//! points at those times. Without, time-optimal, jerk-limited,
+//! points at those times, from rest at the first to rest at the last. Without, time-optimal, jerk-limited,
 //! time-synchronised motion from rest at each point to rest at the next,
 //! within per-joint `max_velocity`, `max_acceleration`, `max_jerk`, planned
 //! by Ruckig (Berscheid & Kröger 2021) through its Rust port `rsruckig`,
@@ -23,7 +23,7 @@ use super::{per_joint, RefContext};
 pub struct WaypointsRef {
     /// Joint positions, one list per point; the motion starts at the first.
     pub points: Vec<Vec<f64>>,
-    /// Arrival time of each point \[s\] (the first 0); planned by Ruckig when absent.
+    /// Arrival time of each point \[s\]: the rest-to-rest cubic spline through them; planned by Ruckig when absent.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub times: Option<Vec<f64>>,
     /// \[rad/s\]: by default the model's velocity limits (1 rad/s where it has none).
@@ -82,7 +82,12 @@ impl WaypointsRef {
             if times.len() != self.points.len() {
                 return Err(ConfigError::size("times", self.points.len(), times.len()));
             }
-            return Ok(Reference::Spline(Spline::cubic(times, &self.points).map_err(|e| rename(e, "t", "times"))?));
+            for (key, given) in [("max_velocity", self.max_velocity.is_some()), ("max_acceleration", self.max_acceleration.is_some()), ("max_jerk", self.max_jerk.is_some()), ("dwell", self.dwell != 0.0)] {
+                if given {
+                    return Err(ConfigError::new(key, "is not used with times: the spline passes the points at the given times (leave times out to plan within limits)"));
+                }
+            }
+            return Ok(Reference::Spline(Spline::cubic_rest_to_rest(times, &self.points).map_err(|e| rename(e, "t", "times"))?));
         }
         let [vmax, amax, jmax] = self.limits(cx.model)?;
         // Each leg planned from rest to rest; its start time after the previous leg and the dwell.

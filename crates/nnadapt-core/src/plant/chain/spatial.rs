@@ -248,14 +248,45 @@ impl Inertia6 {
 }
 
 /// log(E) of a rotation matrix as a rotation vector (axis × angle, the angle in [0, π]),
-/// accurate near 0 (the angle from atan2 of the skew part's length and (tr E − 1)/2).
+/// accurate near 0 (the angle from atan2 of the skew part's length and (tr E − 1)/2) and near π
+/// (the axis from the symmetric part, where the skew part vanishes).
 pub fn log_rotation(e: &M3) -> V3 {
     let skew = V3::new(e[(2, 1)] - e[(1, 2)], e[(0, 2)] - e[(2, 0)], e[(1, 0)] - e[(0, 1)]) / 2.0;
-    let s = skew.norm();
-    let angle = s.atan2((e.trace() - 1.0) / 2.0);
+    let (s, c) = (skew.norm(), (e.trace() - 1.0) / 2.0);
+    let angle = s.atan2(c);
+    if c < -0.99 {
+        // (E + Eᵀ)/2 = c I + (1 − c) a aᵀ: the column of the largest diagonal gives a; skew = sin θ a its sign.
+        let aat = ((e + e.transpose()) / 2.0 - M3::identity() * c) / (1.0 - c);
+        let k = (0..3).max_by(|&i, &j| aat[(i, i)].total_cmp(&aat[(j, j)])).unwrap_or(0);
+        let mut a = aat.column(k) / aat[(k, k)].max(f64::MIN_POSITIVE).sqrt();
+        if a.dot(&skew) < 0.0 {
+            a = -a;
+        }
+        return a * (angle / a.norm());
+    }
     if s < 1e-300 {
         skew
     } else {
         skew * (angle / s)
+    }
+}
+
+#[cfg(test)]
+mod log_tests {
+    use super::*;
+
+    /// log inverts the axis-angle map at small, middle and near-π angles.
+    #[test]
+    fn log_rotation_inverts_axis_angle() {
+        let axis = V3::new(0.3, -0.5, 0.8).normalize();
+        for angle in [0.0, 1e-9, 0.3, 2.0, 3.1, std::f64::consts::PI - 1e-9, std::f64::consts::PI] {
+            let v = log_rotation(&axis_angle(&axis, angle));
+            assert!((v.norm() - angle).abs() < 1e-9, "{angle}: {v}");
+            if angle > 1e-6 && angle < std::f64::consts::PI - 1e-6 {
+                assert!((v / v.norm() - axis).norm() < 1e-9, "{angle}: {v}");
+            } else if angle > 1.0 {
+                assert!((v / v.norm()).dot(&axis).abs() > 1.0 - 1e-9, "{angle}: {v}");
+            }
+        }
     }
 }
