@@ -52,6 +52,24 @@ fn serial_chain(n: usize) -> ChainDescription {
     ChainDescription { links }
 }
 
+/// One control period (`sample` + `advance`), restarted every 4000 periods (1 s at 4 kHz) to stay on
+/// the scenario's trajectory: ns per period and allocations (the restarts included).
+fn period_ns(exp: &nnadapt_sim::Experiment) -> (f64, usize) {
+    with_setup!(exp, |s| {
+        let mut lp = ClosedLoop::new(s);
+        let mut k = 0usize;
+        time(200_000, |_| {
+            if k == 4000 {
+                lp = ClosedLoop::new(s);
+                k = 0;
+            }
+            lp.sample().unwrap();
+            lp.advance().unwrap();
+            k += 1;
+        })
+    })
+}
+
 fn main() {
     let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/panda/");
     let text = std::fs::read_to_string(format!("{root}friction.toml")).unwrap();
@@ -112,20 +130,7 @@ fn main() {
     for kind in ["nn_adaptive", "pd", "computed_torque", "slotine_li", "lewis_nn"] {
         let sets = if kind == "nn_adaptive" { vec![] } else { vec![format!("controller={{kind = \"{kind}\"}}")] };
         let exp = Scenario::from_toml(&text, &sets, "friction").unwrap().build().unwrap();
-        let (ns, allocs) = with_setup!(&exp, |s| {
-            let mut lp = ClosedLoop::new(s);
-            let mut k = 0usize;
-            time(200_000, |_| {
-                // Restart every 4000 periods (1 s) to stay on the scenario's trajectory.
-                if k == 4000 {
-                    lp = ClosedLoop::new(s);
-                    k = 0;
-                }
-                lp.sample().unwrap();
-                lp.advance().unwrap();
-                k += 1;
-            })
-        });
+        let (ns, allocs) = period_ns(&exp);
         // The restarts allocate (a new loop each second); count only steady-state periods.
         println!("panda_period_ns {kind} {ns:.0} allocs_incl_restarts {allocs}");
     }
@@ -142,19 +147,7 @@ fn main() {
         if kind == "nn_adaptive" {
             println!("panda_circle_build_ns_per_period {:.0} (the scenario's build with its inverse kinematics, {build:.3} s, over its {periods} control periods)", build / periods * 1e9);
         }
-        let (ns, _) = with_setup!(&exp, |s| {
-            let mut lp = ClosedLoop::new(s);
-            let mut k = 0usize;
-            time(200_000, |_| {
-                if k == 4000 {
-                    lp = ClosedLoop::new(s);
-                    k = 0;
-                }
-                lp.sample().unwrap();
-                lp.advance().unwrap();
-                k += 1;
-            })
-        });
+        let (ns, _) = period_ns(&exp);
         println!("panda_circle_period_ns {kind} {ns:.0}");
     }
 }

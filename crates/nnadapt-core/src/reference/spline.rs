@@ -19,31 +19,17 @@ pub struct Spline {
 impl Spline {
     /// The C² cubic spline through `q[k]` (one row of nq per knot) at times `t`.
     pub fn cubic(t: &[f64], q: &[Vec<f64>]) -> Result<Self, ConfigError> {
-        let nq = check_rows(t, q, "q")?;
-        let m = t.len() - 1;
-        let h: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
-        let mut coef = vec![[0.0; 6]; m.max(1) * nq];
-        let mut y = vec![0.0; t.len()];
-        for i in 0..nq {
-            for (k, row) in q.iter().enumerate() {
-                y[k] = row[i];
-            }
-            let s = second_derivatives(&h, &y);
-            for k in 0..m {
-                let (hk, a, b) = (h[k], s[k], s[k + 1]);
-                let slope = (y[k + 1] - y[k]) / hk - hk * (2.0 * a + b) / 6.0;
-                coef[k * nq + i] = [y[k], slope, a / 2.0, (b - a) / (6.0 * hk), 0.0, 0.0];
-            }
-            if m == 0 {
-                coef[i] = [y[0], 0.0, 0.0, 0.0, 0.0, 0.0];
-            }
-        }
-        Ok(Self { nq, knots: t.to_vec(), coef })
+        Self::cubic_with(t, q, not_a_knot_second_derivatives)
     }
 
     /// The C² cubic spline through `q[k]` at times `t` that starts and ends at rest (clamped:
     /// q̇ = 0 at the first and last knot), so holding the end values outside is C¹.
     pub fn cubic_rest_to_rest(t: &[f64], q: &[Vec<f64>]) -> Result<Self, ConfigError> {
+        Self::cubic_with(t, q, clamped_second_derivatives)
+    }
+
+    /// The cubic pieces from the knots' second derivatives that `ends` solves for (intervals h, values y).
+    fn cubic_with(t: &[f64], q: &[Vec<f64>], ends: fn(&[f64], &[f64]) -> Vec<f64>) -> Result<Self, ConfigError> {
         let nq = check_rows(t, q, "q")?;
         let m = t.len() - 1;
         let h: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
@@ -57,7 +43,7 @@ impl Spline {
                 coef[i] = [y[0], 0.0, 0.0, 0.0, 0.0, 0.0];
                 continue;
             }
-            let s = clamped_second_derivatives(&h, &y);
+            let s = ends(&h, &y);
             for k in 0..m {
                 let (hk, a, b) = (h[k], s[k], s[k + 1]);
                 let slope = (y[k + 1] - y[k]) / hk - hk * (2.0 * a + b) / 6.0;
@@ -165,7 +151,7 @@ fn check_rows(t: &[f64], rows: &[Vec<f64>], name: &str) -> Result<usize, ConfigE
 
 /// The second derivatives at the knots of the not-a-knot cubic spline through y
 /// (intervals h): a parabola through 3 points, a line through 2.
-fn second_derivatives(h: &[f64], y: &[f64]) -> Vec<f64> {
+fn not_a_knot_second_derivatives(h: &[f64], y: &[f64]) -> Vec<f64> {
     let m = h.len();
     let slope = |k: usize| (y[k + 1] - y[k]) / h[k];
     match m {
