@@ -45,7 +45,7 @@ fn schema_errors_name_the_key() {
     assert_eq!(parse_err("[controller]\ngains = [[1.0, 2.0, 3.0], [1.0, 2.0]]"), "controller.gains[0]: expected a list of 2 entries, got 3");
     assert_eq!(
         parse_err("[controller]\nkind = \"pid\""),
-        "controller.kind: unknown value \"pid\" (expected one of: nn_adaptive, pd, computed_torque, slotine_li, lewis_nn, python, plugin); did you mean `pd`?"
+        "controller.kind: unknown value \"pid\" (expected one of: nn_adaptive, pd, computed_torque, slotine_li, lewis_nn, operational_space, python, plugin); did you mean `pd`?"
     );
     assert_eq!(
         parse_err("[controller]\nkind = \"pd\"\ngamma_f = 0.1"),
