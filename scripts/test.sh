@@ -6,6 +6,14 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh test,plot,parquet
+# The reports are checked in a real headless browser (tests/test_reports_in_browser.py): Debian's
+# Chromium, installed here when this runs as root with apt-get; without it those tests skip, saying so.
+if ! command -v chromium >/dev/null && [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+  echo "== apt-get install chromium (for the reports' browser checks)"
+  export DEBIAN_FRONTEND=noninteractive
+  apt-get install -y -q chromium >/dev/null 2>&1 || { apt-get update -q >/dev/null 2>&1 && apt-get install -y -q chromium >/dev/null 2>&1; } \
+    || echo "test.sh: could not install chromium; the browser checks of the reports will be skipped"
+fi
 echo "== cargo build -p nnadapt-core --no-default-features (the core alone: no serde, no I/O, no threads)"
 cargo build -p nnadapt-core --no-default-features --quiet
 echo "== cargo test (nnadapt-core, nnadapt-sim, nnadapt-capi: its header test fails on a stale include/nnadapt.h)"

@@ -93,6 +93,12 @@ def _joints_phrase(runs: Sequence[Run]) -> str:
     return "the joint" if n == 1 else "both joints" if n == 2 else f"all {n} joints"
 
 
+def _column_names_phrase(runs: Sequence[Run]) -> str:
+    """"j1, j2: joint 1, joint 2" or "j1 … j7: joints 1 to 7" (the most joints of the experiments)."""
+    n = max(r.scenario.nq for r in runs)
+    return "j1: joint 1" if n == 1 else "j1, j2: joint 1, joint 2" if n == 2 else f"j1 … j{n}: joints 1 to {n}"
+
+
 def run_comparison(runs: Sequence[Run], out: Path, *, threads: int | None = None, progress: Progress | None = None,
                    say: Callable[[str], None] | None = None, traces: bool = True, animate: bool = False) -> int:
     """Runs ``runs`` (from :func:`plan`) in one parallel batch and writes
@@ -281,8 +287,8 @@ def report_blocks(runs: Sequence[Run], figures: dict[str, bytes], task_figures: 
         rows.append([e] + _marked([_error_norm(r) if r and r.ok else None for r in mine], _fmt, "failed"))
     b.append(Table(["experiment"] + controllers, rows))
     b.append(Para("In every table the best value of each column is in bold: the lowest, for errors, settle and recovery "
-                  "times and max |u| alike (ties all in bold). Errors in rad, torques in N·m, times in s; j1, j2: joint 1, "
-                  "joint 2. A settle time is the time from which every |e_i| stays below "
+                  "times and max |u| alike (ties all in bold). Errors in rad, torques in N·m, times in s; "
+                  f"{_column_names_phrase(runs)}. A settle time is the time from which every |e_i| stays below "
                   f"`metrics.threshold` ({runs[0].scenario.to_dict()['metrics']['threshold']:g} rad here) to the end; "
                   "\"never\" if it does not settle; the recovery time is the same counted from the last event."))
     for e in experiments:

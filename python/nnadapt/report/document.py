@@ -67,7 +67,7 @@ def to_markdown(blocks: Sequence[Block]) -> str:
 
 
 _CSS = """body{font-family:system-ui,-apple-system,Segoe UI,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222;line-height:1.45}
-table{border-collapse:collapse;margin:1em 0;font-size:0.9em}th,td{border:1px solid #ccc;padding:4px 8px;text-align:left;vertical-align:top}
+table{border-collapse:collapse;margin:1em 0;font-size:0.9em}.wide{overflow-x:auto;max-width:100%}th,td{border:1px solid #ccc;padding:4px 8px;text-align:left;vertical-align:top}
 th{background:#f3f3f3}img{max-width:100%;border:1px solid #ddd}figure{margin:1.5em 0}figcaption{font-style:italic;color:#555}
 .held{color:#0a7d28;font-weight:600}.best{font-weight:700;background:#e8f5e9}.not{color:#b3261e;font-weight:600}.na{color:#777;font-weight:600}code{background:#f5f5f5;padding:0 3px}"""
 
@@ -91,7 +91,7 @@ def to_html(blocks: Sequence[Block], title: str) -> str:
         elif isinstance(b, Table):
             head = "".join(f"<th>{html.escape(str(h))}</th>" for h in b.header)
             body = "".join("<tr>" + "".join(_cell(c) for c in r) + "</tr>" for r in b.rows)
-            out.append(f"<table><tr>{head}</tr>{body}</table>")
+            out.append(f"<div class='wide'><table><tr>{head}</tr>{body}</table></div>")  # a wide table scrolls in its box
         elif isinstance(b, Figure):
             data = base64.b64encode(b.png).decode("ascii")
             mime = "image/gif" if b.path.endswith(".gif") else "image/png"
