@@ -77,6 +77,7 @@ def main() -> int:
     print("|---|---|---|---|---|---|---|")
     for name, file in arms(a.max_joints):
         for kind in KINDS:
+            why = auto = ""
             try:
                 sc = scenario(file, kind, a.horizon)
                 sc.check()
@@ -85,12 +86,17 @@ def main() -> int:
                 cells = (f"{m['rms_e_last5'].max():.2g}", f"{m['max_abs_u'].max():.3g}", f"{m['saturation_fraction'].max():.0%}")
             except nnadapt.ConfigError as e:
                 verdict, key, cells = f"refused: {str(e).split(': ', 1)[-1][:90]}", "refused", ("–", "–", "–")
+                why = "torque" if "torque limit" in str(e) else "dt"
+                if why == "dt":  # what the message proposes: sim.dt = "auto"
+                    m = nnadapt.simulate(sc.set(sim__dt="auto"), trace=False).metrics
+                    auto = f"{'✓' if m['tracking'] else '✗'} {m['rms_e_last5'].max():.2g} at dt = \"auto\""
             except nnadapt.SimulationDiverged as e:
                 verdict, key, cells = f"failed: {e}"[:100], "failed", ("–", "–", "–")
             counts[key] += 1
             nq = nnadapt.load_plant(file).nq
             print(f"| {name} | {nq} | {kind} | {verdict} | {' | '.join(cells)} |", flush=True)
-            short = {"tracking": f"✓ {cells[0]}", "not tracking": f"✗ {cells[0]}", "refused": "refused: dt", "failed": "failed"}[key]
+            short = {"tracking": f"✓ {cells[0]}", "not tracking": f"✗ {cells[0]}", "failed": "failed",
+                     "refused": f"refused: {why}" + (f"; {auto}" if auto else "")}[key]
             rows.append((name, nq, kind, short + (f" (sat. {cells[2]})" if key != "refused" and cells[2] not in ("0%", "–") else "")))
     print(f"\n{counts}")
     print("\n| arm | joints | " + " | ".join(KINDS) + " |\n|---|---|" + "---|" * len(KINDS))

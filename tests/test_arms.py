@@ -553,7 +553,7 @@ def test_torques_saturate_at_the_limit_on_both_engines():
     pytest.importorskip("mujoco")
     limit = [8.0, 8.0, 5.0, 5.0, 2.0, 2.0, 1.0]
     sc = nnadapt.load_scenario(ROOT / "scenarios" / "panda" / "tracking.toml")
-    sc = sc.with_overrides([f"actuators.torque_limit={limit}", "sim.horizon=0.5"])
+    sc = sc.with_overrides([f"actuators.torque_limit={limit}", "sim.horizon=0.5", "actuators.check_reference=false"])
     runs = {e: nnadapt.simulate(sc.set(sim__engine=e)) for e in ("native", "mujoco")}
     for e, r in runs.items():
         for i in range(7):

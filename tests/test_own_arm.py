@@ -11,6 +11,7 @@ import pytest
 
 import nnadapt
 from nnadapt import ConfigError, SimulationDiverged
+from nnadapt.plant import plant_of
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ROOT / "crates" / "nnadapt-sim" / "models"
@@ -103,6 +104,11 @@ def test_without_the_check_the_run_diverges_and_says_what_grew():
 def test_torques_are_clipped_at_the_limits_and_the_verdict_says_so(loop):
     limit = [5.0, 5.0, 3.0, 3.0, 1.0, 1.0, 0.5]
     sc = own("panda", "computed_torque", sim__horizon=4.0, actuators__torque_limit=limit, sim__loop=loop)
+    # The reference needs more than these limits: refused up front, naming the joint, the time and the need.
+    with pytest.raises(ConfigError, match=r"reference: tracking it takes [\d.]+ N·m at joint \d \(panda_joint\d\) at t = "
+                                          r"[\d.]+ s .*past that joint's torque limit [\d.]+ N·m: no controller can track it"):
+        nnadapt.simulate(sc, trace=False)
+    sc = sc.set(actuators__check_reference=False)  # run it saturated
     res = nnadapt.simulate(sc)
     u = np.column_stack([res.trace[f"u{i}"] for i in range(1, 8)])
     assert np.all(np.abs(u) <= np.array(limit))  # every recorded sample
@@ -142,3 +148,21 @@ def test_a_7_joint_run_draws_7_labelled_panels(monkeypatch):
     cmp = plots.comparison_figure([("nn_adaptive", res)], "panda")
     assert [ax.get_title(loc="left") for ax in cmp.axes if ax.get_title(loc="left")] == [f"joint {i}: panda_joint{i}" for i in range(1, 8)]
     assert cmp.get_size_inches()[0] <= 12  # one row per joint: as wide for 7 joints as for 2
+
+
+def test_the_torque_a_refused_reference_needs_is_its_inverse_dynamics():
+    # The message's torque and time, against the model's inverse dynamics of the sines at that time
+    # (computed here from the reference's formula), and the first sample past the limit.
+    limit = [30.0, 10.0, 30.0, 30.0, 12.0, 12.0, 12.0]  # the shoulder (joint 2) needs ≈ 11.4 N·m
+    sc = own("panda", "computed_torque", sim__horizon=4.0, actuators__torque_limit=limit)
+    with pytest.raises(ConfigError) as ei:
+        nnadapt.simulate(sc, trace=False)
+    m = re.search(r"takes ([\d.]+) N·m at joint (\d) .* at t = ([\d.]+) s", str(ei.value))
+    need, j, t = float(m.group(1)), int(m.group(2)) - 1, float(m.group(3))
+    r = sc.to_dict()["reference"]
+    off, a, w = np.array(r["offset"]), np.array(r["amplitude"])[:, 0], np.array(r["frequency"])[:, 0]
+    ph = np.array(r.get("phase", [[0.0]] * 7))[:, 0]
+    plant = plant_of(sc)
+    tau = lambda t: plant.inverse_dynamics(off + a * np.sin(w * t + ph), a * w * np.cos(w * t + ph), -a * w * w * np.sin(w * t + ph))  # noqa: E731
+    assert j == 1 and abs(abs(tau(t)[j]) - need) < 1e-3 * need and need > limit[j]
+    assert all(np.all(np.abs(tau(s)) <= limit) for s in np.arange(0.0, t - 1e-9, 0.01))  # nothing earlier

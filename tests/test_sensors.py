@@ -69,7 +69,7 @@ def test_actuator_delay_shifts_u_by_exactly_d_periods(mine, d):
 def test_bandwidth_and_limit_follow_their_definitions_in_the_loop(mine):
     T, fb, lim = 0.002, 20.0, 4.0
     cmd = u_of(nnadapt.simulate(sampled(), controller=mine.OpenLoop()))
-    got = u_of(nnadapt.simulate(sampled(actuators__bandwidth=fb, actuators__torque_limit=lim), controller=mine.OpenLoop()))
+    got = u_of(nnadapt.simulate(sampled(actuators__bandwidth=fb, actuators__torque_limit=lim, actuators__check_reference=False), controller=mine.OpenLoop()))
     b = math.exp(-2 * math.pi * fb * T)
     y, want = np.zeros(2), []
     for x in cmd:  # y[k] = b y[k-1] + (1 - b) x[k], y[-1] = 0, then clipped
@@ -217,7 +217,7 @@ def test_the_mujoco_engine_applies_the_same_models():
     pytest.importorskip("mujoco")
     sc = nnadapt.load_scenario("3c", overrides=NOISY + ["sim.engine=\"mujoco\"", "sensors.encoder_bits=14",
                                                       "sensors.velocity=\"difference\"", "actuators.delay=1",
-                                                      "actuators.torque_limit=30.0", "sensors.delay=1"])
+                                                      "actuators.torque_limit=30.0", "actuators.check_reference=false", "sensors.delay=1"])
     res = nnadapt.simulate(sc)  # the replay checks every torque bit for bit against the same models
     assert np.abs(u_of(res)).max() <= 30.0
     with pytest.raises(ConfigError, match="sensors.delay"):

@@ -70,6 +70,9 @@ impl Resolved {
         } else if s.sim.check_step {
             check_step(&exp)?;
         }
+        if s.actuators.check_reference {
+            crate::torque_check::check(&exp, model)?;
+        }
         check_budgets(&s.sim, &exp.sim, columns)?;
         Ok(exp)
     }
@@ -434,7 +437,7 @@ fn hardware(s: &crate::Scenario, nq: usize, loop_kind: LoopKind, period: f64, ho
 
 /// The step settings with the largest 1-2-5 dt (and, if it must shrink, control period) that the step check passes.
 fn auto_step(exp: &Experiment) -> Result<SimSettings, ConfigError> {
-    let found = step_check::largest_stable(exp, exp.sim.clone()).ok_or_else(|| {
+    let found = step_check::safe_step(exp, exp.sim.clone()).ok_or_else(|| {
         ConfigError::new("sim.dt", "\"auto\" found no step down to 1e-7 s that keeps the closed loop bounded at the initial state: check the gains")
     })?;
     let mut sim = found;
@@ -458,7 +461,7 @@ fn check_step(exp: &Experiment) -> Result<(), ConfigError> {
         Some(n) if *n != format!("q{}", j + 1) => format!("joint {} ({n})", j + 1),
         _ => format!("joint {}", j + 1),
     };
-    let better = step_check::largest_stable(exp, exp.sim.clone());
+    let better = step_check::safe_step(exp, exp.sim.clone());
     let (key, value, what, joint, rho, fine, proposal) = match verdict {
         StepVerdict::DtTooLarge { joint, rho, rho_fine } => {
             let period = (exp.sim.loop_kind == LoopKind::Sampled).then_some(exp.sim.control_period);

@@ -41,6 +41,7 @@ pub mod scenario;
 pub mod sensors;
 pub mod step_check;
 pub mod task_space;
+pub mod torque_check;
 pub mod stepper;
 pub mod trace;
 pub mod urdf;

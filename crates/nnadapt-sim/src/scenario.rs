@@ -220,6 +220,9 @@ pub struct ActuatorsConfig {
     pub torque_limit: Option<ScalarOrList>,
     /// false: no limit at all (the model's are ignored too).
     pub saturate: bool,
+    /// Refuse a reference whose inverse dynamics pass a torque limit (crates/nnadapt-sim/src/torque_check.rs);
+    /// false runs it saturated.
+    pub check_reference: bool,
     /// Sampled loop: u computed at period k is applied from period k + delay (zeros before) \[periods\].
     #[serde(skip_serializing_if = "Option::is_none")]
     pub delay: Option<u64>,
@@ -233,7 +236,7 @@ pub struct ActuatorsConfig {
 
 impl Default for ActuatorsConfig {
     fn default() -> Self {
-        Self { torque_limit: None, saturate: true, delay: None, bandwidth: None, torque_noise: None }
+        Self { torque_limit: None, saturate: true, check_reference: true, delay: None, bandwidth: None, torque_noise: None }
     }
 }
 

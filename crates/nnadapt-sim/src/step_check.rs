@@ -9,8 +9,9 @@
 //! compares its spectral radius ρ with that of the same period integrated 64×
 //! finer (the continuous closed loop's own growth over T). A loop that the
 //! finer integration keeps bounded but this step does not (ρ > max(1, ρ_fine) + 0.01)
-//! is refused, naming the joint that grows fastest and the largest step that
-//! passes; `sim.dt = "auto"` picks that step itself.
+//! is refused, naming the joint that grows fastest and a step with a margin of
+//! two (half the largest that passes: the fastest mode moves with M(q) along
+//! the reference); `sim.dt = "auto"` picks that step itself.
 
 use nalgebra::DMatrix;
 use nnadapt_core::control::Controller;
@@ -143,14 +144,27 @@ pub fn check(exp: &Experiment, sim: &SimSettings) -> StepVerdict {
     })
 }
 
-/// The largest step settings that pass, halving `dt` (and the control period when it is
+/// Half the largest step settings that pass, halving `dt` (and the control period when it is
 /// what fails) from the experiment's; `None` if none down to 1e-7 s does.
-pub fn largest_stable(exp: &Experiment, mut sim: SimSettings) -> Option<SimSettings> {
+pub fn safe_step(exp: &Experiment, mut sim: SimSettings) -> Option<SimSettings> {
+    let mut period_failed = false;
     for _ in 0..40 {
         match check(exp, &sim) {
-            StepVerdict::Stable => return Some(sim),
+            StepVerdict::Stable => {
+                // Half of it: the check sees the initial state, and the fastest mode moves as M(q) does along the
+                // reference (TIAGo's wrist under Slotine–Li holds at 2.5e-4 s there, and runs away at 2e-4 later).
+                if period_failed {
+                    sim.control_period *= 0.5;
+                }
+                sim.dt *= 0.5;
+                if sim.loop_kind == LoopKind::Continuous {
+                    sim.control_period = sim.dt;
+                }
+                return Some(sim);
+            }
             StepVerdict::DtTooLarge { .. } => sim.dt *= 0.5,
             StepVerdict::PeriodTooLarge { .. } => {
+                period_failed = true;
                 sim.dt *= 0.5;
                 sim.control_period *= 0.5;
             }

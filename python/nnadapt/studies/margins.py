@@ -162,6 +162,9 @@ class MarginsSpec:
         else:
             d = sc.to_dict()
             sets = apply(d, {k: (np.asarray(lookup_element(d, k), dtype=float) * x).tolist() for k in ax.keys})
+        if any(k.startswith("actuators.torque_limit") for k in ax.keys):
+            # A margin on the limit is where the saturated loop stops meeting the criteria: run it saturated.
+            sets.append("actuators.check_reference=false")
         label = self.bases[b].name if c == OWN else f"{self.bases[b].name}-{c}"
         return sc.with_overrides(sets).with_name(f"{label}-{a}")
 

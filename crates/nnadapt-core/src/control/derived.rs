@@ -21,7 +21,9 @@ pub struct ArmScale {
     pub minv0: Vec<f64>,
     pub minv_min: Vec<f64>,
     pub minv_max: Vec<f64>,
-    /// The largest |(M⁻¹ g)_i| over the poses: the drift at rest that f_i must learn \[rad/s²\].
+    /// The largest drift at rest that f_i must learn over the poses \[rad/s²\]: in the per-joint model
+    /// q̈_i = f_i + g_ii u_i (g_ii = (M⁻¹)_ii) it is f_i = −(M⁻¹g)_i at u = 0 and f_i = −(M⁻¹)_ii g_i
+    /// while u = g holds the pose (the coupling Σ_{j≠i} (M⁻¹)_ij u_j is part of f_i); the larger of the two.
     pub drift_max: Vec<f64>,
 }
 
@@ -45,7 +47,7 @@ impl ArmScale {
                 }
                 s.minv_min[i] = s.minv_min[i].min(inv[(i, i)]);
                 s.minv_max[i] = s.minv_max[i].max(inv[(i, i)]);
-                s.drift_max[i] = s.drift_max[i].max(drift[i].abs());
+                s.drift_max[i] = s.drift_max[i].max(drift[i].abs()).max((inv[(i, i)] * g[i]).abs());
             }
         }
         s.m_diag.iter().chain(&s.minv_max).all(|x| x.is_finite() && *x > 0.0).then_some(s)

@@ -175,14 +175,19 @@ impl NnAdaptiveConfig {
     }
 }
 
+/// γ1 on a chain where N_f·F ≤ [`DRIFT_REF`] (the tuned preset's order; a Panda's N_f·F ≈ 1.2·10³).
+const GAMMA_F: f64 = 2e4;
+/// N_f·F \[rad/s²\] beyond which γ1 grows in proportion.
+const DRIFT_REF: f64 = 1e3;
+
 impl NnAdaptiveConfig {
     /// The chain defaults (docs/arms.md): K = [ω², 2ζω] (ĝ_ii ≈ (M⁻¹)_ii absorbs M);
     /// θ_g(0)_i = (M⁻¹)_ii(q0); g_m = ½ min (M⁻¹)_ii and g_M = 2√N max (M⁻¹)_ii over the
     /// poses (N = the largest g-network: a network of N weights that all equal g has |θ| = g√N);
-    /// f_M = 4√N max |(M⁻¹g)_i| (at least 1), γ1 = 2·10⁴ (the tuned preset's order), γ2 = 0.5.
+    /// f_M = 2√N_f F with F the largest drift at rest ([`ArmScale::drift_max`]; f_M at least 1),
+    /// γ1 = 2·10⁴ · max(1, N_f F / 10³), γ2 = 0.5.
     fn derive(&mut self, s: &ArmScale) {
         self.gains.get_or_insert_with(|| s.accel_gains());
-        self.gamma_f.get_or_insert(2e4);
         self.gamma_g.get_or_insert(0.5);
         // The network sizes follow from the inputs (resolved just below in `resolve`); 3 centres per input.
         let centres = |lists: &Option<Vec<Vec<String>>>, k: usize| -> f64 {
@@ -199,7 +204,9 @@ impl NnAdaptiveConfig {
         let g_min = *self.g_min.get_or_insert(0.5 * lo);
         self.g_max.get_or_insert((2.0 * hi * ng.sqrt()).max(2.0 * g_min * ng.sqrt()));
         let drift = s.drift_max.iter().copied().fold(0.0, f64::max);
-        self.f_max.get_or_insert((4.0 * drift * nf.sqrt()).max(1.0));
+        self.f_max.get_or_insert((2.0 * drift * nf.sqrt()).max(1.0));
+        // f̂ = θᵀφ learns at γ1 |φ|² ≈ γ1 / N_f (normalised Gaussians): the rate grows with the network and the drift.
+        self.gamma_f.get_or_insert(GAMMA_F * (nf * drift / DRIFT_REF).max(1.0));
         self.theta_g0.get_or_insert_with(|| ScalarOrList::List(s.minv0.iter().map(|g| g.max(g_min)).collect()));
     }
 }
