@@ -89,13 +89,13 @@ def main() -> int:
                 why = "torque" if "torque limit" in str(e) else "dt"
                 if why == "dt":  # what the message proposes: sim.dt = "auto"
                     m = nnadapt.simulate(sc.set(sim__dt="auto"), trace=False).metrics
-                    auto = f"{'✓' if m['tracking'] else '✗'} {m['rms_e_last5'].max():.2g} at dt = \"auto\""
+                    auto = f"{'✓' if m['tracking'] else '✗'} {m['rms_e_last5'].max():.2g}, {m['max_abs_u'].max():.3g} at dt = \"auto\""
             except nnadapt.SimulationDiverged as e:
                 verdict, key, cells = f"failed: {e}"[:100], "failed", ("–", "–", "–")
             counts[key] += 1
             nq = nnadapt.load_plant(file).nq
             print(f"| {name} | {nq} | {kind} | {verdict} | {' | '.join(cells)} |", flush=True)
-            short = {"tracking": f"✓ {cells[0]}", "not tracking": f"✗ {cells[0]}", "failed": "failed",
+            short = {"tracking": f"✓ {cells[0]}, {cells[1]}", "not tracking": f"✗ {cells[0]}, {cells[1]}", "failed": "failed",
                      "refused": f"refused: {why}" + (f"; {auto}" if auto else "")}[key]
             rows.append((name, nq, kind, short + (f" (sat. {cells[2]})" if key != "refused" and cells[2] not in ("0%", "–") else "")))
     print(f"\n{counts}")
