@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import re
@@ -393,6 +394,30 @@ def test_ctrl_c_early_in_study_and_tune_is_honoured(tmp_path, command, after):
     assert proc.returncode == 130, err
     assert "nnadapt: interrupted by Ctrl-C (SIGINT)" in err and "Traceback" not in err, err
     assert not list(out.glob(".dask-*")) if out.exists() else True
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # the swallowing, as pytest sees it
+def test_a_ctrl_c_that_python_swallows_stops_the_loop_at_its_next_progress_update(monkeypatch):
+    # A signal's exception raised inside __del__ (or a weakref callback) is printed and dropped by Python;
+    # the handler has recorded it, and the study's and tune's progress update raises it again.
+    from nnadapt import interrupts
+    from nnadapt.studies.study import Progress, Tally
+
+    monkeypatch.setattr(interrupts, "CAME", [])
+
+    class Dies:
+        def __del__(self):
+            interrupts.on_signal(signal.SIGINT, None)
+
+    Dies()  # "Exception ignored in ...: KeyboardInterrupt", and Python goes on
+    assert interrupts.CAME == [signal.SIGINT]
+    bar = Progress(Tally(total=3), "tune", "trials", stream=io.StringIO())
+    with pytest.raises(KeyboardInterrupt):
+        with bar:
+            bar.update()
+    monkeypatch.setattr(interrupts, "CAME", [signal.SIGTERM])
+    with pytest.raises(interrupts.Terminated):
+        interrupts.check()
 
 
 # --- extras, and the suite in the background ----------------------------------------------

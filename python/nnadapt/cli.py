@@ -365,14 +365,6 @@ COMMANDS = {"run": cmd_run, "compare": cmd_compare, "animate": cmd_animate, "rep
             "study": cmd_study, "tune": cmd_tune, "margins": cmd_margins}
 
 
-class Terminated(BaseException):
-    """SIGTERM, raised in the main thread like KeyboardInterrupt for SIGINT."""
-
-
-def _on_sigterm(signum, frame):
-    raise Terminated()
-
-
 def _interrupted(what: str, code: int) -> int:
     from nnadapt.output import COMPLETED
 
@@ -385,13 +377,15 @@ def _interrupted(what: str, code: int) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    if signal.getsignal(signal.SIGINT) is _stopped_early:  # from here on, Ctrl-C is KeyboardInterrupt
-        signal.signal(signal.SIGINT, signal.default_int_handler)
+    from nnadapt.interrupts import Terminated, on_signal
+
+    if signal.getsignal(signal.SIGINT) is _stopped_early:  # from here on, Ctrl-C is KeyboardInterrupt (and recorded)
+        signal.signal(signal.SIGINT, on_signal)
     if signal.getsignal(signal.SIGTERM) is _stopped_early:
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
     args = _parser().parse_args(argv)
     # SIGTERM stops the core's runs (its own handler) and then ends the command cleanly here.
-    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    previous = signal.signal(signal.SIGTERM, on_signal)
     try:
         return COMMANDS[args.command](args)
     except (NnadaptError, BadInput) as e:

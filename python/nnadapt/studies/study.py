@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from nnadapt import __version__
+from nnadapt import __version__, interrupts
 from nnadapt.studies.dask_runner import bounded_map, cluster, metric_columns, metric_value, nworkers, run_batch
 from nnadapt.exceptions import OutputError
 from nnadapt.locks import LOCK_NAME, folder_lock
@@ -334,6 +334,7 @@ class Progress:
         return self
 
     def update(self) -> None:
+        interrupts.check()  # a Ctrl-C that Python swallowed stops the loop here
         if self._bar is not None:
             self._bar.update(self._task, completed=self.tally.done, failed=self.tally.failed)
         else:
