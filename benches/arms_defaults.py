@@ -22,32 +22,55 @@ import nnadapt
 KINDS = ["nn_adaptive", "pd", "computed_torque", "slotine_li"]
 
 
-def arms(max_joints: int) -> list[tuple[str, str]]:
-    out = [("panda", "panda"), ("ur5", "ur5")]
+def actuated_joints(file: str) -> list[str]:
+    """The joints an MJCF file's actuators drive (a scene's other joints, such as an object's, are not the arm's)."""
+    import mujoco
+
+    m = mujoco.MjModel.from_xml_path(file)
+    ids = sorted({int(m.actuator_trnid[a, 0]) for a in range(m.nu) if int(m.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT)})
+    return [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in ids]
+
+
+def arms(max_joints: int) -> list[tuple[str, str, list[str] | None]]:
+    """(name, file, joints): the bundled arms, example-robot-data's URDFs, and, with Gymnasium installed,
+    its MuJoCo arms (pusher, reacher; MJCF scenes with other bodies, the arm's joints named)."""
+    out = [("panda", "panda", None), ("ur5", "ur5", None)]
     for root in (Path(p) for p in sys.path if p.endswith("site-packages")):
         for f in sorted((root / "cmeel.prefix" / "share" / "example-robot-data" / "robots").glob("**/*.urdf")):
-            out.append((f"{f.parent.parent.name}/{f.name}", str(f)))
+            out.append((f"{f.parent.parent.name}/{f.name}", str(f), None))
+        for f in sorted((root / "gymnasium" / "envs" / "mujoco" / "assets").glob("*.xml")):
+            if f.stem in ("pusher", "pusher_v5", "reacher"):
+                out.append((f"gymnasium/{f.name}", str(f), actuated_joints(str(f))))
     keep = []
-    for name, file in out:
+    for name, file, joints in out:
         try:
-            p = nnadapt.load_plant(file)
+            nq = scenario(file, "pd", 1.0, joints).nq if joints else nnadapt.load_plant(file).nq
         except nnadapt.NnadaptError:
             continue
-        if 2 <= p.nq <= max_joints:
-            keep.append((name, file))
+        if 2 <= nq <= max_joints:
+            keep.append((name, file, joints))
     return keep
 
 
-def scenario(file: str, kind: str, horizon: float) -> nnadapt.Scenario:
-    sc = nnadapt.Scenario.from_dict({"plant": {"model": "urdf", "file": file}, "controller": {"kind": kind}})
+def scenario(file: str, kind: str, horizon: float, joints: list[str] | None = None) -> nnadapt.Scenario:
+    model = "mjcf" if file.endswith(".xml") else "urdf"
+    plant = {"model": model, "file": file} | ({"joints": joints} if joints else {})
+    sc = nnadapt.Scenario.from_dict({"plant": plant, "controller": {"kind": kind}})
     lim = sc.to_dict()  # the model's limits are not in the scenario; read them from the chain
     n = sc.nq
     lo, hi = np.full(n, -np.inf), np.full(n, np.inf)
+    if model == "mjcf":  # the chain table holds them
+        links = {k.get("joint"): k.get("limits", {}) for k in lim["plant"]["links"]}
+        for i, j in enumerate(lim["plant"].get("joints") or [k["joint"] for k in lim["plant"]["links"] if "joint" in k]):
+            if "lower" in links.get(j, {}):
+                lo[i], hi[i] = links[j]["lower"], links[j]["upper"]
     try:
         import re
 
         from nnadapt import _core
 
+        if model != "urdf":
+            raise KeyError(model)
         text = Path(file).read_text() if Path(file).exists() else (_core.bundled_model(file, "urdf") or "")
         names = lim["plant"]["joints"]
         for i, j in enumerate(names):
@@ -75,11 +98,11 @@ def main() -> int:
     rows, counts = [], {"tracking": 0, "not tracking": 0, "refused": 0, "failed": 0}
     print("| arm | joints | controller | verdict | worst RMS e last 5 s [rad] | max abs u [N m] | saturation |")
     print("|---|---|---|---|---|---|---|")
-    for name, file in arms(a.max_joints):
+    for name, file, joints in arms(a.max_joints):
         for kind in KINDS:
             why = auto = ""
             try:
-                sc = scenario(file, kind, a.horizon)
+                sc = scenario(file, kind, a.horizon, joints)
                 sc.check()
                 m = nnadapt.simulate(sc, trace=False).metrics
                 verdict, key = m["verdict"], ("tracking" if m["tracking"] else "not tracking")
@@ -93,7 +116,7 @@ def main() -> int:
             except nnadapt.SimulationDiverged as e:
                 verdict, key, cells = f"failed: {e}"[:100], "failed", ("–", "–", "–")
             counts[key] += 1
-            nq = nnadapt.load_plant(file).nq
+            nq = len(joints) if joints else nnadapt.load_plant(file).nq
             print(f"| {name} | {nq} | {kind} | {verdict} | {' | '.join(cells)} |", flush=True)
             short = {"tracking": f"✓ {cells[0]}, {cells[1]}", "not tracking": f"✗ {cells[0]}, {cells[1]}", "failed": "failed",
                      "refused": f"refused: {why}" + (f"; {auto}" if auto else "")}[key]

@@ -562,3 +562,32 @@ def test_torques_saturate_at_the_limit_on_both_engines():
     a, b = runs["native"], runs["mujoco"]
     assert np.allclose(a.metrics["saturation_fraction"], b.metrics["saturation_fraction"], rtol=0, atol=1e-3)
     assert max(np.max(np.abs(a.trace[f"q{i}"] - b.trace[f"q{i}"])) for i in range(1, 8)) < 1e-9
+
+
+def test_an_mjcf_scene_with_other_bodies_loads_the_arm_its_joints_name(tmp_path):
+    """A scene (the two-link arm and an object on two slide joints, as Gymnasium's pusher has): refused
+    without plant.joints, naming it; with the arm's joints, the object is left out and the arm's
+    dynamics are the arm file's alone."""
+    pytest.importorskip("mujoco")
+    arm = (ROOT / "crates/nnadapt-sim/models/two_link.xml").read_text()
+    scene = arm.replace("</worldbody>", """<body name="object" pos="1 0 0"><joint name="obj_x" type="slide" axis="1 0 0"/>
+      <joint name="obj_y" type="slide" axis="0 1 0"/><geom type="sphere" size="0.05" mass="0.5"/></body></worldbody>""")
+    f = tmp_path / "scene.xml"
+    f.write_text(scene)
+    with pytest.raises(nnadapt.ConfigError, match=r"body 'object' has 2 joints.*name the arm's joints in plant\.joints"):
+        nnadapt.Scenario.from_dict({"plant": {"model": "mjcf", "file": str(f)}})
+    with pytest.raises(nnadapt.ConfigError, match=r"plant\.joints: no joint is named 'elbow'"):
+        nnadapt.Scenario.from_dict({"plant": {"model": "mjcf", "file": str(f), "joints": ["joint1", "elbow"]}})
+    from nnadapt.plant import plant_of
+
+    mine = plant_of(nnadapt.Scenario.from_dict({"plant": {"model": "mjcf", "file": str(f), "joints": ["joint1", "joint2"]}}))
+    alone = plant_of(nnadapt.Scenario.from_dict({"plant": {"model": "mjcf", "file": str(ROOT / "crates/nnadapt-sim/models/two_link.xml")}}))
+    assert mine.nq == 2 and mine.joint_names == ["joint1", "joint2"]
+    for q in ([0.3, -0.7], [1.2, 0.4]):
+        assert np.array_equal(mine.mass_matrix(q), alone.mass_matrix(q)) and np.array_equal(mine.gravity(q), alone.gravity(q))
+    # MuJoCo as the plant on the same scene: the object moves apart (contacts off), the arm as natively.
+    sc = nnadapt.Scenario.from_dict({"plant": {"model": "mjcf", "file": str(f), "joints": ["joint1", "joint2"]},
+                                     "initial": {"q": [0.3, -0.2]}, "controller": {"kind": "pd"},
+                                     "sim": {"horizon": 0.5, "loop": "sampled", "control_period": 0.001}})
+    runs = {e: nnadapt.simulate(sc.set(sim__engine=e)) for e in ("native", "mujoco")}
+    assert max(np.max(np.abs(runs["native"].trace[f"q{i}"] - runs["mujoco"].trace[f"q{i}"])) for i in (1, 2)) < 1e-9

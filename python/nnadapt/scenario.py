@@ -186,7 +186,9 @@ def _expand_plant(inner: _core.Scenario, base: Path) -> _core.Scenario:
     if model == "mjcf":
         from nnadapt.engines.mjcf import chain_table
 
-        table = chain_table(file, allow_outside=bool(plant.get("allow_outside", False)))
+        joints = plant.get("joints")
+        table = chain_table(file, allow_outside=bool(plant.get("allow_outside", False)),
+                            joints=joints if isinstance(joints, list) and all(isinstance(j, str) for j in joints) else None)
         for key in ("joints", "locked_q"):
             if key in plant:
                 table[key] = plant[key]

@@ -85,7 +85,7 @@ fn probe<P: Plant, C: Controller>(s: Setup<'_, P, C>, sim: &SimSettings) -> Prob
     if phi.iter().any(|v| !v.is_finite()) {
         return Probe { rho: f64::INFINITY, joint: 0 };
     }
-    let rho = phi.complex_eigenvalues().iter().map(|z| z.norm()).fold(0.0, f64::max);
+    let rho = spectral_radius(&phi);
     // The direction of fastest growth: the top right singular vector (power iteration on ΦᵀΦ).
     let ata = phi.transpose() * &phi;
     let mut v = nalgebra::DVector::from_element(n, 1.0);
@@ -99,6 +99,30 @@ fn probe<P: Plant, C: Controller>(s: Setup<'_, P, C>, sim: &SimSettings) -> Prob
     }
     let joint = (0..nq).max_by(|&a, &b| (v[a].abs().max(v[a + nq].abs())).total_cmp(&v[b].abs().max(v[b + nq].abs()))).unwrap_or(0);
     Probe { rho, joint }
+}
+
+/// ρ(Φ) from the Schur form, with an iteration cap: nalgebra's unbounded `complex_eigenvalues` never
+/// returned on Gymnasium's pusher arm. Without convergence, Gelfand's formula ρ = lim ‖Φᵏ‖^(1/k) by
+/// 20 squarings (k ≈ 10⁶: a constant factor C in ‖Φᵏ‖ ≤ C ρᵏ costs C^(1/k), nothing at the SLACK).
+fn spectral_radius(phi: &DMatrix<f64>) -> f64 {
+    if let Some(schur) = nalgebra::linalg::Schur::try_new(phi.clone(), f64::EPSILON, 100 * phi.nrows().max(1)) {
+        return schur.complex_eigenvalues().iter().map(|z| z.norm()).fold(0.0, f64::max);
+    }
+    gelfand(phi)
+}
+
+fn gelfand(phi: &DMatrix<f64>) -> f64 {
+    let (mut a, mut log) = (phi.clone(), 0.0);
+    for k in 0..20 {
+        let norm = a.norm();
+        if !(norm > 0.0 && norm.is_finite()) {
+            return if norm == 0.0 { 0.0 } else { f64::INFINITY };
+        }
+        log += norm.ln() / 2f64.powi(k); // ‖Φ^(2^k)‖ scaled to 1 before squaring; the scale's log kept
+        a /= norm;
+        a = &a * &a;
+    }
+    (log + a.norm().ln() / 2f64.powi(20)).exp()
 }
 
 /// `sim` with the plant integrated `k` times finer; in the continuous loop one period is one step, so
@@ -172,12 +196,17 @@ pub fn safe_step(exp: &Experiment, mut sim: SimSettings) -> Option<SimSettings> 
         if sim.loop_kind == LoopKind::Continuous {
             sim.control_period = sim.dt;
         }
-        if sim.dt < 1e-7 {
+        // A probe integrates 2·2n periods at 65 × the substeps: past 1024 substeps a period the search
+        // would take minutes, and a loop that needs them is better redesigned (gains, period).
+        if sim.dt < 1e-7 || sim.control_period / sim.dt > MAX_SUBSTEPS {
             return None;
         }
     }
     None
 }
+
+/// The most plant substeps per control period that the search tries.
+const MAX_SUBSTEPS: f64 = 1024.0;
 
 /// A step rounded down to 1, 2 or 5 times a power of ten (1e-4, 2e-4, 5e-4 …); with a
 /// period, the next smaller step that divides it into whole substeps.
@@ -188,5 +217,24 @@ pub fn round_step(dt: f64, period: Option<f64>) -> f64 {
     match period {
         Some(t) => t / (t / r).ceil(),
         None => r,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn both_ways_to_the_spectral_radius_agree_with_closed_forms() {
+        // A rotation by 0.3 rad scaled by 1.05 (ρ = 1.05, complex pair), and a Jordan block of 0.9 (ρ = 0.9,
+        // far from normal: ‖Φᵏ‖ grows before it decays).
+        let (c, s) = (0.3f64.cos(), 0.3f64.sin());
+        let rot = DMatrix::from_row_slice(2, 2, &[1.05 * c, -1.05 * s, 1.05 * s, 1.05 * c]);
+        let jordan = DMatrix::from_row_slice(3, 3, &[0.9, 50.0, 0.0, 0.0, 0.9, 50.0, 0.0, 0.0, 0.9]);
+        for (m, rho) in [(&rot, 1.05), (&jordan, 0.9)] {
+            assert!((spectral_radius(m) - rho).abs() < 1e-9 * rho);
+            assert!((gelfand(m) - rho).abs() < 1e-4 * rho, "{} vs {rho}", gelfand(m));
+        }
+        assert_eq!(gelfand(&DMatrix::zeros(2, 2)), 0.0);
     }
 }

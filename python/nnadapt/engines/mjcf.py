@@ -186,22 +186,53 @@ def _limits(m, j: int) -> dict:
     return out
 
 
-def chain_table(path: str, *, allow_outside: bool = False) -> dict:
+def arm_bodies(m, joints: list[str], path: str = "the model") -> set[int]:
+    """The bodies of the arm that `joints` name: each joint's body, its ancestors and its descendants
+    (a scene's other bodies, such as objects on slide or free joints, are not part of the arm)."""
+    import mujoco
+
+    jnames = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) or unnamed(False, j): j for j in range(m.njnt)}
+    missing = [j for j in joints if j not in jnames]
+    if missing:
+        msg = f"no joint is named {', '.join(repr(j) for j in missing)} in {path} (joints: {', '.join(jnames)})"
+        raise ScenarioError(f"plant.joints: {msg}", "plant.joints", msg)
+    seeds = {int(m.jnt_bodyid[jnames[j]]) for j in joints}
+    keep = set()
+    for b in range(1, m.nbody):  # a named joint's body and every body below one
+        up = b
+        while up != 0 and up not in seeds:
+            up = int(m.body_parentid[up])
+        if up != 0:
+            keep.add(b)
+    for s in seeds:  # and every body above one
+        up = s
+        while up != 0:
+            keep.add(up)
+            up = int(m.body_parentid[up])
+    return keep
+
+
+def chain_table(path: str, *, allow_outside: bool = False, joints: list[str] | None = None) -> dict:
     """``{"model": "chain", "links": [...], "gravity": [...], "source": "mjcf:<path>"}`` of an MJCF file.
     Gravity is the file's ``<option gravity>``; unnamed bodies and joints are named by their ids; each
-    link frame's rotation is MuJoCo's quaternion (``quat``), each joint's limits from :func:`_limits`."""
+    link frame's rotation is MuJoCo's quaternion (``quat``), each joint's limits from :func:`_limits`.
+    With ``joints`` (``plant.joints``), only the arm they belong to: a scene's other bodies are left out."""
     import mujoco
 
     m = load_model(path, allow_outside=allow_outside)
     bad = lambda msg: ScenarioError(f"plant.file: {path}: {msg}", "plant.file", msg)  # noqa: E731
     name = lambda kind, i: mujoco.mj_id2name(m, kind, i) or unnamed(kind == mujoco.mjtObj.mjOBJ_BODY, i)  # noqa: E731
+    arm = arm_bodies(m, joints, path) if joints else None
     links = [{"name": "world", "mass": 0.0}]
     shift = {0: np.zeros(3)}  # per body: its joint's anchor in the body frame (our link frame's origin)
     for b in range(1, m.nbody):
+        if arm is not None and b not in arm:
+            continue
         bname = name(mujoco.mjtObj.mjOBJ_BODY, b)
         nj = int(m.body_jntnum[b])
         if nj > 1:
-            raise bad(f"body '{bname}' has {nj} joints; a serial arm has at most one per body (split it into bodies)")
+            raise bad(f"body '{bname}' has {nj} joints; a serial arm has at most one per body (split it into "
+                      "bodies; or, if it is not part of the arm, name the arm's joints in plant.joints)")
         parent = int(m.body_parentid[b])
         rot = _quat_mat(m.body_quat[b])
         link = {"name": bname, "parent": name(mujoco.mjtObj.mjOBJ_BODY, parent), "type": "fixed"}

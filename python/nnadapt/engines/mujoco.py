@@ -105,7 +105,7 @@ class _Arm:
         if self.two_link:
             ids = [0, 1]
         else:
-            from nnadapt.engines.mjcf import mujoco_id
+            from nnadapt.engines.mjcf import arm_bodies, mujoco_id
 
             ids = []
             for name in joint_names:
@@ -113,7 +113,11 @@ class _Arm:
                 if j < 0:
                     raise ConfigError(f"sim.engine: MuJoCo's model of {self.source} has no joint '{name}'", "sim.engine", "joint missing")
                 ids.append(j)
-            moving = [j for j in range(m.njnt) if int(m.jnt_type[j]) in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))]
+            # The arm's moving joints; a scene's other bodies (an object on slide joints) are apart from the arm
+            # once contacts are off (rigid_only), so they may move as they like.
+            arm = arm_bodies(m, list(joint_names), self.source)
+            moving = [j for j in range(m.njnt) if int(m.jnt_type[j]) in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+                      and int(m.jnt_bodyid[j]) in arm]
             if sorted(ids) != sorted(moving):
                 extra = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in moving if j not in ids]
                 raise ConfigError(f"sim.engine: \"mujoco\" needs every moving joint of {self.source} actuated; "
