@@ -36,8 +36,8 @@ PROBE = """<script>addEventListener('load', () => {
     scroll_width: d.scrollWidth, width: w,
     images: [...document.images].map(i => { const r = i.getBoundingClientRect();
       return {natural: [i.naturalWidth, i.naturalHeight], left: r.left, right: r.right, height: r.height}; }),
-    tables: [...document.querySelectorAll('table')].map(t => ({right: t.parentElement.getBoundingClientRect().right,
-      scrolls: t.scrollWidth > t.parentElement.clientWidth})),
+    tables: [...document.querySelectorAll('table')].map(t => ({box: t.parentElement.getBoundingClientRect().right,
+      own: t.getBoundingClientRect().right, scrolls: getComputedStyle(t.parentElement).overflowX === 'auto'})),
     figures: document.querySelectorAll('figure').length});
 });</script>"""
 
@@ -72,7 +72,10 @@ def assert_readable(page: Path, tmp: Path, figures: int) -> None:
             assert min(im["natural"]) > 0, f"{page.name}: figure {i + 1} did not decode"
             assert 0 <= im["left"] and im["right"] <= got["width"] + 0.5 and im["height"] > 50, (page.name, width, i, im)
         for t in got["tables"]:
-            assert t["right"] <= got["width"] + 0.5, (page.name, width, t)  # a wide table scrolls in its box
+            # A table wider than the page lies in a box that scrolls, and the box inside the page.
+            assert t["own"] <= got["width"] + 0.5 or (t["scrolls"] and t["box"] <= got["width"] + 0.5), (page.name, width, t)
+        if page.name == "comparison.html" and width == 800:
+            assert any(t["own"] > got["width"] for t in got["tables"])  # the 7-joint table is one such
         img = Image.open(shot).convert("L")
         assert img.size[0] == width
         dark = sum(img.histogram()[:128]) / (img.size[0] * img.size[1])
@@ -86,9 +89,9 @@ def test_a_7_joint_comparison_with_the_arm_in_motion_reads_in_a_browser(tmp_path
                     "--set", "sim.metrics_window=0.5")
     assert p.returncode == 0, p.stderr
     page = out / "comparison.html"
-    # Per experiment: the joints' panels, the end effector's path, the animation.
-    figs = page.read_text().count("<figure>")
-    assert "src='data:image/gif;base64," in page.read_text() and figs >= 2
+    # The experiment's figure (a panel per joint) and its animation.
+    figs = 2
+    assert "src='data:image/gif;base64," in page.read_text()
     assert "all 7 joints" in page.read_text() and "j1 … j7: joints 1 to 7" in page.read_text()  # prose counts its joints
     assert_readable(page, tmp_path, figs)
     from PIL import Image
@@ -105,7 +108,7 @@ def test_a_grid_study_reads_in_a_browser(tmp_path):
     assert r.returncode == 0, r.stderr
     page = tmp_path / "out/study.html"
     assert "figures/grid.png" in (tmp_path / "out/study.md").read_text()
-    assert_readable(page, tmp_path, page.read_text().count("<figure>"))
+    assert_readable(page, tmp_path, 3)  # each metric per varied value, the grid's heatmaps, the histograms
 
 
 def test_the_check_catches_a_page_that_scrolls_sideways(tmp_path):

@@ -435,10 +435,10 @@ fn hardware(s: &crate::Scenario, nq: usize, loop_kind: LoopKind, period: f64, ho
     Ok((sensors, actuators))
 }
 
-/// The step settings with the largest 1-2-5 dt (and, if it must shrink, control period) that the step check passes.
+/// The step settings with half the largest dt (and, if it must shrink, control period) that the step check passes, rounded down to 1-2-5.
 fn auto_step(exp: &Experiment) -> Result<SimSettings, ConfigError> {
     let found = step_check::safe_step(exp, exp.sim.clone()).ok_or_else(|| {
-        ConfigError::new("sim.dt", "\"auto\" found no step down to 1e-7 s that keeps the closed loop bounded at the initial state: check the gains")
+        ConfigError::new("sim.dt", "\"auto\" found no step (down to 1e-7 s, at most 1024 substeps a control period) that keeps the closed loop bounded at the initial state: check the gains")
     })?;
     let mut sim = found;
     let period = (sim.loop_kind == LoopKind::Sampled).then_some(sim.control_period);
@@ -450,7 +450,7 @@ fn auto_step(exp: &Experiment) -> Result<SimSettings, ConfigError> {
 }
 
 /// Refuses a dt or control period that the arm's fastest closed-loop mode does not survive,
-/// naming the joint and the largest value that passes.
+/// naming the joint and half the largest value that passes.
 fn check_step(exp: &Experiment) -> Result<(), ConfigError> {
     let verdict = step_check::check(exp, &exp.sim);
     if verdict == StepVerdict::Stable {
@@ -476,7 +476,7 @@ fn check_step(exp: &Experiment) -> Result<(), ConfigError> {
     };
     let advice = match proposal {
         Some(v) => format!("use {key} = {v:e} or less (or sim.dt = \"auto\")"),
-        None => "no smaller step holds it: check the gains".to_string(),
+        None => "no smaller step (down to 1e-7 s, at most 1024 substeps a control period) holds it: check the gains".to_string(),
     };
     Err(ConfigError::new(
         key,

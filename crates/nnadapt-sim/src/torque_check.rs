@@ -6,9 +6,10 @@
 //! run would saturate and miss, whatever its gains. The check samples τ_r
 //! every 10 ms (at most 20,000 samples) and refuses the first joint and time
 //! where the limit is passed, with the torque needed; `actuators.check_reference
-//! = false` runs such a reference anyway (a study of saturation, say).
-//! Friction, disturbances and payloads only add to the need, so the check
-//! refuses nothing that could be tracked.
+//! = false` runs such a reference anyway (a study of saturation, say, or a
+//! controller that does not follow the reference). The need is that of the
+//! nominal rigid arm: friction, disturbances and payload events change it
+//! (up or down), and are not in it.
 
 use nnadapt_core::plant::RigidModel;
 

@@ -187,8 +187,9 @@ def _limits(m, j: int) -> dict:
 
 
 def arm_bodies(m, joints: list[str], path: str = "the model") -> set[int]:
-    """The bodies of the arm that `joints` name: each joint's body, its ancestors and its descendants
-    (a scene's other bodies, such as objects on slide or free joints, are not part of the arm)."""
+    """The bodies kept when `joints` name the arm: every body but those of a separate mechanism, i.e. a
+    subtree hung from the world that has moving joints and none of `joints` (an object on slide or free
+    joints in a scene). The arm's own branches, locked joints and fixed bodies (a table) stay."""
     import mujoco
 
     jnames = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) or unnamed(False, j): j for j in range(m.njnt)}
@@ -196,27 +197,24 @@ def arm_bodies(m, joints: list[str], path: str = "the model") -> set[int]:
     if missing:
         msg = f"no joint is named {', '.join(repr(j) for j in missing)} in {path} (joints: {', '.join(jnames)})"
         raise ScenarioError(f"plant.joints: {msg}", "plant.joints", msg)
-    seeds = {int(m.jnt_bodyid[jnames[j]]) for j in joints}
-    keep = set()
-    for b in range(1, m.nbody):  # a named joint's body and every body below one
-        up = b
-        while up != 0 and up not in seeds:
-            up = int(m.body_parentid[up])
-        if up != 0:
-            keep.add(b)
-    for s in seeds:  # and every body above one
-        up = s
-        while up != 0:
-            keep.add(up)
-            up = int(m.body_parentid[up])
-    return keep
+    named = {int(m.jnt_bodyid[jnames[j]]) for j in joints}
+
+    def top(b: int) -> int:  # the body below the world that b hangs from
+        while int(m.body_parentid[b]) != 0:
+            b = int(m.body_parentid[b])
+        return b
+
+    tops = {b: top(b) for b in range(1, m.nbody)}
+    arm_tops = {tops[b] for b in named}
+    moving_tops = {tops[b] for b in range(1, m.nbody) if int(m.body_jntnum[b]) > 0}
+    return {b for b, t in tops.items() if t in arm_tops or t not in moving_tops}
 
 
 def chain_table(path: str, *, allow_outside: bool = False, joints: list[str] | None = None) -> dict:
     """``{"model": "chain", "links": [...], "gravity": [...], "source": "mjcf:<path>"}`` of an MJCF file.
     Gravity is the file's ``<option gravity>``; unnamed bodies and joints are named by their ids; each
     link frame's rotation is MuJoCo's quaternion (``quat``), each joint's limits from :func:`_limits`.
-    With ``joints`` (``plant.joints``), only the arm they belong to: a scene's other bodies are left out."""
+    With ``joints`` (``plant.joints``), a scene's separate mechanisms are left out (:func:`arm_bodies`)."""
     import mujoco
 
     m = load_model(path, allow_outside=allow_outside)
