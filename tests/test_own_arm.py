@@ -128,13 +128,13 @@ def test_verdicts_of_a_tracking_and_a_non_tracking_run():
     assert re.fullmatch(r"not tracking: joint 1 last-5-s RMS 0\.4\d+ rad > 0\.05", bad["verdict"]), bad["verdict"]
 
 
-def test_chain_traces_are_decimated_to_1_khz():
+def test_chain_traces_are_decimated_to_500_hz():
     sc = nnadapt.load_scenario(ROOT / "scenarios" / "panda" / "tracking.toml").set(sim__horizon=1.0)
     res = nnadapt.simulate(sc)
-    assert sc.to_dict()["sim"]["trace_every"] == 4 and res.trace.nrow == 1001  # 4 kHz loop, 1 kHz trace
-    assert np.allclose(np.diff(res.trace["t"]), 1e-3)
+    assert sc.to_dict()["sim"]["trace_every"] == 8 and res.trace.nrow == 501  # 4 kHz loop, 500 Hz trace
+    assert np.allclose(np.diff(res.trace["t"]), 2e-3)
     every = nnadapt.simulate(sc.set(sim__trace_every=1))
-    assert every.trace.nrow == 4001 and np.array_equal(every.trace["q3"][::4], res.trace["q3"])
+    assert every.trace.nrow == 4001 and np.array_equal(every.trace["q3"][::8], res.trace["q3"])
 
 
 def test_a_7_joint_run_draws_7_labelled_panels(monkeypatch):

@@ -124,7 +124,7 @@ def run_comparison(runs: Sequence[Run], out: Path, *, threads: int | None = None
         need = estimated_bytes(results, csv=False, trace=traces) * len(experiments)
         ensure_space(out, need / len(experiments))
         if say and e == experiments[0] and need > 100e6:
-            say(f"writing about {need / 1e6:.0f} MB into {out}")
+            say(f"writing up to {need / 1e6:.0f} MB into {out} (compressed traces take less)")
         for r, res in zip(mine, results):
             r.result = res
             done += 1

@@ -54,7 +54,8 @@ def ensure_space(out: Path, nbytes: float) -> None:
 
 
 def estimated_bytes(results, *, csv: bool = True, trace: bool = True) -> float:
-    """Disk use of writing these runs: ≈ 20 bytes per traced value in CSV, 9 in Parquet, 64 kB of the rest."""
+    """Disk use of writing these runs, an upper bound: ≈ 20 bytes per traced value in CSV, 9 in Parquet
+    (zstd makes it ≈ 4–5 on arms' traces), 64 kB of the rest."""
     if not trace:
         return 65536.0 * len(results)
     per_value = (20 if csv or not have_parquet() else 0) + (9 if have_parquet() else 0)

@@ -43,7 +43,7 @@ def run_scenarios(scs: Sequence[Scenario], out: Path, *, threads: int | None = N
     need = estimated_bytes(results, trace=trace)
     ensure_space(out, need)
     if need > 100e6:
-        say(f"writing about {need / 1e6:.0f} MB into {out} (--no-trace writes only the metrics)")
+        say(f"writing up to {need / 1e6:.0f} MB into {out} (--no-trace writes only the metrics)")
     for s, res in zip(scs, results):
         if isinstance(res, SimulationDiverged):
             warn(f"nnadapt: run failed: {s.source}: {res}")

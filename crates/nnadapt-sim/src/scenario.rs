@@ -174,7 +174,7 @@ pub struct SimConfig {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub control_period: Option<f64>,
     /// Record every k-th control sample; by default every one on the two-link arm and, on chains,
-    /// as many as make a 1-kHz trace (k = round(1 ms / control period), at least 1).
+    /// as many as make a 500-Hz trace (k = round(2 ms / control period), at least 1).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub trace_every: Option<usize>,
     pub metrics_window: f64,
@@ -315,11 +315,12 @@ fn poses(s: &Scenario, nq: usize) -> Vec<Vec<f64>> {
     out
 }
 
-/// A 1-kHz trace on chains (their control periods are short and their traces wide), every sample on the two-link arm.
+/// A 500-Hz trace on chains (their control periods are short and their traces wide: 10,000 rows in 20 s, far past
+/// any figure's pixels and an arm's bandwidth), every sample on the two-link arm.
 pub fn default_trace_every(model: &RigidModel, control_period: f64) -> usize {
     match model {
         RigidModel::TwoLink(_) => 1,
-        RigidModel::Chain(_) => ((1e-3 / control_period).round() as usize).max(1),
+        RigidModel::Chain(_) => ((2e-3 / control_period).round() as usize).max(1),
     }
 }
 
