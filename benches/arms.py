@@ -5,7 +5,8 @@
 nnadapt's RNEA, CRBA and ABA per call (Rust, crates/nnadapt-sim/examples/chain_timing.rs)
 against Pinocchio's (`pin`) and MuJoCo's `mj_step` called from Python — their figures
 include Python's call overhead (about 0.1-1 µs), ours do not; ABA on serial chains of
-2 … 32 bodies; one closed-loop control period of the Panda scenario per controller.
+2 … 32 bodies; one closed-loop control period of the Panda scenario per controller; the
+MuJoCo engine against the native one on the Panda scenarios (whole runs, side by side).
 Nothing is asserted: speed lives in benchmarks."""
 
 from __future__ import annotations
@@ -83,7 +84,29 @@ def main() -> int:
     for k in ("frame_jacobian", "frame_acceleration_bias"):
         print(f"{k:26}{ours[k]:10.3f}{ours_py[k]:10.3f}{theirs_frames[k]:10.3f}")
     print("\n" + "\n".join(l for l in out.splitlines() if not l.startswith("panda_") or l.startswith("panda_period")))
+    engines()
     return 0
+
+
+def engines(horizon: float = 5.0) -> None:
+    """Whole runs of the Panda scenarios (5 s, 4 kHz, trace on) on both engines, best of 3 each, interleaved."""
+    import time
+
+    import nnadapt
+
+    print(f"\nPanda scenarios, {horizon:g} s, whole run (simulate, trace on), best of 3")
+    print(f"{'scenario':12}{'native [ms]':>13}{'mujoco [ms]':>13}{'ratio':>8}{'max |dq| [rad]':>16}")
+    for name in ("tracking", "friction", "payload"):
+        sc = nnadapt.load_scenario(ROOT / "scenarios" / "panda" / f"{name}.toml").set(sim__horizon=horizon)
+        best = {"native": np.inf, "mujoco": np.inf}
+        for _ in range(3):
+            for engine in best:
+                t0 = time.perf_counter()
+                res = nnadapt.simulate(sc.set(sim__engine=engine))
+                best[engine] = min(best[engine], time.perf_counter() - t0)
+                q = {engine: res.trace} if engine == "native" else q | {engine: res.trace}
+        dq = max(float(np.max(np.abs(q["native"][f"q{i}"] - q["mujoco"][f"q{i}"]))) for i in range(1, sc.nq + 1))
+        print(f"{name:12}{best['native'] * 1e3:13.1f}{best['mujoco'] * 1e3:13.1f}{best['mujoco'] / best['native']:8.2f}{dq:16.2e}")
 
 
 if __name__ == "__main__":

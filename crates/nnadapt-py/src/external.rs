@@ -1,9 +1,11 @@
-//! `nnadapt._core.External`: nnadapt_sim::external for the MuJoCo engine's Python loop.
+//! `nnadapt._core.External`: nnadapt_sim::external and nnadapt_sim::mujoco for the MuJoCo engine.
 
 use pyo3::prelude::*;
 
 use nnadapt_sim::closed_loop::Io;
 use nnadapt_sim::external::{External, ExternalEvent};
+use nnadapt_sim::mujoco::{MujocoArm, MujocoLib, Signature};
+use nnadapt_sim::SimError;
 
 use crate::errors::*;
 use crate::run::{to_py, PyRun};
@@ -45,12 +47,6 @@ impl PyExternal {
         self.inner.timing()
     }
 
-    /// What the controller sees of the plant's (q, q̇) at the next control sample (`[sensors]`).
-    fn measure(&mut self, q: Vec<f64>, qd: Vec<f64>) -> (Vec<f64>, Vec<f64>) {
-        let (a, b) = self.io.measure(&q, &qd);
-        (a.to_vec(), b.to_vec())
-    }
-
     /// The controller's command of the next control period → the torque the plant gets
     /// (`[actuators]`: delay, lag, noise, then the torque limit).
     fn actuate(&mut self, mut u: Vec<f64>) -> Vec<f64> {
@@ -68,14 +64,55 @@ impl PyExternal {
         self.inner.reference(t)
     }
 
-    /// τ_c + τ_d at (t, q, q̇): the scenario's unmodelled torques.
-    fn unmodelled(&self, t: f64, q: Vec<f64>, qd: Vec<f64>) -> Vec<f64> {
-        self.inner.unmodelled(t, &q, &qd)
-    }
-
     /// The events, sorted: (t, what, values) (nnadapt_sim::external::ExternalEvent).
     fn events(&self) -> Vec<ExternalEvent> {
         self.inner.events()
+    }
+
+    /// The whole run with MuJoCo as the plant, its loop in Rust (nnadapt_sim::mujoco): `lib` the
+    /// shared library the `mujoco` package loaded, `model` and `data` the addresses of its MjModel
+    /// and MjData (`_address`; kept alive and unused by others during the call), `sig` the
+    /// (mjSTATE_QPOS, mjSTATE_QVEL, mjSTATE_QFRC_APPLIED) bits, `qadr` / `vadr` each joint's index
+    /// into qpos / qvel, `event(i)` a callable applying event i of `events()` to the model.
+    #[allow(clippy::too_many_arguments)]
+    fn run_mujoco<'py>(
+        &self,
+        py: Python<'py>,
+        lib: String,
+        model: usize,
+        data: usize,
+        sig: (i32, i32, i32),
+        qadr: Vec<usize>,
+        vadr: Vec<usize>,
+        two_link: bool,
+        event: Py<PyAny>,
+        trace: bool,
+    ) -> PyResult<PyRun<'py>> {
+        guard(|| {
+            let mut raised: Option<PyErr> = None;
+            let res = py.detach(|| -> Result<_, Result<SimError, String>> {
+                // SAFETY: the package loaded this library and made the model and data with it.
+                let lib = unsafe { MujocoLib::open(&lib) }.map_err(Err)?;
+                let sig = Signature { qpos: sig.0, qvel: sig.1, qfrc_applied: sig.2 };
+                // SAFETY: live MjModel / MjData of that library (the caller's promise).
+                let mut arm = unsafe { MujocoArm::new(&lib, model as *const _, data as *mut _, sig, qadr, vadr, two_link) }.map_err(Err)?;
+                let apply = |i: usize| {
+                    Python::attach(|py| event.call1(py, (i,)).map(drop)).map_err(|e| {
+                        raised = Some(e);
+                        SimError { time: f64::NAN, signal: "events".into(), reason: "could not be applied".into() }
+                    })
+                };
+                self.inner.run_mujoco(&mut arm, apply, trace).map_err(Ok)
+            });
+            if let Some(e) = raised {
+                return Err(e);
+            }
+            match res {
+                Ok(run) => to_py(py, run),
+                Err(Ok(e)) => Err(sim_err(e, None)),
+                Err(Err(msg)) => Err(PyConfigError::new_err((format!("sim.engine: {msg}"), "sim.engine".to_string(), msg))),
+            }
+        })
     }
 
     /// The trace and metrics of the measured run (nnadapt_sim::closed_loop::replay).

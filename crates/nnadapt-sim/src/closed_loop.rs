@@ -146,53 +146,92 @@ impl<'a> Recorder<'a> {
     }
 }
 
+/// A plant someone else integrates (MuJoCo, a robot, a recording), seen once per control sample.
+pub trait ExternalPlant {
+    /// The plant's (q, q̇) at sample k (time t).
+    fn measure(&mut self, k: usize, t: f64, q: &mut [f64], qd: &mut [f64]) -> Result<(), SimError>;
+    /// The torque the plant gets over period k (after the actuators and the limit). The last
+    /// sample (k = nperiods) is also given: a plant that integrates has nothing to do then.
+    fn apply(&mut self, k: usize, t: f64, u: &[f64]) -> Result<(), SimError>;
+}
+
+/// The sampled-data loop with a plant that someone else integrates: the controller once per
+/// period on the sensors' measurement of `plant`, its command through the actuators' model and
+/// the torque limit, recorded as the simulator records its own runs.
+pub fn run_external(exp: &Experiment, plant: &mut dyn ExternalPlant, record_trace: bool) -> Result<RunResult, SimError> {
+    with_setup!(exp, |s| external_setup(s, plant, record_trace))
+}
+
 /// The trace and metrics of a sampled-data run whose plant someone else
-/// integrated (MuJoCo, a robot): `q`, `qd` (row-major, one row of nq per
+/// integrated: `q`, `qd` (row-major, one row of nq per
 /// control sample, `nperiods() + 1` rows) were measured while this
 /// experiment's controller, stepped from its initial state, applied `u`.
 /// The controller is replayed on the measurements — the same code, so the
 /// same torques, which are checked against `u` — and recorded as the
 /// simulator records its own runs.
 pub fn replay(exp: &Experiment, q: &[f64], qd: &[f64], u: &[f64], record_trace: bool) -> Result<RunResult, SimError> {
-    with_setup!(exp, |s| replay_setup(s, q, qd, u, record_trace))
+    let (nq, rows) = (exp.plant.nq(), exp.sim.nperiods() + 1);
+    for (name, v) in [("q", q), ("qd", qd), ("u", u)] {
+        if v.len() != rows * nq {
+            return Err(SimError { time: 0.0, signal: name.into(), reason: format!("expected {} values ({rows} samples of {nq}), got {}", rows * nq, v.len()) });
+        }
+    }
+    run_external(exp, &mut Recorded { nq, q, qd, u }, record_trace)
 }
 
-fn replay_setup<P: Plant, C: Controller>(s: Setup<'_, P, C>, q: &[f64], qd: &[f64], u_applied: &[f64], record_trace: bool) -> Result<RunResult, SimError> {
+/// A recorded run as an [`ExternalPlant`]: its measurements, and the torques it applied to check.
+struct Recorded<'a> {
+    nq: usize,
+    q: &'a [f64],
+    qd: &'a [f64],
+    u: &'a [f64],
+}
+
+impl ExternalPlant for Recorded<'_> {
+    fn measure(&mut self, k: usize, _t: f64, q: &mut [f64], qd: &mut [f64]) -> Result<(), SimError> {
+        let row = k * self.nq..(k + 1) * self.nq;
+        q.copy_from_slice(&self.q[row.clone()]);
+        qd.copy_from_slice(&self.qd[row]);
+        Ok(())
+    }
+
+    fn apply(&mut self, k: usize, t: f64, u: &[f64]) -> Result<(), SimError> {
+        let applied = &self.u[k * self.nq..(k + 1) * self.nq];
+        match (0..self.nq).find(|&i| u[i].to_bits() != applied[i].to_bits()) {
+            Some(i) => Err(SimError { time: t, signal: format!("u{}", i + 1), reason: format!("the replayed torque {} is not the applied {}: the measurements do not belong to this controller", u[i], applied[i]) }),
+            None => Ok(()),
+        }
+    }
+}
+
+fn external_setup<P: Plant, C: Controller>(s: Setup<'_, P, C>, plant: &mut dyn ExternalPlant, record_trace: bool) -> Result<RunResult, SimError> {
     let (nq, n) = (s.plant.nq(), s.sim.nperiods());
     let rows = n + 1;
-    let shape = |name: &str, v: &[f64]| {
-        if v.len() == rows * nq {
-            Ok(())
-        } else {
-            Err(SimError { time: 0.0, signal: name.into(), reason: format!("expected {} values ({rows} samples of {nq}), got {}", rows * nq, v.len()) })
-        }
-    };
-    shape("q", q)?;
-    shape("qd", qd)?;
-    shape("u", u_applied)?;
     let mut rec = Recorder::new(s, record_trace, rows);
     let mut cdata = s.controller.make_data();
     let mut state = initial_adaptive_state(s);
     let mut rate = vec![0.0; state.len()];
     let mut r = RefBuf { t: f64::NAN, q: vec![0.0; nq], qd: vec![0.0; nq], qdd: vec![0.0; nq] };
+    let (mut qk, mut qdk) = (vec![0.0; nq], vec![0.0; nq]);
     let mut u = vec![0.0; nq];
     let mut sat = vec![false; nq];
     let mut io = Io::new(s.sim, nq);
     for k in 0..rows {
         let t = k as f64 * s.sim.control_period;
-        let (qk, qdk) = (&q[k * nq..(k + 1) * nq], &qd[k * nq..(k + 1) * nq]);
-        check_state(t, qk, qdk)?;
-        let (qm, qdm) = io.measure(qk, qdk);
+        if crate::cancel::requested() {
+            return Err(SimError { time: t, signal: crate::cancel::SIGNAL.into(), reason: "by a request to stop (Ctrl-C or SIGTERM)".into() });
+        }
+        plant.measure(k, t, &mut qk, &mut qdk)?;
+        check_state(t, &qk, &qdk)?;
+        let (qm, qdm) = io.measure(&qk, &qdk);
         let rs = r.at(s.reference, t);
         let status = s.controller.compute(&mut cdata, t, qm, qdm, rs, &state, &mut u, &mut rate);
         if status != StepStatus::Ok {
             return Err(status_error(s.controller, &cdata, t, status, qm, qdm, &r, &u));
         }
         io.actuate(s.sim, &mut u, &mut sat);
-        if let Some(i) = (0..nq).find(|&i| u[i].to_bits() != u_applied[k * nq + i].to_bits()) {
-            return Err(SimError { time: t, signal: format!("u{}", i + 1), reason: format!("the replayed torque {} is not the applied {}: the measurements do not belong to this controller", u[i], u_applied[k * nq + i]) });
-        }
-        rec.record(k, t, qk, qdk, &r.q, &r.qd, &u, &sat, s.controller, &cdata, &state);
+        plant.apply(k, t, &u)?;
+        rec.record(k, t, &qk, &qdk, &r.q, &r.qd, &u, &sat, s.controller, &cdata, &state);
         if k < n && control::advance_state(s.controller, &mut state, &rate, s.sim.control_period) != StepStatus::Ok {
             return Err(SimError { time: t, signal: "state_rate".into(), reason: "is not finite: the controller's adaptive state diverged".into() });
         }

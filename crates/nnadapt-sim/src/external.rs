@@ -1,7 +1,7 @@
-//! What a loop around an external engine (MuJoCo, driven from Python) needs
-//! of a built experiment: the reference, the unmodelled torques, the events
-//! and the timing, and the replay that turns its measurements into the
-//! simulator's own trace and metrics ([`crate::closed_loop::replay`]).
+//! What a loop around an external engine (MuJoCo: [`crate::mujoco`]) needs
+//! of a built experiment: the reference, the events and the timing, and the
+//! replay that turns a recorded run's measurements into the simulator's own
+//! trace and metrics ([`crate::closed_loop::replay`]).
 
 use nnadapt_core::plant::chain::spatial::RigidInertia;
 use nnadapt_core::plant::ChainParam;
@@ -57,16 +57,6 @@ impl External {
         let (mut q, mut qd, mut qdd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
         self.exp.reference.eval(t, &mut q, &mut qd, &mut qdd);
         (q, qd, qdd)
-    }
-
-    /// τ_c + τ_d at (t, q, q̇): the scenario's unmodelled torques.
-    pub fn unmodelled(&self, t: f64, q: &[f64], qd: &[f64]) -> Vec<f64> {
-        let terms = crate::with_plant!(&self.exp.plant, |p, _ev| &p.terms);
-        let mut out = vec![0.0; q.len()];
-        for term in terms {
-            term.add_into(t, q, qd, &mut out);
-        }
-        out
     }
 
     /// The events, sorted by time.

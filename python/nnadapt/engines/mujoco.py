@@ -1,11 +1,11 @@
 """``sim.engine = "mujoco"``: MuJoCo integrates the plant (its RK4 at
 ``sim.dt``, no contacts, limits, damping or armature: the rigid arm of eq. 1),
 nnadapt's controller computes u once per control period (held over the
-period), and the simulator replays the controller on MuJoCo's measurements to
-write the same trace and metrics as the native engine
-(``nnadapt_sim::closed_loop::replay``). ``[sensors]`` and ``[actuators]`` act as
+period), and the loop runs in Rust through MuJoCo's C API (``nnadapt_sim::mujoco``,
+the simulator's loop for an externally integrated plant; this module makes the
+model and applies events), writing the same trace and metrics as the native engine. ``[sensors]`` and ``[actuators]`` act as
 in the native sampled loop, through the same Rust models and noise streams
-(``External.measure`` / ``actuate``; docs/robustness.md).
+(``closed_loop::Io``; docs/robustness.md).
 
 Differences from the native engine, by construction:
 - the unmodelled torques (friction, disturbances) are evaluated once per
@@ -18,8 +18,8 @@ Differences from the native engine, by construction:
 
 from __future__ import annotations
 
-import os
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import numpy as np
 
@@ -147,20 +147,6 @@ class _Arm:
         self.d.qvel[self.vadr] = qd
         self.mj.mj_forward(self.m, self.d)
 
-    def state(self) -> tuple[np.ndarray, np.ndarray]:
-        q, qd = self.d.qpos[self.qadr].copy(), self.d.qvel[self.vadr].copy()
-        if self.two_link:  # q = (θ1, θ1 + θ2)
-            q[1] += q[0]
-            qd[1] += qd[0]
-        return q, qd
-
-    def step(self, tau: np.ndarray) -> None:
-        if self.two_link:  # τ_θ = T⁻ᵀ τ_q = (τ1 + τ2, τ2)
-            tau = np.array([tau[0] + tau[1], tau[1]])
-        self.d.qfrc_applied[:] = 0.0
-        self.d.qfrc_applied[self.vadr] = tau
-        self.mj.mj_step(self.m, self.d)
-
     def event(self, what: str, values: list[float]) -> None:
         mj, m = self.mj, self.m
         if self.two_link:
@@ -185,52 +171,42 @@ class _Arm:
         m.body_mass[b], m.body_ipos[b], m.body_iquat[b], m.body_inertia[b] = mass, c, quat, np.maximum(w, 0.0)
 
 
+def shared_library(mujoco) -> str:
+    """The MuJoCo shared library the package loaded (shipped beside it: libmujoco.so.X, libmujoco.X.dylib, mujoco.dll)."""
+    here = Path(mujoco.__file__).parent
+    found = sorted(p for pat in ("libmujoco.so*", "libmujoco*.dylib", "mujoco.dll") for p in here.glob(pat))
+    mine = [p for p in found if mujoco.__version__ in p.name] or found
+    if not mine:
+        raise ConfigError(f"sim.engine: \"mujoco\" needs MuJoCo's shared library beside the package; none in {here}",
+                          "sim.engine", "MuJoCo's shared library not found")
+    return str(mine[0])
+
+
 def run(scenario, *, trace: bool = True, initial_state=None):
-    """One scenario with MuJoCo as the plant (see the module's notes)."""
+    """One scenario with MuJoCo as the plant (see the module's notes): the model made here, the loop
+    run in Rust through MuJoCo's C API (``nnadapt_sim::mujoco``), events applied here."""
     from nnadapt.result import from_core
-    from nnadapt.controller import Controller
 
     mujoco = _need_mujoco()
     init = None if initial_state is None else [float(x) for x in np.asarray(initial_state, dtype=float).ravel()]
     ext = _core.External.from_scenario(scenario._inner, init)
     d = scenario.to_dict()
     arm = _Arm(mujoco, d["plant"], _core.Plant.from_scenario(scenario._inner).joint_names)
-    cp, sub, nper, dt = ext.timing()
+    _, _, _, dt = ext.timing()
     arm.m.opt.timestep = dt
-    ctl = Controller.from_scenario(scenario)
-    if init is not None:
-        ctl.set_state(init)
     q0, qd0 = ext.initial()
     arm.set_state(q0, qd0)
-    # Each event at the start of the plant step the native loop applies it at (k · substeps + j).
-    events = list(zip(ext.event_steps(), ext.events()))
-    nq = len(q0)
-    Q, QD, U = (np.zeros((nper + 1, nq)) for _ in range(3))
-    nxt = 0
-    for k in range(nper + 1):
-        t = k * cp
-        for j in range(sub if k < nper else 1):
-            ts = t + j * dt
-            while nxt < len(events) and events[nxt][0] <= k * sub + j:
-                _, (_, what, values) = events[nxt]
-                arm.event(what, values)
-                nxt += 1
-            q, qd = arm.state()
-            if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
-                raise SimulationDiverged(f"{scenario.name}: simulation stopped at t = {ts:.6f} s: the MuJoCo state is not finite",
-                                         ts, "q", "is not finite: the closed loop diverged")
-            if j == 0:
-                r, rd, rdd = ext.reference(t)
-                # Measured, commanded and applied through the native loop's sensor and actuator models
-                # ([sensors], [actuators], the torque limit), so that the replay finds the torques it computes.
-                qm, qdm = ext.measure(list(q), list(qd))
-                u = np.asarray(ext.actuate(list(ctl.step(t, np.asarray(qm), np.asarray(qdm), r, rd, rdd, cp))))
-                Q[k], QD[k], U[k] = q, qd, u
-                if k == nper:
-                    break
-            arm.step(u - np.asarray(ext.unmodelled(ts, list(q), list(qd))))
+    events = ext.events()
+    st = mujoco.mjtState
+    sig = (int(st.mjSTATE_QPOS), int(st.mjSTATE_QVEL), int(st.mjSTATE_QFRC_APPLIED))
+
+    def event(i: int) -> None:
+        _, what, values = events[i]
+        arm.event(what, values)
+
     try:
-        out = ext.replay(Q.ravel().tolist(), QD.ravel().tolist(), U.ravel().tolist(), trace)
+        out = ext.run_mujoco(shared_library(mujoco), arm.m._address, arm.d._address, sig,
+                             [int(a) for a in arm.qadr], [int(a) for a in arm.vadr], arm.two_link, event, trace)
     except SimulationDiverged as e:
         raise type(e)(f"{scenario.name}: {e}", e.time, e.signal, e.reason) from None
     return from_core(scenario, out)
