@@ -37,6 +37,33 @@ pub fn norm2(a: &[f64]) -> f64 {
     dot_and_norm2(a, a).1
 }
 
+/// Whether f(a_k, b_k) is finite for every k: Σ (f − f) is 0 when all are and NaN otherwise,
+/// summed in four lanes (one serial chain of adds over 72 weights is ≈ 100 ns of latency).
+#[inline(always)]
+pub fn all_finite_with(a: &[f64], b: &[f64], f: impl Fn(f64, f64) -> f64) -> bool {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut z = [0.0; 4];
+    let ((ca, ra), (cb, rb)) = (a.as_chunks::<4>(), b.as_chunks::<4>());
+    for (x, y) in ca.iter().zip(cb) {
+        for l in 0..4 {
+            let v = f(x[l], y[l]);
+            z[l] += v - v;
+        }
+    }
+    for (l, (x, y)) in ra.iter().zip(rb).enumerate() {
+        let v = f(*x, *y);
+        z[l] += v - v;
+    }
+    sum_lanes(z) == 0.0
+}
+
+/// Whether every element is finite.
+#[inline(always)]
+pub fn all_finite(a: &[f64]) -> bool {
+    all_finite_with(a, a, |x, _| x)
+}
+
 #[inline(always)]
 fn sum_lanes(l: [f64; 4]) -> f64 {
     (l[0] + l[1]) + (l[2] + l[3])
@@ -80,6 +107,23 @@ mod avx {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn all_finite_finds_any_nan_or_infinity() {
+        for n in 0..12 {
+            let ok = vec![1.5; n];
+            assert!(super::all_finite(&ok), "n = {n}");
+            for k in 0..n {
+                for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                    let mut v = ok.clone();
+                    v[k] = bad;
+                    assert!(!super::all_finite(&v), "n = {n}, k = {k}, {bad}");
+                }
+            }
+        }
+        // Through f: a finite x and rate whose step overflows.
+        assert!(!super::all_finite_with(&[1.0, 1e308], &[0.0, 1e308], |x, y| x + 10.0 * y));
+    }
+
     #[test]
     fn both_forms_give_the_same_bits() {
         let mut next = crate::test_rng::uniform(0x2545_f491_4f6c_dd1d);

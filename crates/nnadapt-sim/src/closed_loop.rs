@@ -564,7 +564,7 @@ fn check_state(t: f64, q: &[f64], qd: &[f64]) -> Result<(), SimError> {
 /// The continuous loop's adaptive state x_c, after each step (one branch-free sum).
 #[inline(always)]
 fn check_adaptive_state(t: f64, xc: &[f64]) -> Result<(), SimError> {
-    if xc.iter().map(|x| x - x).sum::<f64>() == 0.0 {
+    if nnadapt_core::lanes::all_finite(xc) {
         return Ok(());
     }
     let i = xc.iter().position(|x| !x.is_finite()).unwrap_or(0);

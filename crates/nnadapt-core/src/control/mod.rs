@@ -212,8 +212,7 @@ pub fn step<C: Controller>(
 /// so a non-finite rate, `dt`, or an overflow (dt = 1e308) leaves the state as it was.
 #[inline(always)]
 pub fn advance_state<C: Controller>(c: &C, state: &mut [f64], rate: &[f64], dt: f64) -> StepStatus {
-    let z: f64 = state.iter().zip(rate).map(|(x, y)| (x + dt * y) - (x + dt * y)).sum::<f64>() + (dt - dt);
-    if z != 0.0 {
+    if !(dt.is_finite() && crate::lanes::all_finite_with(state, rate, |x, y| x + dt * y)) {
         return StepStatus::NonFiniteState;
     }
     for (x, y) in state.iter_mut().zip(rate.iter()) {
