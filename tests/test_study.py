@@ -405,6 +405,11 @@ def test_a_study_that_asks_for_traces_writes_one_per_finished_run(tmp_path):
     ref = nnadapt.simulate(spec.scenario(2)[0])
     t = pq.read_table(tmp_path / "o/traces/run-00000002.parquet")
     assert t.column_names == ref.trace.columns and np.array_equal(t["q1"].to_numpy(), ref.trace["q1"])
+    # --no-trace: the same rows, no traces.
+    r = nnadapt_cmd("study", p, "--out", tmp_path / "n", "--workers", "1", "--no-trace")
+    assert r.returncode == 1, r.stderr
+    assert not (tmp_path / "n/traces").exists() or not any((tmp_path / "n/traces").iterdir())
+    assert [x["run_id"] for x in rows(tmp_path / "n")] == [x["run_id"] for x in got]
 
 
 def test_a_cluster_without_workers_stops_the_study_saying_why(tmp_path, uninterrupted):

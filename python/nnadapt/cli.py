@@ -121,6 +121,8 @@ def _parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("study", help="a sweep or Monte Carlo on Dask (docs/studies.md); resumes after a crash")
     sp.add_argument("file", metavar="FILE", help="a study TOML file, e.g. studies/montecarlo_3c.toml")
     sp.add_argument("--runs", type=int, default=None, help="number of runs (default: the file's study.runs)")
+    sp.add_argument("--no-trace", action="store_true", help="write no traces even where the file has study.trace = true "
+                    "(a study writes none by default)")
     dask(sp)
 
     sp = sub.add_parser("tune", help="tune a controller with Optuna on Dask (docs/studies.md); resumes after a crash")
@@ -332,6 +334,8 @@ def cmd_study(a) -> int:
 
     _check_dask(a, ("distributed", "pyarrow", "rich", "matplotlib"))
     spec = load_study(a.file, runs=a.runs)
+    if a.no_trace:
+        spec.trace = False
     try:
         return study.run_study(spec, a.out, scheduler=a.scheduler, workers=a.workers, force=a.force, say=_say)
     except study.StudyRefused as e:
