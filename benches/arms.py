@@ -88,8 +88,9 @@ def main() -> int:
     return 0
 
 
-def engines(horizon: float = 5.0) -> None:
-    """Whole runs of the Panda scenarios (5 s, 4 kHz, trace on) on both engines, best of 3 each, interleaved."""
+def engines(horizon: float = 12.0) -> None:
+    """Whole runs of the Panda scenarios (12 s: past the payload event at 10 s; 4 kHz, trace on) on both engines,
+    best of 3 each, interleaved."""
     import time
 
     import nnadapt

@@ -618,3 +618,34 @@ def test_an_mjcf_scene_with_other_bodies_loads_the_arm_its_joints_name(tmp_path)
                                      "sim": {"horizon": 0.5, "loop": "sampled", "control_period": 0.001}})
     runs = {e: nnadapt.simulate(sc.set(sim__engine=e)) for e in ("native", "mujoco")}
     assert max(np.max(np.abs(runs["native"].trace[f"q{i}"] - runs["mujoco"].trace[f"q{i}"])) for i in (1, 2)) < 1e-9
+
+
+def test_a_diverging_run_on_the_mujoco_engine_stops_saying_so(tmp_path, monkeypatch):
+    """MuJoCo resets a state gone NaN or huge and carries on; the loop sees the reset and stops as the
+    native engine does, quoting MuJoCo's warning, and writes no MUJOCO_LOG.TXT into the working directory."""
+    pytest.importorskip("mujoco")
+    monkeypatch.chdir(tmp_path)
+    sc = nnadapt.load_scenario("3b").set(sim__loop="sampled", sim__control_period=0.001, sim__check_step=False,
+                                         sim__horizon=1.0).with_controller("pd", gains=[[4e4, 4e3], [4e4, 4e3]])
+    for engine in ("native", "mujoco"):
+        with pytest.raises(nnadapt.SimulationDiverged) as e:
+            nnadapt.simulate(sc.set(sim__engine=engine))
+        assert e.value.time < 0.02, (engine, str(e.value))
+    assert "MuJoCo, which reset its state (MuJoCo: Nan, Inf or huge value in QACC" in str(e.value), str(e.value)
+    assert not list(tmp_path.iterdir())
+    # The engine is fine afterwards: the same arm at the paper's gains tracks.
+    assert nnadapt.simulate(sc.set(sim__engine="mujoco").with_controller("pd", gains=[[16.0, 8.0], [16.0, 8.0]])).metrics["bounds_held"]
+
+
+def test_an_error_applying_an_event_on_the_mujoco_engine_is_raised_as_it_is(monkeypatch):
+    pytest.importorskip("mujoco")
+    from nnadapt.engines import mujoco as engine
+
+    def broken(self, what, values):
+        raise ValueError(f"cannot apply {what}")
+
+    monkeypatch.setattr(engine._Arm, "event", broken)
+    sc = nnadapt.load_scenario("3c").set(sim__loop="sampled", sim__control_period=0.005, sim__horizon=21.0, sim__engine="mujoco")
+    with pytest.raises(ValueError, match="cannot apply m2"):
+        nnadapt.simulate(sc, trace=False)
+

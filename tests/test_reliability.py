@@ -88,6 +88,18 @@ def test_a_signal_stops_a_run_within_half_a_second(tmp_path, sig, code, name):
     _no_partial_files(tmp_path)
 
 
+def test_ctrl_c_stops_a_run_on_the_mujoco_engine_from_python(tmp_path):
+    """A fresh Python process, no native run before: the MuJoCo engine's loop (in Rust, the GIL
+    released) stops within half a second of SIGINT, as KeyboardInterrupt."""
+    pytest.importorskip("mujoco")
+    code = ("import nnadapt; sc = nnadapt.load_scenario('scenarios/panda/tracking.toml')"
+            ".set(sim__horizon=400.0, sim__engine='mujoco'); nnadapt.simulate(sc, trace=False)")
+    root = __import__("pathlib").Path(__file__).resolve().parent.parent
+    rc, dt, err = _interrupt([sys.executable, "-c", code.replace("scenarios/", str(root / "scenarios") + "/")], 2, tmp_path, after=4.0)
+    assert rc != 0 and dt < 0.5, (rc, dt, err)
+    assert err.rstrip().splitlines()[-1].startswith("KeyboardInterrupt"), err
+
+
 def test_ctrl_c_stops_a_batch_and_reproduce(tmp_path):
     files = []
     for i in range(4):

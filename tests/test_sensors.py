@@ -218,7 +218,7 @@ def test_the_mujoco_engine_applies_the_same_models():
     sc = nnadapt.load_scenario("3c", overrides=NOISY + ["sim.engine=\"mujoco\"", "sensors.encoder_bits=14",
                                                       "sensors.velocity=\"difference\"", "actuators.delay=1",
                                                       "actuators.torque_limit=30.0", "actuators.check_reference=false", "sensors.delay=1"])
-    res = nnadapt.simulate(sc)  # the replay checks every torque bit for bit against the same models
+    res = nnadapt.simulate(sc)  # the same Rust models measure MuJoCo's state and shape its torque
     assert np.abs(u_of(res)).max() <= 30.0
     with pytest.raises(ConfigError, match="sensors.delay"):
         nnadapt.simulate(sc.set(sensors__delay=10**7))

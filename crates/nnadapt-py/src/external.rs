@@ -11,15 +11,15 @@ use crate::errors::*;
 use crate::run::{to_py, PyRun};
 use crate::scenario::PyScenario;
 
-/// What a loop around an external engine (MuJoCo) needs of a built scenario:
-/// the reference, the unmodelled torques, the events, the timing, and the
-/// replay that turns its measurements into the simulator's trace and metrics.
+/// A built scenario seen by an external engine: the reference, the events and the
+/// timing, the MuJoCo engine's loop (`run_mujoco`), and the replay of a recorded
+/// run's measurements into the simulator's trace and metrics.
 #[pyclass(name = "External", module = "nnadapt._core")]
 pub struct PyExternal {
     inner: External,
-    /// The sensors' and actuators' state of the run in progress (`measure`, `actuate`).
+    /// The actuators' state for `actuate` (the loops make their own).
     io: Io,
-    /// The torque limits' flags of the last `actuate` (the replay records its own).
+    /// The torque limits' flags of the last `actuate`.
     sat: Vec<bool>,
 }
 
@@ -70,18 +70,20 @@ impl PyExternal {
     }
 
     /// The whole run with MuJoCo as the plant, its loop in Rust (nnadapt_sim::mujoco): `lib` the
-    /// shared library the `mujoco` package loaded, `model` and `data` the addresses of its MjModel
-    /// and MjData (`_address`; kept alive and unused by others during the call), `sig` the
-    /// (mjSTATE_QPOS, mjSTATE_QVEL, mjSTATE_QFRC_APPLIED) bits, `qadr` / `vadr` each joint's index
-    /// into qpos / qvel, `event(i)` a callable applying event i of `events()` to the model.
+    /// shared library the `mujoco` package loaded and `version` its `mj_versionString()`, `model`
+    /// and `data` its MjModel and MjData (held for the call; the event callback changes them in
+    /// place), `sig` the (mjSTATE_QPOS, mjSTATE_QVEL, mjSTATE_QFRC_APPLIED, mjSTATE_TIME) bits,
+    /// `qadr` / `vadr` each joint's index into qpos / qvel, `event(i)` a callable applying event i
+    /// of `events()` to the model.
     #[allow(clippy::too_many_arguments)]
     fn run_mujoco<'py>(
         &self,
         py: Python<'py>,
         lib: String,
-        model: usize,
-        data: usize,
-        sig: (i32, i32, i32),
+        version: String,
+        model: Bound<'py, PyAny>,
+        data: Bound<'py, PyAny>,
+        sig: (i32, i32, i32, i32),
         qadr: Vec<usize>,
         vadr: Vec<usize>,
         two_link: bool,
@@ -89,13 +91,24 @@ impl PyExternal {
         trace: bool,
     ) -> PyResult<PyRun<'py>> {
         guard(|| {
+            let address = |o: &Bound<'py, PyAny>, what: &str| -> PyResult<usize> {
+                let a: usize = o.getattr("_address").and_then(|a| a.extract()).map_err(|_| {
+                    pyo3::exceptions::PyTypeError::new_err(format!("{what}: expected a mujoco.{what} (with _address)"))
+                })?;
+                if a == 0 {
+                    return Err(pyo3::exceptions::PyValueError::new_err(format!("{what}: a null MuJoCo object")));
+                }
+                Ok(a)
+            };
+            let (m, d) = (address(&model, "MjModel")?, address(&data, "MjData")?);
             let mut raised: Option<PyErr> = None;
+            watch_signals();
             let res = py.detach(|| -> Result<_, Result<SimError, String>> {
-                // SAFETY: the package loaded this library and made the model and data with it.
-                let lib = unsafe { MujocoLib::open(&lib) }.map_err(Err)?;
-                let sig = Signature { qpos: sig.0, qvel: sig.1, qfrc_applied: sig.2 };
-                // SAFETY: live MjModel / MjData of that library (the caller's promise).
-                let mut arm = unsafe { MujocoArm::new(&lib, model as *const _, data as *mut _, sig, qadr, vadr, two_link) }.map_err(Err)?;
+                // SAFETY: a MuJoCo library (the package's, checked loaded and of its version).
+                let lib = unsafe { MujocoLib::open(&lib, &version) }.map_err(Err)?;
+                let sig = Signature { qpos: sig.0, qvel: sig.1, qfrc_applied: sig.2, time: sig.3 };
+                // SAFETY: the MjModel / MjData objects are alive (held by this call) and of that library.
+                let mut arm = unsafe { MujocoArm::new(&lib, m as *const _, d as *mut _, sig, qadr, vadr, two_link) }.map_err(Err)?;
                 let apply = |i: usize| {
                     Python::attach(|py| event.call1(py, (i,)).map(drop)).map_err(|e| {
                         raised = Some(e);
@@ -104,6 +117,7 @@ impl PyExternal {
                 };
                 self.inner.run_mujoco(&mut arm, apply, trace).map_err(Ok)
             });
+            raise_if_cancelled(py)?;
             if let Some(e) = raised {
                 return Err(e);
             }
@@ -118,7 +132,9 @@ impl PyExternal {
     /// The trace and metrics of the measured run (nnadapt_sim::closed_loop::replay).
     fn replay<'py>(&self, py: Python<'py>, q: Vec<f64>, qd: Vec<f64>, u: Vec<f64>, trace: bool) -> PyResult<PyRun<'py>> {
         guard(|| {
+            watch_signals();
             let res = py.detach(|| self.inner.replay(&q, &qd, &u, trace));
+            raise_if_cancelled(py)?;
             to_py(py, res.map_err(|e| sim_err(e, None))?)
         })
     }

@@ -40,8 +40,7 @@ impl External {
     }
 
     /// The sensors and actuators of a run from its first sample, as the native sampled loop has them
-    /// ([`closed_loop::Io`]): the external loop measures and applies through them, and the replay
-    /// makes its own, so the two see the same measurements and torques bit for bit.
+    /// ([`closed_loop::Io`]), for a caller that actuates by itself (the loops make their own).
     pub fn io(&self) -> closed_loop::Io {
         closed_loop::Io::new(&self.exp.sim, self.exp.plant.nq())
     }

@@ -1,26 +1,37 @@
 //! The MuJoCo engine's loop (`sim.engine = "mujoco"`), in Rust: MuJoCo's C API
-//! called through the shared library the `mujoco` Python package ships
-//! (`libmujoco.so.X`, loaded with `libloading`; the process has it loaded
-//! already, so this is the same library and the model and data the package
-//! made are valid here). The Python package compiles the model, makes it the
-//! rigid arm of eq. (1) and sets the initial state; this loop then runs every
-//! control period and plant step without returning to Python, except to apply
-//! an event (a payload) to the model.
+//! called through the shared library the `mujoco` Python package ships and has
+//! loaded (`libmujoco.so.X`: opened only if already loaded, and its version
+//! checked, so that it is the library the model and data were made with). The
+//! Python package compiles the model, makes it the rigid arm of eq. (1) and
+//! sets the initial state; this loop then runs every control period and plant
+//! step without returning to Python, except to apply an event (a payload) to
+//! the model.
 //!
 //! Only functions of MuJoCo's API are used, never its structs' layout:
-//! `mj_step`, `mj_getState` / `mj_setState` (q, q̇ and the applied
+//! `mj_step`, `mj_getState` / `mj_setState` (q, q̇, time and the applied
 //! generalised force, by the state-signature bits the package reports, which
 //! differ between MuJoCo versions) and `mj_stateSize`.
 //!
-//! The loop is the one the native sampled loop runs, step for step: the
-//! controller once per period on the sensors' measurement, its command through
-//! the actuators' model and the torque limit, held over the period; the
-//! unmodelled torques evaluated at the start of each MuJoCo step and held over
-//! it; each event at the start of the plant step the native loop applies it
-//! at. The measurements and torques are then replayed
-//! ([`crate::closed_loop::replay`]) for the same trace and metrics.
+//! It is the simulator's loop for a plant someone else integrates
+//! ([`crate::closed_loop::run_external`]), so it is the native sampled loop
+//! step for step: the controller once per period on the sensors' measurement,
+//! its command through the actuators' model and the torque limit, held over
+//! the period; the unmodelled torques evaluated at the start of each MuJoCo
+//! step and held over it; each event at the start of the plant step the native
+//! loop applies it at; trace and metrics recorded as the native loop records them.
+//!
+//! MuJoCo resets its state when q, q̇ or q̈ become NaN, infinite or huge
+//! (a warning, then `mj_resetData`, which sets its time to 0): the loop starts
+//! MuJoCo's clock at 1 s, so a reset shows as the time going back, and the run
+//! stops there as diverged. A MuJoCo *fatal* error (`mju_error`,
+//! e.g. its arena exhausted) ends the process, as it does in any C program
+//! (the Python bindings' recovery works only around their own calls). MuJoCo's
+//! warnings are caught during a run (its default prints them and writes
+//! `MUJOCO_LOG.TXT` into the working directory) and the last one is quoted in
+//! the divergence message.
 
 use std::ffi::c_void;
+use std::sync::Mutex;
 
 use libloading::Library;
 
@@ -32,6 +43,27 @@ type Step = unsafe extern "C" fn(*const c_void, *mut c_void);
 type GetState = unsafe extern "C" fn(*const c_void, *const c_void, *mut f64, i32);
 type SetState = unsafe extern "C" fn(*const c_void, *mut c_void, *const f64, i32);
 type StateSize = unsafe extern "C" fn(*const c_void, i32) -> i32;
+type VersionString = unsafe extern "C" fn() -> *const std::ffi::c_char;
+type Warning = unsafe extern "C" fn(*const std::ffi::c_char);
+
+/// MuJoCo's last warning during a run: caught by [`on_warning`] instead of MuJoCo's default,
+/// which prints it and appends it to `MUJOCO_LOG.TXT` in the working directory.
+static LAST_WARNING: Mutex<Option<String>> = Mutex::new(None);
+/// Runs in progress and the handler they replaced (restored when the last ends).
+static CATCHING: Mutex<(usize, Option<Warning>)> = Mutex::new((0, None));
+
+unsafe extern "C" fn on_warning(msg: *const std::ffi::c_char) {
+    if msg.is_null() {
+        return;
+    }
+    // SAFETY: MuJoCo passes a NUL-terminated message.
+    let text = unsafe { std::ffi::CStr::from_ptr(msg) }.to_string_lossy();
+    // MuJoCo's clock is offset here (see MujocoArm::new): its "Time = …" would mislead.
+    let text = text.split(" Time =").next().unwrap_or_default().trim().to_string();
+    if let Ok(mut w) = LAST_WARNING.lock() {
+        *w = Some(text);
+    }
+}
 
 /// MuJoCo's entry points (valid while `_lib` lives).
 pub struct MujocoLib {
@@ -39,39 +71,99 @@ pub struct MujocoLib {
     get_state: GetState,
     set_state: SetState,
     state_size: StateSize,
+    version: VersionString,
+    /// `mju_user_warning`, MuJoCo's warning hook (a global of the library).
+    user_warning: *mut Option<Warning>,
     _lib: Library,
 }
 
-impl MujocoLib {
-    /// Opens MuJoCo's shared library at `path`.
-    ///
-    /// # Safety
-    /// `path` must be the MuJoCo library the caller's model and data come from (the one the
-    /// `mujoco` package loaded): loading it runs its initialisers.
-    pub unsafe fn open(path: &str) -> Result<Self, String> {
-        // SAFETY: as the caller promises.
-        let lib = unsafe { Library::new(path) }.map_err(|e| format!("{path}: could not be loaded: {e}"))?;
-        let missing = |name: &str| format!("{path} has no function {name}: not a MuJoCo library of version 3 or later");
-        // SAFETY: the types are those of mujoco.h (3.x, 4.x).
-        unsafe {
-            Ok(Self {
-                step: *lib.get::<Step>(b"mj_step").map_err(|_| missing("mj_step"))?,
-                get_state: *lib.get::<GetState>(b"mj_getState").map_err(|_| missing("mj_getState"))?,
-                set_state: *lib.get::<SetState>(b"mj_setState").map_err(|_| missing("mj_setState"))?,
-                state_size: *lib.get::<StateSize>(b"mj_stateSize").map_err(|_| missing("mj_stateSize"))?,
-                _lib: lib,
-            })
+// SAFETY: the function pointers and the hook's address are plain addresses into the library,
+// which lives as long as this; the hook is written under CATCHING's lock.
+unsafe impl Send for MujocoLib {}
+unsafe impl Sync for MujocoLib {}
+
+/// MuJoCo's warnings caught while this lives (see [`LAST_WARNING`]); the previous hook put back
+/// when the last such guard of the process is dropped.
+struct CatchWarnings<'l> {
+    lib: &'l MujocoLib,
+}
+
+impl<'l> CatchWarnings<'l> {
+    fn new(lib: &'l MujocoLib) -> Self {
+        let mut c = CATCHING.lock().unwrap_or_else(|e| e.into_inner());
+        if c.0 == 0 {
+            // SAFETY: the hook is a pointer-sized global of the library; MuJoCo reads it only when it warns.
+            unsafe {
+                c.1 = *lib.user_warning;
+                *lib.user_warning = Some(on_warning);
+            }
+            *LAST_WARNING.lock().unwrap_or_else(|e| e.into_inner()) = None;
+        }
+        c.0 += 1;
+        Self { lib }
+    }
+
+    fn last() -> Option<String> {
+        LAST_WARNING.lock().ok().and_then(|w| w.clone())
+    }
+}
+
+impl Drop for CatchWarnings<'_> {
+    fn drop(&mut self) {
+        let mut c = CATCHING.lock().unwrap_or_else(|e| e.into_inner());
+        c.0 -= 1;
+        if c.0 == 0 {
+            // SAFETY: as in `new`.
+            unsafe { *self.lib.user_warning = c.1.take() };
         }
     }
 }
 
-/// The state-signature bits of q, q̇ and the applied generalised force (`mjSTATE_QPOS`,
-/// `mjSTATE_QVEL`, `mjSTATE_QFRC_APPLIED` of the loaded version).
+impl MujocoLib {
+    /// Opens MuJoCo's shared library at `path`, which must be loaded already and be `version`
+    /// (what `mujoco.mj_versionString()` says): another copy would have other globals.
+    ///
+    /// # Safety
+    /// `path` must be a MuJoCo library (its functions are called with mujoco.h's types).
+    pub unsafe fn open(path: &str, version: &str) -> Result<Self, String> {
+        #[cfg(unix)]
+        // SAFETY: RTLD_NOLOAD opens nothing new: it finds the library if the process has it.
+        let lib: Library = unsafe { libloading::os::unix::Library::open(Some(path), libc::RTLD_NOLOAD | libc::RTLD_LAZY) }
+            .map_err(|_| format!("{path} is not the MuJoCo library this process loaded (is LD_LIBRARY_PATH pointing at another copy?)"))?
+            .into();
+        #[cfg(not(unix))]
+        // SAFETY: as the caller promises.
+        let lib = unsafe { Library::new(path) }.map_err(|e| format!("{path}: could not be loaded: {e}"))?;
+        let missing = |name: &str| format!("{path} has no function {name}: not a MuJoCo library of version 3 or later");
+        // SAFETY: the types are those of mujoco.h (3.x, 4.x).
+        let api = unsafe {
+            Self {
+                step: *lib.get::<Step>(b"mj_step").map_err(|_| missing("mj_step"))?,
+                get_state: *lib.get::<GetState>(b"mj_getState").map_err(|_| missing("mj_getState"))?,
+                set_state: *lib.get::<SetState>(b"mj_setState").map_err(|_| missing("mj_setState"))?,
+                state_size: *lib.get::<StateSize>(b"mj_stateSize").map_err(|_| missing("mj_stateSize"))?,
+                version: *lib.get::<VersionString>(b"mj_versionString").map_err(|_| missing("mj_versionString"))?,
+                user_warning: *lib.get::<*mut Option<Warning>>(b"mju_user_warning").map_err(|_| missing("mju_user_warning"))?,
+                _lib: lib,
+            }
+        };
+        // SAFETY: mj_versionString returns a static NUL-terminated string.
+        let have = unsafe { std::ffi::CStr::from_ptr((api.version)()) }.to_string_lossy().into_owned();
+        if have != version {
+            return Err(format!("{path} is MuJoCo {have}, the mujoco package is {version}"));
+        }
+        Ok(api)
+    }
+}
+
+/// The state-signature bits of q, q̇, the applied generalised force and the time (`mjSTATE_QPOS`,
+/// `mjSTATE_QVEL`, `mjSTATE_QFRC_APPLIED`, `mjSTATE_TIME` of the loaded version).
 #[derive(Debug, Clone, Copy)]
 pub struct Signature {
     pub qpos: i32,
     pub qvel: i32,
     pub qfrc_applied: i32,
+    pub time: i32,
 }
 
 /// A MuJoCo model and data of the scenario's arm, and the map between its joints and nnadapt's.
@@ -96,14 +188,22 @@ impl<'l> MujocoArm<'l> {
     /// the arm lives (the caller keeps them alive and holds off other users).
     pub unsafe fn new(lib: &'l MujocoLib, m: *const c_void, d: *mut c_void, sig: Signature, qadr: Vec<usize>, vadr: Vec<usize>, two_link: bool) -> Result<Self, String> {
         // SAFETY: as the caller promises.
-        let (nq, nv, nf) = unsafe { ((lib.state_size)(m, sig.qpos), (lib.state_size)(m, sig.qvel), (lib.state_size)(m, sig.qfrc_applied)) };
+        if m.is_null() || d.is_null() {
+            return Err("no MuJoCo model or data".into());
+        }
+        // SAFETY: as the caller promises.
+        let (nq, nv, nf, nt) = unsafe { ((lib.state_size)(m, sig.qpos), (lib.state_size)(m, sig.qvel), (lib.state_size)(m, sig.qfrc_applied), (lib.state_size)(m, sig.time)) };
         let (nq, nv, nf) = (nq.max(0) as usize, nv.max(0) as usize, nf.max(0) as usize);
-        if nf != nv || qadr.len() != vadr.len() || qadr.iter().any(|&a| a >= nq) || vadr.iter().any(|&a| a >= nv) {
+        if nf != nv || nt != 1 || qadr.len() != vadr.len() || qadr.iter().any(|&a| a >= nq) || vadr.iter().any(|&a| a >= nv) {
             return Err(format!("MuJoCo's state sizes (nq = {nq}, nv = {nv}, applied forces {nf}) do not fit the arm's joints (qpos {qadr:?}, qvel {vadr:?})"));
         }
         if two_link && qadr.len() != 2 {
             return Err("the two-link arm needs two joints".into());
         }
+        // MuJoCo's clock from 1 s: a reset sets it to 0, so even one in the first step shows as the
+        // time going back. Nothing in the rigid arm depends on it.
+        // SAFETY: as above; one value for the time.
+        unsafe { (lib.set_state)(m, d, &1.0, sig.time) };
         Ok(Self { lib, m, d, sig, qadr, vadr, two_link, qpos: vec![0.0; nq], qvel: vec![0.0; nv], qfrc: vec![0.0; nv] })
     }
 
@@ -125,8 +225,9 @@ impl<'l> MujocoArm<'l> {
         }
     }
 
-    /// One MuJoCo step with the joint torques `tau` applied (zero on every other dof).
-    fn step(&mut self, tau: &[f64]) {
+    /// One MuJoCo step with the joint torques `tau` applied (zero on every other dof); false if
+    /// MuJoCo reset the state on the way (its time went back).
+    fn step(&mut self, tau: &[f64]) -> bool {
         self.qfrc.fill(0.0);
         for (i, &v) in self.vadr.iter().enumerate() {
             self.qfrc[v] = tau[i];
@@ -135,11 +236,15 @@ impl<'l> MujocoArm<'l> {
             // τ_θ = T⁻ᵀ τ_q = (τ1 + τ2, τ2)
             self.qfrc[self.vadr[0]] += tau[1];
         }
-        // SAFETY: m, d valid (new); qfrc holds nv values.
+        let (mut before, mut after) = (0.0, 0.0);
+        // SAFETY: m, d valid (new); qfrc holds nv values, the time one.
         unsafe {
+            (self.lib.get_state)(self.m, self.d, &mut before, self.sig.time);
             (self.lib.set_state)(self.m, self.d, self.qfrc.as_ptr(), self.sig.qfrc_applied);
             (self.lib.step)(self.m, self.d);
+            (self.lib.get_state)(self.m, self.d, &mut after, self.sig.time);
         }
+        after > before
     }
 }
 
@@ -204,7 +309,14 @@ impl<F: FnMut(usize) -> Result<(), SimError>> ExternalPlant for Engine<'_, '_, F
             for ((t, a), b) in self.tau.iter_mut().zip(u).zip(&self.unmodelled) {
                 *t = a - b;
             }
-            self.arm.step(&self.tau);
+            if !self.arm.step(&self.tau) {
+                let said = CatchWarnings::last().map(|w| format!(" (MuJoCo: {w})")).unwrap_or_default();
+                return Err(SimError {
+                    time: ts,
+                    signal: "q".into(),
+                    reason: format!("(or q̇, q̈) became NaN, infinite or huge in MuJoCo, which reset its state{said}: the closed loop diverged"),
+                });
+            }
         }
         Ok(())
     }
@@ -217,7 +329,11 @@ impl External {
     pub fn run_mujoco(&self, arm: &mut MujocoArm<'_>, event: impl FnMut(usize) -> Result<(), SimError>, trace: bool) -> Result<RunResult, SimError> {
         let (_, sub, nperiods, dt) = self.timing();
         let nq = self.exp.plant.nq();
+        if arm.qadr.len() != nq {
+            return Err(SimError { time: 0.0, signal: "plant".into(), reason: format!("MuJoCo's arm has {} joints, the scenario's {nq}", arm.qadr.len()) });
+        }
         let terms = crate::with_plant!(&self.exp.plant, |p, _ev| &p.terms[..]);
+        let _caught = CatchWarnings::new(arm.lib);
         let mut engine = Engine { arm, terms, event_steps: self.event_steps(), next: 0, event, sub, dt, nperiods, q: vec![0.0; nq], qd: vec![0.0; nq], unmodelled: vec![0.0; nq], tau: vec![0.0; nq] };
         crate::closed_loop::run_external(&self.exp, &mut engine, trace)
     }

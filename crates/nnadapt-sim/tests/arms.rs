@@ -1,6 +1,7 @@
 //! Chain plants through the scenario schema: loading errors, the engine
-//! setting, and the replay that the MuJoCo engine relies on (a native run's
-//! own measurements replayed give back its trace and metrics exactly).
+//! setting, and the replay of a recorded run (through the loop of an externally
+//! integrated plant, the MuJoCo engine's): a native run's own measurements
+//! replayed give back its trace and metrics exactly.
 
 use nnadapt_sim::closed_loop::replay;
 use nnadapt_sim::{run, Scenario};

@@ -175,7 +175,7 @@ def shared_library(mujoco) -> str:
     """The MuJoCo shared library the package loaded (shipped beside it: libmujoco.so.X, libmujoco.X.dylib, mujoco.dll)."""
     here = Path(mujoco.__file__).parent
     found = sorted(p for pat in ("libmujoco.so*", "libmujoco*.dylib", "mujoco.dll") for p in here.glob(pat))
-    mine = [p for p in found if mujoco.__version__ in p.name] or found
+    mine = [p for p in found if mujoco.__version__ in p.name] or found  # the loop checks it is the loaded one
     if not mine:
         raise ConfigError(f"sim.engine: \"mujoco\" needs MuJoCo's shared library beside the package; none in {here}",
                           "sim.engine", "MuJoCo's shared library not found")
@@ -198,14 +198,16 @@ def run(scenario, *, trace: bool = True, initial_state=None):
     arm.set_state(q0, qd0)
     events = ext.events()
     st = mujoco.mjtState
-    sig = (int(st.mjSTATE_QPOS), int(st.mjSTATE_QVEL), int(st.mjSTATE_QFRC_APPLIED))
+    sig = (int(st.mjSTATE_QPOS), int(st.mjSTATE_QVEL), int(st.mjSTATE_QFRC_APPLIED), int(st.mjSTATE_TIME))
+    for s in sig:  # MuJoCo's errors are exceptions here, but end the process when Rust calls it
+        mujoco.mj_stateSize(arm.m, s)
 
     def event(i: int) -> None:
         _, what, values = events[i]
         arm.event(what, values)
 
     try:
-        out = ext.run_mujoco(shared_library(mujoco), arm.m._address, arm.d._address, sig,
+        out = ext.run_mujoco(shared_library(mujoco), mujoco.mj_versionString(), arm.m, arm.d, sig,
                              [int(a) for a in arm.qadr], [int(a) for a in arm.vadr], arm.two_link, event, trace)
     except SimulationDiverged as e:
         raise type(e)(f"{scenario.name}: {e}", e.time, e.signal, e.reason) from None
