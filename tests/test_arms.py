@@ -5,6 +5,7 @@ Panda/UR5 scenarios from the CLI."""
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -631,7 +632,7 @@ def test_a_diverging_run_on_the_mujoco_engine_stops_saying_so(tmp_path, monkeypa
         with pytest.raises(nnadapt.SimulationDiverged) as e:
             nnadapt.simulate(sc.set(sim__engine=engine))
         assert e.value.time < 0.02, (engine, str(e.value))
-    assert "MuJoCo, which reset its state (MuJoCo: Nan, Inf or huge value in QACC" in str(e.value), str(e.value)
+    assert re.search(r"MuJoCo, which reset its state \(MuJoCo: Nan, Inf or huge value in Q(POS|VEL|ACC)", str(e.value)), str(e.value)
     assert not list(tmp_path.iterdir())
     # The engine is fine afterwards: the same arm at the paper's gains tracks.
     assert nnadapt.simulate(sc.set(sim__engine="mujoco").with_controller("pd", gains=[[16.0, 8.0], [16.0, 8.0]])).metrics["bounds_held"]
@@ -648,4 +649,26 @@ def test_an_error_applying_an_event_on_the_mujoco_engine_is_raised_as_it_is(monk
     sc = nnadapt.load_scenario("3c").set(sim__loop="sampled", sim__control_period=0.005, sim__horizon=21.0, sim__engine="mujoco")
     with pytest.raises(ValueError, match="cannot apply m2"):
         nnadapt.simulate(sc, trace=False)
+
+
+def test_the_mujoco_engine_puts_back_the_warning_hook_it_replaced():
+    """The loop catches MuJoCo's warnings during a run through MuJoCo's global hook and puts back the
+    one it found: a user's hook still gets MuJoCo's warnings afterwards."""
+    mujoco = pytest.importorskip("mujoco")
+    seen: list[str] = []
+    before = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(seen.append)
+    try:
+        sc = nnadapt.load_scenario("3b").set(sim__loop="sampled", sim__control_period=0.001, sim__check_step=False,
+                                             sim__horizon=0.5, sim__engine="mujoco").with_controller("pd", gains=[[4e4, 4e3], [4e4, 4e3]])
+        with pytest.raises(nnadapt.SimulationDiverged):
+            nnadapt.simulate(sc)
+        assert seen == []  # the run's warning was the run's
+        m = mujoco.MjModel.from_xml_string('<mujoco><worldbody><body><joint/><geom size="0.1"/></body></worldbody></mujoco>')
+        d = mujoco.MjData(m)
+        d.qpos[:] = np.nan
+        mujoco.mj_step(m, d)
+        assert seen and "Nan, Inf or huge value in QPOS" in seen[-1], seen
+    finally:
+        mujoco.set_mju_user_warning(before)
 

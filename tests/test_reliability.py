@@ -89,15 +89,28 @@ def test_a_signal_stops_a_run_within_half_a_second(tmp_path, sig, code, name):
 
 
 def test_ctrl_c_stops_a_run_on_the_mujoco_engine_from_python(tmp_path):
-    """A fresh Python process, no native run before: the MuJoCo engine's loop (in Rust, the GIL
-    released) stops within half a second of SIGINT, as KeyboardInterrupt."""
+    """A Python process (no native run in it) in the MuJoCo engine's loop (in Rust, the GIL released):
+    SIGINT stops it within half a second, as KeyboardInterrupt raised from that loop."""
+    import os
+    import signal
+    import time
+
     pytest.importorskip("mujoco")
-    code = ("import nnadapt; sc = nnadapt.load_scenario('scenarios/panda/tracking.toml')"
-            ".set(sim__horizon=400.0, sim__engine='mujoco'); nnadapt.simulate(sc, trace=False)")
-    root = __import__("pathlib").Path(__file__).resolve().parent.parent
-    rc, dt, err = _interrupt([sys.executable, "-c", code.replace("scenarios/", str(root / "scenarios") + "/")], 2, tmp_path, after=4.0)
-    assert rc != 0 and dt < 0.5, (rc, dt, err)
-    assert err.rstrip().splitlines()[-1].startswith("KeyboardInterrupt"), err
+    panda = __import__("pathlib").Path(__file__).resolve().parent.parent / "scenarios" / "panda" / "tracking.toml"
+    code = (f"import nnadapt; sc = nnadapt.load_scenario({str(panda)!r}).set(sim__engine='mujoco')\n"
+            "nnadapt.simulate(sc.set(sim__horizon=0.01), trace=False)\n"  # imports and compiles first
+            "print('ready', flush=True)\n"
+            "nnadapt.simulate(sc.set(sim__horizon=400.0), trace=False)\n")
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    assert p.stdout.readline().strip() == "ready", p.communicate(timeout=60)
+    time.sleep(1.5)  # building the second run takes well under that; the loop then runs for ≈ 18 s
+    assert p.poll() is None, "the run ended before the signal"
+    t0 = time.perf_counter()
+    os.kill(p.pid, signal.SIGINT)
+    _, err = p.communicate(timeout=30)
+    dt = time.perf_counter() - t0
+    assert p.returncode != 0 and dt < 0.5, (p.returncode, dt, err)
+    assert "run_mujoco" in err and err.rstrip().splitlines()[-1].startswith("KeyboardInterrupt"), err
 
 
 def test_ctrl_c_stops_a_batch_and_reproduce(tmp_path):

@@ -108,19 +108,31 @@ impl PyExternal {
                 let lib = unsafe { MujocoLib::open(&lib, &version) }.map_err(Err)?;
                 let sig = Signature { qpos: sig.0, qvel: sig.1, qfrc_applied: sig.2, time: sig.3 };
                 // SAFETY: the MjModel / MjData objects are alive (held by this call) and of that library.
-                let mut arm = unsafe { MujocoArm::new(&lib, m as *const _, d as *mut _, sig, qadr, vadr, two_link) }.map_err(Err)?;
+                let nq = self.inner.exp.plant.nq();
+                let mut arm = unsafe { MujocoArm::new(&lib, m as *const _, d as *mut _, sig, qadr, vadr, two_link, nq) }.map_err(Err)?;
                 let apply = |i: usize| {
                     Python::attach(|py| event.call1(py, (i,)).map(drop)).map_err(|e| {
                         raised = Some(e);
                         SimError { time: f64::NAN, signal: "events".into(), reason: "could not be applied".into() }
                     })
                 };
-                self.inner.run_mujoco(&mut arm, apply, trace).map_err(Ok)
+                let (res, warnings) = self.inner.run_mujoco(&mut arm, apply, trace);
+                Ok((res.map_err(Ok)?, warnings))
             });
             raise_if_cancelled(py)?;
             if let Some(e) = raised {
                 return Err(e);
             }
+            let res = match res {
+                Ok((run, warnings)) => {
+                    for w in warnings {
+                        let msg = std::ffi::CString::new(format!("MuJoCo: {w}")).unwrap_or_default();
+                        PyErr::warn(py, &py.get_type::<pyo3::exceptions::PyRuntimeWarning>(), &msg, 1)?;
+                    }
+                    Ok(run)
+                }
+                Err(e) => Err(e),
+            };
             match res {
                 Ok(run) => to_py(py, run),
                 Err(Ok(e)) => Err(sim_err(e, None)),

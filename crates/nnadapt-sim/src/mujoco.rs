@@ -7,10 +7,11 @@
 //! step without returning to Python, except to apply an event (a payload) to
 //! the model.
 //!
-//! Only functions of MuJoCo's API are used, never its structs' layout:
-//! `mj_step`, `mj_getState` / `mj_setState` (q, q̇, time and the applied
-//! generalised force, by the state-signature bits the package reports, which
-//! differ between MuJoCo versions) and `mj_stateSize`.
+//! Only MuJoCo's API is used, never its structs' layout: `mj_step`,
+//! `mj_getState` / `mj_setState` (q, q̇, time and the applied generalised
+//! force, by the state-signature bits the package reports, which differ
+//! between MuJoCo versions), `mj_stateSize`, `mj_versionString` and the
+//! warning hook `mju_user_warning`.
 //!
 //! It is the simulator's loop for a plant someone else integrates
 //! ([`crate::closed_loop::run_external`]), so it is the native sampled loop
@@ -20,16 +21,20 @@
 //! step and held over it; each event at the start of the plant step the native
 //! loop applies it at; trace and metrics recorded as the native loop records them.
 //!
-//! MuJoCo resets its state when q, q̇ or q̈ become NaN, infinite or huge
-//! (a warning, then `mj_resetData`, which sets its time to 0): the loop starts
-//! MuJoCo's clock at 1 s, so a reset shows as the time going back, and the run
-//! stops there as diverged. A MuJoCo *fatal* error (`mju_error`,
-//! e.g. its arena exhausted) ends the process, as it does in any C program
-//! (the Python bindings' recovery works only around their own calls). MuJoCo's
-//! warnings are caught during a run (its default prints them and writes
-//! `MUJOCO_LOG.TXT` into the working directory) and the last one is quoted in
-//! the divergence message.
+//! MuJoCo resets its state when q, q̇ or q̈ become NaN, infinite or huge (a
+//! warning, then `mj_resetData`, which sets its time to 0; unless the model
+//! sets `mjDSBL_AUTORESET`, where NaN is caught as not finite and huge values
+//! go on): the loop starts MuJoCo's clock at 1 s + 4 dt, so a reset shows as
+//! the clock not advancing by the step, and the run stops there as diverged.
+//! A MuJoCo *fatal* error (`mju_error`, e.g. its arena exhausted) ends the
+//! process, as it does in any C program (the Python bindings' recovery works
+//! only around their own calls). MuJoCo's warnings on the run's thread are
+//! caught during a run (its default prints them and writes `MUJOCO_LOG.TXT`
+//! into the working directory), returned with the result (Python shows them
+//! as `RuntimeWarning`s), and the last is quoted in a divergence message
+//! (its "DOF" numbered as MuJoCo numbers them, from 0).
 
+use std::cell::RefCell;
 use std::ffi::c_void;
 use std::sync::Mutex;
 
@@ -46,22 +51,34 @@ type StateSize = unsafe extern "C" fn(*const c_void, i32) -> i32;
 type VersionString = unsafe extern "C" fn() -> *const std::ffi::c_char;
 type Warning = unsafe extern "C" fn(*const std::ffi::c_char);
 
-/// MuJoCo's last warning during a run: caught by [`on_warning`] instead of MuJoCo's default,
-/// which prints it and appends it to `MUJOCO_LOG.TXT` in the working directory.
-static LAST_WARNING: Mutex<Option<String>> = Mutex::new(None);
-/// Runs in progress and the handler they replaced (restored when the last ends).
-static CATCHING: Mutex<(usize, Option<Warning>)> = Mutex::new((0, None));
+thread_local! {
+    /// MuJoCo's warnings on this thread during its run (None: no run in progress here).
+    static CAUGHT: RefCell<Option<Vec<String>>> = const { RefCell::new(None) };
+}
+/// Runs in progress (every thread) and the hook they replaced, put back when the last ends.
+static HOOK: Mutex<(usize, Option<Warning>)> = Mutex::new((0, None));
 
+/// MuJoCo's warning hook during runs: a warning of a thread in a run is kept for it (MuJoCo's default
+/// prints it and appends it to `MUJOCO_LOG.TXT` in the working directory); another thread's goes to
+/// the hook it replaced, or to stderr as MuJoCo prints it. Never unwinds.
 unsafe extern "C" fn on_warning(msg: *const std::ffi::c_char) {
     if msg.is_null() {
         return;
     }
     // SAFETY: MuJoCo passes a NUL-terminated message.
     let text = unsafe { std::ffi::CStr::from_ptr(msg) }.to_string_lossy();
-    // MuJoCo's clock is offset here (see MujocoArm::new): its "Time = …" would mislead.
-    let text = text.split(" Time =").next().unwrap_or_default().trim().to_string();
-    if let Ok(mut w) = LAST_WARNING.lock() {
-        *w = Some(text);
+    // MuJoCo's clock is offset in a run (see `Engine`): its "Time = …" would mislead.
+    let kept = text.split(" Time =").next().unwrap_or_default().trim().to_string();
+    let mine = CAUGHT.with(|c| c.try_borrow_mut().ok().and_then(|mut c| c.as_mut().map(|v| v.push(kept))).is_some());
+    if !mine {
+        match HOOK.lock().ok().and_then(|h| h.1) {
+            // SAFETY: the hook that was installed before ours, called as MuJoCo would.
+            Some(previous) => unsafe { previous(msg) },
+            None => {
+                use std::io::Write;
+                let _ = writeln!(std::io::stderr(), "WARNING: {text}");
+            }
+        }
     }
 }
 
@@ -77,44 +94,48 @@ pub struct MujocoLib {
     _lib: Library,
 }
 
-// SAFETY: the function pointers and the hook's address are plain addresses into the library,
-// which lives as long as this; the hook is written under CATCHING's lock.
-unsafe impl Send for MujocoLib {}
-unsafe impl Sync for MujocoLib {}
-
-/// MuJoCo's warnings caught while this lives (see [`LAST_WARNING`]); the previous hook put back
-/// when the last such guard of the process is dropped.
+/// MuJoCo's warnings on this thread caught while this lives ([`on_warning`]).
 struct CatchWarnings<'l> {
     lib: &'l MujocoLib,
 }
 
 impl<'l> CatchWarnings<'l> {
     fn new(lib: &'l MujocoLib) -> Self {
-        let mut c = CATCHING.lock().unwrap_or_else(|e| e.into_inner());
-        if c.0 == 0 {
-            // SAFETY: the hook is a pointer-sized global of the library; MuJoCo reads it only when it warns.
+        CAUGHT.with(|c| *c.borrow_mut() = Some(Vec::new()));
+        let mut h = HOOK.lock().unwrap_or_else(|e| e.into_inner());
+        if h.0 == 0 {
+            // SAFETY: the hook is a pointer-sized global of the library, written under HOOK's lock
+            // (C or Python code that writes it too does so without it: a race only if they do so during a run).
             unsafe {
-                c.1 = *lib.user_warning;
+                h.1 = *lib.user_warning;
                 *lib.user_warning = Some(on_warning);
             }
-            *LAST_WARNING.lock().unwrap_or_else(|e| e.into_inner()) = None;
         }
-        c.0 += 1;
+        h.0 += 1;
         Self { lib }
     }
 
+    /// The last warning of this thread's run.
     fn last() -> Option<String> {
-        LAST_WARNING.lock().ok().and_then(|w| w.clone())
+        CAUGHT.with(|c| c.borrow().as_ref().and_then(|v| v.last().cloned()))
+    }
+
+    /// This thread's warnings; ends the catch.
+    fn finish(self) -> Vec<String> {
+        CAUGHT.with(|c| c.borrow_mut().take()).unwrap_or_default()
     }
 }
 
 impl Drop for CatchWarnings<'_> {
     fn drop(&mut self) {
-        let mut c = CATCHING.lock().unwrap_or_else(|e| e.into_inner());
-        c.0 -= 1;
-        if c.0 == 0 {
-            // SAFETY: as in `new`.
-            unsafe { *self.lib.user_warning = c.1.take() };
+        CAUGHT.with(|c| *c.borrow_mut() = None);
+        let mut h = HOOK.lock().unwrap_or_else(|e| e.into_inner());
+        h.0 -= 1;
+        // SAFETY: as in `new`. Put back only if nobody replaced ours meanwhile.
+        unsafe {
+            if h.0 == 0 && (*self.lib.user_warning).map(|f| f as *const () as usize) == Some(on_warning as *const () as usize) {
+                *self.lib.user_warning = h.1.take();
+            }
         }
     }
 }
@@ -129,12 +150,16 @@ impl MujocoLib {
         #[cfg(unix)]
         // SAFETY: RTLD_NOLOAD opens nothing new: it finds the library if the process has it.
         let lib: Library = unsafe { libloading::os::unix::Library::open(Some(path), libc::RTLD_NOLOAD | libc::RTLD_LAZY) }
-            .map_err(|_| format!("{path} is not the MuJoCo library this process loaded (is LD_LIBRARY_PATH pointing at another copy?)"))?
+            .map_err(|e| format!("{path} is not the MuJoCo library this process loaded (is LD_LIBRARY_PATH pointing at another copy?): {e}"))?
             .into();
-        #[cfg(not(unix))]
+        #[cfg(windows)]
+        let lib: Library = libloading::os::windows::Library::open_already_loaded(path)
+            .map_err(|e| format!("{path} is not the MuJoCo library this process loaded: {e}"))?
+            .into();
+        #[cfg(not(any(unix, windows)))]
         // SAFETY: as the caller promises.
         let lib = unsafe { Library::new(path) }.map_err(|e| format!("{path}: could not be loaded: {e}"))?;
-        let missing = |name: &str| format!("{path} has no function {name}: not a MuJoCo library of version 3 or later");
+        let missing = |name: &str| format!("{path} has no {name}: not a MuJoCo library of version 3.2 to 4.0");
         // SAFETY: the types are those of mujoco.h (3.x, 4.x).
         let api = unsafe {
             Self {
@@ -186,24 +211,22 @@ impl<'l> MujocoArm<'l> {
     /// # Safety
     /// `m` and `d` must be a live `mjModel*` and `mjData*` of `lib`, used by nothing else while
     /// the arm lives (the caller keeps them alive and holds off other users).
-    pub unsafe fn new(lib: &'l MujocoLib, m: *const c_void, d: *mut c_void, sig: Signature, qadr: Vec<usize>, vadr: Vec<usize>, two_link: bool) -> Result<Self, String> {
-        // SAFETY: as the caller promises.
+    pub unsafe fn new(lib: &'l MujocoLib, m: *const c_void, d: *mut c_void, sig: Signature, qadr: Vec<usize>, vadr: Vec<usize>, two_link: bool, joints: usize) -> Result<Self, String> {
         if m.is_null() || d.is_null() {
             return Err("no MuJoCo model or data".into());
         }
-        // SAFETY: as the caller promises.
+        if qadr.len() != joints {
+            return Err(format!("MuJoCo's arm has {} joints, the scenario's {joints}", qadr.len()));
+        }
+        // SAFETY: m is a live model (the caller's promise).
         let (nq, nv, nf, nt) = unsafe { ((lib.state_size)(m, sig.qpos), (lib.state_size)(m, sig.qvel), (lib.state_size)(m, sig.qfrc_applied), (lib.state_size)(m, sig.time)) };
         let (nq, nv, nf) = (nq.max(0) as usize, nv.max(0) as usize, nf.max(0) as usize);
         if nf != nv || nt != 1 || qadr.len() != vadr.len() || qadr.iter().any(|&a| a >= nq) || vadr.iter().any(|&a| a >= nv) {
-            return Err(format!("MuJoCo's state sizes (nq = {nq}, nv = {nv}, applied forces {nf}) do not fit the arm's joints (qpos {qadr:?}, qvel {vadr:?})"));
+            return Err(format!("MuJoCo's state sizes (nq = {nq}, nv = {nv}, applied forces {nf}, time {nt}) do not fit the arm's joints (qpos {qadr:?}, qvel {vadr:?})"));
         }
         if two_link && qadr.len() != 2 {
             return Err("the two-link arm needs two joints".into());
         }
-        // MuJoCo's clock from 1 s: a reset sets it to 0, so even one in the first step shows as the
-        // time going back. Nothing in the rigid arm depends on it.
-        // SAFETY: as above; one value for the time.
-        unsafe { (lib.set_state)(m, d, &1.0, sig.time) };
         Ok(Self { lib, m, d, sig, qadr, vadr, two_link, qpos: vec![0.0; nq], qvel: vec![0.0; nv], qfrc: vec![0.0; nv] })
     }
 
@@ -225,9 +248,15 @@ impl<'l> MujocoArm<'l> {
         }
     }
 
-    /// One MuJoCo step with the joint torques `tau` applied (zero on every other dof); false if
-    /// MuJoCo reset the state on the way (its time went back).
-    fn step(&mut self, tau: &[f64]) -> bool {
+    /// Sets MuJoCo's clock (nothing in the rigid arm depends on it).
+    fn set_time(&mut self, t: f64) {
+        // SAFETY: m, d valid (new); one value for the time.
+        unsafe { (self.lib.set_state)(self.m, self.d, &t, self.sig.time) };
+    }
+
+    /// One MuJoCo step with the joint torques `tau` applied (zero on every other dof); returns how far
+    /// MuJoCo's clock advanced (less than the step where MuJoCo reset the state on the way).
+    fn step(&mut self, tau: &[f64]) -> f64 {
         self.qfrc.fill(0.0);
         for (i, &v) in self.vadr.iter().enumerate() {
             self.qfrc[v] = tau[i];
@@ -244,7 +273,7 @@ impl<'l> MujocoArm<'l> {
             (self.lib.step)(self.m, self.d);
             (self.lib.get_state)(self.m, self.d, &mut after, self.sig.time);
         }
-        after > before
+        after - before
     }
 }
 
@@ -309,7 +338,8 @@ impl<F: FnMut(usize) -> Result<(), SimError>> ExternalPlant for Engine<'_, '_, F
             for ((t, a), b) in self.tau.iter_mut().zip(u).zip(&self.unmodelled) {
                 *t = a - b;
             }
-            if !self.arm.step(&self.tau) {
+            // A reset puts MuJoCo's clock to 0 before the step's integration.
+            if !(self.arm.step(&self.tau) > 0.5 * self.dt) {
                 let said = CatchWarnings::last().map(|w| format!(" (MuJoCo: {w})")).unwrap_or_default();
                 return Err(SimError {
                     time: ts,
@@ -323,18 +353,20 @@ impl<F: FnMut(usize) -> Result<(), SimError>> ExternalPlant for Engine<'_, '_, F
 }
 
 impl External {
-    /// Runs the experiment with `arm` as the plant (set to the initial state by the caller) and
-    /// returns its trace and metrics. `event(i)` applies event i of [`External::events`] to the
-    /// model, at the start of the plant step [`External::event_steps`] gives.
-    pub fn run_mujoco(&self, arm: &mut MujocoArm<'_>, event: impl FnMut(usize) -> Result<(), SimError>, trace: bool) -> Result<RunResult, SimError> {
+    /// Runs the experiment with `arm` as the plant (set to the initial state by the caller): its trace
+    /// and metrics, and MuJoCo's warnings during the run. `event(i)` applies event i of
+    /// [`External::events`] to the model, at the start of the plant step [`External::event_steps`] gives.
+    pub fn run_mujoco(&self, arm: &mut MujocoArm<'_>, event: impl FnMut(usize) -> Result<(), SimError>, trace: bool) -> (Result<RunResult, SimError>, Vec<String>) {
         let (_, sub, nperiods, dt) = self.timing();
         let nq = self.exp.plant.nq();
-        if arm.qadr.len() != nq {
-            return Err(SimError { time: 0.0, signal: "plant".into(), reason: format!("MuJoCo's arm has {} joints, the scenario's {nq}", arm.qadr.len()) });
-        }
         let terms = crate::with_plant!(&self.exp.plant, |p, _ev| &p.terms[..]);
-        let _caught = CatchWarnings::new(arm.lib);
+        // MuJoCo's clock from 1 s + 4 dt, so that a reset (to 0) shows as the clock not advancing by
+        // dt, even in the first step.
+        arm.set_time(1.0 + 4.0 * dt);
+        let caught = CatchWarnings::new(arm.lib);
         let mut engine = Engine { arm, terms, event_steps: self.event_steps(), next: 0, event, sub, dt, nperiods, q: vec![0.0; nq], qd: vec![0.0; nq], unmodelled: vec![0.0; nq], tau: vec![0.0; nq] };
-        crate::closed_loop::run_external(&self.exp, &mut engine, trace)
+        let res = crate::closed_loop::run_external(&self.exp, &mut engine, trace);
+        let warnings = caught.finish();
+        (res, warnings)
     }
 }
