@@ -420,6 +420,35 @@ def test_a_ctrl_c_that_python_swallows_stops_the_loop_at_its_next_progress_updat
         interrupts.check()
 
 
+def test_a_swallowed_ctrl_c_prints_no_traceback_but_other_lost_errors_still_do(monkeypatch):
+    # The CLI's unraisable hook stays quiet for the recorded signal's own exception (check() raises it
+    # again), and passes every other one on to the hook it found.
+    from nnadapt import interrupts
+
+    seen = []
+    monkeypatch.setattr(sys, "unraisablehook", lambda info: seen.append(type(info.exc_value)))
+    monkeypatch.setattr(interrupts, "CAME", [])
+    interrupts.quiet_unraisable()
+    interrupts.quiet_unraisable()  # once: not wrapped twice
+
+    class Dies:
+        def __init__(self, error):
+            self.error = error
+
+        def __del__(self):
+            if self.error is KeyboardInterrupt:
+                interrupts.on_signal(signal.SIGINT, None)
+            raise self.error
+
+    Dies(KeyboardInterrupt)
+    Dies(ValueError)
+    assert interrupts.CAME == [signal.SIGINT] and seen == [ValueError]
+    monkeypatch.setattr(interrupts, "CAME", [])
+    Dies(RuntimeError)  # no signal came: even a KeyboardInterrupt-free path is unchanged
+    assert seen == [ValueError, RuntimeError]
+    assert sys.unraisablehook.nnadapt_quiet
+
+
 # --- extras, and the suite in the background ----------------------------------------------
 
 

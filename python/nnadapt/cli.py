@@ -381,12 +381,13 @@ def _interrupted(what: str, code: int) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from nnadapt.interrupts import CAME, Terminated, on_signal
+    from nnadapt.interrupts import CAME, Terminated, on_signal, quiet_unraisable
 
     CAME.clear()  # a signal of an earlier call in this process (tests, notebooks) is not this one's
 
     if signal.getsignal(signal.SIGINT) is _stopped_early:  # from here on, Ctrl-C is KeyboardInterrupt (and recorded)
         signal.signal(signal.SIGINT, on_signal)
+    quiet_unraisable()
     if signal.getsignal(signal.SIGTERM) is _stopped_early:
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
     args = _parser().parse_args(argv)
