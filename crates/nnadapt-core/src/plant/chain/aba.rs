@@ -1,6 +1,6 @@
 //! The articulated-body algorithm (Featherstone 2008, §7.3): q̈ in O(n).
 
-use super::spatial::{Inertia6, Sv};
+use super::spatial::{Inertia6, Sv, V3};
 use super::{ChainData, ChainModel, ROOT};
 
 impl ChainModel {
@@ -14,21 +14,33 @@ impl ChainModel {
                 ROOT => Sv::ZERO,
                 p => d.v[p],
             };
-            let s = self.s(i);
-            let v = d.x[i].apply_motion(&vp) + s.scale(qd[i]);
+            // S q̇ has one zero half: v = X v_p + S q̇ and c = v ×ₘ S q̇ written out for it.
+            let (xv, sq) = (d.x[i].apply_motion(&vp), self.axis[i] * qd[i]);
+            let (v, c) = if self.prismatic[i] {
+                let v = Sv::new(xv.ang, xv.lin + sq);
+                (v, Sv::new(V3::zeros(), v.ang.cross(&sq)))
+            } else {
+                let v = Sv::new(xv.ang + sq, xv.lin);
+                (v, Sv::new(v.ang.cross(&sq), v.lin.cross(&sq)))
+            };
             d.v[i] = v;
-            d.c[i] = v.cross_motion(&s.scale(qd[i]));
+            d.c[i] = c;
             let inertia = &d.inertia[i];
             d.ia[i] = Inertia6::from_rigid(inertia);
             d.pa[i] = v.cross_force(&inertia.mul(&v));
         }
         let mut ok = true;
         for i in (0..n).rev() {
-            let s = self.s(i);
-            let u = d.ia[i].mul(&s);
-            let di = s.dot(&u);
+            // U = I^A S, D = Sᵀ U, u = τ − Sᵀ p^A: columns and halves of S's one non-zero half.
+            let (axis, ia) = (&self.axis[i], &d.ia[i]);
+            let (u, di, ui) = if self.prismatic[i] {
+                let u = Sv::new(ia.b * axis, ia.c * axis);
+                (u, axis.dot(&u.lin), tau[i] - axis.dot(&d.pa[i].lin))
+            } else {
+                let u = Sv::new(ia.a * axis, ia.b.tr_mul(axis));
+                (u, axis.dot(&u.ang), tau[i] - axis.dot(&d.pa[i].ang))
+            };
             ok &= di > 0.0;
-            let ui = tau[i] - s.dot(&d.pa[i]);
             d.u6[i] = u;
             d.dd[i] = di;
             d.uu[i] = ui;
@@ -49,7 +61,8 @@ impl ChainModel {
             };
             let a = d.x[i].apply_motion(&ap) + d.c[i];
             qdd[i] = (d.uu[i] - d.u6[i].dot(&a)) / d.dd[i];
-            d.a[i] = a + self.s(i).scale(qdd[i]);
+            let sa = self.axis[i] * qdd[i];
+            d.a[i] = if self.prismatic[i] { Sv::new(a.ang, a.lin + sa) } else { Sv::new(a.ang + sa, a.lin) };
         }
         ok && qdd.iter().all(|x| x.is_finite())
     }

@@ -342,14 +342,22 @@ impl ChainModel {
     /// Parent → body transforms at q into `d.x`.
     #[inline(always)]
     fn kinematics(&self, d: &mut ChainData, q: &[f64]) {
-        for i in 0..self.nq() {
-            let t = &self.tree[i];
-            d.x[i] = if self.prismatic[i] {
-                Xform { e: t.e, r: t.r + t.e.tr_mul(&(self.axis[i] * q[i])) }
-            } else {
-                // E = R_j(q)ᵀ E_tree, r unchanged.
-                Xform { e: axis_angle(&self.axis[i], q[i]).tr_mul(&t.e), r: t.r }
-            };
+        let n = self.nq();
+        // Four joints' sines and cosines per call (one vector pass, not n calls of libm).
+        for i0 in (0..n).step_by(4) {
+            let m = (n - i0).min(4);
+            let mut angles = [0.0; 4];
+            angles[..m].copy_from_slice(&q[i0..i0 + m]);
+            let (sn, cs) = crate::fastmath::sin_cos4(angles);
+            for j in 0..m {
+                let i = i0 + j;
+                let t = &self.tree[i];
+                d.x[i] = if self.prismatic[i] {
+                    Xform { e: t.e, r: t.r + t.e.tr_mul(&(self.axis[i] * q[i])) }
+                } else {
+                    Xform { e: joint_rotation_t(&self.axis[i], sn[j], cs[j], &t.e), r: t.r }
+                };
+            }
         }
     }
 
@@ -387,6 +395,19 @@ impl ChainModel {
         }
         e
     }
+}
+
+/// R(a, q)ᵀ E for the rotation R = c I + s [a]× + (1 − c) a aᵀ about the unit
+/// axis a (Rodrigues, with [a]×² = a aᵀ − I): column by column,
+/// c e − s (a × e) + (1 − c)(a · e) a — a third of the products of forming R.
+#[inline(always)]
+fn joint_rotation_t(a: &V3, s: f64, c: f64, e: &M3) -> M3 {
+    let mut out = M3::zeros();
+    for j in 0..3 {
+        let col = e.column(j).into_owned();
+        out.set_column(j, &(col * c - a.cross(&col) * s + a * ((1.0 - c) * a.dot(&col))));
+    }
+    out
 }
 
 /// The joint's own motion at position `q`: rotation about or translation along `axis`.
