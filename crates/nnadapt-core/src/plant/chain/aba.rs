@@ -9,60 +9,64 @@ impl ChainModel {
     pub fn aba(&self, d: &mut ChainData, q: &[f64], qd: &[f64], tau: &[f64], qdd: &mut [f64]) -> bool {
         let n = self.nq();
         self.kinematics(d, q);
+        // Every per-body slice cut to n once, so indexing by i < n needs no bounds check.
+        let (parent, axis, prismatic) = (&self.parent[..n], &self.axis[..n], &self.prismatic[..n]);
+        let (qd, tau, qdd) = (&qd[..n], &tau[..n], &mut qdd[..n]);
+        let (x, inertia) = (&d.x[..n], &d.inertia[..n]);
+        let (v, c, ia, pa) = (&mut d.v[..n], &mut d.c[..n], &mut d.ia[..n], &mut d.pa[..n]);
+        let (u6, dd, uu, acc) = (&mut d.u6[..n], &mut d.dd[..n], &mut d.uu[..n], &mut d.a[..n]);
         for i in 0..n {
-            let vp = match self.parent[i] {
+            let vp = match parent[i] {
                 ROOT => Sv::ZERO,
-                p => d.v[p],
+                p => v[p],
             };
             // S q̇ has one zero half: v = X v_p + S q̇ and c = v ×ₘ S q̇ written out for it.
-            let (xv, sq) = (d.x[i].apply_motion(&vp), self.axis[i] * qd[i]);
-            let (v, c) = if self.prismatic[i] {
-                let v = Sv::new(xv.ang, xv.lin + sq);
-                (v, Sv::new(V3::zeros(), v.ang.cross(&sq)))
+            let (xv, sq) = (x[i].apply_motion(&vp), axis[i] * qd[i]);
+            let (vi, ci) = if prismatic[i] {
+                let vi = Sv::new(xv.ang, xv.lin + sq);
+                (vi, Sv::new(V3::zeros(), vi.ang.cross(&sq)))
             } else {
-                let v = Sv::new(xv.ang + sq, xv.lin);
-                (v, Sv::new(v.ang.cross(&sq), v.lin.cross(&sq)))
+                let vi = Sv::new(xv.ang + sq, xv.lin);
+                (vi, Sv::new(vi.ang.cross(&sq), vi.lin.cross(&sq)))
             };
-            d.v[i] = v;
-            d.c[i] = c;
-            let inertia = &d.inertia[i];
-            d.ia[i] = Inertia6::from_rigid(inertia);
-            d.pa[i] = v.cross_force(&inertia.mul(&v));
+            v[i] = vi;
+            c[i] = ci;
+            ia[i] = Inertia6::from_rigid(&inertia[i]);
+            pa[i] = vi.cross_force(&inertia[i].mul(&vi));
         }
         let mut ok = true;
         for i in (0..n).rev() {
             // U = I^A S, D = Sᵀ U, u = τ − Sᵀ p^A: columns and halves of S's one non-zero half.
-            let (axis, ia) = (&self.axis[i], &d.ia[i]);
-            let (u, di, ui) = if self.prismatic[i] {
-                let u = Sv::new(ia.b * axis, ia.c * axis);
-                (u, axis.dot(&u.lin), tau[i] - axis.dot(&d.pa[i].lin))
+            let (ax, iai) = (&axis[i], &ia[i]);
+            let (u, di, ui) = if prismatic[i] {
+                let u = Sv::new(iai.b * ax, iai.c * ax);
+                (u, ax.dot(&u.lin), tau[i] - ax.dot(&pa[i].lin))
             } else {
-                let u = Sv::new(ia.a * axis, ia.b.tr_mul(axis));
-                (u, axis.dot(&u.ang), tau[i] - axis.dot(&d.pa[i].ang))
+                let u = Sv::new(iai.a * ax, iai.b.tr_mul(ax));
+                (u, ax.dot(&u.ang), tau[i] - ax.dot(&pa[i].ang))
             };
             ok &= di > 0.0;
-            d.u6[i] = u;
-            d.dd[i] = di;
-            d.uu[i] = ui;
-            if self.parent[i] != ROOT {
-                let mut ia = d.ia[i];
-                ia.sub_outer(&u, di);
-                let pa = d.pa[i] + ia.mul(&d.c[i]) + u.scale(ui / di);
-                let (x, p) = (d.x[i], self.parent[i]);
-                ia.add_to_parent(&x, &mut d.ia[p]);
-                let fp = x.force_to_parent(&pa);
-                d.pa[p] += fp;
+            u6[i] = u;
+            dd[i] = di;
+            uu[i] = ui;
+            if parent[i] != ROOT {
+                let p = parent[i];
+                let mut iai = ia[i];
+                iai.sub_outer(&u, di);
+                let pai = pa[i] + iai.mul(&c[i]) + u.scale(ui / di);
+                iai.add_to_parent(&x[i], &mut ia[p]);
+                pa[p] += x[i].force_to_parent(&pai);
             }
         }
         for i in 0..n {
-            let ap = match self.parent[i] {
+            let ap = match parent[i] {
                 ROOT => self.a0,
-                p => d.a[p],
+                p => acc[p],
             };
-            let a = d.x[i].apply_motion(&ap) + d.c[i];
-            qdd[i] = (d.uu[i] - d.u6[i].dot(&a)) / d.dd[i];
-            let sa = self.axis[i] * qdd[i];
-            d.a[i] = if self.prismatic[i] { Sv::new(a.ang, a.lin + sa) } else { Sv::new(a.ang + sa, a.lin) };
+            let a = x[i].apply_motion(&ap) + c[i];
+            qdd[i] = (uu[i] - u6[i].dot(&a)) / dd[i];
+            let sa = axis[i] * qdd[i];
+            acc[i] = if prismatic[i] { Sv::new(a.ang, a.lin + sa) } else { Sv::new(a.ang + sa, a.lin) };
         }
         ok && qdd.iter().all(|x| x.is_finite())
     }

@@ -235,16 +235,39 @@ impl Inertia6 {
     #[inline(always)]
     pub fn add_to_parent(&self, x: &Xform, acc: &mut Inertia6) {
         // X = rot(E) · [[1, 0], [−r×, 1]]; rotate the blocks, then shift (see the module notes).
+        // A and C are symmetric: [r]× C = −(C [r]×)ᵀ and [r]× C [r]× = −(C [r]×)ᵀ [r]×.
         let e = &x.e;
-        let a = e.tr_mul(&(self.a * e));
+        let a = rotate_symmetric(&self.a, e);
         let b = e.tr_mul(&(self.b * e));
-        let c = e.tr_mul(&(self.c * e));
-        let rx = skew(&x.r);
-        let brx = b * rx;
-        acc.a += a - brx - brx.transpose() - rx * c * rx;
-        acc.b += b + rx * c;
+        let c = rotate_symmetric(&self.c, e);
+        let brx = mul_skew(&b, &x.r);
+        let crx_t = mul_skew(&c, &x.r).transpose();
+        acc.a += a - brx - brx.transpose() + mul_skew(&crx_t, &x.r);
+        acc.b += b - crx_t;
         acc.c += c;
     }
+}
+
+/// Eᵀ S E for a symmetric S: the upper triangle, mirrored (exactly symmetric).
+#[inline(always)]
+fn rotate_symmetric(s: &M3, e: &M3) -> M3 {
+    let t = s * e;
+    let mut out = M3::zeros();
+    for j in 0..3 {
+        for i in 0..=j {
+            let v = e.column(i).dot(&t.column(j));
+            out[(i, j)] = v;
+            out[(j, i)] = v;
+        }
+    }
+    out
+}
+
+/// M [r]×, column by column (a third fewer products than forming [r]× and multiplying).
+#[inline(always)]
+fn mul_skew(m: &M3, r: &V3) -> M3 {
+    let (m0, m1, m2) = (m.column(0), m.column(1), m.column(2));
+    M3::from_columns(&[m1 * r[2] - m2 * r[1], m2 * r[0] - m0 * r[2], m0 * r[1] - m1 * r[0]])
 }
 
 /// log(E) of a rotation matrix as a rotation vector (axis × angle, the angle in [0, π]),
