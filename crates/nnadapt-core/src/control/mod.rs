@@ -122,6 +122,22 @@ pub trait Controller: Send + Sync {
     /// Puts the state back onto its constraint set after an integration step.
     fn put_back(&self, _state: &mut [f64]) {}
 
+    /// x_c ← Π(x_c + dt·ẋ_c): [`advance_state`], which calls this. The new state is
+    /// checked finite before any of it is written; then the Euler step and
+    /// [`Controller::put_back`]. A controller may write the step inside its put-back's
+    /// pass (the same bits, fewer passes over the state).
+    #[inline(always)]
+    fn advance(&self, state: &mut [f64], rate: &[f64], dt: f64) -> StepStatus {
+        if !finite_step(state, rate, dt) {
+            return StepStatus::NonFiniteState;
+        }
+        for (x, y) in state.iter_mut().zip(rate.iter()) {
+            *x += dt * y;
+        }
+        self.put_back(state);
+        StepStatus::Ok
+    }
+
     /// The controller's own observables, in trace order.
     fn observables(&self) -> &'static [Observable] {
         &[]
@@ -208,18 +224,17 @@ pub fn step<C: Controller>(
 }
 
 /// x_c ← Π(x_c + dt·ẋ_c) with the rate of the last `compute`: the second half
-/// of [`step`]. The new state is checked finite before any of it is written,
-/// so a non-finite rate, `dt`, or an overflow (dt = 1e308) leaves the state as it was.
+/// of [`step`] ([`Controller::advance`]). The new state is checked finite before any of
+/// it is written, so a non-finite rate, `dt`, or an overflow (dt = 1e308) leaves the state as it was.
 #[inline(always)]
 pub fn advance_state<C: Controller>(c: &C, state: &mut [f64], rate: &[f64], dt: f64) -> StepStatus {
-    if !(dt.is_finite() && crate::lanes::all_finite_with(state, rate, |x, y| x + dt * y)) {
-        return StepStatus::NonFiniteState;
-    }
-    for (x, y) in state.iter_mut().zip(rate.iter()) {
-        *x += dt * y;
-    }
-    c.put_back(state);
-    StepStatus::Ok
+    c.advance(state, rate, dt)
+}
+
+/// Whether x + dt·y is finite for every element (and dt itself).
+#[inline(always)]
+pub(crate) fn finite_step(state: &[f64], rate: &[f64], dt: f64) -> bool {
+    dt.is_finite() && crate::lanes::all_finite_with(state, rate, |x, y| x + dt * y)
 }
 
 /// Whether every input is finite: x − x is 0 for finite x and NaN otherwise,

@@ -82,7 +82,14 @@ pub fn box_rate(theta: &[f64], y: &mut [f64], lo: f64, hi: f64) {
 /// Puts θ back into the ball |θ| ≤ r (radial rescale: the Euclidean projection).
 #[inline(always)]
 pub fn ball_put_back(theta: &mut [f64], r: f64) {
-    let n2 = crate::lanes::norm2(theta);
+    ball_put_back_from(theta, r, |_, t| t)
+}
+
+/// [`ball_put_back`] of θ_k = new(k, θ_k) (an Euler step: θ_k + dt·y_k): written and
+/// measured in one pass, the same bits as writing first and then putting back.
+#[inline(always)]
+pub fn ball_put_back_from(theta: &mut [f64], r: f64, new: impl Fn(usize, f64) -> f64) {
+    let n2 = write_and_norm2(theta, new);
     // Compared squared: the square root only when the weights left the ball.
     if n2 > r * r {
         let c = r / n2.sqrt();
@@ -97,13 +104,36 @@ pub fn ball_put_back(theta: &mut [f64], r: f64) {
 /// len·lo² < r² (checked at build) so that the set has interior.
 #[inline(always)]
 pub fn ball_lower_put_back(theta: &mut [f64], lo: f64, r: f64) {
-    for t in theta.iter_mut() {
-        *t = t.max(lo);
-    }
-    if crate::lanes::norm2(theta) <= r * r {
+    ball_lower_put_back_from(theta, lo, r, |_, t| t)
+}
+
+/// [`ball_lower_put_back`] of θ_k = new(k, θ_k), in one pass as [`ball_put_back_from`].
+#[inline(always)]
+pub fn ball_lower_put_back_from(theta: &mut [f64], lo: f64, r: f64, new: impl Fn(usize, f64) -> f64) {
+    if write_and_norm2(theta, |k, t| new(k, t).max(lo)) <= r * r {
         return;
     }
     ball_lower_bisect(theta, lo, r);
+}
+
+/// θ_k ← new(k, θ_k) for every k, and returns |θ|² of the new values, summed in the
+/// lanes of [`crate::lanes::norm2`] (element k in lane k mod 4): the same bits.
+#[inline(always)]
+fn write_and_norm2(theta: &mut [f64], new: impl Fn(usize, f64) -> f64) -> f64 {
+    let mut q = [0.0; 4];
+    let (chunks, rest) = theta.as_chunks_mut::<4>();
+    for (c, x) in chunks.iter_mut().enumerate() {
+        for l in 0..4 {
+            x[l] = new(4 * c + l, x[l]);
+            q[l] += x[l] * x[l];
+        }
+    }
+    let at = 4 * chunks.len();
+    for (l, x) in rest.iter_mut().enumerate() {
+        *x = new(at + l, *x);
+        q[l] += *x * *x;
+    }
+    (q[0] + q[1]) + (q[2] + q[3])
 }
 
 #[cold]
@@ -125,8 +155,14 @@ fn ball_lower_bisect(theta: &mut [f64], lo: f64, r: f64) {
 /// Clips θ element-wise onto [lo, hi].
 #[inline(always)]
 pub fn box_put_back(theta: &mut [f64], lo: f64, hi: f64) {
-    for t in theta.iter_mut() {
-        *t = t.clamp(lo, hi);
+    box_put_back_from(theta, lo, hi, |_, t| t)
+}
+
+/// [`box_put_back`] of θ_k = new(k, θ_k), in one pass.
+#[inline(always)]
+pub fn box_put_back_from(theta: &mut [f64], lo: f64, hi: f64, new: impl Fn(usize, f64) -> f64) {
+    for (k, t) in theta.iter_mut().enumerate() {
+        *t = new(k, *t).clamp(lo, hi);
     }
 }
 

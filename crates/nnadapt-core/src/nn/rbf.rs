@@ -8,6 +8,8 @@
 //! one state vector; networks that read the same (signal, axis) share its
 //! factor, computed once per evaluation.
 
+use nalgebra::{Dim, Dyn};
+
 use crate::fastmath;
 use crate::error::ConfigError;
 
@@ -104,6 +106,17 @@ struct Factor {
 
 
 
+impl Factor {
+    /// The centres, cut to C where C is known at compile time (so the length is a constant).
+    #[inline(always)]
+    fn centres_sized<C: Dim>(&self) -> &[f64] {
+        match C::try_to_usize() {
+            Some(c) => &self.centres[..c],
+            None => &self.centres,
+        }
+    }
+}
+
 #[derive(Debug, Clone)]
 struct Net {
     factors: Vec<usize>,
@@ -117,6 +130,8 @@ pub struct RbfBank {
     nets: Vec<Net>,
     normalized: bool,
     nvalues: usize,
+    /// C when every factor has C centres (the paper's: 3).
+    centres: Option<usize>,
 }
 
 /// Buffers for one bank evaluation; made by [`RbfBank::make_workspace`].
@@ -167,7 +182,8 @@ impl RbfBank {
             }
             out_nets.push(Net { factors: idx, size });
         }
-        Ok(Self { factors, nets: out_nets, normalized, nvalues })
+        let centres = factors.first().map(|f| f.centres.len()).filter(|&c| factors.iter().all(|f| f.centres.len() == c));
+        Ok(Self { factors, nets: out_nets, normalized, nvalues, centres })
     }
 
     pub fn make_workspace(&self) -> RbfWorkspace {
@@ -187,6 +203,12 @@ impl RbfBank {
         self.nets[k].size
     }
 
+    /// C when every input of every network has C centres: then [`Self::eval_factors_sized`]
+    /// and [`Self::eval_net_sized`] may be called with `Const<C>`.
+    pub fn centres_per_input(&self) -> Option<usize> {
+        self.centres
+    }
+
     /// Number of exponentials per evaluation of the whole bank.
     pub fn n_exponentials(&self) -> usize {
         self.nvalues
@@ -198,24 +220,28 @@ impl RbfBank {
     /// formed by `eval_net` come out normalised with no further pass.
     #[inline]
     pub fn eval_factors(&self, x: &[f64], ws: &mut RbfWorkspace) {
-        self.eval_factors_with(x, ws, fastmath::exp_in_place);
+        self.eval_factors_sized::<Dyn>(x, ws);
     }
 
+    /// [`Self::eval_factors`] with C centres per input known at compile time
+    /// (`Const<C>`; only where [`Self::centres_per_input`] is `Some(C)`) or not (`Dyn`):
+    /// one algorithm, with fixed trip counts where the sizes are known (nalgebra's idea).
     #[inline(always)]
-    fn eval_factors_with(&self, x: &[f64], ws: &mut RbfWorkspace, exp_in_place: impl Fn(&mut [f64])) {
+    pub fn eval_factors_sized<C: Dim>(&self, x: &[f64], ws: &mut RbfWorkspace) {
         let v = &mut ws.values;
         for f in &self.factors {
             let xi = x[f.input];
-            for (z, c) in v[f.offset..f.offset + f.centres.len()].iter_mut().zip(&f.centres) {
+            let centres = f.centres_sized::<C>();
+            for (z, c) in v[f.offset..f.offset + centres.len()].iter_mut().zip(centres) {
                 let d = xi - c;
                 *z = -d * d * f.inv_two_var;
             }
         }
         // One flat loop over every value, so the exponentials vectorise.
-        exp_in_place(v);
+        fastmath::exp_in_place(v);
         if self.normalized {
             for f in &self.factors {
-                let vals = &mut v[f.offset..f.offset + f.centres.len()];
+                let vals = &mut v[f.offset..f.offset + f.centres_sized::<C>().len()];
                 let s: f64 = vals.iter().sum();
                 if !(s > 1e-280) {
                     normalise_far(&f.centres, f.inv_two_var, x[f.input], vals);
@@ -233,11 +259,18 @@ impl RbfBank {
     /// slowest) as the tensor product of its factors.
     #[inline]
     pub fn eval_net(&self, k: usize, ws: &RbfWorkspace, out: &mut [f64]) {
+        self.eval_net_sized::<Dyn>(k, ws, out)
+    }
+
+    /// [`Self::eval_net`] with C centres per input known at compile time, as
+    /// [`Self::eval_factors_sized`].
+    #[inline(always)]
+    pub fn eval_net_sized<C: Dim>(&self, k: usize, ws: &RbfWorkspace, out: &mut [f64]) {
         let net = &self.nets[k];
         let out = &mut out[..net.size];
         let val = |fi: usize| {
             let f = &self.factors[fi];
-            &ws.values[f.offset..f.offset + f.centres.len()]
+            &ws.values[f.offset..f.offset + f.centres_sized::<C>().len()]
         };
         // One, two and three inputs (the paper's networks) as straight loops; more by in-place expansion.
         match net.factors.as_slice() {

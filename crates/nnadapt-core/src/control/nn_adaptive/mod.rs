@@ -111,6 +111,12 @@ impl NnAdaptive {
     pub fn p_lyap(&self, i: usize) -> [[f64; 2]; 2] {
         self.p_lyap[i]
     }
+    /// The paper's networks on every joint: 27 f-weights and 9 g-weights over inputs of
+    /// 3 centres each, the sizes `compute` and the put-back are compiled for.
+    fn paper_sizes(&self) -> bool {
+        self.uniform == Some((27, 9)) && self.bank.centres_per_input() == Some(3)
+    }
+
     pub fn bank(&self) -> &RbfBank {
         &self.bank
     }
@@ -204,7 +210,9 @@ fn joint_range<D: Dim>(i: usize, ranges: &[Range<usize>]) -> Range<usize> {
 /// weights. Writes `out` and the projected rates (θ̇_f, θ̇_g). Real-time safe:
 /// no allocation, no panics on finite or non-finite input, O(nq·(nf+ng)).
 /// Networks of 27 and 9 weights on every joint (the paper's) take the
-/// compile-time-sized instance.
+/// compile-time-sized instance. Compiled twice, as one build serves every x86-64 CPU:
+/// for the baseline instruction set and for AVX2 (chosen at run time; the same
+/// operations in the same order, so the same bits).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub fn compute(
@@ -219,17 +227,62 @@ pub fn compute(
     dtheta_f: &mut [f64],
     dtheta_g: &mut [f64],
 ) -> StepStatus {
-    if m.uniform == Some((27, 9)) {
-        compute_with::<Const<27>, Const<9>>(m, ws, theta_f, theta_g, q, qd, r, out, dtheta_f, dtheta_g)
+    #[cfg(target_arch = "x86_64")]
+    {
+        if crate::cpu::has_avx2_fma() {
+            // SAFETY: the CPU has the features `compute_avx2` is compiled for.
+            return unsafe { compute_avx2(m, ws, theta_f, theta_g, q, qd, r, out, dtheta_f, dtheta_g) };
+        }
+    }
+    compute_sized(m, ws, theta_f, theta_g, q, qd, r, out, dtheta_f, dtheta_g)
+}
+
+/// [`compute_sized`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn compute_avx2(
+    m: &NnAdaptive,
+    ws: &mut Workspace,
+    theta_f: &[f64],
+    theta_g: &[f64],
+    q: &[f64],
+    qd: &[f64],
+    r: RefSample<'_>,
+    out: &mut ControlOutput,
+    dtheta_f: &mut [f64],
+    dtheta_g: &mut [f64],
+) -> StepStatus {
+    compute_sized(m, ws, theta_f, theta_g, q, qd, r, out, dtheta_f, dtheta_g)
+}
+
+/// [`compute`] with the paper's network sizes at compile time where they apply.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn compute_sized(
+    m: &NnAdaptive,
+    ws: &mut Workspace,
+    theta_f: &[f64],
+    theta_g: &[f64],
+    q: &[f64],
+    qd: &[f64],
+    r: RefSample<'_>,
+    out: &mut ControlOutput,
+    dtheta_f: &mut [f64],
+    dtheta_g: &mut [f64],
+) -> StepStatus {
+    if m.paper_sizes() {
+        compute_with::<Const<27>, Const<9>, Const<3>>(m, ws, theta_f, theta_g, q, qd, r, out, dtheta_f, dtheta_g)
     } else {
-        compute_with::<Dyn, Dyn>(m, ws, theta_f, theta_g, q, qd, r, out, dtheta_f, dtheta_g)
+        compute_with::<Dyn, Dyn, Dyn>(m, ws, theta_f, theta_g, q, qd, r, out, dtheta_f, dtheta_g)
     }
 }
 
-/// [`compute`] with joint i's weights at `joint_range::<F>(i)`, `joint_range::<G>(i)`.
+/// [`compute`] with joint i's weights at `joint_range::<F>(i)`, `joint_range::<G>(i)`
+/// and C centres per network input (`RbfBank::eval_net_sized`).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn compute_with<F: Dim, G: Dim>(
+fn compute_with<F: Dim, G: Dim, C: Dim>(
     m: &NnAdaptive,
     ws: &mut Workspace,
     theta_f: &[f64],
@@ -248,12 +301,12 @@ fn compute_with<F: Dim, G: Dim>(
     }
     ws.x[..nq].copy_from_slice(&q[..nq]);
     ws.x[nq..].copy_from_slice(&qd[..nq]);
-    m.bank.eval_factors(&ws.x, &mut ws.rbf);
+    m.bank.eval_factors_sized::<C>(&ws.x, &mut ws.rbf);
     for i in 0..nq {
         let (fr, gr) = (joint_range::<F>(i, &m.f_ranges), joint_range::<G>(i, &m.g_ranges));
         let outs = [&mut out.tau[..], &mut out.f_hat, &mut out.g_hat, &mut out.e_pos, &mut out.s];
         let r = [q[i], qd[i], q_ref[i], qd_ref[i], qdd_ref[i]];
-        match joint(m, &ws.rbf, i, &theta_f[fr.clone()], &theta_g[gr.clone()], &mut dtheta_f[fr], &mut dtheta_g[gr], r, outs) {
+        match joint::<C>(m, &ws.rbf, i, &theta_f[fr.clone()], &theta_g[gr.clone()], &mut dtheta_f[fr], &mut dtheta_g[gr], r, outs) {
             Ok([nf2, ng2, tyf, tyg]) => {
                 ws.nf2[i] = nf2;
                 ws.ng2[i] = ng2;
@@ -275,7 +328,7 @@ fn compute_with<F: Dim, G: Dim>(
 /// |θ_gi|², θ_fi·θ̇_fi and θ_gi·θ̇_gi for the projection.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn joint(
+fn joint<C: Dim>(
     m: &NnAdaptive,
     rbf: &RbfWorkspace,
     i: usize,
@@ -286,8 +339,8 @@ fn joint(
     r: [f64; 5],
     outs: [&mut [f64]; 5],
 ) -> Result<[f64; 4], StepStatus> {
-    m.bank.eval_net(i, rbf, phi);
-    m.bank.eval_net(m.nq + i, rbf, psi);
+    m.bank.eval_net_sized::<C>(i, rbf, phi);
+    m.bank.eval_net_sized::<C>(m.nq + i, rbf, psi);
     let (f_hat, nf2) = dot_and_norm2(theta_f, phi);
     let (g_hat, ng2) = dot_and_norm2(theta_g, psi);
     joint_from_sums(&m.law[i], i, [f_hat, nf2, g_hat, ng2], phi, psi, r, outs)
@@ -376,6 +429,11 @@ impl Controller for NnAdaptive {
         NnAdaptive::put_back(self, f, g);
     }
 
+    #[inline(always)]
+    fn advance(&self, state: &mut [f64], rate: &[f64], dt: f64) -> StepStatus {
+        NnAdaptive::advance(self, state, rate, dt)
+    }
+
     fn observables(&self) -> &'static [Observable] {
         &OBSERVABLES
     }
@@ -412,12 +470,77 @@ mod tests {
         NnAdaptive::build(2, &NnAdaptiveConfig::default()).unwrap()
     }
 
+    /// The fused advance (Euler step written in the put-back's pass, fixed sizes, AVX2 where
+    /// the CPU has it) gives the same bits as the Euler step followed by the put-back, for
+    /// every projection reading, with weights inside and outside their sets (so the
+    /// rescale, the lower bound and the bisection all run), and refuses a step that is not
+    /// finite without writing.
+    #[test]
+    fn fused_advance_is_euler_then_put_back_bit_for_bit() {
+        let mut rnd = crate::test_rng::uniform(0x51f1_5eed_0dd5_eed5);
+        for projection in [ProjectionKind::PerJoint, ProjectionKind::Stacked, ProjectionKind::Box] {
+            for f_inputs in [None, Some(vec![vec!["q1".to_string(), "qd1".to_string()], vec!["q2".to_string(), "qd2".to_string()]])] {
+                let cfg = NnAdaptiveConfig { projection, f_inputs: f_inputs.clone(), ..NnAdaptiveConfig::default() };
+                let m = NnAdaptive::build(2, &cfg).unwrap();
+                assert_eq!(m.paper_sizes(), f_inputs.is_none());
+                let (fmax, gmin, gmax) = m.bounds();
+                let n = m.nf() + m.ng();
+                for trial in 0..300 {
+                    // Weights up to 1.5× their bounds; rates that push some of them out.
+                    let spread = if trial % 3 == 0 { 0.2 } else { 1.5 };
+                    let mut x: Vec<f64> = (0..m.nf()).map(|_| spread * fmax / 3.0 * rnd()).collect();
+                    x.extend((0..m.ng()).map(|_| gmin + (gmax - gmin) * spread * 0.5 * (rnd() + 1.0) / 3.0));
+                    let y: Vec<f64> = (0..n).map(|_| 50.0 * rnd()).collect();
+                    let mut fused = x.clone();
+                    assert_eq!(Controller::advance(&m, &mut fused, &y, 1e-3), StepStatus::Ok);
+                    let mut plain = x.clone();
+                    for (a, b) in plain.iter_mut().zip(&y) {
+                        *a += 1e-3 * b;
+                    }
+                    Controller::put_back(&m, &mut plain);
+                    for k in 0..n {
+                        assert_eq!(fused[k].to_bits(), plain[k].to_bits(), "{projection:?}, trial {trial}, weight {k}");
+                    }
+                }
+                let x = vec![0.5; n];
+                let mut y = vec![1.0; n];
+                y[n - 1] = f64::NAN;
+                let mut z = x.clone();
+                assert_eq!(Controller::advance(&m, &mut z, &y, 1e-3), StepStatus::NonFiniteState);
+                assert_eq!(z, x, "a refused step writes nothing");
+            }
+        }
+    }
+
+    /// The AVX2 build of `compute` (taken where the CPU has AVX2 and FMA) and the
+    /// baseline build give the same bits (no fused multiply-adds are formed).
+    #[test]
+    fn instruction_sets_agree_bit_for_bit() {
+        let m = paper();
+        let (mut d1, mut d2) = (m.data(), m.data());
+        let mut rnd = crate::test_rng::uniform(0x1234_5678_9abc_def1);
+        for _ in 0..200 {
+            let tf: Vec<f64> = (0..m.nf()).map(|_| 0.5 * rnd()).collect();
+            let tg: Vec<f64> = (0..m.ng()).map(|_| 0.6 + 0.1 * rnd()).collect();
+            let (q, qd) = ([3.0 * rnd(), 3.0 * rnd()], [5.0 * rnd(), 5.0 * rnd()]);
+            let (a, b, c) = ([rnd(), rnd()], [rnd(), rnd()], [rnd(), rnd()]);
+            let r = RefSample { q: &a, qd: &b, qdd: &c };
+            let (mut yf1, mut yg1, mut yf2, mut yg2) = (vec![0.0; m.nf()], vec![0.0; m.ng()], vec![0.0; m.nf()], vec![0.0; m.ng()]);
+            let s1 = compute(&m, &mut d1.ws, &tf, &tg, &q, &qd, r, &mut d1.out, &mut yf1, &mut yg1);
+            let s2 = compute_sized(&m, &mut d2.ws, &tf, &tg, &q, &qd, r, &mut d2.out, &mut yf2, &mut yg2);
+            assert_eq!(s1, s2);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&d1.out.tau), bits(&d2.out.tau));
+            assert_eq!((bits(&yf1), bits(&yg1)), (bits(&yf2), bits(&yg2)));
+        }
+    }
+
     /// The compile-time-sized instance of `compute` (the paper's sizes) and the
     /// run-time-sized one agree to 1e-12 relative on random states and weights.
     #[test]
     fn fixed_and_dynamic_sizes_agree() {
         let m = paper();
-        assert_eq!(m.uniform, Some((27, 9)));
+        assert!(m.paper_sizes());
         let (mut d1, mut d2) = (m.data(), m.data());
         let mut rnd = crate::test_rng::uniform(0x9e37_79b9_7f4a_7c15);
         for _ in 0..200 {
@@ -427,8 +550,8 @@ mod tests {
             let (a, b, c) = ([rnd(), rnd()], [rnd(), rnd()], [rnd(), rnd()]);
             let r = RefSample { q: &a, qd: &b, qdd: &c };
             let (mut yf1, mut yg1, mut yf2, mut yg2) = (vec![0.0; m.nf()], vec![0.0; m.ng()], vec![0.0; m.nf()], vec![0.0; m.ng()]);
-            let s1 = compute_with::<Const<27>, Const<9>>(&m, &mut d1.ws, &tf, &tg, &q, &qd, r, &mut d1.out, &mut yf1, &mut yg1);
-            let s2 = compute_with::<Dyn, Dyn>(&m, &mut d2.ws, &tf, &tg, &q, &qd, r, &mut d2.out, &mut yf2, &mut yg2);
+            let s1 = compute_with::<Const<27>, Const<9>, Const<3>>(&m, &mut d1.ws, &tf, &tg, &q, &qd, r, &mut d1.out, &mut yf1, &mut yg1);
+            let s2 = compute_with::<Dyn, Dyn, Dyn>(&m, &mut d2.ws, &tf, &tg, &q, &qd, r, &mut d2.out, &mut yf2, &mut yg2);
             assert_eq!(s1, s2);
             let close = |x: &[f64], y: &[f64]| x.iter().zip(y).all(|(a, b)| (a - b).abs() <= 1e-12 * a.abs().max(b.abs()).max(1.0));
             assert!(close(&d1.out.tau, &d2.out.tau) && close(&yf1, &yf2) && close(&yg1, &yg2));

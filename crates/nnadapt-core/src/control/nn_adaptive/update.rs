@@ -15,7 +15,10 @@
 use std::ops::Range;
 
 use super::super::projection;
-use super::NnAdaptive;
+use nalgebra::{Const, Dim, Dyn};
+
+use super::{joint_range, NnAdaptive, ProjectionKind};
+use crate::error::StepStatus;
 
 /// The factors of the unconstrained rates: θ̇_f = cf·φ, θ̇_g = cg·ψ, with the
 /// signed learning rates kf = −sign·γ1, kg = −sign·γ2.
@@ -61,24 +64,89 @@ pub(super) fn project_rates(
     }
 }
 
+/// An Euler step θ + dt·y to take before the put-back (`None`: the put-back alone).
+pub(super) type EulerStep<'a> = Option<(&'a [f64], f64)>;
+
 impl NnAdaptive {
     /// Puts weights back onto the constraint set of (10), (11), (13) after an integration step.
     #[inline(always)]
     pub fn put_back(&self, theta_f: &mut [f64], theta_g: &mut [f64]) {
+        self.put_back_from(theta_f, theta_g, None, None)
+    }
+
+    /// X_c ← Π(X_c + dt·Ẋ_c) (`Controller::advance`): the Euler step written group by group
+    /// in the put-back's own pass, one pass over the weights instead of three (the same bits);
+    /// compiled for the baseline instruction set and for AVX2, as `compute` is.
+    #[inline(always)]
+    pub(super) fn advance(&self, state: &mut [f64], rate: &[f64], dt: f64) -> StepStatus {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if crate::cpu::has_avx2_fma() {
+                // SAFETY: the CPU has the features `advance_avx2` is compiled for.
+                return unsafe { self.advance_avx2(state, rate, dt) };
+            }
+        }
+        self.advance_sized(state, rate, dt)
+    }
+
+    /// [`Self::advance_sized`] compiled for AVX2 (the same bits).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn advance_avx2(&self, state: &mut [f64], rate: &[f64], dt: f64) -> StepStatus {
+        self.advance_sized(state, rate, dt)
+    }
+
+    #[inline(always)]
+    fn advance_sized(&self, state: &mut [f64], rate: &[f64], dt: f64) -> StepStatus {
+        if !crate::control::finite_step(state, rate, dt) {
+            return StepStatus::NonFiniteState;
+        }
+        let nf = self.nf();
+        let (f, g) = state.split_at_mut(nf);
+        let (yf, yg) = rate.split_at(nf);
+        if self.paper_sizes() && self.projection == ProjectionKind::PerJoint {
+            self.put_back_with::<Const<27>, Const<9>>(f, g, Some((yf, dt)), Some((yg, dt)))
+        } else {
+            self.put_back_from(f, g, Some((yf, dt)), Some((yg, dt)))
+        }
+        StepStatus::Ok
+    }
+
+    #[inline(always)]
+    fn put_back_from(&self, theta_f: &mut [f64], theta_g: &mut [f64], yf: EulerStep<'_>, yg: EulerStep<'_>) {
+        self.put_back_with::<Dyn, Dyn>(theta_f, theta_g, yf, yg)
+    }
+
+    /// The put-back of θ + dt·y, with the norm groups at `joint_range::<F>`, `joint_range::<G>`
+    /// (fixed sizes only for the per-joint reading, whose groups are the joints).
+    #[inline(always)]
+    fn put_back_with<F: Dim, G: Dim>(&self, theta_f: &mut [f64], theta_g: &mut [f64], yf: EulerStep<'_>, yg: EulerStep<'_>) {
         use projection::*;
         match self.projection {
             ProjectionKind::Box => {
-                box_put_back(theta_f, -self.f_max, self.f_max);
-                box_put_back(theta_g, self.g_min, self.g_max);
+                box_put_back_from(theta_f, -self.f_max, self.f_max, new_value(yf, 0..theta_f.len()));
+                box_put_back_from(theta_g, self.g_min, self.g_max, new_value(yg, 0..theta_g.len()));
             }
             _ => {
-                for r in &self.f_groups {
-                    ball_put_back(&mut theta_f[r.clone()], self.f_max);
+                for i in 0..self.f_groups.len() {
+                    let r = joint_range::<F>(i, &self.f_groups);
+                    ball_put_back_from(&mut theta_f[r.clone()], self.f_max, new_value(yf, r));
                 }
-                for r in &self.g_groups {
-                    ball_lower_put_back(&mut theta_g[r.clone()], self.g_min, self.g_max);
+                for i in 0..self.g_groups.len() {
+                    let r = joint_range::<G>(i, &self.g_groups);
+                    ball_lower_put_back_from(&mut theta_g[r.clone()], self.g_min, self.g_max, new_value(yg, r));
                 }
             }
         }
+    }
+}
+
+/// θ_k ↦ θ_k + dt·y_k over the group at `r` (θ_k itself without a step).
+#[inline(always)]
+fn new_value(step: EulerStep<'_>, r: Range<usize>) -> impl Fn(usize, f64) -> f64 + '_ {
+    let step = step.map(|(y, dt)| (&y[r], dt));
+    move |k, t| match step {
+        Some((y, dt)) => t + dt * y[k],
+        None => t,
     }
 }
