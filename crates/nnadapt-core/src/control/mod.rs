@@ -241,9 +241,12 @@ pub(crate) fn finite_step(state: &[f64], rate: &[f64], dt: f64) -> bool {
 /// so one branch-free sum decides.
 #[inline(always)]
 pub(crate) fn inputs_finite(q: &[f64], qd: &[f64], r: RefSample<'_>) -> bool {
+    let n = q.len();
+    // Cut to one length first: no bounds check inside the loop.
+    let (qd, rq, rqd, rqdd) = (&qd[..n], &r.q[..n], &r.qd[..n], &r.qdd[..n]);
     let mut z = 0.0;
-    for i in 0..q.len() {
-        z += ((q[i] - q[i]) + (qd[i] - qd[i])) + ((r.q[i] - r.q[i]) + (r.qd[i] - r.qd[i])) + (r.qdd[i] - r.qdd[i]);
+    for i in 0..n {
+        z += ((q[i] - q[i]) + (qd[i] - qd[i])) + ((rq[i] - rq[i]) + (rqd[i] - rqd[i])) + (rqdd[i] - rqdd[i]);
     }
     z == 0.0
 }

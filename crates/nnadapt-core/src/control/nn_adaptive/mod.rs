@@ -271,10 +271,10 @@ fn compute_sized(
     dtheta_f: &mut [f64],
     dtheta_g: &mut [f64],
 ) -> StepStatus {
-    if m.paper_sizes() {
-        compute_with::<Const<27>, Const<9>, Const<3>>(m, ws, theta_f, theta_g, q, qd, r, out, dtheta_f, dtheta_g)
+    if m.paper_sizes() && m.nq == 2 {
+        compute_with::<Const<27>, Const<9>, Const<3>, Const<2>>(m, ws, theta_f, theta_g, q, qd, r, out, dtheta_f, dtheta_g)
     } else {
-        compute_with::<Dyn, Dyn, Dyn>(m, ws, theta_f, theta_g, q, qd, r, out, dtheta_f, dtheta_g)
+        compute_with::<Dyn, Dyn, Dyn, Dyn>(m, ws, theta_f, theta_g, q, qd, r, out, dtheta_f, dtheta_g)
     }
 }
 
@@ -282,7 +282,7 @@ fn compute_sized(
 /// and C centres per network input (`RbfBank::eval_net_sized`).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn compute_with<F: Dim, G: Dim, C: Dim>(
+fn compute_with<F: Dim, G: Dim, C: Dim, N: Dim>(
     m: &NnAdaptive,
     ws: &mut Workspace,
     theta_f: &[f64],
@@ -294,8 +294,9 @@ fn compute_with<F: Dim, G: Dim, C: Dim>(
     dtheta_f: &mut [f64],
     dtheta_g: &mut [f64],
 ) -> StepStatus {
-    let nq = m.nq;
-    let (q_ref, qd_ref, qdd_ref) = (r.q, r.qd, r.qdd);
+    let nq = N::try_to_usize().unwrap_or(m.nq);
+    let (q, qd) = (&q[..nq], &qd[..nq]);
+    let (q_ref, qd_ref, qdd_ref) = (&r.q[..nq], &r.qd[..nq], &r.qdd[..nq]);
     if !super::inputs_finite(q, qd, r) {
         return StepStatus::NonFiniteInput;
     }
@@ -550,8 +551,8 @@ mod tests {
             let (a, b, c) = ([rnd(), rnd()], [rnd(), rnd()], [rnd(), rnd()]);
             let r = RefSample { q: &a, qd: &b, qdd: &c };
             let (mut yf1, mut yg1, mut yf2, mut yg2) = (vec![0.0; m.nf()], vec![0.0; m.ng()], vec![0.0; m.nf()], vec![0.0; m.ng()]);
-            let s1 = compute_with::<Const<27>, Const<9>, Const<3>>(&m, &mut d1.ws, &tf, &tg, &q, &qd, r, &mut d1.out, &mut yf1, &mut yg1);
-            let s2 = compute_with::<Dyn, Dyn, Dyn>(&m, &mut d2.ws, &tf, &tg, &q, &qd, r, &mut d2.out, &mut yf2, &mut yg2);
+            let s1 = compute_with::<Const<27>, Const<9>, Const<3>, Const<2>>(&m, &mut d1.ws, &tf, &tg, &q, &qd, r, &mut d1.out, &mut yf1, &mut yg1);
+            let s2 = compute_with::<Dyn, Dyn, Dyn, Dyn>(&m, &mut d2.ws, &tf, &tg, &q, &qd, r, &mut d2.out, &mut yf2, &mut yg2);
             assert_eq!(s1, s2);
             let close = |x: &[f64], y: &[f64]| x.iter().zip(y).all(|(a, b)| (a - b).abs() <= 1e-12 * a.abs().max(b.abs()).max(1.0));
             assert!(close(&d1.out.tau, &d2.out.tau) && close(&yf1, &yf2) && close(&yg1, &yg2));
