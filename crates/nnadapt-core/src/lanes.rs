@@ -2,7 +2,8 @@
 //! element k goes to lane k mod 4 and the lanes are added pairwise at the
 //! end, so a sum waits on 1/4 of the add latency. With AVX where the CPU has
 //! it (the compiler pairs the two sums of one pass wrongly when left to
-//! itself); both forms add in the same order and give the same bits.
+//! itself); both forms add in the same order and give the same bits. And the
+//! finiteness test of a whole state, as one integer reduction.
 
 /// (Σ a_k b_k, Σ a_k²) in one pass.
 #[inline(always)]
@@ -37,25 +38,20 @@ pub fn norm2(a: &[f64]) -> f64 {
     dot_and_norm2(a, a).1
 }
 
-/// Whether f(a_k, b_k) is finite for every k: Σ (f − f) is 0 when all are and NaN otherwise,
-/// summed in four lanes (one serial chain of adds over 72 weights is ≈ 100 ns of latency).
+/// Whether f(a_k, b_k) is finite for every k. A double is not finite exactly when its
+/// eleven exponent bits are all set; (bits & EXP) + 2⁵² then carries into bit 63. The OR of
+/// those sums over k is an integer reduction, which the compiler vectorises (a sum of
+/// doubles it may not reorder).
 #[inline(always)]
 pub fn all_finite_with(a: &[f64], b: &[f64], f: impl Fn(f64, f64) -> f64) -> bool {
+    const EXP: u64 = 0x7ff0_0000_0000_0000;
     let n = a.len().min(b.len());
     let (a, b) = (&a[..n], &b[..n]);
-    let mut z = [0.0; 4];
-    let ((ca, ra), (cb, rb)) = (a.as_chunks::<4>(), b.as_chunks::<4>());
-    for (x, y) in ca.iter().zip(cb) {
-        for l in 0..4 {
-            let v = f(x[l], y[l]);
-            z[l] += v - v;
-        }
+    let mut bad = 0u64;
+    for k in 0..n {
+        bad |= (f(a[k], b[k]).to_bits() & EXP) + (1 << 52);
     }
-    for (l, (x, y)) in ra.iter().zip(rb).enumerate() {
-        let v = f(*x, *y);
-        z[l] += v - v;
-    }
-    sum_lanes(z) == 0.0
+    bad >> 63 == 0
 }
 
 /// Whether every element is finite.
