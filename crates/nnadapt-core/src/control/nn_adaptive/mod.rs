@@ -273,6 +273,8 @@ fn compute_sized(
 ) -> StepStatus {
     if m.paper_sizes() && m.nq == 2 {
         compute_with::<Const<27>, Const<9>, Const<3>, Const<2>>(m, ws, theta_f, theta_g, q, qd, r, out, dtheta_f, dtheta_g)
+    } else if m.paper_sizes() {
+        compute_with::<Const<27>, Const<9>, Const<3>, Dyn>(m, ws, theta_f, theta_g, q, qd, r, out, dtheta_f, dtheta_g)
     } else {
         compute_with::<Dyn, Dyn, Dyn, Dyn>(m, ws, theta_f, theta_g, q, qd, r, out, dtheta_f, dtheta_g)
     }
@@ -555,6 +557,10 @@ mod tests {
             let s2 = compute_with::<Dyn, Dyn, Dyn, Dyn>(&m, &mut d2.ws, &tf, &tg, &q, &qd, r, &mut d2.out, &mut yf2, &mut yg2);
             assert_eq!(s1, s2);
             let close = |x: &[f64], y: &[f64]| x.iter().zip(y).all(|(a, b)| (a - b).abs() <= 1e-12 * a.abs().max(b.abs()).max(1.0));
+            assert!(close(&d1.out.tau, &d2.out.tau) && close(&yf1, &yf2) && close(&yg1, &yg2));
+            // The paper's networks on a run-time joint count (any arm but the two-link).
+            let s3 = compute_with::<Const<27>, Const<9>, Const<3>, Dyn>(&m, &mut d2.ws, &tf, &tg, &q, &qd, r, &mut d2.out, &mut yf2, &mut yg2);
+            assert_eq!(s1, s3);
             assert!(close(&d1.out.tau, &d2.out.tau) && close(&yf1, &yf2) && close(&yg1, &yg2));
         }
     }
