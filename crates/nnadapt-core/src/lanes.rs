@@ -38,6 +38,26 @@ pub fn norm2(a: &[f64]) -> f64 {
     dot_and_norm2(a, a).1
 }
 
+/// a_k ← f(k, a_k) for every k, and Σ of the new a_k², in the lanes of [`norm2`]: the same
+/// bits as writing first and summing after, in one pass.
+#[inline(always)]
+pub fn map_and_norm2(a: &mut [f64], f: impl Fn(usize, f64) -> f64) -> f64 {
+    let mut q = [0.0; 4];
+    let (chunks, rest) = a.as_chunks_mut::<4>();
+    for (c, x) in chunks.iter_mut().enumerate() {
+        for l in 0..4 {
+            x[l] = f(4 * c + l, x[l]);
+            q[l] += x[l] * x[l];
+        }
+    }
+    let at = 4 * chunks.len();
+    for (l, x) in rest.iter_mut().enumerate() {
+        *x = f(at + l, *x);
+        q[l] += *x * *x;
+    }
+    sum_lanes(q)
+}
+
 /// Whether f(a_k, b_k) is finite for every k. A double is not finite exactly when its
 /// eleven exponent bits are all set; (bits & EXP) + 2⁵² then carries into bit 63. The OR of
 /// those sums over k is an integer reduction, which the compiler vectorises (a sum of
@@ -118,6 +138,43 @@ mod tests {
         }
         // Through f: a finite x and rate whose step overflows.
         assert!(!super::all_finite_with(&[1.0, 1e308], &[0.0, 1e308], |x, y| x + 10.0 * y));
+    }
+
+    /// Every sign and exponent, with the smallest, a middle and the largest mantissa: the
+    /// bit test says "finite" exactly where `f64::is_finite` does.
+    #[test]
+    fn all_finite_agrees_with_is_finite_on_every_exponent() {
+        for sign in [0u64, 1 << 63] {
+            for exp in 0..2048u64 {
+                for mant in [0u64, 1, 1 << 51, (1 << 52) - 1] {
+                    let x = f64::from_bits(sign | (exp << 52) | mant);
+                    assert_eq!(super::all_finite(&[1.0, x, 2.0]), x.is_finite(), "{:#x}", x.to_bits());
+                }
+            }
+        }
+    }
+
+    /// The write-and-measure pass of the put-back sums as `norm2` does, to the bit (both of
+    /// `norm2`'s forms), at any length and scale.
+    #[test]
+    fn map_and_norm2_is_norm2_bit_for_bit() {
+        let mut next = crate::test_rng::uniform(0x0bad_cafe_f00d_d00d);
+        for n in 0..64 {
+            for scale in [1e-300, 1e-3, 1.0, 1e150] {
+                let a: Vec<f64> = (0..n).map(|_| scale * next()).collect();
+                let b: Vec<f64> = (0..n).map(|_| next()).collect();
+                let mut m = a.clone();
+                let got = super::map_and_norm2(&mut m, |k, x| x + 0.5 * b[k]);
+                let want: Vec<f64> = a.iter().zip(&b).map(|(x, y)| x + 0.5 * y).collect();
+                assert_eq!(m, want);
+                assert_eq!(got.to_bits(), super::norm2(&want).to_bits(), "n = {n}, scale {scale}");
+                let mut q = [0.0; 4];
+                for (k, x) in want.iter().enumerate() {
+                    q[k % 4] += x * x;
+                }
+                assert_eq!(got.to_bits(), super::sum_lanes(q).to_bits(), "n = {n}, scale {scale}");
+            }
+        }
     }
 
     #[test]

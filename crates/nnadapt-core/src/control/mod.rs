@@ -124,17 +124,14 @@ pub trait Controller: Send + Sync {
 
     /// x_c ← Π(x_c + dt·ẋ_c): [`advance_state`], which calls this. The new state is
     /// checked finite before any of it is written; then the Euler step and
-    /// [`Controller::put_back`]. A controller may write the step inside its put-back's
-    /// pass (the same bits, fewer passes over the state).
+    /// [`Controller::put_back`]. A controller may override it to write the step inside its
+    /// put-back's pass; an override keeps the check before any write and the bits of this one.
     #[inline(always)]
     fn advance(&self, state: &mut [f64], rate: &[f64], dt: f64) -> StepStatus {
         if !finite_step(state, rate, dt) {
             return StepStatus::NonFiniteState;
         }
-        for (x, y) in state.iter_mut().zip(rate.iter()) {
-            *x += dt * y;
-        }
-        self.put_back(state);
+        euler_then_put_back(self, state, rate, dt);
         StepStatus::Ok
     }
 
@@ -229,6 +226,16 @@ pub fn step<C: Controller>(
 #[inline(always)]
 pub fn advance_state<C: Controller>(c: &C, state: &mut [f64], rate: &[f64], dt: f64) -> StepStatus {
     c.advance(state, rate, dt)
+}
+
+/// x_c ← x_c + dt·ẋ_c over the shorter of the two, then the put-back: [`Controller::advance`]'s
+/// default, after its finiteness check.
+#[inline(always)]
+pub(crate) fn euler_then_put_back<C: Controller + ?Sized>(c: &C, state: &mut [f64], rate: &[f64], dt: f64) {
+    for (x, y) in state.iter_mut().zip(rate.iter()) {
+        *x += dt * y;
+    }
+    c.put_back(state);
 }
 
 /// Whether x + dt·y is finite for every element (and dt itself).

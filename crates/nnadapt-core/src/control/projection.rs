@@ -89,7 +89,7 @@ pub fn ball_put_back(theta: &mut [f64], r: f64) {
 /// measured in one pass, the same bits as writing first and then putting back.
 #[inline(always)]
 pub fn ball_put_back_from(theta: &mut [f64], r: f64, new: impl Fn(usize, f64) -> f64) {
-    let n2 = write_and_norm2(theta, new);
+    let n2 = crate::lanes::map_and_norm2(theta, new);
     // Compared squared: the square root only when the weights left the ball.
     if n2 > r * r {
         let c = r / n2.sqrt();
@@ -110,30 +110,10 @@ pub fn ball_lower_put_back(theta: &mut [f64], lo: f64, r: f64) {
 /// [`ball_lower_put_back`] of θ_k = new(k, θ_k), in one pass as [`ball_put_back_from`].
 #[inline(always)]
 pub fn ball_lower_put_back_from(theta: &mut [f64], lo: f64, r: f64, new: impl Fn(usize, f64) -> f64) {
-    if write_and_norm2(theta, |k, t| new(k, t).max(lo)) <= r * r {
+    if crate::lanes::map_and_norm2(theta, |k, t| new(k, t).max(lo)) <= r * r {
         return;
     }
     ball_lower_bisect(theta, lo, r);
-}
-
-/// θ_k ← new(k, θ_k) for every k, and returns |θ|² of the new values, summed in the
-/// lanes of [`crate::lanes::norm2`] (element k in lane k mod 4): the same bits.
-#[inline(always)]
-fn write_and_norm2(theta: &mut [f64], new: impl Fn(usize, f64) -> f64) -> f64 {
-    let mut q = [0.0; 4];
-    let (chunks, rest) = theta.as_chunks_mut::<4>();
-    for (c, x) in chunks.iter_mut().enumerate() {
-        for l in 0..4 {
-            x[l] = new(4 * c + l, x[l]);
-            q[l] += x[l] * x[l];
-        }
-    }
-    let at = 4 * chunks.len();
-    for (l, x) in rest.iter_mut().enumerate() {
-        *x = new(at + l, *x);
-        q[l] += *x * *x;
-    }
-    (q[0] + q[1]) + (q[2] + q[3])
 }
 
 #[cold]

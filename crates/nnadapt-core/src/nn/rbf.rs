@@ -107,7 +107,8 @@ struct Factor {
 
 
 impl Factor {
-    /// The centres, cut to C where C is known at compile time (so the length is a constant).
+    /// The centres, cut to C where C is known at compile time (so the length is a constant;
+    /// callers have checked it against [`RbfBank::centres_per_input`]).
     #[inline(always)]
     fn centres_sized<C: Dim>(&self) -> &[f64] {
         match C::try_to_usize() {
@@ -209,6 +210,13 @@ impl RbfBank {
         self.centres
     }
 
+    /// Whether `C` may serve this bank: `Dyn`, or every input's centre count (a wrong
+    /// `Const<C>` falls back to `Dyn`: it costs speed, not correctness).
+    #[inline(always)]
+    fn sized_for<C: Dim>(&self) -> bool {
+        C::try_to_usize().is_none_or(|c| Some(c) == self.centres)
+    }
+
     /// Number of exponentials per evaluation of the whole bank.
     pub fn n_exponentials(&self) -> usize {
         self.nvalues
@@ -228,6 +236,15 @@ impl RbfBank {
     /// one algorithm, with fixed trip counts where the sizes are known (nalgebra's idea).
     #[inline(always)]
     pub fn eval_factors_sized<C: Dim>(&self, x: &[f64], ws: &mut RbfWorkspace) {
+        if self.sized_for::<C>() {
+            self.factors_with::<C>(x, ws)
+        } else {
+            self.factors_with::<Dyn>(x, ws)
+        }
+    }
+
+    #[inline(always)]
+    fn factors_with<C: Dim>(&self, x: &[f64], ws: &mut RbfWorkspace) {
         let v = &mut ws.values;
         for f in &self.factors {
             let xi = x[f.input];
@@ -266,6 +283,15 @@ impl RbfBank {
     /// [`Self::eval_factors_sized`].
     #[inline(always)]
     pub fn eval_net_sized<C: Dim>(&self, k: usize, ws: &RbfWorkspace, out: &mut [f64]) {
+        if self.sized_for::<C>() {
+            self.net_with::<C>(k, ws, out)
+        } else {
+            self.net_with::<Dyn>(k, ws, out)
+        }
+    }
+
+    #[inline(always)]
+    fn net_with<C: Dim>(&self, k: usize, ws: &RbfWorkspace, out: &mut [f64]) {
         let net = &self.nets[k];
         let out = &mut out[..net.size];
         let val = |fi: usize| {

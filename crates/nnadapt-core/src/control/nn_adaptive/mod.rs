@@ -489,10 +489,12 @@ mod tests {
                 let (fmax, gmin, gmax) = m.bounds();
                 let n = m.nf() + m.ng();
                 for trial in 0..300 {
-                    // Weights up to 1.5× their bounds; rates that push some of them out.
+                    // Weights up to 1.5× their bounds (norms for the balls, elements for the box);
+                    // rates that push some of them out.
                     let spread = if trial % 3 == 0 { 0.2 } else { 1.5 };
-                    let mut x: Vec<f64> = (0..m.nf()).map(|_| spread * fmax / 3.0 * rnd()).collect();
-                    x.extend((0..m.ng()).map(|_| gmin + (gmax - gmin) * spread * 0.5 * (rnd() + 1.0) / 3.0));
+                    let per = if projection == ProjectionKind::Box { 1.0 } else { 1.0 / 3.0 };
+                    let mut x: Vec<f64> = (0..m.nf()).map(|_| spread * fmax * per * rnd()).collect();
+                    x.extend((0..m.ng()).map(|_| gmin + (gmax - gmin) * spread * per * 0.5 * (rnd() + 1.0)));
                     let y: Vec<f64> = (0..n).map(|_| 50.0 * rnd()).collect();
                     let mut fused = x.clone();
                     assert_eq!(Controller::advance(&m, &mut fused, &y, 1e-3), StepStatus::Ok);
@@ -511,15 +513,24 @@ mod tests {
                 let mut z = x.clone();
                 assert_eq!(Controller::advance(&m, &mut z, &y, 1e-3), StepStatus::NonFiniteState);
                 assert_eq!(z, x, "a refused step writes nothing");
+                // A rate shorter than the state (no caller's case) takes the plain path, no panic.
+                assert_eq!(Controller::advance(&m, &mut z, &y[..n / 2], 1e-3), StepStatus::Ok);
             }
         }
     }
 
     /// The AVX2 build of `compute` (taken where the CPU has AVX2 and FMA) and the
-    /// baseline build give the same bits (no fused multiply-adds are formed).
+    /// baseline build give the same bits (no fused multiply-adds are formed), for the
+    /// paper's networks and for run-time-sized ones. (Without AVX2 both are the baseline.)
     #[test]
     fn instruction_sets_agree_bit_for_bit() {
-        let m = paper();
+        let two_input = Some(vec![vec!["q1".to_string(), "qd1".to_string()], vec!["q2".to_string(), "qd2".to_string()]]);
+        for m in [paper(), NnAdaptive::build(2, &NnAdaptiveConfig { f_inputs: two_input, ..NnAdaptiveConfig::default() }).unwrap()] {
+            instruction_sets_agree_on(&m);
+        }
+    }
+
+    fn instruction_sets_agree_on(m: &NnAdaptive) {
         let (mut d1, mut d2) = (m.data(), m.data());
         let mut rnd = crate::test_rng::uniform(0x1234_5678_9abc_def1);
         for _ in 0..200 {
@@ -529,8 +540,8 @@ mod tests {
             let (a, b, c) = ([rnd(), rnd()], [rnd(), rnd()], [rnd(), rnd()]);
             let r = RefSample { q: &a, qd: &b, qdd: &c };
             let (mut yf1, mut yg1, mut yf2, mut yg2) = (vec![0.0; m.nf()], vec![0.0; m.ng()], vec![0.0; m.nf()], vec![0.0; m.ng()]);
-            let s1 = compute(&m, &mut d1.ws, &tf, &tg, &q, &qd, r, &mut d1.out, &mut yf1, &mut yg1);
-            let s2 = compute_sized(&m, &mut d2.ws, &tf, &tg, &q, &qd, r, &mut d2.out, &mut yf2, &mut yg2);
+            let s1 = compute(m, &mut d1.ws, &tf, &tg, &q, &qd, r, &mut d1.out, &mut yf1, &mut yg1);
+            let s2 = compute_sized(m, &mut d2.ws, &tf, &tg, &q, &qd, r, &mut d2.out, &mut yf2, &mut yg2);
             assert_eq!(s1, s2);
             let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(&d1.out.tau), bits(&d2.out.tau));

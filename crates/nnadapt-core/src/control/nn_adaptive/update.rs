@@ -101,6 +101,11 @@ impl NnAdaptive {
         if !crate::control::finite_step(state, rate, dt) {
             return StepStatus::NonFiniteState;
         }
+        if rate.len() != state.len() {
+            // Not a caller's case (both are `state_len` long), but no panic: the plain path.
+            crate::control::euler_then_put_back(self, state, rate, dt);
+            return StepStatus::Ok;
+        }
         let nf = self.nf();
         let (f, g) = state.split_at_mut(nf);
         let (yf, yg) = rate.split_at(nf);
