@@ -237,7 +237,9 @@ pub fn compute(
     compute_sized(m, ws, theta_f, theta_g, q, qd, r, out, dtheta_f, dtheta_g)
 }
 
-/// [`compute_sized`] compiled for AVX2.
+/// [`compute_sized`] compiled for AVX2. A function of its own, signature and all: a closure
+/// handed to one generic `#[target_feature]` function was not inlined into it, and the step
+/// lost the AVX2 code (3,057 instructions against 2,338).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 #[allow(clippy::too_many_arguments)]
