@@ -299,6 +299,9 @@ fn compute_with<F: Dim, G: Dim, C: Dim, N: Dim>(
     dtheta_g: &mut [f64],
 ) -> StepStatus {
     let nq = N::try_to_usize().unwrap_or(m.nq);
+    // Every length cut once, to a constant where the sizes are: no bounds checks in the loops.
+    let (nf, ng) = (F::try_to_usize().map_or(m.nf(), |f| f * nq), G::try_to_usize().map_or(m.ng(), |g| g * nq));
+    let (theta_f, theta_g, dtheta_f, dtheta_g) = (&theta_f[..nf], &theta_g[..ng], &mut dtheta_f[..nf], &mut dtheta_g[..ng]);
     let (q, qd) = (&q[..nq], &qd[..nq]);
     let (q_ref, qd_ref, qdd_ref) = (&r.q[..nq], &r.qd[..nq], &r.qdd[..nq]);
     if !super::inputs_finite(q, qd, r) {
@@ -322,7 +325,7 @@ fn compute_with<F: Dim, G: Dim, C: Dim, N: Dim>(
         }
     }
     let ranges = |i| (joint_range::<F>(i, &m.f_ranges), joint_range::<G>(i, &m.g_ranges));
-    update::project_rates(m, ranges, [&ws.nf2, &ws.ng2, &ws.tyf, &ws.tyg], theta_f, theta_g, dtheta_f, dtheta_g);
+    update::project_rates(m, nq, ranges, [&ws.nf2, &ws.ng2, &ws.tyf, &ws.tyg], theta_f, theta_g, dtheta_f, dtheta_g);
     StepStatus::Ok
 }
 
@@ -484,10 +487,17 @@ mod tests {
     fn fused_advance_is_euler_then_put_back_bit_for_bit() {
         let mut rnd = crate::test_rng::uniform(0x51f1_5eed_0dd5_eed5);
         for projection in [ProjectionKind::PerJoint, ProjectionKind::Stacked, ProjectionKind::Box] {
-            for f_inputs in [None, Some(vec![vec!["q1".to_string(), "qd1".to_string()], vec!["q2".to_string(), "qd2".to_string()]])] {
-                let cfg = NnAdaptiveConfig { projection, f_inputs: f_inputs.clone(), ..NnAdaptiveConfig::default() };
-                let m = NnAdaptive::build(2, &cfg).unwrap();
-                assert_eq!(m.paper_sizes(), f_inputs.is_none());
+            // The paper's sizes on two joints and on three (the fixed- and run-time joint-count
+            // instances), and run-time-sized networks.
+            let names = |v: &[&[&str]]| Some(v.iter().map(|n| n.iter().map(|s| s.to_string()).collect()).collect::<Vec<Vec<String>>>());
+            let three_joints = names(&[&["q1", "qd1", "q2"], &["q2", "qd2", "q3"], &["q3", "qd3", "q1"]]);
+            let three_g = names(&[&["q1", "q2"], &["q2", "q3"], &["q3", "q1"]]);
+            for (nq, f_inputs, g_inputs, paper) in [(2, None, None, true), (3, three_joints, three_g, true), (2, names(&[&["q1", "qd1"], &["q2", "qd2"]]), None, false)] {
+                // 27 stacked g-weights need a larger g_max than the paper's 2.5 (> g_min·√27).
+                let g_max = (nq == 3).then_some(4.0);
+                let cfg = NnAdaptiveConfig { projection, f_inputs, g_inputs, g_max, ..NnAdaptiveConfig::default() };
+                let m = NnAdaptive::build(nq, &cfg).unwrap();
+                assert_eq!(m.paper_sizes(), paper);
                 let (fmax, gmin, gmax) = m.bounds();
                 let n = m.nf() + m.ng();
                 for trial in 0..300 {

@@ -29,10 +29,11 @@ pub(super) fn rate_factors(kf: f64, kg: f64, s: f64, u: f64) -> (f64, f64) {
 
 /// Projection (10), (11), (13) of the rates for the chosen reading, with the
 /// per-joint |θ_fi|², |θ_gi|², θ_fi·θ̇_fi, θ_gi·θ̇_gi that `compute` found
-/// on its way; joint i's weights at `ranges(i)` = (f range, g range).
+/// on its way; joint i < `nq` has its weights at `ranges(i)` = (f range, g range).
 #[inline(always)]
 pub(super) fn project_rates(
     m: &NnAdaptive,
+    nq: usize,
     ranges: impl Fn(usize) -> (Range<usize>, Range<usize>),
     [nf2, ng2, tyf, tyg]: [&[f64]; 4],
     theta_f: &[f64],
@@ -47,7 +48,7 @@ pub(super) fn project_rates(
             box_rate(theta_g, yg, m.g_min, m.g_max);
         }
         ProjectionKind::PerJoint => {
-            for i in 0..m.nq {
+            for i in 0..nq {
                 let (fr, gr) = ranges(i);
                 ball_rate_with(&theta_f[fr.clone()], &mut yf[fr], nf2[i], tyf[i], m.f_max);
                 ball_rate_with(&theta_g[gr.clone()], &mut yg[gr], ng2[i], tyg[i], m.g_max);
@@ -98,34 +99,48 @@ impl NnAdaptive {
 
     #[inline(always)]
     fn advance_sized(&self, state: &mut [f64], rate: &[f64], dt: f64) -> StepStatus {
-        if !crate::control::finite_step(state, rate, dt) {
-            return StepStatus::NonFiniteState;
-        }
-        if rate.len() != state.len() {
+        if rate.len() != state.len() || state.len() != self.nf() + self.ng() {
             // Not a caller's case (both are `state_len` long), but no panic: the plain path.
+            if !crate::control::finite_step(state, rate, dt) {
+                return StepStatus::NonFiniteState;
+            }
             crate::control::euler_then_put_back(self, state, rate, dt);
             return StepStatus::Ok;
         }
-        let nf = self.nf();
+        match (self.paper_sizes() && self.projection == ProjectionKind::PerJoint, self.nq) {
+            (true, 2) => self.advance_with::<Const<27>, Const<9>, Const<2>>(state, rate, dt),
+            (true, _) => self.advance_with::<Const<27>, Const<9>, Dyn>(state, rate, dt),
+            _ => self.advance_with::<Dyn, Dyn, Dyn>(state, rate, dt),
+        }
+    }
+
+    /// [`Self::advance`] with F, G weights per joint and N joints where they are known (the
+    /// per-joint groups then have constant bounds, as in `compute`).
+    #[inline(always)]
+    fn advance_with<F: Dim, G: Dim, N: Dim>(&self, state: &mut [f64], rate: &[f64], dt: f64) -> StepStatus {
+        let nq = N::try_to_usize().unwrap_or(self.nq);
+        let (nf, ng) = (F::try_to_usize().map_or(self.nf(), |f| f * nq), G::try_to_usize().map_or(self.ng(), |g| g * nq));
+        let (state, rate) = (&mut state[..nf + ng], &rate[..nf + ng]);
+        if !crate::control::finite_step(state, rate, dt) {
+            return StepStatus::NonFiniteState;
+        }
         let (f, g) = state.split_at_mut(nf);
         let (yf, yg) = rate.split_at(nf);
-        if self.paper_sizes() && self.projection == ProjectionKind::PerJoint {
-            self.put_back_with::<Const<27>, Const<9>>(f, g, Some((yf, dt)), Some((yg, dt)))
-        } else {
-            self.put_back_from(f, g, Some((yf, dt)), Some((yg, dt)))
-        }
+        self.put_back_with::<F, G>(nq, f, g, Some((yf, dt)), Some((yg, dt)));
         StepStatus::Ok
     }
 
     #[inline(always)]
     fn put_back_from(&self, theta_f: &mut [f64], theta_g: &mut [f64], yf: EulerStep<'_>, yg: EulerStep<'_>) {
-        self.put_back_with::<Dyn, Dyn>(theta_f, theta_g, yf, yg)
+        self.put_back_with::<Dyn, Dyn>(self.nq, theta_f, theta_g, yf, yg)
     }
 
     /// The put-back of θ + dt·y, with the norm groups at `joint_range::<F>`, `joint_range::<G>`
     /// (fixed sizes only for the per-joint reading, whose groups are the joints).
     #[inline(always)]
-    fn put_back_with<F: Dim, G: Dim>(&self, theta_f: &mut [f64], theta_g: &mut [f64], yf: EulerStep<'_>, yg: EulerStep<'_>) {
+    fn put_back_with<F: Dim, G: Dim>(&self, nq: usize, theta_f: &mut [f64], theta_g: &mut [f64], yf: EulerStep<'_>, yg: EulerStep<'_>) {
+        // With fixed sizes the groups are the `nq` joints (the per-joint reading only).
+        let groups = |g: &[Range<usize>], fixed: bool| if fixed { nq } else { g.len() };
         use projection::*;
         match self.projection {
             ProjectionKind::Box => {
@@ -133,11 +148,11 @@ impl NnAdaptive {
                 box_put_back_from(theta_g, self.g_min, self.g_max, new_value(yg, 0..theta_g.len()));
             }
             _ => {
-                for i in 0..self.f_groups.len() {
+                for i in 0..groups(&self.f_groups, F::try_to_usize().is_some()) {
                     let r = joint_range::<F>(i, &self.f_groups);
                     ball_put_back_from(&mut theta_f[r.clone()], self.f_max, new_value(yf, r));
                 }
-                for i in 0..self.g_groups.len() {
+                for i in 0..groups(&self.g_groups, G::try_to_usize().is_some()) {
                     let r = joint_range::<G>(i, &self.g_groups);
                     ball_lower_put_back_from(&mut theta_g[r.clone()], self.g_min, self.g_max, new_value(yg, r));
                 }
