@@ -227,77 +227,57 @@ pub fn compute(
     dtheta_f: &mut [f64],
     dtheta_g: &mut [f64],
 ) -> StepStatus {
+    let a = Args { ws, theta_f, theta_g, q, qd, r, out, dtheta_f, dtheta_g };
     #[cfg(target_arch = "x86_64")]
     {
         if crate::cpu::has_avx2_fma() {
             // SAFETY: the CPU has the features `compute_avx2` is compiled for.
-            return unsafe { compute_avx2(m, ws, theta_f, theta_g, q, qd, r, out, dtheta_f, dtheta_g) };
+            return unsafe { compute_avx2(m, a) };
         }
     }
-    compute_sized(m, ws, theta_f, theta_g, q, qd, r, out, dtheta_f, dtheta_g)
+    compute_sized(m, a)
 }
 
-/// [`compute_sized`] compiled for AVX2. A function of its own, signature and all: a closure
-/// handed to one generic `#[target_feature]` function was not inlined into it, and the step
-/// lost the AVX2 code (3,057 instructions against 2,338).
+/// [`compute`]'s arguments after the model, in one value: its instances (instruction
+/// sets, sizes) pass them on without repeating the list.
+struct Args<'a> {
+    ws: &'a mut Workspace,
+    theta_f: &'a [f64],
+    theta_g: &'a [f64],
+    q: &'a [f64],
+    qd: &'a [f64],
+    r: RefSample<'a>,
+    out: &'a mut ControlOutput,
+    dtheta_f: &'a mut [f64],
+    dtheta_g: &'a mut [f64],
+}
+
+/// [`compute_sized`] compiled for AVX2. A function of its own: a closure handed to one
+/// generic `#[target_feature]` function was not inlined into it, and the step lost the
+/// AVX2 code (3,057 instructions against 2,338).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-#[allow(clippy::too_many_arguments)]
-unsafe fn compute_avx2(
-    m: &NnAdaptive,
-    ws: &mut Workspace,
-    theta_f: &[f64],
-    theta_g: &[f64],
-    q: &[f64],
-    qd: &[f64],
-    r: RefSample<'_>,
-    out: &mut ControlOutput,
-    dtheta_f: &mut [f64],
-    dtheta_g: &mut [f64],
-) -> StepStatus {
-    compute_sized(m, ws, theta_f, theta_g, q, qd, r, out, dtheta_f, dtheta_g)
+unsafe fn compute_avx2(m: &NnAdaptive, a: Args<'_>) -> StepStatus {
+    compute_sized(m, a)
 }
 
 /// [`compute`] with the paper's network sizes at compile time where they apply.
-#[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn compute_sized(
-    m: &NnAdaptive,
-    ws: &mut Workspace,
-    theta_f: &[f64],
-    theta_g: &[f64],
-    q: &[f64],
-    qd: &[f64],
-    r: RefSample<'_>,
-    out: &mut ControlOutput,
-    dtheta_f: &mut [f64],
-    dtheta_g: &mut [f64],
-) -> StepStatus {
+fn compute_sized(m: &NnAdaptive, a: Args<'_>) -> StepStatus {
     if m.paper_sizes() && m.nq == 2 {
-        compute_with::<Const<27>, Const<9>, Const<3>, Const<2>>(m, ws, theta_f, theta_g, q, qd, r, out, dtheta_f, dtheta_g)
+        compute_with::<Const<27>, Const<9>, Const<3>, Const<2>>(m, a)
     } else if m.paper_sizes() {
-        compute_with::<Const<27>, Const<9>, Const<3>, Dyn>(m, ws, theta_f, theta_g, q, qd, r, out, dtheta_f, dtheta_g)
+        compute_with::<Const<27>, Const<9>, Const<3>, Dyn>(m, a)
     } else {
-        compute_with::<Dyn, Dyn, Dyn, Dyn>(m, ws, theta_f, theta_g, q, qd, r, out, dtheta_f, dtheta_g)
+        compute_with::<Dyn, Dyn, Dyn, Dyn>(m, a)
     }
 }
 
 /// [`compute`] with joint i's weights at `joint_range::<F>(i)`, `joint_range::<G>(i)`
 /// and C centres per network input (`RbfBank::eval_net_sized`).
-#[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn compute_with<F: Dim, G: Dim, C: Dim, N: Dim>(
-    m: &NnAdaptive,
-    ws: &mut Workspace,
-    theta_f: &[f64],
-    theta_g: &[f64],
-    q: &[f64],
-    qd: &[f64],
-    r: RefSample<'_>,
-    out: &mut ControlOutput,
-    dtheta_f: &mut [f64],
-    dtheta_g: &mut [f64],
-) -> StepStatus {
+fn compute_with<F: Dim, G: Dim, C: Dim, N: Dim>(m: &NnAdaptive, a: Args<'_>) -> StepStatus {
+    let Args { ws, theta_f, theta_g, q, qd, r, out, dtheta_f, dtheta_g } = a;
     let nq = N::try_to_usize().unwrap_or(m.nq);
     // Every length cut once, to a constant where the sizes are: no bounds checks in the loops.
     let (nf, ng) = (F::try_to_usize().map_or(m.nf(), |f| f * nq), G::try_to_usize().map_or(m.ng(), |g| g * nq));
@@ -543,48 +523,59 @@ mod tests {
     }
 
     fn instruction_sets_agree_on(m: &NnAdaptive) {
-        let (mut d1, mut d2) = (m.data(), m.data());
-        let mut rnd = crate::test_rng::uniform(0x1234_5678_9abc_def1);
-        for _ in 0..200 {
-            let tf: Vec<f64> = (0..m.nf()).map(|_| 0.5 * rnd()).collect();
-            let tg: Vec<f64> = (0..m.ng()).map(|_| 0.6 + 0.1 * rnd()).collect();
-            let (q, qd) = ([3.0 * rnd(), 3.0 * rnd()], [5.0 * rnd(), 5.0 * rnd()]);
-            let (a, b, c) = ([rnd(), rnd()], [rnd(), rnd()], [rnd(), rnd()]);
-            let r = RefSample { q: &a, qd: &b, qdd: &c };
-            let (mut yf1, mut yg1, mut yf2, mut yg2) = (vec![0.0; m.nf()], vec![0.0; m.ng()], vec![0.0; m.nf()], vec![0.0; m.ng()]);
-            let s1 = compute(m, &mut d1.ws, &tf, &tg, &q, &qd, r, &mut d1.out, &mut yf1, &mut yg1);
-            let s2 = compute_sized(m, &mut d2.ws, &tf, &tg, &q, &qd, r, &mut d2.out, &mut yf2, &mut yg2);
+        // `compute` itself: the AVX2 instance where the CPU has it.
+        let dispatched: Instance = |m, a| compute(m, a.ws, a.theta_f, a.theta_g, a.q, a.qd, a.r, a.out, a.dtheta_f, a.dtheta_g);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        on_random_inputs(m, 0x1234_5678_9abc_def1, |x| {
+            let (s1, u1, yf1, yg1) = run(m, dispatched, x);
+            let (s2, u2, yf2, yg2) = run(m, compute_sized, x);
             assert_eq!(s1, s2);
-            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-            assert_eq!(bits(&d1.out.tau), bits(&d2.out.tau));
-            assert_eq!((bits(&yf1), bits(&yg1)), (bits(&yf2), bits(&yg2)));
-        }
+            assert_eq!((bits(&u1), bits(&yf1), bits(&yg1)), (bits(&u2), bits(&yf2), bits(&yg2)));
+        });
     }
 
-    /// The compile-time-sized instance of `compute` (the paper's sizes) and the
-    /// run-time-sized one agree to 1e-12 relative on random states and weights.
+    /// The compile-time-sized instances of `compute` (the paper's sizes, on a fixed and on a
+    /// run-time joint count) and the run-time-sized one agree to 1e-12 relative on random
+    /// states and weights.
     #[test]
     fn fixed_and_dynamic_sizes_agree() {
         let m = paper();
         assert!(m.paper_sizes());
-        let (mut d1, mut d2) = (m.data(), m.data());
-        let mut rnd = crate::test_rng::uniform(0x9e37_79b9_7f4a_7c15);
+        let close = |x: &[f64], y: &[f64]| x.iter().zip(y).all(|(a, b)| (a - b).abs() <= 1e-12 * a.abs().max(b.abs()).max(1.0));
+        on_random_inputs(&m, 0x9e37_79b9_7f4a_7c15, |x| {
+            let (s1, u1, yf1, yg1) = run(&m, compute_with::<Const<27>, Const<9>, Const<3>, Const<2>>, x);
+            for other in [compute_with::<Dyn, Dyn, Dyn, Dyn> as Instance, compute_with::<Const<27>, Const<9>, Const<3>, Dyn>] {
+                let (s2, u2, yf2, yg2) = run(&m, other, x);
+                assert_eq!(s1, s2);
+                assert!(close(&u1, &u2) && close(&yf1, &yf2) && close(&yg1, &yg2));
+            }
+        });
+    }
+
+    /// One instance of `compute`.
+    type Instance = fn(&NnAdaptive, Args<'_>) -> StepStatus;
+
+    /// θ_f, θ_g, q, q̇ and the reference (q_r, q̇_r, q̈_r) of a two-joint test.
+    type Inputs = (Vec<f64>, Vec<f64>, [[f64; 2]; 5]);
+
+    /// 200 random weights, states and references for `m` (two joints), each handed to `check`.
+    fn on_random_inputs(m: &NnAdaptive, seed: u64, mut check: impl FnMut(&Inputs)) {
+        let mut rnd = crate::test_rng::uniform(seed);
         for _ in 0..200 {
             let tf: Vec<f64> = (0..m.nf()).map(|_| 0.5 * rnd()).collect();
             let tg: Vec<f64> = (0..m.ng()).map(|_| 0.6 + 0.1 * rnd()).collect();
-            let (q, qd) = ([3.0 * rnd(), 3.0 * rnd()], [5.0 * rnd(), 5.0 * rnd()]);
-            let (a, b, c) = ([rnd(), rnd()], [rnd(), rnd()], [rnd(), rnd()]);
-            let r = RefSample { q: &a, qd: &b, qdd: &c };
-            let (mut yf1, mut yg1, mut yf2, mut yg2) = (vec![0.0; m.nf()], vec![0.0; m.ng()], vec![0.0; m.nf()], vec![0.0; m.ng()]);
-            let s1 = compute_with::<Const<27>, Const<9>, Const<3>, Const<2>>(&m, &mut d1.ws, &tf, &tg, &q, &qd, r, &mut d1.out, &mut yf1, &mut yg1);
-            let s2 = compute_with::<Dyn, Dyn, Dyn, Dyn>(&m, &mut d2.ws, &tf, &tg, &q, &qd, r, &mut d2.out, &mut yf2, &mut yg2);
-            assert_eq!(s1, s2);
-            let close = |x: &[f64], y: &[f64]| x.iter().zip(y).all(|(a, b)| (a - b).abs() <= 1e-12 * a.abs().max(b.abs()).max(1.0));
-            assert!(close(&d1.out.tau, &d2.out.tau) && close(&yf1, &yf2) && close(&yg1, &yg2));
-            // The paper's networks on a run-time joint count (any arm but the two-link).
-            let s3 = compute_with::<Const<27>, Const<9>, Const<3>, Dyn>(&m, &mut d2.ws, &tf, &tg, &q, &qd, r, &mut d2.out, &mut yf2, &mut yg2);
-            assert_eq!(s1, s3);
-            assert!(close(&d1.out.tau, &d2.out.tau) && close(&yf1, &yf2) && close(&yg1, &yg2));
+            let x = [[3.0 * rnd(), 3.0 * rnd()], [5.0 * rnd(), 5.0 * rnd()], [rnd(), rnd()], [rnd(), rnd()], [rnd(), rnd()]];
+            check(&(tf, tg, x));
         }
+    }
+
+    /// (status, u, θ̇_f, θ̇_g) of instance `f` at the inputs, with buffers of its own.
+    fn run(m: &NnAdaptive, f: Instance, (tf, tg, x): &Inputs) -> (StepStatus, Vec<f64>, Vec<f64>, Vec<f64>) {
+        let mut d = m.data();
+        let (mut yf, mut yg) = (vec![0.0; m.nf()], vec![0.0; m.ng()]);
+        let r = RefSample { q: &x[2], qd: &x[3], qdd: &x[4] };
+        let a = Args { ws: &mut d.ws, theta_f: tf, theta_g: tg, q: &x[0], qd: &x[1], r, out: &mut d.out, dtheta_f: &mut yf, dtheta_g: &mut yg };
+        let s = f(m, a);
+        (s, d.out.tau, yf, yg)
     }
 }
