@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from nnadapt.studies.study import load_runs, todo_chunks
+from nnadapt.studies.study import load_runs, tail_split, todo_chunks
 from nnadapt.studies.spec import SpecError, load_study
 
 from test_cli import nnadapt_cmd
@@ -152,6 +152,17 @@ def test_todo_chunks_skip_done_runs_and_stay_aligned():
     assert todo_chunks(12, 5, []) == [(0, 4), (5, 9), (10, 11)]
     assert todo_chunks(12, 5, [(0, 4), (10, 11)]) == [(5, 9)]
     assert todo_chunks(14, 5, [(0, 4), (5, 9), (10, 11)]) == [(12, 13)]  # --runs raised after a run of 12
+
+
+def test_tail_split_cuts_only_the_last_chunks_of_a_long_study_and_keeps_every_run_once():
+    chunks = todo_chunks(250, 25, [(50, 74)])  # 9 chunks, one gap
+    assert tail_split(chunks, 4) == chunks  # not more than 4 per worker: kept, and so its parts
+    split = tail_split(chunks, 2)
+    assert split[:5] == chunks[:5]
+    assert split[5:9] == [(150, 156), (157, 163), (164, 170), (171, 174)]
+    assert [r for a, b in split for r in range(a, b + 1)] == [r for a, b in chunks for r in range(a, b + 1)]
+    assert all(a // 25 == b // 25 for a, b in split)  # a piece never crosses a multiple of chunk
+    assert tail_split(todo_chunks(12, 1, []), 1)[-2:] == [(10, 10), (11, 11)]  # one-run chunks stay whole
 
 
 # --- running ----------------------------------------------------------------

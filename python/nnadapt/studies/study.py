@@ -144,6 +144,20 @@ def todo_chunks(runs: int, chunk: int, done: list[tuple[int, int]]) -> list[tupl
     return out
 
 
+def tail_split(chunks: list[tuple[int, int]], workers: int) -> list[tuple[int, int]]:
+    """``chunks`` with the last ``2 · workers`` cut in four when there are more than ``4 · workers``: the
+    workers then finish within a quarter chunk of each other, where one of them would otherwise run a
+    whole last chunk alone. Short studies keep their chunks (and so their parts)."""
+    k = 2 * workers
+    if len(chunks) <= 2 * k:
+        return chunks
+    out = chunks[:-k]
+    for a, b in chunks[-k:]:
+        step = max(1, -(-(b - a + 1) // 4))
+        out += [(s, min(b, s + step - 1)) for s in range(a, b + 1, step)]
+    return out
+
+
 def leftovers(out: Path) -> list[Path]:
     """What a killed process left: the temporary files of ``atomic_path`` (``.<name>.<random>.part``) in
     ``out``, ``runs/``, ``traces/`` and ``figures/``, and the Dask workers' scratch folders (``out/.dask-*``):
@@ -400,8 +414,10 @@ def _run_locked(spec: StudySpec, out: Path, sch, metrics, *, scheduler, workers,
         with cluster(scheduler, workers, out, task_modules=(__name__,)) as client, (progress or _default_progress)(tally) as bar:
             t1 = time.perf_counter()
             TIMINGS["cluster_start_s"] = t1 - t0
+            _import_report_in_background()
             payload = (spec, metrics, out.resolve())
-            for (a, b), cols in bounded_map(client, run_chunk, payload, todo, in_flight=2 * nworkers(client)):
+            n = nworkers(client)
+            for (a, b), cols in bounded_map(client, run_chunk, payload, tail_split(todo, n), in_flight=2 * n):
                 if isinstance(cols, Exception):
                     lost.append(f"runs {a}-{b}: {type(cols).__name__}: {cols}")
                     continue
@@ -427,6 +443,23 @@ def _run_locked(spec: StudySpec, out: Path, sch, metrics, *, scheduler, workers,
     TIMINGS["report_s"] = time.perf_counter() - t2
     say(f"{spec.runs} runs ({summary['failed']} failed) -> {runs_dir} ; report {out / 'study.html'}")
     return 0 if summary["failed"] == 0 else 1
+
+
+def _import_report_in_background() -> None:
+    """Imports matplotlib (≈ 0.5 s) while the runs go on and the driver mostly waits, rather than after
+    them (during the cluster's start it would slow that by as much); the report then finds it imported
+    (a failed import is raised there)."""
+    import threading
+
+    from nnadapt.report import plots
+
+    def imp() -> None:
+        try:
+            plots.pyplot()
+        except Exception:  # noqa: BLE001 -- the report imports it again and says what is missing
+            pass
+
+    threading.Thread(target=imp, name="nnadapt-import-matplotlib", daemon=True).start()
 
 
 def trace_bytes(spec: StudySpec) -> float:

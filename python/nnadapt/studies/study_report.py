@@ -59,26 +59,34 @@ def _figures(spec: StudySpec, table) -> list[tuple[str, bytes, str]]:
     plt = plots.pyplot()
     ok = np.array([s == "ok" for s in table["status"].to_pylist()])
     ys = {m: _worst(table, m) for m in FIGURE_METRICS}
+    ys = {m: y for m, y in ys.items() if np.isfinite(y[ok]).any()} or ys  # no empty column (recovery_time when nothing changed)
     keys = spec.varied_columns
     out = []
     if keys:
-        fig, axes = plt.subplots(len(keys), len(ys), figsize=(2.4 * len(ys), 1.9 * len(keys)), squeeze=False, sharey="col")
-        for row, key in zip(axes, keys):
+        # x shared along a row (one varied value), y down a column (one metric): each scale is labelled
+        # once, on the row's first panel and the column's top one. Ticks and their labels are most of
+        # the figure's cost, so few of them, and no grid.
+        fig, axes = plt.subplots(len(keys), len(ys), figsize=(2.4 * len(ys), 1.9 * len(keys)), squeeze=False,
+                                 sharex="row", sharey="col")
+        for r, (row, key) in enumerate(zip(axes, keys)):
             x = column(table, key)
-            for ax, (m, y) in zip(row, ys.items()):
+            for c, (ax, (m, y)) in enumerate(zip(row, ys.items())):
                 ax.plot(x[ok], y[ok], ".", ms=2, alpha=0.5, rasterized=True)
                 if (~ok).any() and np.isfinite(y[ok]).any():
                     ax.plot(x[~ok], np.full((~ok).sum(), np.nanmax(y[ok])), "x", color="red", ms=4)
-                ax.locator_params(nbins=3)  # few ticks, no grid: drawing them is most of the figure's cost
-                if ok.any() and np.all(x[ok] > 0) and x[ok].max() > 20 * x[ok].min():
-                    ax.set_xscale("log")
-                ax.set_xlabel(key, fontsize=7)
-                if key == keys[0]:
-                    ax.set_title(m, fontsize=8)  # one metric per column, on a scale shared down the column
-                ax.tick_params(labelsize=6)
-        fig.subplots_adjust(left=0.07, right=0.98, bottom=0.3 / len(keys), top=1 - 0.1 / len(keys), wspace=0.45, hspace=0.6)
+                ax.locator_params(nbins=3)
+                ax.tick_params(labelsize=6, labelbottom=c == 0, labelleft=r == 0)
+                if r == 0:
+                    ax.set_title(m, fontsize=8)
+            if ok.any() and np.all(x[ok] > 0) and x[ok].max() > 20 * x[ok].min():
+                row[0].set_xscale("log")  # the row's panels share it
+                for ax in row:
+                    ax.minorticks_off()
+            row[0].set_xlabel(key, fontsize=7)
+        fig.subplots_adjust(left=0.07, right=0.98, bottom=0.3 / len(keys), top=1 - 0.1 / len(keys), wspace=0.3, hspace=0.5)
         out.append(("figures/metrics_vs_varied.png", _png(fig),
-                    "each metric (worst joint) against each varied value, one row per value (red x: failed runs)"))
+                    "each metric (worst joint) against each varied value, one row per value, its scale on the "
+                    "row's first panel; each metric's scale on the top row (red x: failed runs)"))
     grid = [v.key for v in spec.vary if v.dist is None]
     if len(grid) >= 2:
         out.append(_grid_figure(plt, table, grid[0], grid[1], ys, ok))
@@ -90,8 +98,9 @@ def _figures(spec: StudySpec, table) -> list[tuple[str, bytes, str]]:
                 ax.hist(y, bins=40)
                 ax.axvline(np.quantile(y, 0.95), color="k", ls="--", lw=1)
             ax.set_title(m, fontsize=8)
+            ax.locator_params(nbins=4)
             ax.tick_params(labelsize=7)
-        fig.tight_layout()
+        fig.subplots_adjust(left=0.05, right=0.98, bottom=0.12, top=0.88, wspace=0.3)  # tight_layout: 0.2 s more
         out.append(("figures/histograms.png", _png(fig), "histograms (worst joint) over the runs that finished "
                     "(dashed: 95th percentile)"))
     return out
