@@ -7,7 +7,8 @@
    built beforehand) and through ``nnadapt study`` on a LocalCluster (one single-threaded worker per
    core): Dask's overhead is the ratio of the study's time to simulate_many's, minus 1, for the run
    phase alone and for the whole command (cluster start and report included). Target ≤ 10 %.
-2. A 10,000-run Monte Carlo of 3c as the command runs it (a subprocess), its wall time (target ≤ 3 min)
+2. A 10,000-run Monte Carlo of 3c as the command runs it (a subprocess), its wall time (targets ≤ 3 min,
+   issue 11; ≤ 60 s, issue 22; and ≤ 6 s for the 1,000 runs of part 1)
    and the driver's peak resident memory (ru_maxrss of the driver alone; the workers are its children).
 No number here is asserted by a test: speed lives in benchmarks."""
 
@@ -84,6 +85,8 @@ def main() -> None:
         print(f"Dask's overhead: runs {100 * (run_ratio - 1):+.1f} % (ratio {run_ratio:.3f}); whole command "
               f"{100 * (all_ratio - 1):+.1f} % (ratio {all_ratio:.3f}) (target ≤ 10 %: "
               f"{'met' if run_ratio <= 1.10 else 'MISSED'} for the runs, {'met' if all_ratio <= 1.10 else 'MISSED'} in all)")
+        if n1 == 1000:
+            print(f"issue 22: 1,000 runs through nnadapt study ≤ 6 s: {'met' if s['wall_s'] <= 6 else 'MISSED'}")
         out = Path(tmp) / "b"
         p = subprocess.run([sys.executable, "-c", DRIVER, str(STUDY), str(n2), str(out)], capture_output=True, text=True)
         if p.returncode not in (0, 1):
@@ -93,7 +96,8 @@ def main() -> None:
         floor = t_many * n2 / n1
         print(f"\n{n2}-run Monte Carlo of 3c (nnadapt study, LocalCluster): {r['wall_s']:.1f} s in all "
               f"(runs {r['runs_s']:.1f} s = {per_run:.1f} ms of a core per run; cluster start {r['cluster_start_s']:.1f} s, "
-              f"report {r['report_s']:.1f} s); target ≤ 180 s: {'met' if r['wall_s'] <= 180 else 'MISSED'}")
+              f"report {r['report_s']:.1f} s); targets ≤ 180 s (issue 11): {'met' if r['wall_s'] <= 180 else 'MISSED'}, "
+              f"≤ 60 s (issue 22): {'met' if r['wall_s'] <= 60 else 'MISSED'}")
         print(f"  the core alone (simulate_many's time above × {n2 // n1}): {floor:.1f} s; the study takes "
               f"{r['wall_s'] / floor:.3f}× that")
         print(f"driver's peak memory: {r['peak_rss_mb']:.0f} MB (ru_maxrss of the driver process)")

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from nnadapt.studies.study import load_runs, tail_split, todo_chunks
+from nnadapt.studies.study import done_ranges, load_runs, tail_split, todo_chunks
 from nnadapt.studies.spec import SpecError, load_study
 
 from test_cli import nnadapt_cmd
@@ -162,7 +162,9 @@ def test_tail_split_cuts_only_the_last_chunks_of_a_long_study_and_keeps_every_ru
     assert split[5:9] == [(150, 156), (157, 163), (164, 170), (171, 174)]
     assert [r for a, b in split for r in range(a, b + 1)] == [r for a, b in chunks for r in range(a, b + 1)]
     assert all(a // 25 == b // 25 for a, b in split)  # a piece never crosses a multiple of chunk
-    assert tail_split(todo_chunks(12, 1, []), 1)[-2:] == [(10, 10), (11, 11)]  # one-run chunks stay whole
+    assert tail_split(todo_chunks(12, 1, []), 2) == todo_chunks(12, 1, [])  # one-run chunks stay whole
+    assert tail_split(todo_chunks(250, 5, []), 1) == todo_chunks(250, 5, [])  # one worker: nothing to balance
+    assert tail_split(todo_chunks(250, 5, []), 2)[-3:] == [(245, 246), (247, 248), (249, 249)]  # ⌈5/4⌉ = 2 runs a piece
 
 
 # --- running ----------------------------------------------------------------
@@ -229,6 +231,11 @@ def _wait_parts(folder: Path, n: int, proc, timeout: float = 60.0) -> None:
     raise AssertionError(f"no {n} parts in {timeout} s")
 
 
+def _runs_saved(folder: Path) -> int:
+    """How many run_ids the complete parts in ``folder`` hold (by their names)."""
+    return sum(b - a + 1 for a, b in done_ranges(folder))
+
+
 def _kill_group(proc) -> None:
     try:
         os.killpg(proc.pid, signal.SIGKILL)  # the driver's own cluster, orphaned by its kill -9
@@ -239,7 +246,8 @@ def _kill_group(proc) -> None:
 
 @pytest.fixture(scope="module")
 def uninterrupted(tmp_path_factory):
-    """A 300-run study (≈ 7 ms a run: 60 parts in ≈ 1.5 s) and its rows from an uninterrupted run."""
+    """A 300-run study (≈ 7 ms a run: 60 chunks, the last ones cut smaller, in ≈ 1.5 s) and its rows from an
+    uninterrupted run."""
     tmp = tmp_path_factory.mktemp("ref")
     p = study_file(tmp, runs=300, chunk=5, horizon=6.0)
     ref = nnadapt_cmd("study", p, "--out", tmp / "ref", "--workers", "2")
@@ -259,8 +267,7 @@ def test_resume_after_kill_9_of_the_driver_equals_an_uninterrupted_run(tmp_path,
         time.sleep(rng.uniform(0.0, 0.5))
         os.kill(proc.pid, signal.SIGKILL)
         _kill_group(proc)
-        parts = list((out / "runs").glob("part-*.parquet"))
-        assert 0 < len(parts) < 60, "the kill came too late to test anything"
+        assert 0 < _runs_saved(out / "runs") < 300, "the kill came too late to test anything"
     r = nnadapt_cmd("study", p, "--out", out, "--workers", "2")
     assert r.returncode == 0, r.stderr
     assert "runs already done" in r.stdout
@@ -294,10 +301,10 @@ def test_a_scheduler_and_workers_started_here_and_a_killed_worker(tmp_path, unin
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         _wait_parts(out / "runs", 3, proc)
         os.kill(procs[1].pid, signal.SIGKILL)  # a worker dies with tasks in hand
-        at_kill = len(list((out / "runs").glob("part-*.parquet")))
+        at_kill = _runs_saved(out / "runs")
         so, se = proc.communicate(timeout=120)
         assert proc.returncode == 0, se
-        assert at_kill < 60  # it died before the end
+        assert at_kill < 300  # it died before the end
         assert rows(out) == reference
     finally:
         for q in procs:

@@ -85,15 +85,17 @@ def cluster(scheduler: str | None, workers: int | None, local_directory: "Path |
         wrapper.chmod(0o755)
         if _runs(wrapper):  # not on a file system mounted noexec (then the workers see Ctrl-C too)
             multiprocessing.spawn.set_executable(str(wrapper))
-        # Quieter servers: the event-loop tick (every 20 ms) and the sampling profiler (every 10 ms, for a
-        # dashboard that is off) on every worker slowed its runs by ≈ 4 % on 2 cores (docs/performance.md).
+        # Quieter servers: the event-loop tick (every 20 ms, on every server) and the workers' sampling
+        # profiler (every 10 ms, for a dashboard that is off) slowed the runs by ≈ 4 % on 2 cores
+        # (docs/performance.md). Also handed to each Nanny itself, so that a worker it restarts keeps them
+        # (its copy of the global config loses the nested values when this block ends).
         quiet = {"distributed.admin.tick.interval": "1s", "distributed.worker.profile.enabled": False}
         with dask.config.set({"temporary-directory": str(scratch), **quiet}):
             with _signals_deferred() as deferred:
                 # No dashboard; the scheduler's small HTTP server (health checks) on a free port of 127.0.0.1.
                 lc = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
                                               dashboard_address=None, silence_logs=logging.CRITICAL,
-                                              local_directory=str(scratch),
+                                              local_directory=str(scratch), config=quiet,
                                               scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"})
             if deferred:  # a Ctrl-C or SIGTERM while the cluster started: acted on now that it can be stopped
                 lc.close()

@@ -145,11 +145,12 @@ def todo_chunks(runs: int, chunk: int, done: list[tuple[int, int]]) -> list[tupl
 
 
 def tail_split(chunks: list[tuple[int, int]], workers: int) -> list[tuple[int, int]]:
-    """``chunks`` with the last ``2 · workers`` cut in four when there are more than ``4 · workers``: the
+    """``chunks`` (those left to run) with the last ``2 · workers`` cut into up to four pieces of
+    ⌈size/4⌉ runs when there are more than ``4 · workers`` of them and more than one worker: the
     workers then finish within a quarter chunk of each other, where one of them would otherwise run a
-    whole last chunk alone. Short studies keep their chunks (and so their parts)."""
+    whole last chunk alone. Short studies, and one worker, keep their chunks (and so their parts)."""
     k = 2 * workers
-    if len(chunks) <= 2 * k:
+    if workers < 2 or len(chunks) <= 2 * k:
         return chunks
     out = chunks[:-k]
     for a, b in chunks[-k:]:
@@ -409,46 +410,55 @@ def _run_locked(spec: StudySpec, out: Path, sch, metrics, *, scheduler, workers,
         say(f"{out}: {ndone} of {spec.runs} runs already done; running the other {spec.runs - ndone}")
     lost: list[str] = []
     TIMINGS.clear()
-    if todo:
-        t0 = time.perf_counter()
-        with cluster(scheduler, workers, out, task_modules=(__name__,)) as client, (progress or _default_progress)(tally) as bar:
-            t1 = time.perf_counter()
-            TIMINGS["cluster_start_s"] = t1 - t0
-            _import_report_in_background()
-            payload = (spec, metrics, out.resolve())
-            n = nworkers(client)
-            for (a, b), cols in bounded_map(client, run_chunk, payload, tail_split(todo, n), in_flight=2 * n):
-                if isinstance(cols, Exception):
-                    lost.append(f"runs {a}-{b}: {type(cols).__name__}: {cols}")
-                    continue
-                write_part(runs_dir, cols, sch)
-                tally.done += b - a + 1
-                tally.failed += sum(s != "ok" for s in cols["status"])
-                bar.update()
-            TIMINGS["runs_s"] = time.perf_counter() - t1
-    if lost:
+    importer = None
+    try:
+        if todo:
+            t0 = time.perf_counter()
+            with cluster(scheduler, workers, out, task_modules=(__name__,)) as client, (progress or _default_progress)(tally) as bar:
+                t1 = time.perf_counter()
+                TIMINGS["cluster_start_s"] = t1 - t0
+                importer = _import_report_in_background()
+                payload = (spec, metrics, out.resolve())
+                n = nworkers(client)
+                for (a, b), cols in bounded_map(client, run_chunk, payload, tail_split(todo, n), in_flight=2 * n):
+                    if isinstance(cols, Exception):
+                        lost.append(f"runs {a}-{b}: {type(cols).__name__}: {cols}")
+                        continue
+                    write_part(runs_dir, cols, sch)
+                    tally.done += b - a + 1
+                    tally.failed += sum(s != "ok" for s in cols["status"])
+                    bar.update()
+                TIMINGS["runs_s"] = time.perf_counter() - t1
+        if lost:
+            STATE.clear()
+            for line in lost[:5]:
+                print(f"nnadapt: task lost: {line}", file=sys.stderr)
+            say(f"{len(lost)} chunk(s) could not be run (the cluster lost them); rerun the same command to run them")
+            return 1
+        table = load_runs(out, spec.runs)
+        ids = table["run_id"].to_pylist()
+        if ids != list(range(spec.runs)):
+            raise OutputError(f"{runs_dir}: the dataset holds {len(ids)} rows for {spec.runs} runs "
+                              "(rerun the same command: it sets aside what is not this study's and runs the rest)")
         STATE.clear()
-        for line in lost[:5]:
-            print(f"nnadapt: task lost: {line}", file=sys.stderr)
-        say(f"{len(lost)} chunk(s) could not be run (the cluster lost them); rerun the same command to run them")
-        return 1
-    table = load_runs(out, spec.runs)
-    ids = table["run_id"].to_pylist()
-    if ids != list(range(spec.runs)):
-        raise OutputError(f"{runs_dir}: the dataset holds {len(ids)} rows for {spec.runs} runs "
-                          "(rerun the same command: it sets aside what is not this study's and runs the rest)")
-    STATE.clear()
-    t2 = time.perf_counter()
-    summary = study_report.write(out, spec, table)
-    TIMINGS["report_s"] = time.perf_counter() - t2
-    say(f"{spec.runs} runs ({summary['failed']} failed) -> {runs_dir} ; report {out / 'study.html'}")
-    return 0 if summary["failed"] == 0 else 1
+        t2 = time.perf_counter()
+        if importer is not None:
+            importer.join()
+        summary = study_report.write(out, spec, table)
+        TIMINGS["report_s"] = time.perf_counter() - t2
+        say(f"{spec.runs} runs ({summary['failed']} failed) -> {runs_dir} ; report {out / 'study.html'}")
+        return 0 if summary["failed"] == 0 else 1
+    finally:
+        if importer is not None:
+            importer.join()  # never stopped mid-import (see _import_report_in_background)
 
 
-def _import_report_in_background() -> None:
-    """Imports matplotlib (≈ 0.5 s) while the runs go on and the driver mostly waits, rather than after
-    them (during the cluster's start it would slow that by as much); the report then finds it imported
-    (a failed import is raised there)."""
+def _import_report_in_background():
+    """Starts importing matplotlib (≈ 0.5 s) while the runs go on and the driver mostly waits, rather
+    than after them (during the cluster's start it would slow that by as much). Returns the thread,
+    which the caller joins before the report (a failed import is raised there, by the report's own) and
+    on every way out (an interpreter stopped in the middle of matplotlib's first import, which builds
+    its font cache, would leave that cache's lock file behind)."""
     import threading
 
     from nnadapt.report import plots
@@ -459,7 +469,9 @@ def _import_report_in_background() -> None:
         except Exception:  # noqa: BLE001 -- the report imports it again and says what is missing
             pass
 
-    threading.Thread(target=imp, name="nnadapt-import-matplotlib", daemon=True).start()
+    t = threading.Thread(target=imp, name="nnadapt-import-matplotlib", daemon=True)
+    t.start()
+    return t
 
 
 def trace_bytes(spec: StudySpec) -> float:

@@ -59,13 +59,17 @@ def _figures(spec: StudySpec, table) -> list[tuple[str, bytes, str]]:
     plt = plots.pyplot()
     ok = np.array([s == "ok" for s in table["status"].to_pylist()])
     ys = {m: _worst(table, m) for m in FIGURE_METRICS}
-    ys = {m: y for m, y in ys.items() if np.isfinite(y[ok]).any()} or ys  # no empty column (recovery_time when nothing changed)
+    # No empty column: a metric no finished run has (the recovery time where no run settles again), named
+    # in the captions instead.
+    empty = [m for m, y in ys.items() if not np.isfinite(y[ok]).any()]
+    ys = {m: y for m, y in ys.items() if m not in empty} or ys
+    left_out = f"; left out, as no finished run has a value: {', '.join(empty)}" if empty and len(empty) < len(FIGURE_METRICS) else ""
     keys = spec.varied_columns
     out = []
     if keys:
-        # x shared along a row (one varied value), y down a column (one metric): each scale is labelled
-        # once, on the row's first panel and the column's top one. Ticks and their labels are most of
-        # the figure's cost, so few of them, and no grid.
+        # x shared along a row (one varied value), y down a column (one metric): x labelled on the row's
+        # first panel, y on the top and bottom rows. Ticks and their labels are most of the figure's cost,
+        # so few of them, and no grid.
         fig, axes = plt.subplots(len(keys), len(ys), figsize=(2.4 * len(ys), 1.9 * len(keys)), squeeze=False,
                                  sharex="row", sharey="col")
         for r, (row, key) in enumerate(zip(axes, keys)):
@@ -75,7 +79,7 @@ def _figures(spec: StudySpec, table) -> list[tuple[str, bytes, str]]:
                 if (~ok).any() and np.isfinite(y[ok]).any():
                     ax.plot(x[~ok], np.full((~ok).sum(), np.nanmax(y[ok])), "x", color="red", ms=4)
                 ax.locator_params(nbins=3)
-                ax.tick_params(labelsize=6, labelbottom=c == 0, labelleft=r == 0)
+                ax.tick_params(labelsize=6, labelbottom=c == 0, labelleft=r in (0, len(keys) - 1))
                 if r == 0:
                     ax.set_title(m, fontsize=8)
             if ok.any() and np.all(x[ok] > 0) and x[ok].max() > 20 * x[ok].min():
@@ -86,7 +90,7 @@ def _figures(spec: StudySpec, table) -> list[tuple[str, bytes, str]]:
         fig.subplots_adjust(left=0.07, right=0.98, bottom=0.3 / len(keys), top=1 - 0.1 / len(keys), wspace=0.3, hspace=0.5)
         out.append(("figures/metrics_vs_varied.png", _png(fig),
                     "each metric (worst joint) against each varied value, one row per value, its scale on the "
-                    "row's first panel; each metric's scale on the top row (red x: failed runs)"))
+                    f"row's first panel; each metric's scale on the top and bottom rows (red x: failed runs){left_out}"))
     grid = [v.key for v in spec.vary if v.dist is None]
     if len(grid) >= 2:
         out.append(_grid_figure(plt, table, grid[0], grid[1], ys, ok))
@@ -102,7 +106,7 @@ def _figures(spec: StudySpec, table) -> list[tuple[str, bytes, str]]:
             ax.tick_params(labelsize=7)
         fig.subplots_adjust(left=0.05, right=0.98, bottom=0.12, top=0.88, wspace=0.3)  # tight_layout: 0.2 s more
         out.append(("figures/histograms.png", _png(fig), "histograms (worst joint) over the runs that finished "
-                    "(dashed: 95th percentile)"))
+                    f"(dashed: 95th percentile){left_out}"))
     return out
 
 
