@@ -288,15 +288,16 @@ def write_part(runs_dir: Path, cols: dict[str, list], schema) -> Path:
 
 def load_runs(out: Path, runs: int | None = None):
     """The study's dataset as one pyarrow Table sorted by run_id (the first ``runs`` run_ids if given)."""
-    import pyarrow as pa
     import pyarrow.compute as pc
-    import pyarrow.parquet as pq
+    import pyarrow.dataset as ds
 
     runs_dir = Path(out) / "runs"
     parts = [runs_dir / f"part-{a:08d}-{b:08d}.parquet" for a, b in done_ranges(runs_dir)]
     if not parts:
         raise OutputError(f"{runs_dir}: no results")
-    table = pa.concat_tables([pq.read_table(p) for p in parts], promote_options="default")
+    # One dataset over the parts, read on several threads: 0.43 s for 412 parts where reading them one by
+    # one took 0.83–0.97 s (docs/performance.md).
+    table = ds.dataset([str(p) for p in parts], format="parquet").to_table()
     if runs is not None:
         table = table.filter(pc.less(table["run_id"], runs))
     return table.sort_by("run_id")
