@@ -61,13 +61,17 @@ def simulate(scenario: Scenario, *, trace: bool = True, initial_state=None, cont
 
 
 def simulate_many(scenarios: Sequence[Scenario], *, trace: bool = False, threads: int | None = None,
-                  raise_on_failure: bool = True) -> list[Result | SimulationDiverged]:
+                  raise_on_failure: bool = True, lanes: int = 4) -> list[Result | SimulationDiverged]:
     """Runs many scenarios in parallel inside the core (rayon, GIL released).
-    Results are in input order and do not depend on ``threads``.
+    Results are in input order and do not depend on ``threads`` or ``lanes``.
 
     Args:
         trace: also return each run's trace (memory: about 200 bytes per sample).
         threads: worker threads; all cores by default.
+        lanes: 4 runs consecutive runs of one structure (the two-link arm, ``nn_adaptive``,
+            the continuous loop, no trace) four at a time in SIMD lanes, with the same
+            results bit for bit (docs/performance.md, "Trajectories in lanes"); 1 runs
+            every run alone.
         raise_on_failure: raise the first failure's :class:`SimulationDiverged`
             (with ``batch_index``) once all runs are done; if False, failed runs
             appear in the list as exception objects.
@@ -75,12 +79,14 @@ def simulate_many(scenarios: Sequence[Scenario], *, trace: bool = False, threads
     if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or not 1 <= threads <= 4096):
         raise ConfigError(f"threads: expected an integer in 1..4096 or None, got {threads!r}", "threads",
                           f"expected an integer in 1..4096 or None, got {threads!r}")
+    if lanes not in (1, 4) or isinstance(lanes, bool):
+        raise ConfigError(f"lanes: expected 1 or 4, got {lanes!r}", "lanes", f"expected 1 or 4, got {lanes!r}")
     scs = list(scenarios)
     for i, s in enumerate(scs):
         if not isinstance(s, Scenario):
             raise TypeError(f"simulate_many expects nnadapt.Scenario objects; item {i} is {type(s).__name__}")
     mj = {i for i, s in enumerate(scs) if _engine(s) == "mujoco"}
-    outs = _core.simulate_many([s._inner for i, s in enumerate(scs) if i not in mj], trace, threads)
+    outs = _core.simulate_many([s._inner for i, s in enumerate(scs) if i not in mj], trace, threads, lanes)
     native = iter(outs)
     results: list[Result | SimulationDiverged] = []
     for i, s in enumerate(scs):

@@ -12,6 +12,8 @@
 //!   by selection. Within 2 ulp of libm for |x| ≤ 1e5; larger or non-finite
 //!   arguments go to libm.
 
+use crate::real::Real;
+
 const LOG2E: f64 = std::f64::consts::LOG2_E;
 const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-1;
 const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
@@ -20,22 +22,29 @@ const SHIFTER: f64 = 6_755_399_441_055_744.0;
 
 #[inline(always)]
 pub fn exp(x: f64) -> f64 {
+    exp_r(x)
+}
+
+/// [`exp`] lane by lane: the same operations, so lane k has the bits of `exp(x_k)`.
+#[inline(always)]
+pub fn exp_r<R: Real>(x: R) -> R {
+    let c = R::splat;
     let xc = x.clamp(-708.0, 709.0);
-    let t = xc * LOG2E + SHIFTER;
-    let k = t - SHIFTER;
-    let r = (xc - k * LN2_HI) - k * LN2_LO;
+    let t = xc * c(LOG2E) + c(SHIFTER);
+    let k = t - c(SHIFTER);
+    let r = (xc - k * c(LN2_HI)) - k * c(LN2_LO);
     // 1/n! for n = 0 … 13, by Estrin's scheme: a short dependency chain
     // (the RBF factors sit on the critical path of every RK4 stage).
     let r2 = r * r;
     let r4 = r2 * r2;
     let r8 = r4 * r4;
-    let p01 = 1.0 + r;
-    let p23 = 0.5 + r * (1.0 / 6.0);
-    let p45 = 1.0 / 24.0 + r * (1.0 / 120.0);
-    let p67 = 1.0 / 720.0 + r * (1.0 / 5_040.0);
-    let p89 = 1.0 / 40_320.0 + r * (1.0 / 362_880.0);
-    let p1011 = 1.0 / 3_628_800.0 + r * (1.0 / 39_916_800.0);
-    let p1213 = 1.0 / 479_001_600.0 + r * (1.0 / 6_227_020_800.0);
+    let p01 = c(1.0) + r;
+    let p23 = c(0.5) + r * c(1.0 / 6.0);
+    let p45 = c(1.0 / 24.0) + r * c(1.0 / 120.0);
+    let p67 = c(1.0 / 720.0) + r * c(1.0 / 5_040.0);
+    let p89 = c(1.0 / 40_320.0) + r * c(1.0 / 362_880.0);
+    let p1011 = c(1.0 / 3_628_800.0) + r * c(1.0 / 39_916_800.0);
+    let p1213 = c(1.0 / 479_001_600.0) + r * c(1.0 / 6_227_020_800.0);
     let p03 = p01 + r2 * p23;
     let p47 = p45 + r2 * p67;
     let p811 = p89 + r2 * p1011;
@@ -43,13 +52,9 @@ pub fn exp(x: f64) -> f64 {
     let p813 = p811 + r4 * p1213;
     let p = p07 + r8 * p813;
     // The low bits of t hold k (two's complement); only the low 11 bits of k + 1023 survive the shift.
-    let scale = f64::from_bits(t.to_bits().wrapping_add(1023) << 52);
+    let scale = t.map(|t| f64::from_bits(t.to_bits().wrapping_add(1023) << 52));
     let y = p * scale;
-    if x < -708.0 {
-        0.0
-    } else {
-        y
-    }
+    R::select(x.lt(c(-708.0)), c(0.0), y)
 }
 
 /// z ← exp(z) for every element; with AVX2 and FMA where the CPU has them
@@ -99,9 +104,21 @@ const TRIG_MAX: f64 = 1e5;
 /// (sin x_k, cos x_k) for four arguments.
 #[inline(always)]
 pub fn sin_cos4(x: [f64; 4]) -> ([f64; 4], [f64; 4]) {
-    if !x.iter().all(|v| v.abs() <= TRIG_MAX) {
+    if !sin_cos4_in_range(x) {
         return sin_cos4_libm(x);
     }
+    sin_cos4_kernel(x)
+}
+
+/// Whether every argument is one [`sin_cos4_kernel`] serves (else libm).
+#[inline(always)]
+pub(crate) fn sin_cos4_in_range(x: [f64; 4]) -> bool {
+    x.iter().all(|v| v.abs() <= TRIG_MAX)
+}
+
+/// [`sin_cos4`] for arguments in range: element by element, the same operations for each.
+#[inline(always)]
+pub(crate) fn sin_cos4_kernel(x: [f64; 4]) -> ([f64; 4], [f64; 4]) {
     let (mut s, mut c) = ([0.0; 4], [0.0; 4]);
     for j in 0..4 {
         let t = x[j] * FRAC_2_PI + SHIFTER; // k = round(x·2/π) in the low mantissa bits

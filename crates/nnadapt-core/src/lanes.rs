@@ -5,6 +5,8 @@
 //! itself); both forms add in the same order and give the same bits. And the
 //! finiteness test of a whole state, as one integer reduction.
 
+use crate::real::Real;
+
 /// (Σ a_k b_k, Σ a_k²) in one pass.
 #[inline(always)]
 pub fn dot_and_norm2(a: &[f64], b: &[f64]) -> (f64, f64) {
@@ -17,7 +19,16 @@ pub fn dot_and_norm2(a: &[f64], b: &[f64]) -> (f64, f64) {
             return unsafe { avx::dot_and_norm2(a, b) };
         }
     }
-    let (mut d, mut q) = ([0.0; 4], [0.0; 4]);
+    dot_and_norm2_r(a, b)
+}
+
+/// [`dot_and_norm2`] for any [`Real`] (lanes): element k to partial sum k mod 4.
+#[inline(always)]
+pub fn dot_and_norm2_r<R: Real>(a: &[R], b: &[R]) -> (R, R) {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let z = R::splat(0.0);
+    let (mut d, mut q) = ([z; 4], [z; 4]);
     let ((ca, ra), (cb, rb)) = (a.as_chunks::<4>(), b.as_chunks::<4>());
     for (x, y) in ca.iter().zip(cb) {
         for l in 0..4 {
@@ -26,8 +37,8 @@ pub fn dot_and_norm2(a: &[f64], b: &[f64]) -> (f64, f64) {
         }
     }
     for (l, (x, y)) in ra.iter().zip(rb).enumerate() {
-        d[l] += x * y;
-        q[l] += x * x;
+        d[l] += *x * *y;
+        q[l] += *x * *x;
     }
     (sum_lanes(d), sum_lanes(q))
 }
@@ -41,8 +52,8 @@ pub fn norm2(a: &[f64]) -> f64 {
 /// a_k ← f(k, a_k) for every k, and Σ of the new a_k², in the lanes of [`norm2`]: the same
 /// bits as writing first and summing after, in one pass.
 #[inline(always)]
-pub fn map_and_norm2(a: &mut [f64], f: impl Fn(usize, f64) -> f64) -> f64 {
-    let mut q = [0.0; 4];
+pub fn map_and_norm2<R: Real>(a: &mut [R], f: impl Fn(usize, R) -> R) -> R {
+    let mut q = [R::splat(0.0); 4];
     let (chunks, rest) = a.as_chunks_mut::<4>();
     for (c, x) in chunks.iter_mut().enumerate() {
         for l in 0..4 {
@@ -53,7 +64,8 @@ pub fn map_and_norm2(a: &mut [f64], f: impl Fn(usize, f64) -> f64) -> f64 {
     let at = 4 * chunks.len();
     for (l, x) in rest.iter_mut().enumerate() {
         *x = f(at + l, *x);
-        q[l] += *x * *x;
+        let v = *x;
+        q[l] += v * v;
     }
     sum_lanes(q)
 }
@@ -81,7 +93,7 @@ pub fn all_finite(a: &[f64]) -> bool {
 }
 
 #[inline(always)]
-fn sum_lanes(l: [f64; 4]) -> f64 {
+fn sum_lanes<R: Real>(l: [R; 4]) -> R {
     (l[0] + l[1]) + (l[2] + l[3])
 }
 

@@ -45,6 +45,7 @@ pub mod lanes;
 pub mod lyap;
 pub mod nn;
 pub mod plant;
+pub mod real;
 pub mod reference;
 #[cfg(feature = "serde")]
 pub mod tagged;

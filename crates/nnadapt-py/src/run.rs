@@ -53,12 +53,13 @@ pub fn simulate<'py>(py: Python<'py>, sc: &PyScenario, trace: bool, initial_stat
 /// released. Returns, per scenario, (metrics JSON, trace, columns) or a
 /// SimulationDiverged instance (not raised) for a failed run.
 #[pyfunction]
-#[pyo3(signature = (scenarios, trace = false, threads = None))]
+#[pyo3(signature = (scenarios, trace = false, threads = None, lanes = 4))]
 pub fn simulate_many<'py>(
     py: Python<'py>,
     scenarios: Vec<PyRef<'py, PyScenario>>,
     trace: bool,
     threads: Option<usize>,
+    lanes: usize,
 ) -> PyResult<Vec<Bound<'py, PyAny>>> {
         guard(|| {
     let mut exps = Vec::with_capacity(scenarios.len());
@@ -66,9 +67,12 @@ pub fn simulate_many<'py>(
         exps.push(s.inner.build().map_err(|e| config_err(ConfigError::new(e.path, format!("{} (scenario {i}, {:?})", e.message, s.inner.name))))?);
     }
     watch_signals();
-    let results = py.detach(|| nnadapt_sim::batch::run_many_with_threads(&exps, trace, threads));
+    let results = py.detach(|| nnadapt_sim::batch::run_many_with(&exps, trace, threads, lanes));
     raise_if_cancelled(py)?;
-    let results = results.map_err(|e| PyConfigError::new_err((e.clone(), "threads".to_string(), e)))?;
+    let results = results.map_err(|e| {
+        let key = if e.starts_with("lanes") { "lanes" } else { "threads" };
+        PyConfigError::new_err((e.clone(), key.to_string(), e))
+    })?;
     let mut out = Vec::with_capacity(results.len());
     for (i, r) in results.into_iter().enumerate() {
         match r {

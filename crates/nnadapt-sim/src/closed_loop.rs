@@ -54,11 +54,18 @@ pub fn run(exp: &Experiment, record_trace: bool) -> Result<RunResult, SimError> 
 /// AVX2/FMA (multiversion), chosen once per run.
 #[multiversion::multiversion(targets("x86_64+avx2+fma"))]
 pub fn run_setup<P: Plant, C: Controller>(s: Setup<'_, P, C>, record_trace: bool) -> Result<RunResult, SimError> {
-    run_inline(s, record_trace)
+    run_inline(s, record_trace).map(|mut r| r.remove(0))
 }
 
+/// [`run_setup`] for a pack (`crate::pack`): one result per lane, in lane order.
+#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
+pub fn run_pack_setup<P: Plant, C: Controller>(s: Setup<'_, P, C>) -> Result<Vec<RunResult>, SimError> {
+    run_inline(s, false)
+}
+
+/// The run: one result per trajectory of the controller's lanes (1 but for a pack).
 #[inline(always)]
-fn run_inline<P: Plant, C: Controller>(s: Setup<'_, P, C>, record_trace: bool) -> Result<RunResult, SimError> {
+fn run_inline<P: Plant, C: Controller>(s: Setup<'_, P, C>, record_trace: bool) -> Result<Vec<RunResult>, SimError> {
     let mut lp = ClosedLoop::new(s);
     let n = s.sim.nperiods();
     let mut rec = Recorder::new(s, record_trace, n + 1);
@@ -73,31 +80,62 @@ fn run_inline<P: Plant, C: Controller>(s: Setup<'_, P, C>, record_trace: bool) -
         }
         lp.advance()?;
     }
-    let (metrics, trace) = rec.finish();
-    Ok(RunResult { metrics, trace, final_state: lp.state().to_vec() })
+    let lanes = s.controller.lanes();
+    let state = lp.state();
+    Ok(rec
+        .finish()
+        .into_iter()
+        .enumerate()
+        .map(|(k, (metrics, trace))| {
+            let final_state = if lanes == 1 { state.to_vec() } else { (0..state.len() / lanes).map(|j| state[lanes * j + k]).collect() };
+            RunResult { metrics, trace, final_state }
+        })
+        .collect())
 }
 
-/// Metrics and trace, fed once per control sample.
+/// Metrics and trace, fed once per control sample; for a pack, metrics per lane.
 struct Recorder<'a> {
-    acc: Accumulator,
+    /// One per lane.
+    acc: Vec<Accumulator>,
     task: Option<TaskRecorder<'a>>,
     trace: Option<Trace>,
     every: usize,
     e: Vec<f64>,
     obs: Vec<f64>,
+    /// A pack's lane at a time (q, q̇, u, saturated, state); `None` for one trajectory.
+    lane: Option<LaneBuf>,
+}
+
+/// One lane of a pack's vectors, and every lane's observables.
+struct LaneBuf {
+    lanes: usize,
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    u: Vec<f64>,
+    sat: Vec<bool>,
+    obs: Vec<f64>,
+    ok: Vec<bool>,
 }
 
 impl<'a> Recorder<'a> {
     fn new<P: Plant, C: Controller>(s: Setup<'a, P, C>, record_trace: bool, nsamples: usize) -> Self {
-        let nq = s.plant.nq();
+        let lanes = s.controller.lanes();
+        let nq = s.plant.nq() / lanes;
         let observables = s.controller.observables();
         let nobs = observables.iter().map(|o| o.len(nq)).sum();
-        let last_event = s.events.iter().map(|e| e.t).filter(|&t| t <= s.sim.horizon).fold(None, |a: Option<f64>, t| Some(a.map_or(t, |a| a.max(t))));
+        // Per lane: a pack's runs each have their own events.
+        let last_event = |lane: usize| {
+            s.events.iter().filter(|e| s.plant.lane_of(e.param) == lane).map(|e| e.t).filter(|&t| t <= s.sim.horizon).fold(None, |a: Option<f64>, t| Some(a.map_or(t, |a| a.max(t))))
+        };
         let window_start = s.sim.horizon - s.sim.metrics_window - EVENT_SLACK;
         let extra: &[&str] = if s.task.is_some() { &TaskRecorder::columns() } else { &[] };
+        let acc = (0..lanes)
+            .map(|k| Accumulator::new(nq, window_start, s.sim.metrics_window, s.sim.threshold, last_event(k), observables).with_limits(&s.sim.position_limits, &s.sim.velocity_limit))
+            .collect();
+        let lane = (lanes > 1).then(|| LaneBuf { lanes, q: vec![0.0; nq], qd: vec![0.0; nq], u: vec![0.0; nq], sat: vec![false; nq], obs: vec![0.0; lanes * nobs], ok: vec![false; lanes] });
         Recorder {
-            acc: Accumulator::new(nq, window_start, s.sim.metrics_window, s.sim.threshold, last_event, observables)
-                .with_limits(&s.sim.position_limits, &s.sim.velocity_limit),
+            acc,
+            lane,
             task: s.task.map(|t| TaskRecorder::new(t, window_start)),
             trace: record_trace.then(|| Trace::new(Trace::columns_for(nq, observables, extra), nsamples / s.sim.trace_every + 2)),
             every: s.sim.trace_every,
@@ -109,20 +147,35 @@ impl<'a> Recorder<'a> {
     /// Sample number k, right after [`ClosedLoop::sample`].
     #[inline(always)]
     fn sample<P: Plant, C: Controller>(&mut self, k: usize, lp: &ClosedLoop<'_, P, C>) {
-        self.record(k, lp.time(), lp.q(), lp.qd(), &lp.r.q, &lp.r.qd, &lp.u, &lp.sat, lp.s.controller, &lp.cdata, lp.state());
+        let Some(mut b) = self.lane.take() else {
+            let ok = lp.s.controller.observe(&lp.cdata, lp.state(), &mut self.obs);
+            return self.record(0, k, lp.time(), lp.q(), lp.qd(), &lp.r.q, &lp.r.qd, &lp.u, &lp.sat, ok);
+        };
+        let (n, nobs) = (b.lanes, self.obs.len());
+        lp.s.controller.observe_lanes(&lp.cdata, lp.state(), &mut b.obs, &mut b.ok);
+        for lane in 0..n {
+            let pick = |v: &[f64], out: &mut [f64]| out.iter_mut().enumerate().for_each(|(j, o)| *o = v[n * j + lane]);
+            pick(lp.q(), &mut b.q);
+            pick(lp.qd(), &mut b.qd);
+            pick(&lp.u, &mut b.u);
+            b.sat.iter_mut().enumerate().for_each(|(j, o)| *o = lp.sat[n * j + lane]);
+            self.obs.copy_from_slice(&b.obs[lane * nobs..(lane + 1) * nobs]);
+            self.record(lane, k, lp.time(), &b.q, &b.qd, &lp.r.q, &lp.r.qd, &b.u, &b.sat, b.ok[lane]);
+        }
+        self.lane = Some(b);
     }
 
     /// Sample number k from its values: time, measurement, reference, torque, and the
     /// controller's data and state right after the `compute` that gave u.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn record<C: Controller>(&mut self, k: usize, t: f64, q: &[f64], qd: &[f64], rq: &[f64], rqd: &[f64], u: &[f64], sat: &[bool], c: &C, cdata: &C::Data, state: &[f64]) {
+    fn record(&mut self, lane: usize, k: usize, t: f64, q: &[f64], qd: &[f64], rq: &[f64], rqd: &[f64], u: &[f64], sat: &[bool], ok: bool) {
         for i in 0..self.e.len() {
             self.e[i] = rq[i] - q[i];
         }
-        let ok = c.observe(cdata, state, &mut self.obs);
-        self.acc.add(t, &self.e, u, &self.obs, ok);
-        self.acc.add_limits(q, qd, sat);
+        let acc = &mut self.acc[lane];
+        acc.add(t, &self.e, u, &self.obs, ok);
+        acc.add_limits(q, qd, sat);
         if let Some(task) = self.task.as_mut() {
             task.add(t, q, rq);
         }
@@ -139,10 +192,12 @@ impl<'a> Recorder<'a> {
         }
     }
 
-    fn finish(self) -> (Metrics, Option<Trace>) {
-        let mut m = self.acc.finish();
-        m.task = self.task.map(|t| t.finish());
-        (m, self.trace)
+    /// Per lane (a pack's have no task frame or trace).
+    fn finish(self) -> Vec<(Metrics, Option<Trace>)> {
+        let mut out: Vec<(Metrics, Option<Trace>)> = self.acc.into_iter().map(|a| (a.finish(), None)).collect();
+        out[0].0.task = self.task.map(|t| t.finish());
+        out[0].1 = self.trace;
+        out
     }
 }
 
@@ -231,12 +286,13 @@ fn external_setup<P: Plant, C: Controller>(s: Setup<'_, P, C>, plant: &mut dyn E
         }
         io.actuate(s.sim, &mut u, &mut sat);
         plant.apply(k, t, &u)?;
-        rec.record(k, t, &qk, &qdk, &r.q, &r.qd, &u, &sat, s.controller, &cdata, &state);
+        let ok = s.controller.observe(&cdata, &state, &mut rec.obs);
+        rec.record(0, k, t, &qk, &qdk, &r.q, &r.qd, &u, &sat, ok);
         if k < n && control::advance_state(s.controller, &mut state, &rate, s.sim.control_period) != StepStatus::Ok {
             return Err(SimError { time: t, signal: "state_rate".into(), reason: "is not finite: the controller's adaptive state diverged".into() });
         }
     }
-    let (metrics, trace) = rec.finish();
+    let (metrics, trace) = rec.finish().remove(0);
     Ok(RunResult { metrics, trace, final_state: state })
 }
 
@@ -361,7 +417,8 @@ impl<'a, P: Plant, C: Controller> ClosedLoop<'a, P, C> {
         Self {
             pdata: s.plant.make_data(),
             cdata: s.controller.make_data(),
-            r: RefBuf { t: f64::NAN, q: vec![0.0; nq], qd: vec![0.0; nq], qdd: vec![0.0; nq] },
+            // One reference for every lane of a pack.
+            r: { let nr = nq / s.controller.lanes(); RefBuf { t: f64::NAN, q: vec![0.0; nr], qd: vec![0.0; nr], qdd: vec![0.0; nr] } },
             rk: Rk4::new(x.len()),
             rate: vec![0.0; state.len()],
             x,
@@ -606,6 +663,11 @@ mod tests {
     /// ≤ 1e-12 relative (FMA may contract a·b + c; the rule is agreement, not bit-identity).
     #[test]
     fn instruction_sets_agree() {
+        // Both builds of every loop in one frame: more stack than a test thread has unoptimised.
+        std::thread::Builder::new().stack_size(64 << 20).spawn(instruction_sets_agree_body).unwrap().join().unwrap();
+    }
+
+    fn instruction_sets_agree_body() {
         if !nnadapt_core::cpu::has_avx2_fma() {
             eprintln!("instruction_sets_agree: skipped, this CPU has no AVX2/FMA to compare with");
             return;
@@ -618,7 +680,7 @@ mod tests {
             }
             let exp = Scenario::from_toml(&text, &sets, "3c").unwrap().build().unwrap();
             let (wide, base) = with_setup!(&exp, |s| (run_setup(s, true).unwrap(), run_inline(s, true).unwrap()));
-            let (a, b) = (wide.trace.unwrap().data, base.trace.unwrap().data);
+            let (a, b) = (wide.trace.unwrap().data, base[0].trace.clone().unwrap().data);
             let worst = a.iter().zip(&b).map(|(x, y)| (x - y).abs() / x.abs().max(y.abs()).max(1.0)).fold(0.0, f64::max);
             assert!(worst <= 1e-12, "{kind}: AVX2 and baseline builds differ by {worst:e} (relative)");
         }

@@ -32,6 +32,7 @@ pub mod external;
 pub mod foreign;
 pub mod input;
 pub mod metrics;
+pub mod pack;
 pub mod mujoco;
 pub mod plant_config;
 pub mod plugin;

@@ -147,6 +147,19 @@ pub trait Controller: Send + Sync {
         true
     }
 
+    /// Number of trajectories this controller runs at once: 1, or the lanes of a pack
+    /// (`nnadapt-sim`'s `pack`: element j of lane k at `lanes·j + k` in every vector).
+    fn lanes(&self) -> usize {
+        1
+    }
+
+    /// [`Controller::observe`] for every lane at once: lane k's observables at
+    /// `out[k·n..(k+1)·n]` (n = Σ len(nq) of one trajectory) and its verdict in `ok[k]`,
+    /// from the (packed) state.
+    fn observe_lanes(&self, d: &Self::Data, state: &[f64], out: &mut [f64], ok: &mut [bool]) {
+        ok[0] = self.observe(d, state, out);
+    }
+
     /// The signal and reason behind a failed `compute`, where the controller
     /// knows better than the loop (e.g. which ĝ_i was not positive).
     fn explain(&self, _d: &Self::Data, _status: StepStatus) -> Option<(String, String)> {
@@ -248,14 +261,22 @@ pub(crate) fn finite_step(state: &[f64], rate: &[f64], dt: f64) -> bool {
 /// so one branch-free sum decides.
 #[inline(always)]
 pub(crate) fn inputs_finite(q: &[f64], qd: &[f64], r: RefSample<'_>) -> bool {
+    inputs_finite_r(q, qd, r)
+}
+
+/// [`inputs_finite`] for trajectories in lanes sharing one reference: true when every lane's are.
+#[inline(always)]
+pub(crate) fn inputs_finite_r<R: crate::real::Real>(q: &[R], qd: &[R], r: RefSample<'_>) -> bool {
+    use crate::real::Mask;
     let n = q.len();
     // Cut to one length first: no bounds check inside the loop.
     let (qd, rq, rqd, rqdd) = (&qd[..n], &r.q[..n], &r.qd[..n], &r.qdd[..n]);
-    let mut z = 0.0;
+    let mut z = R::splat(0.0);
     for i in 0..n {
-        z += ((q[i] - q[i]) + (qd[i] - qd[i])) + ((rq[i] - rq[i]) + (rqd[i] - rqd[i])) + (rqdd[i] - rqdd[i]);
+        z += ((q[i] - q[i]) + (qd[i] - qd[i])) + R::splat((rq[i] - rq[i]) + (rqd[i] - rqd[i])) + R::splat(rqdd[i] - rqdd[i]);
     }
-    z == 0.0
+    // z == 0 in every lane (x − x is 0 or NaN, so z is 0 or NaN).
+    (z.le(R::splat(0.0)) & z.ge(R::splat(0.0))).all()
 }
 
 /// Whether every torque is finite.

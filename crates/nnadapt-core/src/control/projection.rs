@@ -18,6 +18,8 @@ pub enum ProjectionKind {
     Box,
 }
 
+use crate::real::{Mask, Real};
+
 /// Relative slack with which a weight vector counts as on the sphere
 /// (the put-back rescales onto it up to rounding).
 const ON_SPHERE: f64 = 1e-12;
@@ -46,36 +48,36 @@ pub fn ball_rate(theta: &[f64], y: &mut [f64], r: f64) {
     ball_rate_with(theta, y, dot(theta, theta), dot(theta, y), r)
 }
 
-/// [`ball_rate`] with |θ|² = `n2` and θ·y = `ty` already known.
+/// [`ball_rate`] with |θ|² = `n2` and θ·y = `ty` already known; any [`Real`] (lanes,
+/// each with its own test).
 #[inline(always)]
-pub fn ball_rate_with(theta: &[f64], y: &mut [f64], n2: f64, ty: f64, r: f64) {
-    if n2 >= r * r * (1.0 - ON_SPHERE) {
-        if ty > 0.0 {
-            let c = ty / n2;
-            for (yk, tk) in y.iter_mut().zip(theta) {
-                *yk -= c * tk;
-            }
+pub fn ball_rate_with<R: Real>(theta: &[R], y: &mut [R], n2: R, ty: R, r: f64) {
+    let out = n2.ge(R::splat(r * r * (1.0 - ON_SPHERE))) & ty.gt(R::splat(0.0));
+    if out.any() {
+        let c = ty / n2;
+        for (yk, tk) in y.iter_mut().zip(theta) {
+            *yk = R::select(out, *yk - c * *tk, *yk);
         }
     }
 }
 
 /// Element-wise lower bound θ_k ≥ lo (eq. 13): an element at the bound may only grow.
 #[inline(always)]
-pub fn lower_rate(theta: &[f64], y: &mut [f64], lo: f64) {
+pub fn lower_rate<R: Real>(theta: &[R], y: &mut [R], lo: f64) {
     for (yk, tk) in y.iter_mut().zip(theta) {
         // A select, not a branch, so that the loop vectorises.
-        let clip = (*tk <= lo) & (*yk < 0.0);
-        *yk = if clip { 0.0 } else { *yk };
+        let clip = tk.le(R::splat(lo)) & yk.lt(R::splat(0.0));
+        *yk = R::select(clip, R::splat(0.0), *yk);
     }
 }
 
 /// Element-wise box lo ≤ θ_k ≤ hi: an element at a bound may not move outward.
 #[inline(always)]
-pub fn box_rate(theta: &[f64], y: &mut [f64], lo: f64, hi: f64) {
+pub fn box_rate<R: Real>(theta: &[R], y: &mut [R], lo: f64, hi: f64) {
+    let z = R::splat(0.0);
     for (yk, tk) in y.iter_mut().zip(theta) {
-        if (*tk <= lo && *yk < 0.0) || (*tk >= hi && *yk > 0.0) {
-            *yk = 0.0;
-        }
+        let clip = (tk.le(R::splat(lo)) & yk.lt(z)) | (tk.ge(R::splat(hi)) & yk.gt(z));
+        *yk = R::select(clip, z, *yk);
     }
 }
 
@@ -88,11 +90,13 @@ pub fn ball_put_back(theta: &mut [f64], r: f64) {
 /// [`ball_put_back`] of θ_k = new(k, θ_k) (an Euler step: θ_k + dt·y_k): written and
 /// measured in one pass, the same bits as writing first and then putting back.
 #[inline(always)]
-pub fn ball_put_back_from(theta: &mut [f64], r: f64, new: impl Fn(usize, f64) -> f64) {
+pub fn ball_put_back_from<R: Real>(theta: &mut [R], r: f64, new: impl Fn(usize, R) -> R) {
     let n2 = crate::lanes::map_and_norm2(theta, new);
-    // Compared squared: the square root only when the weights left the ball.
-    if n2 > r * r {
-        let c = r / n2.sqrt();
+    // Compared squared: the square root only when the weights left the ball
+    // (lanes inside it are scaled by exactly 1).
+    let out = n2.gt(R::splat(r * r));
+    if out.any() {
+        let c = R::select(out, R::splat(r) / n2.sqrt(), R::splat(1.0));
         for t in theta.iter_mut() {
             *t *= c;
         }
@@ -109,11 +113,14 @@ pub fn ball_lower_put_back(theta: &mut [f64], lo: f64, r: f64) {
 
 /// [`ball_lower_put_back`] of θ_k = new(k, θ_k), in one pass as [`ball_put_back_from`].
 #[inline(always)]
-pub fn ball_lower_put_back_from(theta: &mut [f64], lo: f64, r: f64, new: impl Fn(usize, f64) -> f64) {
-    if crate::lanes::map_and_norm2(theta, |k, t| new(k, t).max(lo)) <= r * r {
+pub fn ball_lower_put_back_from<R: Real>(theta: &mut [R], lo: f64, r: f64, new: impl Fn(usize, R) -> R) {
+    let out = !crate::lanes::map_and_norm2(theta, |k, t| new(k, t).max(R::splat(lo))).le(R::splat(r * r));
+    if !out.any() {
         return;
     }
-    ball_lower_bisect(theta, lo, r);
+    for k in (0..R::LANES).filter(|&k| out.test(k)) {
+        R::with_lane(theta, k, |t| ball_lower_bisect(t, lo, r));
+    }
 }
 
 #[cold]
@@ -140,7 +147,7 @@ pub fn box_put_back(theta: &mut [f64], lo: f64, hi: f64) {
 
 /// [`box_put_back`] of θ_k = new(k, θ_k), in one pass.
 #[inline(always)]
-pub fn box_put_back_from(theta: &mut [f64], lo: f64, hi: f64, new: impl Fn(usize, f64) -> f64) {
+pub fn box_put_back_from<R: Real>(theta: &mut [R], lo: f64, hi: f64, new: impl Fn(usize, R) -> R) {
     for (k, t) in theta.iter_mut().enumerate() {
         *t = new(k, *t).clamp(lo, hi);
     }

@@ -12,6 +12,7 @@ use nalgebra::{Dim, Dyn};
 
 use crate::fastmath;
 use crate::error::ConfigError;
+use crate::real::{Mask, Real};
 
 /// A component of the state the controller measures.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -96,7 +97,7 @@ impl Axis {
     }
 }
 
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 struct Factor {
     input: usize, // index into x
     centres: Vec<f64>,
@@ -118,14 +119,14 @@ impl Factor {
     }
 }
 
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 struct Net {
     factors: Vec<usize>,
     size: usize,
 }
 
 /// Several RBF networks over one measured vector, sharing their 1-D factors.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct RbfBank {
     factors: Vec<Factor>,
     nets: Vec<Net>,
@@ -135,11 +136,12 @@ pub struct RbfBank {
     centres: Option<usize>,
 }
 
-/// Buffers for one bank evaluation; made by [`RbfBank::make_workspace`].
+/// Buffers for one bank evaluation; made by [`RbfBank::make_workspace`] (one trajectory)
+/// or [`RbfBank::make_workspace_r`] (R: several in lanes).
 #[derive(Debug, Clone)]
-pub struct RbfWorkspace {
+pub struct RbfWorkspace<R = f64> {
     /// 1-D factor values, all factors back to back (normalised per factor if the bank is).
-    values: Vec<f64>,
+    values: Vec<R>,
 }
 
 impl RbfBank {
@@ -188,7 +190,12 @@ impl RbfBank {
     }
 
     pub fn make_workspace(&self) -> RbfWorkspace {
-        RbfWorkspace { values: vec![0.0; self.nvalues] }
+        self.make_workspace_r()
+    }
+
+    /// [`Self::make_workspace`] for values of type R (lanes).
+    pub fn make_workspace_r<R: Real>(&self) -> RbfWorkspace<R> {
+        RbfWorkspace { values: vec![R::splat(0.0); self.nvalues] }
     }
 
     pub fn len(&self) -> usize {
@@ -228,43 +235,46 @@ impl RbfBank {
     /// formed by `eval_net` come out normalised with no further pass.
     #[inline]
     pub fn eval_factors(&self, x: &[f64], ws: &mut RbfWorkspace) {
-        self.eval_factors_sized::<Dyn>(x, ws);
+        self.eval_factors_sized::<Dyn, f64>(x, ws);
     }
 
     /// [`Self::eval_factors`] with C centres per input known at compile time
     /// (`Const<C>`; only where [`Self::centres_per_input`] is `Some(C)`) or not (`Dyn`):
     /// one algorithm, with fixed trip counts where the sizes are known (nalgebra's idea).
     #[inline(always)]
-    pub fn eval_factors_sized<C: Dim>(&self, x: &[f64], ws: &mut RbfWorkspace) {
+    pub fn eval_factors_sized<C: Dim, R: Real>(&self, x: &[R], ws: &mut RbfWorkspace<R>) {
         if self.sized_for::<C>() {
-            self.factors_with::<C>(x, ws)
+            self.factors_with::<C, R>(x, ws)
         } else {
-            self.factors_with::<Dyn>(x, ws)
+            self.factors_with::<Dyn, R>(x, ws)
         }
     }
 
     #[inline(always)]
-    fn factors_with<C: Dim>(&self, x: &[f64], ws: &mut RbfWorkspace) {
+    fn factors_with<C: Dim, R: Real>(&self, x: &[R], ws: &mut RbfWorkspace<R>) {
         let v = &mut ws.values;
         for f in &self.factors {
             let xi = x[f.input];
             let centres = f.centres_sized::<C>();
             for (z, c) in v[f.offset..f.offset + centres.len()].iter_mut().zip(centres) {
-                let d = xi - c;
-                *z = -d * d * f.inv_two_var;
+                let d = xi - R::splat(*c);
+                *z = -d * d * R::splat(f.inv_two_var);
             }
         }
         // One flat loop over every value, so the exponentials vectorise.
-        fastmath::exp_in_place(v);
+        R::exp_in_place(v);
         if self.normalized {
             for f in &self.factors {
                 let vals = &mut v[f.offset..f.offset + f.centres_sized::<C>().len()];
-                let s: f64 = vals.iter().sum();
-                if !(s > 1e-280) {
-                    normalise_far(&f.centres, f.inv_two_var, x[f.input], vals);
-                    continue;
+                let s = vals.iter().fold(R::splat(-0.0), |a, b| a + *b);
+                let far = !s.gt(R::splat(1e-280));
+                if far.any() {
+                    // Lane by lane: the far ones redone, the others divided below as usual.
+                    for k in (0..R::LANES).filter(|&k| far.test(k)) {
+                        R::with_lane(vals, k, |vk| normalise_far(&f.centres, f.inv_two_var, x[f.input].lane(k), vk));
+                    }
                 }
-                let inv = 1.0 / s;
+                let inv = R::select(far, R::splat(1.0), R::splat(1.0) / s);
                 for z in vals.iter_mut() {
                     *z *= inv;
                 }
@@ -276,22 +286,22 @@ impl RbfBank {
     /// slowest) as the tensor product of its factors.
     #[inline]
     pub fn eval_net(&self, k: usize, ws: &RbfWorkspace, out: &mut [f64]) {
-        self.eval_net_sized::<Dyn>(k, ws, out)
+        self.eval_net_sized::<Dyn, f64>(k, ws, out)
     }
 
     /// [`Self::eval_net`] with C centres per input known at compile time, as
     /// [`Self::eval_factors_sized`].
     #[inline(always)]
-    pub fn eval_net_sized<C: Dim>(&self, k: usize, ws: &RbfWorkspace, out: &mut [f64]) {
+    pub fn eval_net_sized<C: Dim, R: Real>(&self, k: usize, ws: &RbfWorkspace<R>, out: &mut [R]) {
         if self.sized_for::<C>() {
-            self.net_with::<C>(k, ws, out)
+            self.net_with::<C, R>(k, ws, out)
         } else {
-            self.net_with::<Dyn>(k, ws, out)
+            self.net_with::<Dyn, R>(k, ws, out)
         }
     }
 
     #[inline(always)]
-    fn net_with<C: Dim>(&self, k: usize, ws: &RbfWorkspace, out: &mut [f64]) {
+    fn net_with<C: Dim, R: Real>(&self, k: usize, ws: &RbfWorkspace<R>, out: &mut [R]) {
         let net = &self.nets[k];
         let out = &mut out[..net.size];
         let val = |fi: usize| {
@@ -311,7 +321,7 @@ impl RbfBank {
             }
             factors => {
                 let mut len = 1;
-                out[0] = 1.0;
+                out[0] = R::splat(1.0);
                 for &fi in factors {
                     let vals = val(fi);
                     let m = vals.len();
@@ -368,10 +378,10 @@ pub(crate) fn normalise_far(centres: &[f64], inv_two_var: f64, xi: f64, vals: &m
 }
 
 /// out = a ⊗ b (row-major). Three centres per input is the common case: unrolled.
-#[inline]
-fn outer2(a: &[f64], b: &[f64], out: &mut [f64]) {
-    if let (Ok(a3), Ok(b3)) = (<&[f64; 3]>::try_from(a), <&[f64; 3]>::try_from(b)) {
-        let o: &mut [f64; 9] = (&mut out[..9]).try_into().expect("3 × 3");
+#[inline(always)]
+fn outer2<R: Real>(a: &[R], b: &[R], out: &mut [R]) {
+    if let (Ok(a3), Ok(b3)) = (<&[R; 3]>::try_from(a), <&[R; 3]>::try_from(b)) {
+        let o: &mut [R; 9] = (&mut out[..9]).try_into().expect("3 × 3");
         for i in 0..3 {
             for j in 0..3 {
                 o[3 * i + j] = a3[i] * b3[j];
@@ -387,10 +397,10 @@ fn outer2(a: &[f64], b: &[f64], out: &mut [f64]) {
 }
 
 /// out = s · (a ⊗ b).
-#[inline]
-fn outer2_scaled(s: f64, a: &[f64], b: &[f64], out: &mut [f64]) {
-    if let (Ok(a3), Ok(b3)) = (<&[f64; 3]>::try_from(a), <&[f64; 3]>::try_from(b)) {
-        let o: &mut [f64; 9] = (&mut out[..9]).try_into().expect("3 × 3");
+#[inline(always)]
+fn outer2_scaled<R: Real>(s: R, a: &[R], b: &[R], out: &mut [R]) {
+    if let (Ok(a3), Ok(b3)) = (<&[R; 3]>::try_from(a), <&[R; 3]>::try_from(b)) {
+        let o: &mut [R; 9] = (&mut out[..9]).try_into().expect("3 × 3");
         for i in 0..3 {
             let sa = s * a3[i];
             for j in 0..3 {

@@ -51,6 +51,32 @@ pub trait Plant: Send + Sync {
     fn forward_dynamics(&self, d: &mut Self::Data, t: f64, q: &[f64], qd: &[f64], u: &[f64], qdd: &mut [f64]) -> bool;
     /// Kinetic plus potential energy of the rigid arm (unmodelled terms ignored).
     fn energy(&self, d: &mut Self::Data, q: &[f64], qd: &[f64]) -> f64;
+    /// Which trajectory of a pack (nnadapt-sim's `pack`) an event on `p` belongs to; 0 for one arm.
+    fn lane_of(&self, _p: Self::Param) -> usize {
+        0
+    }
+}
+
+/// x = A⁻¹ b for a symmetric positive definite 2 × 2 A (row-major) by Cholesky
+/// (A = L Lᵀ, then L y = b, Lᵀ x = y), lane by lane; `None` when A is not positive
+/// definite in some lane. The operations, in order, of nalgebra's fixed-size
+/// `Cholesky::solve` (the same bits; `cholesky2_is_nalgebras_bit_for_bit`).
+#[inline(always)]
+pub fn cholesky2_solve<R: crate::real::Real>(a: [R; 4], b: [R; 2]) -> Option<[R; 2]> {
+    use crate::real::Mask;
+    let l00 = a[0].sqrt();
+    let l10 = a[2] / l00;
+    let d1 = -l10 * l10 + a[3];
+    let ok = a[0].gt(R::splat(0.0)) & d1.gt(R::splat(0.0));
+    if !ok.all() {
+        return None;
+    }
+    let l11 = d1.sqrt();
+    let y0 = b[0] / l00;
+    let y1 = (-y0 * l10 + b[1]) / l11;
+    let x1 = y1 / l11;
+    let x0 = (y0 - l10 * x1) / l00;
+    Some([x0, x1])
 }
 
 /// Solves A x = b for symmetric positive definite A (n × n, row-major),
@@ -59,13 +85,10 @@ pub trait Plant: Send + Sync {
 #[inline(always)]
 pub fn cholesky_solve_in_place(a: &mut [f64], n: usize, b: &mut [f64]) -> bool {
     if n == 2 {
-        // nalgebra's fixed-size Cholesky (measured faster than the closed-form
+        // Cholesky in closed form (measured faster than the closed-form
         // 2 × 2 inverse: 9.3 vs 14.4 ns; docs/performance.md).
-        let m = nalgebra::Matrix2::new(a[0], a[1], a[2], a[3]);
-        let Some(ch) = m.cholesky() else { return false };
-        let x = ch.solve(&nalgebra::Vector2::new(b[0], b[1]));
-        b[0] = x[0];
-        b[1] = x[1];
+        let Some(x) = cholesky2_solve([a[0], a[1], a[2], a[3]], [b[0], b[1]]) else { return false };
+        b[..2].copy_from_slice(&x);
         return true;
     }
     for j in 0..n {
@@ -101,4 +124,34 @@ pub fn cholesky_solve_in_place(a: &mut [f64], n: usize, b: &mut [f64]) -> bool {
         b[i] = s / a[i * n + i];
     }
     true
+}
+
+#[cfg(test)]
+mod tests {
+    /// `cholesky2_solve` gives nalgebra's bits (and its verdict) on SPD, near-singular and
+    /// indefinite matrices.
+    #[test]
+    fn cholesky2_is_nalgebras_bit_for_bit() {
+        let mut rnd = crate::test_rng::uniform(0x00c4_0e5c_1ead_beef);
+        for trial in 0..200_000 {
+            let (p, q, r) = (rnd(), rnd(), rnd());
+            let scale = [1e-3, 1.0, 1e3][trial % 3];
+            // Gram matrices (SPD), with some made singular or indefinite.
+            let mut a = [scale * (p * p + q * q), scale * p * r, scale * p * r, scale * (r * r + 0.1 * q * q)];
+            match trial % 7 {
+                0 => a[3] = a[1] * a[2] / a[0],
+                1 => a[0] = -a[0],
+                2 => a[3] = 0.0,
+                _ => {}
+            }
+            let b = [rnd(), rnd()];
+            let ours = super::cholesky2_solve(a, b);
+            let theirs = nalgebra::Matrix2::new(a[0], a[1], a[2], a[3]).cholesky().map(|ch| ch.solve(&nalgebra::Vector2::new(b[0], b[1])));
+            match (ours, theirs) {
+                (Some(x), Some(y)) => assert_eq!((x[0].to_bits(), x[1].to_bits()), (y[0].to_bits(), y[1].to_bits()), "{a:?} {b:?}"),
+                (None, None) => {}
+                (x, y) => panic!("{a:?}: ours {x:?}, nalgebra {y:?}"),
+            }
+        }
+    }
 }

@@ -3,6 +3,7 @@
 
 use super::{Plant, Term};
 use crate::error::{num, ConfigError};
+use crate::real::Real;
 
 /// Parameters of the two-link arm. Defaults are the paper's Sec. 5 values.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -76,16 +77,16 @@ impl TwoLinkArm {
     /// M(q) and c + g together, sharing sin δ and cos δ (the hot path of forward dynamics).
     #[inline(always)]
     pub fn mass_and_bias(&self, q: &[f64], qd: &[f64], m: &mut [f64], bias: &mut [f64]) {
-        // sin q1, sin q2, sin δ and cos δ (δ = q1 − q2) in one vectorised call.
-        let (sn, cs) = crate::fastmath::sin_cos4([q[0], q[1], q[0] - q[1], 0.0]);
-        let (sd, cd) = (sn[2], cs[2]);
-        let k = self.m2 * self.l1 * self.l2;
-        m[0] = (self.m1 + self.m2) * self.l1 * self.l1;
-        m[1] = k * cd;
-        m[2] = k * cd;
-        m[3] = self.m2 * self.l2 * self.l2;
-        bias[0] = k * sd * qd[1] * qd[1] - (self.m1 + self.m2) * self.gravity * self.l1 * sn[0];
-        bias[1] = -k * sd * qd[0] * qd[0] - self.m2 * self.gravity * self.l2 * sn[1];
+        let (mm, bb) = self.lanes::<f64>().mass_and_bias([q[0], q[1]], [qd[0], qd[1]]);
+        m[..4].copy_from_slice(&mm);
+        bias[..2].copy_from_slice(&bb);
+    }
+
+    /// The parameters as R values (for lanes, the same arm in every lane; see [`ArmLanes`]).
+    #[inline(always)]
+    pub fn lanes<R: Real>(&self) -> ArmLanes<R> {
+        let c = R::splat;
+        ArmLanes { l1: c(self.l1), l2: c(self.l2), m1: c(self.m1), m2: c(self.m2), gravity: c(self.gravity) }
     }
 
     /// (2) Gravity torques g(q) = ∂V/∂q.
@@ -97,6 +98,32 @@ impl TwoLinkArm {
     /// Potential energy V(q) = (m1+m2) g l1 cos q1 + m2 g l2 cos q2.
     pub fn potential_energy(&self, q: &[f64]) -> f64 {
         (self.m1 + self.m2) * self.gravity * self.l1 * q[0].cos() + self.m2 * self.gravity * self.l2 * q[1].cos()
+    }
+}
+
+/// [`TwoLinkArm`]'s parameters as [`Real`] values: one arm per lane (payloads that differ
+/// per trajectory), for the forward dynamics of several trajectories at once.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArmLanes<R> {
+    pub l1: R,
+    pub l2: R,
+    pub m1: R,
+    pub m2: R,
+    pub gravity: R,
+}
+
+impl<R: Real> ArmLanes<R> {
+    /// (M(q) row-major, c + g) of docs/method.md §1.1, sharing sin δ and cos δ (δ = q1 − q2).
+    #[inline(always)]
+    pub fn mass_and_bias(&self, q: [R; 2], qd: [R; 2]) -> ([R; 4], [R; 2]) {
+        // sin q1, sin q2, sin δ and cos δ in one vectorised call per trajectory.
+        let (sn, cs) = R::sin_cos3([q[0], q[1], q[0] - q[1]]);
+        let (sd, cd) = (sn[2], cs[2]);
+        let Self { l1, l2, m1, m2, gravity } = *self;
+        let k = m2 * l1 * l2;
+        let m = [(m1 + m2) * l1 * l1, k * cd, k * cd, m2 * l2 * l2];
+        let bias = [k * sd * qd[1] * qd[1] - (m1 + m2) * gravity * l1 * sn[0], -k * sd * qd[0] * qd[0] - m2 * gravity * l2 * sn[1]];
+        (m, bias)
     }
 }
 
@@ -196,7 +223,13 @@ impl Plant for TwoLinkPlant {
         for i in 0..2 {
             qdd[i] = u[i] - d.rhs[i];
         }
-        super::cholesky_solve_in_place(&mut d.m, 2, qdd)
+        match super::cholesky2_solve(d.m, [qdd[0], qdd[1]]) {
+            Some(x) => {
+                qdd[..2].copy_from_slice(&x);
+                true
+            }
+            None => false,
+        }
     }
 
     fn energy(&self, d: &mut TwoLinkData, q: &[f64], qd: &[f64]) -> f64 {

@@ -3,6 +3,7 @@
 //! with s_i = b_iᵀP_i e_i, the error signal of the adaptation laws (update.rs).
 
 use crate::error::StepStatus;
+use crate::real::{Mask, Real};
 
 /// One joint's constants: [k_p, k_d, p21, p22, −sign·γ1, −sign·γ2] (gains of
 /// (8), the second row of P_i, the signed learning rates), in one array so
@@ -17,26 +18,28 @@ pub(super) fn consts([kp, kd]: [f64; 2], p: [[f64; 2]; 2], law_sign: f64, gamma_
 
 /// One joint's torque (8), its s_i, and the factors of its unconstrained rates.
 #[derive(Debug, Clone, Copy)]
-pub(super) struct JointLaw {
-    pub u: f64,
-    pub s: f64,
+pub(super) struct JointLaw<R = f64> {
+    pub u: R,
+    pub s: R,
     /// θ̇_f = cf·φ, θ̇_g = cg·ψ before projection (update.rs).
-    pub cf: f64,
-    pub cg: f64,
+    pub cf: R,
+    pub cg: R,
 }
 
 /// A joint's law from its network outputs and tracking error (e1 = q_r − q,
-/// e2 = q̇_r − q̇); on failure the status and the torque value to report.
+/// e2 = q̇_r − q̇); on failure the status and the torque value to report. In lanes, a
+/// failure of any lane fails the call (the caller reruns its trajectories one by one).
 #[inline(always)]
-pub(super) fn joint_law(&[kp, kd, p21, p22, kf, kg]: &LawConsts, f_hat: f64, g_hat: f64, e1: f64, e2: f64, qdd_ref: f64) -> Result<JointLaw, (StepStatus, f64)> {
-    if !(g_hat > 0.0) {
-        return Err((StepStatus::GHatNotPositive, f64::NAN));
+pub(super) fn joint_law<R: Real>(&[kp, kd, p21, p22, kf, kg]: &LawConsts, f_hat: R, g_hat: R, e1: R, e2: R, qdd_ref: R) -> Result<JointLaw<R>, (StepStatus, R)> {
+    let c = R::splat;
+    if !g_hat.gt(c(0.0)).all() {
+        return Err((StepStatus::GHatNotPositive, c(f64::NAN)));
     }
-    let u = (-f_hat + qdd_ref + kp * e1 + kd * e2) / g_hat; // (8)
-    if !u.is_finite() {
+    let u = (-f_hat + qdd_ref + c(kp) * e1 + c(kd) * e2) / g_hat; // (8)
+    if !u.is_finite().all() {
         return Err((StepStatus::NonFiniteTorque, u));
     }
-    let s = p21 * e1 + p22 * e2; // bᵀPe
+    let s = c(p21) * e1 + c(p22) * e2; // bᵀPe
     let (cf, cg) = super::update::rate_factors(kf, kg, s, u);
     Ok(JointLaw { u, s, cf, cg })
 }

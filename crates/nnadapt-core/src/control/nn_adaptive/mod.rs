@@ -28,14 +28,14 @@ use nalgebra::{Const, Dim, Dyn};
 
 use super::{Controller, Observable, RefSample, Summary, Width};
 use crate::error::StepStatus;
-use crate::lanes::dot_and_norm2;
 use crate::nn::rbf::{RbfBank, RbfWorkspace};
+use crate::real::Real;
 pub use super::projection::ProjectionKind;
 pub use config::{AxisConfig, NnAdaptiveConfig, RbfConfig};
 use law::LawConsts;
 
 /// The paper's controller: everything fixed for a run. Shared by reference across batch elements.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct NnAdaptive {
     nq: usize,
     /// Per joint, the constants of the law (8) and the adaptation laws ([`LawConsts`]).
@@ -61,18 +61,19 @@ pub struct NnAdaptive {
 }
 
 /// Outputs of [`compute`], one entry per joint unless stated.
+/// R: f64, or several trajectories in lanes ([`compute_packed`]).
 #[derive(Debug, Clone)]
-pub struct ControlOutput {
+pub struct ControlOutput<R = f64> {
     /// (nq) torque u of (8).
-    pub tau: Vec<f64>,
+    pub tau: Vec<R>,
     /// (nq) f̂_i = θ_fiᵀφ_i.
-    pub f_hat: Vec<f64>,
+    pub f_hat: Vec<R>,
     /// (nq) ĝ_i = θ_giᵀψ_i.
-    pub g_hat: Vec<f64>,
+    pub g_hat: Vec<R>,
     /// (nq) position error e_i1 = q_ri − q_i.
-    pub e_pos: Vec<f64>,
+    pub e_pos: Vec<R>,
     /// (nq) s_i = b_iᵀP_i e_i.
-    pub s: Vec<f64>,
+    pub s: Vec<R>,
 }
 
 /// The buffers of one control loop.
@@ -85,14 +86,14 @@ pub struct NnAdaptiveData {
 
 /// Private scratch buffers, made once.
 #[derive(Debug, Clone)]
-pub struct Workspace {
-    x: Vec<f64>,
-    rbf: RbfWorkspace,
+pub struct Workspace<R = f64> {
+    x: Vec<R>,
+    rbf: RbfWorkspace<R>,
     /// Per joint: |θ_fi|², |θ_gi|², θ_fi·θ̇_fi, θ_gi·θ̇_gi (before projection), for (10), (11).
-    nf2: Vec<f64>,
-    ng2: Vec<f64>,
-    tyf: Vec<f64>,
-    tyg: Vec<f64>,
+    nf2: Vec<R>,
+    ng2: Vec<R>,
+    tyf: Vec<R>,
+    tyg: Vec<R>,
 }
 
 impl NnAdaptive {
@@ -128,24 +129,18 @@ impl NnAdaptive {
     }
 
     fn data(&self) -> NnAdaptiveData {
+        let (out, ws) = self.make_buffers();
+        NnAdaptiveData { out, ws }
+    }
+
+    /// The output and scratch buffers of [`compute_packed`] for values of type R.
+    pub fn make_buffers<R: Real>(&self) -> (ControlOutput<R>, Workspace<R>) {
         let nq = self.nq;
-        NnAdaptiveData {
-            out: ControlOutput {
-                tau: vec![0.0; nq],
-                f_hat: vec![0.0; nq],
-                g_hat: vec![0.0; nq],
-                e_pos: vec![0.0; nq],
-                s: vec![0.0; nq],
-            },
-            ws: Workspace {
-                x: vec![0.0; 2 * nq],
-                rbf: self.bank.make_workspace(),
-                nf2: vec![0.0; nq],
-                ng2: vec![0.0; nq],
-                tyf: vec![0.0; nq],
-                tyg: vec![0.0; nq],
-            },
-        }
+        let z = || vec![R::splat(0.0); nq];
+        (
+            ControlOutput { tau: z(), f_hat: z(), g_hat: z(), e_pos: z(), s: z() },
+            Workspace { x: vec![R::splat(0.0); 2 * nq], rbf: self.bank.make_workspace_r(), nf2: z(), ng2: z(), tyf: z(), tyg: z() },
+        )
     }
 
     /// Whether the weights satisfy Theorem 1's bounds for this reading, with
@@ -161,24 +156,35 @@ impl NnAdaptive {
     /// and returns whether Theorem 1's bounds hold for this reading (relative slack `tol`).
     #[inline(always)]
     pub fn weight_summary(&self, theta_f: &[f64], theta_g: &[f64], tol: f64, nf: &mut [f64], ng: &mut [f64], gmin: &mut [f64]) -> bool {
-        let (fmax, gmax) = (self.f_max * (1.0 + tol), self.g_max * (1.0 + tol));
-        let mut ok = true;
-        let (mut sf, mut sg) = (0.0, 0.0);
+        self.weight_summary_r(theta_f, theta_g, tol, nf, ng, gmin)
+    }
+
+    /// [`Self::weight_summary`] of several trajectories' weights in lanes, with the verdict per lane.
+    #[inline(always)]
+    pub fn weight_summary_r<R: Real>(&self, theta_f: &[R], theta_g: &[R], tol: f64, nf: &mut [R], ng: &mut [R], gmin: &mut [R]) -> R::Mask {
+        let (fmax, gmax) = (R::splat(self.f_max * (1.0 + tol)), R::splat(self.g_max * (1.0 + tol)));
+        let mut ok = R::splat(0.0).le(R::splat(0.0));
+        let (mut sf, mut sg) = (R::splat(0.0), R::splat(0.0));
         for i in 0..self.nq {
             let f = &theta_f[self.f_ranges[i].clone()];
             let g = &theta_g[self.g_ranges[i].clone()];
-            let (f2, g2) = (crate::lanes::norm2(f), crate::lanes::norm2(g));
+            let (f2, g2) = (R::dot_and_norm2(f, f).1, R::dot_and_norm2(g, g).1);
             nf[i] = f2.sqrt();
             ng[i] = g2.sqrt();
-            gmin[i] = f64::INFINITY;
+            gmin[i] = R::splat(f64::INFINITY);
             for &v in g {
                 gmin[i] = gmin[i].min(v);
             }
-            ok &= gmin[i] >= self.g_min * (1.0 - tol);
+            ok = ok & gmin[i].ge(R::splat(self.g_min * (1.0 - tol)));
             match self.projection {
-                ProjectionKind::PerJoint => ok &= nf[i] <= fmax && ng[i] <= gmax,
+                ProjectionKind::PerJoint => ok = ok & nf[i].le(fmax) & ng[i].le(gmax),
                 ProjectionKind::Box => {
-                    ok &= f.iter().all(|t| t.abs() <= fmax) && g.iter().all(|&t| t <= gmax);
+                    for t in f {
+                        ok = ok & t.abs().le(fmax);
+                    }
+                    for t in g {
+                        ok = ok & t.le(gmax);
+                    }
                 }
                 ProjectionKind::Stacked => {
                     sf += f2;
@@ -187,7 +193,7 @@ impl NnAdaptive {
             }
         }
         if self.projection == ProjectionKind::Stacked {
-            ok &= sf.sqrt() <= fmax && sg.sqrt() <= gmax;
+            ok = ok & sf.sqrt().le(fmax) & sg.sqrt().le(gmax);
         }
         ok
     }
@@ -238,18 +244,40 @@ pub fn compute(
     compute_sized(m, a)
 }
 
+/// [`compute`] for several trajectories in lanes (R = [`crate::real::F64x4`]: element j
+/// of trajectory k in lane k of value j), with one reference for all: lane k gets the
+/// bits `compute` gives trajectory k. A failure in any lane is returned as the call's
+/// status (the caller reruns the trajectories one by one). Inlined, for a caller
+/// compiled for the instruction set it wants (the simulator's multiversioned loop).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub fn compute_packed<R: Real>(
+    m: &NnAdaptive,
+    ws: &mut Workspace<R>,
+    theta_f: &[R],
+    theta_g: &[R],
+    q: &[R],
+    qd: &[R],
+    r: RefSample<'_>,
+    out: &mut ControlOutput<R>,
+    dtheta_f: &mut [R],
+    dtheta_g: &mut [R],
+) -> StepStatus {
+    compute_sized(m, Args { ws, theta_f, theta_g, q, qd, r, out, dtheta_f, dtheta_g })
+}
+
 /// [`compute`]'s arguments after the model, in one value: its instances (instruction
-/// sets, sizes) pass them on without repeating the list.
-struct Args<'a> {
-    ws: &'a mut Workspace,
-    theta_f: &'a [f64],
-    theta_g: &'a [f64],
-    q: &'a [f64],
-    qd: &'a [f64],
+/// sets, sizes, lanes) pass them on without repeating the list.
+struct Args<'a, R = f64> {
+    ws: &'a mut Workspace<R>,
+    theta_f: &'a [R],
+    theta_g: &'a [R],
+    q: &'a [R],
+    qd: &'a [R],
     r: RefSample<'a>,
-    out: &'a mut ControlOutput,
-    dtheta_f: &'a mut [f64],
-    dtheta_g: &'a mut [f64],
+    out: &'a mut ControlOutput<R>,
+    dtheta_f: &'a mut [R],
+    dtheta_g: &'a mut [R],
 }
 
 /// [`compute_sized`] compiled for AVX2. A function of its own: a closure handed to one
@@ -263,20 +291,20 @@ unsafe fn compute_avx2(m: &NnAdaptive, a: Args<'_>) -> StepStatus {
 
 /// [`compute`] with the paper's network sizes at compile time where they apply.
 #[inline(always)]
-fn compute_sized(m: &NnAdaptive, a: Args<'_>) -> StepStatus {
+fn compute_sized<R: Real>(m: &NnAdaptive, a: Args<'_, R>) -> StepStatus {
     if m.paper_sizes() && m.nq == 2 {
-        compute_with::<Const<27>, Const<9>, Const<3>, Const<2>>(m, a)
+        compute_with::<Const<27>, Const<9>, Const<3>, Const<2>, R>(m, a)
     } else if m.paper_sizes() {
-        compute_with::<Const<27>, Const<9>, Const<3>, Dyn>(m, a)
+        compute_with::<Const<27>, Const<9>, Const<3>, Dyn, R>(m, a)
     } else {
-        compute_with::<Dyn, Dyn, Dyn, Dyn>(m, a)
+        compute_with::<Dyn, Dyn, Dyn, Dyn, R>(m, a)
     }
 }
 
 /// [`compute`] with joint i's weights at `joint_range::<F>(i)`, `joint_range::<G>(i)`
 /// and C centres per network input (`RbfBank::eval_net_sized`).
 #[inline(always)]
-fn compute_with<F: Dim, G: Dim, C: Dim, N: Dim>(m: &NnAdaptive, a: Args<'_>) -> StepStatus {
+fn compute_with<F: Dim, G: Dim, C: Dim, N: Dim, R: Real>(m: &NnAdaptive, a: Args<'_, R>) -> StepStatus {
     let Args { ws, theta_f, theta_g, q, qd, r, out, dtheta_f, dtheta_g } = a;
     let nq = N::try_to_usize().unwrap_or(m.nq);
     // Every length cut once, to a constant where the sizes are: no bounds checks in the loops.
@@ -284,17 +312,17 @@ fn compute_with<F: Dim, G: Dim, C: Dim, N: Dim>(m: &NnAdaptive, a: Args<'_>) -> 
     let (theta_f, theta_g, dtheta_f, dtheta_g) = (&theta_f[..nf], &theta_g[..ng], &mut dtheta_f[..nf], &mut dtheta_g[..ng]);
     let (q, qd) = (&q[..nq], &qd[..nq]);
     let (q_ref, qd_ref, qdd_ref) = (&r.q[..nq], &r.qd[..nq], &r.qdd[..nq]);
-    if !super::inputs_finite(q, qd, r) {
+    if !super::inputs_finite_r(q, qd, r) {
         return StepStatus::NonFiniteInput;
     }
     ws.x[..nq].copy_from_slice(&q[..nq]);
     ws.x[nq..].copy_from_slice(&qd[..nq]);
-    m.bank.eval_factors_sized::<C>(&ws.x, &mut ws.rbf);
+    m.bank.eval_factors_sized::<C, _>(&ws.x, &mut ws.rbf);
     for i in 0..nq {
         let (fr, gr) = (joint_range::<F>(i, &m.f_ranges), joint_range::<G>(i, &m.g_ranges));
         let outs = [&mut out.tau[..], &mut out.f_hat, &mut out.g_hat, &mut out.e_pos, &mut out.s];
-        let r = [q[i], qd[i], q_ref[i], qd_ref[i], qdd_ref[i]];
-        match joint::<C>(m, &ws.rbf, i, &theta_f[fr.clone()], &theta_g[gr.clone()], &mut dtheta_f[fr], &mut dtheta_g[gr], r, outs) {
+        let r = [q[i], qd[i], R::splat(q_ref[i]), R::splat(qd_ref[i]), R::splat(qdd_ref[i])];
+        match joint::<C, R>(m, &ws.rbf, i, &theta_f[fr.clone()], &theta_g[gr.clone()], &mut dtheta_f[fr], &mut dtheta_g[gr], r, outs) {
             Ok([nf2, ng2, tyf, tyg]) => {
                 ws.nf2[i] = nf2;
                 ws.ng2[i] = ng2;
@@ -316,21 +344,21 @@ fn compute_with<F: Dim, G: Dim, C: Dim, N: Dim>(m: &NnAdaptive, a: Args<'_>) -> 
 /// |θ_gi|², θ_fi·θ̇_fi and θ_gi·θ̇_gi for the projection.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn joint<C: Dim>(
+fn joint<C: Dim, R: Real>(
     m: &NnAdaptive,
-    rbf: &RbfWorkspace,
+    rbf: &RbfWorkspace<R>,
     i: usize,
-    theta_f: &[f64],
-    theta_g: &[f64],
-    phi: &mut [f64],
-    psi: &mut [f64],
-    r: [f64; 5],
-    outs: [&mut [f64]; 5],
-) -> Result<[f64; 4], StepStatus> {
-    m.bank.eval_net_sized::<C>(i, rbf, phi);
-    m.bank.eval_net_sized::<C>(m.nq + i, rbf, psi);
-    let (f_hat, nf2) = dot_and_norm2(theta_f, phi);
-    let (g_hat, ng2) = dot_and_norm2(theta_g, psi);
+    theta_f: &[R],
+    theta_g: &[R],
+    phi: &mut [R],
+    psi: &mut [R],
+    r: [R; 5],
+    outs: [&mut [R]; 5],
+) -> Result<[R; 4], StepStatus> {
+    m.bank.eval_net_sized::<C, _>(i, rbf, phi);
+    m.bank.eval_net_sized::<C, _>(m.nq + i, rbf, psi);
+    let (f_hat, nf2) = R::dot_and_norm2(theta_f, phi);
+    let (g_hat, ng2) = R::dot_and_norm2(theta_g, psi);
     joint_from_sums(&m.law[i], i, [f_hat, nf2, g_hat, ng2], phi, psi, r, outs)
 }
 
@@ -338,15 +366,15 @@ fn joint<C: Dim>(
 /// (f̂ = θ_fi·φ, |θ_fi|², ĝ = θ_gi·ψ, |θ_gi|²) are known.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn joint_from_sums(
+fn joint_from_sums<R: Real>(
     law: &LawConsts,
     i: usize,
-    [f_hat, nf2, g_hat, ng2]: [f64; 4],
-    phi: &mut [f64],
-    psi: &mut [f64],
-    [q, qd, q_ref, qd_ref, qdd_ref]: [f64; 5],
-    [tau, fh, gh, e_pos, s]: [&mut [f64]; 5],
-) -> Result<[f64; 4], StepStatus> {
+    [f_hat, nf2, g_hat, ng2]: [R; 4],
+    phi: &mut [R],
+    psi: &mut [R],
+    [q, qd, q_ref, qd_ref, qdd_ref]: [R; 5],
+    [tau, fh, gh, e_pos, s]: [&mut [R]; 5],
+) -> Result<[R; 4], StepStatus> {
     fh[i] = f_hat;
     gh[i] = g_hat;
     let e1 = q_ref - q;
@@ -528,7 +556,7 @@ mod tests {
         let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         on_random_inputs(m, 0x1234_5678_9abc_def1, |x| {
             let (s1, u1, yf1, yg1) = run(m, dispatched, x);
-            let (s2, u2, yf2, yg2) = run(m, compute_sized, x);
+            let (s2, u2, yf2, yg2) = run(m, compute_sized::<f64>, x);
             assert_eq!(s1, s2);
             assert_eq!((bits(&u1), bits(&yf1), bits(&yg1)), (bits(&u2), bits(&yf2), bits(&yg2)));
         });
@@ -543,8 +571,8 @@ mod tests {
         assert!(m.paper_sizes());
         let close = |x: &[f64], y: &[f64]| x.iter().zip(y).all(|(a, b)| (a - b).abs() <= 1e-12 * a.abs().max(b.abs()).max(1.0));
         on_random_inputs(&m, 0x9e37_79b9_7f4a_7c15, |x| {
-            let (s1, u1, yf1, yg1) = run(&m, compute_with::<Const<27>, Const<9>, Const<3>, Const<2>>, x);
-            for other in [compute_with::<Dyn, Dyn, Dyn, Dyn> as Instance, compute_with::<Const<27>, Const<9>, Const<3>, Dyn>] {
+            let (s1, u1, yf1, yg1) = run(&m, compute_with::<Const<27>, Const<9>, Const<3>, Const<2>, f64>, x);
+            for other in [compute_with::<Dyn, Dyn, Dyn, Dyn, f64> as Instance, compute_with::<Const<27>, Const<9>, Const<3>, Dyn, f64>] {
                 let (s2, u2, yf2, yg2) = run(&m, other, x);
                 assert_eq!(s1, s2);
                 assert!(close(&u1, &u2) && close(&yf1, &yf2) && close(&yg1, &yg2));

@@ -19,27 +19,28 @@ use nalgebra::{Const, Dim, Dyn};
 
 use super::{joint_range, NnAdaptive, ProjectionKind};
 use crate::error::StepStatus;
+use crate::real::Real;
 
 /// The factors of the unconstrained rates: θ̇_f = cf·φ, θ̇_g = cg·ψ, with the
 /// signed learning rates kf = −sign·γ1, kg = −sign·γ2.
 #[inline(always)]
-pub(super) fn rate_factors(kf: f64, kg: f64, s: f64, u: f64) -> (f64, f64) {
-    (kf * s, kg * s * u)
+pub(super) fn rate_factors<R: Real>(kf: f64, kg: f64, s: R, u: R) -> (R, R) {
+    (R::splat(kf) * s, R::splat(kg) * s * u)
 }
 
 /// Projection (10), (11), (13) of the rates for the chosen reading, with the
 /// per-joint |θ_fi|², |θ_gi|², θ_fi·θ̇_fi, θ_gi·θ̇_gi that `compute` found
 /// on its way; joint i < `nq` has its weights at `ranges(i)` = (f range, g range).
 #[inline(always)]
-pub(super) fn project_rates(
+pub(super) fn project_rates<R: Real>(
     m: &NnAdaptive,
     nq: usize,
     ranges: impl Fn(usize) -> (Range<usize>, Range<usize>),
-    [nf2, ng2, tyf, tyg]: [&[f64]; 4],
-    theta_f: &[f64],
-    theta_g: &[f64],
-    yf: &mut [f64],
-    yg: &mut [f64],
+    [nf2, ng2, tyf, tyg]: [&[R]; 4],
+    theta_f: &[R],
+    theta_g: &[R],
+    yf: &mut [R],
+    yg: &mut [R],
 ) {
     use projection::*;
     match m.projection {
@@ -57,7 +58,7 @@ pub(super) fn project_rates(
             lower_rate(theta_g, yg, m.g_min);
         }
         ProjectionKind::Stacked => {
-            let sum = |v: &[f64]| v.iter().sum::<f64>();
+            let sum = |v: &[R]| v.iter().fold(R::splat(-0.0), |a, b| a + *b);
             ball_rate_with(theta_f, yf, sum(nf2), sum(tyf), m.f_max);
             ball_rate_with(theta_g, yg, sum(ng2), sum(tyg), m.g_max);
             lower_rate(theta_g, yg, m.g_min);
@@ -66,13 +67,19 @@ pub(super) fn project_rates(
 }
 
 /// An Euler step θ + dt·y to take before the put-back (`None`: the put-back alone).
-pub(super) type EulerStep<'a> = Option<(&'a [f64], f64)>;
+pub(super) type EulerStep<'a, R = f64> = Option<(&'a [R], f64)>;
 
 impl NnAdaptive {
     /// Puts weights back onto the constraint set of (10), (11), (13) after an integration step.
     #[inline(always)]
     pub fn put_back(&self, theta_f: &mut [f64], theta_g: &mut [f64]) {
         self.put_back_from(theta_f, theta_g, None, None)
+    }
+
+    /// [`Self::put_back`] of several trajectories' weights in lanes (the same bits per lane).
+    #[inline(always)]
+    pub fn put_back_r<R: Real>(&self, theta_f: &mut [R], theta_g: &mut [R]) {
+        self.put_back_with::<Dyn, Dyn, R>(self.nq, theta_f, theta_g, None, None)
     }
 
     /// X_c ← Π(X_c + dt·Ẋ_c) (`Controller::advance`): the Euler step written group by group
@@ -126,19 +133,19 @@ impl NnAdaptive {
         }
         let (f, g) = state.split_at_mut(nf);
         let (yf, yg) = rate.split_at(nf);
-        self.put_back_with::<F, G>(nq, f, g, Some((yf, dt)), Some((yg, dt)));
+        self.put_back_with::<F, G, f64>(nq, f, g, Some((yf, dt)), Some((yg, dt)));
         StepStatus::Ok
     }
 
     #[inline(always)]
     fn put_back_from(&self, theta_f: &mut [f64], theta_g: &mut [f64], yf: EulerStep<'_>, yg: EulerStep<'_>) {
-        self.put_back_with::<Dyn, Dyn>(self.nq, theta_f, theta_g, yf, yg)
+        self.put_back_with::<Dyn, Dyn, f64>(self.nq, theta_f, theta_g, yf, yg)
     }
 
     /// The put-back of θ + dt·y, with the norm groups at `joint_range::<F>`, `joint_range::<G>`
     /// (fixed sizes only for the per-joint reading, whose groups are the joints).
     #[inline(always)]
-    fn put_back_with<F: Dim, G: Dim>(&self, nq: usize, theta_f: &mut [f64], theta_g: &mut [f64], yf: EulerStep<'_>, yg: EulerStep<'_>) {
+    fn put_back_with<F: Dim, G: Dim, R: Real>(&self, nq: usize, theta_f: &mut [R], theta_g: &mut [R], yf: EulerStep<'_, R>, yg: EulerStep<'_, R>) {
         // With fixed sizes the groups are the `nq` joints (the per-joint reading only).
         let groups = |g: &[Range<usize>], fixed: bool| if fixed { nq } else { g.len() };
         use projection::*;
@@ -163,10 +170,10 @@ impl NnAdaptive {
 
 /// θ_k ↦ θ_k + dt·y_k over the group at `r` (θ_k itself without a step).
 #[inline(always)]
-fn new_value(step: EulerStep<'_>, r: Range<usize>) -> impl Fn(usize, f64) -> f64 + '_ {
+fn new_value<R: Real>(step: EulerStep<'_, R>, r: Range<usize>) -> impl Fn(usize, R) -> R + '_ {
     let step = step.map(|(y, dt)| (&y[r], dt));
     move |k, t| match step {
-        Some((y, dt)) => t + dt * y[k],
+        Some((y, dt)) => t + R::splat(dt) * y[k],
         None => t,
     }
 }

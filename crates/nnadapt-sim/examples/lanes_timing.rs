@@ -1,0 +1,36 @@
+//! Wall time of N runs of 3c (the Monte Carlo's draws) through the batch, in lanes of 1
+//! and of 4, alternated: `cargo run --release --example lanes_timing -- N threads`.
+use std::time::Instant;
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let n: usize = args.get(1).map_or(100, |s| s.parse().unwrap());
+    let threads: usize = args.get(2).map_or(1, |s| s.parse().unwrap());
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper/3c.toml")).unwrap();
+    let exps: Vec<_> = (0..n)
+        .map(|k| {
+            let u = |j: usize| (((k * 7 + j * 13) % 17) as f64) / 16.0;
+            let mut sets = vec![
+                format!("events.0.value={}", 2.0 + 2.0 * u(0)),
+                format!("events.0.t={}", 15.0 + 10.0 * u(1)),
+                format!("uncertainty.0.coeff=[{}, {}]", 2.0 * (0.5 + u(2)), 1.2 * (0.5 + u(3))),
+                format!("initial.q=[{}, {}]", 0.5 + 0.2 * (u(6) - 0.5), -0.5 + 0.2 * (u(7) - 0.5)),
+            ];
+            if std::env::var("NO_TERMS").is_ok() {
+                sets.retain(|s| !s.starts_with("uncertainty"));
+                sets.push("uncertainty=[]".into());
+            }
+            nnadapt_sim::Scenario::from_toml(&text, &sets, "3c").unwrap().build().unwrap()
+        })
+        .collect();
+    let only: Option<usize> = args.get(3).map(|s| s.parse().unwrap());
+    for round in 0..2 {
+        for lanes in [1, 4].into_iter().filter(|l| only.is_none_or(|o| o == *l)) {
+            let t0 = Instant::now();
+            let r = nnadapt_sim::batch::run_many_with(&exps, false, Some(threads), lanes).unwrap();
+            let dt = t0.elapsed().as_secs_f64();
+            assert!(r.iter().all(|x| x.is_ok()));
+            println!("round {round} lanes {lanes}: {n} runs on {threads} threads in {dt:.3} s ({:.2} ms/run)", 1e3 * dt / n as f64);
+        }
+    }
+}

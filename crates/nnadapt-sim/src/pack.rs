@@ -1,0 +1,301 @@
+//! Four runs of one structure in SIMD lanes (docs/performance.md, "Trajectories in lanes").
+//!
+//! A pack is a [`Plant`] and a [`Controller`] whose vectors hold four runs, element j of
+//! run k at 4j + k, so that one closed loop ([`crate::closed_loop`]) runs them: its RK4 is
+//! element-wise, and the pack's plant and controller evaluate the generic bodies of the
+//! two-link arm and of `nn_adaptive` with [`F64x4`] values. Lane k gives the bits of run k
+//! alone (`tests/packs.rs`). Each run keeps its own arm, unmodelled terms, events, initial
+//! state and metrics; they share the reference, the controller and `[sim]`.
+//!
+//! Packs serve the batch ([`crate::batch`]): a pack in which any run fails (a diverging
+//! lane, a controller that cannot act) is run again run by run on the scalar path, so every
+//! run's result, and its error with its time and signal, is exactly the scalar run's.
+
+use nnadapt_core::control::nn_adaptive::{compute_packed, ControlOutput, Workspace};
+use nnadapt_core::control::{Controller, NnAdaptive, Observable, RefSample};
+use nnadapt_core::error::ConfigError;
+use nnadapt_core::plant::two_link::ArmLanes;
+use nnadapt_core::plant::{cholesky2_solve, Plant, TwoLinkArm, TwoLinkParam, TwoLinkPlant};
+use nnadapt_core::real::{as_x4, as_x4_mut, F64x4, Mask, Real};
+use nnadapt_core::StepStatus;
+
+use crate::closed_loop::{run_pack_setup, RunResult};
+use crate::event::Event;
+use crate::experiment::{Experiment, LoopKind, Setup, SimSettings};
+use crate::registry::{AnyController, AnyPlant};
+
+/// Runs per pack: the f64 lanes of AVX2.
+pub const LANES: usize = 4;
+
+/// Element j of lane k of a packed vector.
+#[inline(always)]
+pub fn at(j: usize, k: usize) -> usize {
+    LANES * j + k
+}
+
+/// Lane k of a packed vector into `out` (its own length).
+#[inline(always)]
+pub fn gather(packed: &[f64], k: usize, out: &mut [f64]) {
+    for (j, o) in out.iter_mut().enumerate() {
+        *o = packed[at(j, k)];
+    }
+}
+
+/// Four vectors of one length, packed.
+pub fn interleave(lanes: [&[f64]; LANES]) -> Vec<f64> {
+    let n = lanes[0].len();
+    (0..n * LANES).map(|i| lanes[i % LANES][i / LANES]).collect()
+}
+
+/// A parameter of one lane's arm, for that lane's events.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PackParam {
+    pub lane: usize,
+    pub param: TwoLinkParam,
+}
+
+/// Four two-link arms, each with its own unmodelled terms.
+#[derive(Debug, Clone)]
+pub struct PackPlant {
+    members: [TwoLinkPlant; LANES],
+}
+
+/// The four arms' current parameters, also as lanes.
+#[derive(Debug, Clone)]
+pub struct PackPlantData {
+    arms: [TwoLinkArm; LANES],
+    lanes: ArmLanes<F64x4>,
+}
+
+fn arm_lanes(arms: &[TwoLinkArm; LANES]) -> ArmLanes<F64x4> {
+    let f = |g: fn(&TwoLinkArm) -> f64| F64x4::from_fn(|k| g(&arms[k]));
+    ArmLanes { l1: f(|a| a.l1), l2: f(|a| a.l2), m1: f(|a| a.m1), m2: f(|a| a.m2), gravity: f(|a| a.gravity) }
+}
+
+impl Plant for PackPlant {
+    type Data = PackPlantData;
+    type Param = PackParam;
+
+    fn nq(&self) -> usize {
+        2 * LANES
+    }
+    fn rigid(&self) -> Self {
+        Self { members: self.members.clone().map(|p| p.rigid()) }
+    }
+    fn make_data(&self) -> PackPlantData {
+        let arms = [0, 1, 2, 3].map(|k| self.members[k].arm);
+        PackPlantData { lanes: arm_lanes(&arms), arms }
+    }
+    fn set_param(&self, d: &mut PackPlantData, p: PackParam, value: f64) -> Result<(), ConfigError> {
+        d.arms[p.lane] = d.arms[p.lane].with_param(p.param, value)?;
+        d.lanes = arm_lanes(&d.arms);
+        Ok(())
+    }
+    /// The packed M: lane k's M(q_k) on its own slots, zero across lanes.
+    fn mass_matrix(&self, d: &mut PackPlantData, q: &[f64], m: &mut [f64]) {
+        let n = 2 * LANES;
+        m[..n * n].fill(0.0);
+        for k in 0..LANES {
+            let mut mk = [0.0; 4];
+            d.arms[k].mass_matrix(&[q[at(0, k)], q[at(1, k)]], &mut mk);
+            for (i, j) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
+                m[at(i, k) * n + at(j, k)] = mk[2 * i + j];
+            }
+        }
+    }
+    fn bias(&self, d: &mut PackPlantData, q: &[f64], qd: &[f64], out: &mut [f64]) {
+        for k in 0..LANES {
+            let mut b = [0.0; 2];
+            d.arms[k].bias(&[q[at(0, k)], q[at(1, k)]], &[qd[at(0, k)], qd[at(1, k)]], &mut b);
+            (out[at(0, k)], out[at(1, k)]) = (b[0], b[1]);
+        }
+    }
+    fn gravity(&self, d: &mut PackPlantData, q: &[f64], out: &mut [f64]) {
+        for k in 0..LANES {
+            let mut g = [0.0; 2];
+            d.arms[k].gravity_torques(&[q[at(0, k)], q[at(1, k)]], &mut g);
+            (out[at(0, k)], out[at(1, k)]) = (g[0], g[1]);
+        }
+    }
+    /// The two-link forward dynamics of `TwoLinkPlant` in lanes: M and c + g from the arms'
+    /// lanes, each lane's unmodelled terms added in its plant's order, the 2 × 2 Cholesky.
+    #[inline(always)]
+    fn forward_dynamics(&self, d: &mut PackPlantData, t: f64, q: &[f64], qd: &[f64], u: &[f64], qdd: &mut [f64]) -> bool {
+        let (q4, qd4, u4) = (as_x4(q), as_x4(qd), as_x4(u));
+        let (m, mut rhs) = d.lanes.mass_and_bias([q4[0], q4[1]], [qd4[0], qd4[1]]);
+        for k in 0..LANES {
+            let terms = &self.members[k].terms;
+            if terms.is_empty() {
+                continue;
+            }
+            let (qk, qdk) = ([q4[0].0[k], q4[1].0[k]], [qd4[0].0[k], qd4[1].0[k]]);
+            let mut r = [rhs[0].0[k], rhs[1].0[k]];
+            for term in terms {
+                term.add_into(t, &qk, &qdk, &mut r);
+            }
+            (rhs[0].0[k], rhs[1].0[k]) = (r[0], r[1]);
+        }
+        match cholesky2_solve(m, [u4[0] - rhs[0], u4[1] - rhs[1]]) {
+            Some(x) => {
+                as_x4_mut(qdd)[..2].copy_from_slice(&x);
+                true
+            }
+            None => false,
+        }
+    }
+    fn lane_of(&self, p: PackParam) -> usize {
+        p.lane
+    }
+    fn energy(&self, d: &mut PackPlantData, q: &[f64], qd: &[f64]) -> f64 {
+        (0..LANES)
+            .map(|k| {
+                let mut dk = self.members[k].make_data();
+                dk.arm = d.arms[k];
+                self.members[k].energy(&mut dk, &[q[at(0, k)], q[at(1, k)]], &[qd[at(0, k)], qd[at(1, k)]])
+            })
+            .sum()
+    }
+}
+
+/// The paper's controller on four runs at once.
+#[derive(Debug, Clone)]
+pub struct PackController {
+    inner: NnAdaptive,
+}
+
+/// `compute_packed`'s buffers.
+#[derive(Debug, Clone)]
+pub struct PackControllerData {
+    out: ControlOutput<F64x4>,
+    ws: Workspace<F64x4>,
+}
+
+impl Controller for PackController {
+    type Data = PackControllerData;
+
+    fn nq(&self) -> usize {
+        LANES * self.inner.nq()
+    }
+    fn state_len(&self) -> usize {
+        LANES * self.inner.state_len()
+    }
+    fn make_data(&self) -> PackControllerData {
+        let (out, ws) = self.inner.make_buffers();
+        PackControllerData { out, ws }
+    }
+    fn initial_state(&self, state: &mut [f64]) {
+        let mut one = vec![0.0; self.inner.state_len()];
+        self.inner.initial_state(&mut one);
+        state.copy_from_slice(&interleave([&one, &one, &one, &one]));
+    }
+    #[inline(always)]
+    fn compute(&self, d: &mut PackControllerData, _t: f64, q: &[f64], qd: &[f64], r: RefSample<'_>, state: &[f64], u: &mut [f64], rate: &mut [f64]) -> StepStatus {
+        let nf = self.inner.nf();
+        let (tf, tg) = as_x4(state).split_at(nf);
+        let (dtf, dtg) = as_x4_mut(rate).split_at_mut(nf);
+        let status = compute_packed(&self.inner, &mut d.ws, tf, tg, as_x4(q), as_x4(qd), r, &mut d.out, dtf, dtg);
+        as_x4_mut(u).copy_from_slice(&d.out.tau);
+        status
+    }
+    #[inline(always)]
+    fn put_back(&self, state: &mut [f64]) {
+        let (f, g) = as_x4_mut(state).split_at_mut(self.inner.nf());
+        self.inner.put_back_r(f, g);
+    }
+    fn observables(&self) -> &'static [Observable] {
+        self.inner.observables()
+    }
+    fn lanes(&self) -> usize {
+        LANES
+    }
+    fn observe_lanes(&self, d: &PackControllerData, state: &[f64], out: &mut [f64], ok: &mut [bool]) {
+        // The weights' summary of all lanes in one pass, then spread to each lane's observables.
+        let nq = self.inner.nq();
+        let (tf, tg) = as_x4(state).split_at(self.inner.nf());
+        let mut norms = [F64x4::default(); 3 * MAX_PACK_JOINTS];
+        let (nf, rest) = norms.split_at_mut(nq);
+        let (ng, rest) = rest.split_at_mut(nq);
+        let mask = self.inner.weight_summary_r(tf, tg, 1e-9, nf, ng, &mut rest[..nq]);
+        let n = 5 * nq;
+        for (k, o) in out.chunks_exact_mut(n).enumerate().take(LANES) {
+            for i in 0..nq {
+                o[i] = d.out.f_hat[i].lane(k);
+                o[nq + i] = d.out.g_hat[i].lane(k);
+                o[2 * nq + i] = norms[i].lane(k);
+                o[3 * nq + i] = norms[nq + i].lane(k);
+                o[4 * nq + i] = norms[2 * nq + i].lane(k);
+            }
+            ok[k] = mask.test(k);
+        }
+    }
+}
+
+/// Joints of the packed arm (the two-link arm's).
+const MAX_PACK_JOINTS: usize = 2;
+
+/// Whether `e` can share a pack with `first` (checked on the built experiments).
+fn same_structure(first: &Experiment, e: &Experiment) -> bool {
+    matches!((&first.plant, &e.plant), (AnyPlant::TwoLink(..), AnyPlant::TwoLink(..)))
+        && matches!((&first.controller, &e.controller), (AnyController::NnAdaptive(a), AnyController::NnAdaptive(b)) if a == b)
+        && first.reference == e.reference
+        && first.sim == e.sim
+        && first.initial_state.is_some() == e.initial_state.is_some()
+}
+
+/// Whether an experiment can run in a pack at all.
+fn packable(e: &Experiment, record_trace: bool) -> bool {
+    !record_trace
+        && e.task.is_none()
+        && e.sim.loop_kind == LoopKind::Continuous
+        && !e.sim.external_engine
+        && matches!(e.plant, AnyPlant::TwoLink(..))
+        && matches!(e.controller, AnyController::NnAdaptive(_))
+}
+
+/// How a batch is cut: consecutive runs of one structure in packs of [`LANES`], the rest alone.
+pub fn plan(exps: &[Experiment], record_trace: bool) -> Vec<std::ops::Range<usize>> {
+    let mut units = Vec::new();
+    let mut i = 0;
+    while i < exps.len() {
+        let n = if i + LANES <= exps.len() && packable(&exps[i], record_trace) && exps[i + 1..i + LANES].iter().all(|e| same_structure(&exps[i], e)) { LANES } else { 1 };
+        units.push(i..i + n);
+        i += n;
+    }
+    units
+}
+
+/// Runs four experiments of one structure ([`plan`]) in lanes; `None` when a run failed
+/// (the caller then runs them one by one).
+pub fn run_pack(exps: &[Experiment]) -> Option<Vec<RunResult>> {
+    let e: [&Experiment; LANES] = std::array::from_fn(|k| &exps[k]);
+    let members = e.map(|x| match &x.plant {
+        AnyPlant::TwoLink(p, _) => p.clone(),
+        _ => unreachable!("plan packs two-link plants only"),
+    });
+    let AnyController::NnAdaptive(inner) = &e[0].controller else { unreachable!("plan packs nn_adaptive only") };
+    let plant = PackPlant { members };
+    let controller = PackController { inner: inner.clone() };
+    let mut events: Vec<Event<PackParam>> = Vec::new();
+    for (lane, x) in e.iter().enumerate() {
+        if let AnyPlant::TwoLink(_, ev) = &x.plant {
+            events.extend(ev.iter().map(|v| Event { t: v.t, param: PackParam { lane, param: v.param }, value: v.value }));
+        }
+    }
+    // Sorted by time, stably: a lane's own events keep their order.
+    events.sort_by(|a, b| a.t.total_cmp(&b.t));
+    let sim = SimSettings { torque_limit: interleave([&e[0].sim.torque_limit; LANES].map(|v| v.as_slice())), ..e[0].sim.clone() };
+    let (q0, qd0) = (interleave(e.map(|x| x.q0.as_slice())), interleave(e.map(|x| x.qd0.as_slice())));
+    let init = e[0].initial_state.is_some().then(|| interleave(e.map(|x| x.initial_state.as_deref().unwrap_or(&[]))));
+    let s: Setup<'_, PackPlant, PackController> = Setup {
+        plant: &plant,
+        events: &events,
+        controller: &controller,
+        reference: &e[0].reference,
+        q0: &q0,
+        qd0: &qd0,
+        sim: &sim,
+        task: None,
+        initial_state: init.as_deref(),
+    };
+    run_pack_setup(s).ok()
+}

@@ -1,0 +1,109 @@
+//! Runs in SIMD lanes (`nnadapt_sim::pack`) give, lane by lane, the bits of the same runs
+//! alone: metrics and final weights, with per-run payloads, event times, friction,
+//! initial states and saved weights; a failing lane leaves the others' results and gets its
+//! own error; batches stay bit-identical across thread counts.
+
+use nnadapt_sim::batch::run_many_with_threads;
+use nnadapt_sim::{run, Experiment, Scenario};
+
+fn paper(id: &str, sets: &[String]) -> Scenario {
+    let text = std::fs::read_to_string(format!("{}/../../scenarios/paper/{id}.toml", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    Scenario::from_toml(&text, sets, id).unwrap()
+}
+
+/// 3c with run k's own payload, change time, friction and x(0) (the Monte Carlo's draws,
+/// from a fixed formula).
+fn monte_carlo(n: usize, horizon: f64, extra: &[String]) -> Vec<Experiment> {
+    (0..n)
+        .map(|k| {
+            let u = |j: usize| (((k * 7 + j * 13) % 17) as f64) / 16.0; // in [0, 1]
+            let mut sets = vec![
+                format!("sim.horizon={horizon}"),
+                format!("events.0.value={}", 2.0 + 2.0 * u(0)),
+                format!("events.0.t={}", 0.3 * horizon + 0.4 * horizon * u(1)),
+                format!("uncertainty.0.coeff=[{}, {}]", 2.0 * (0.5 + u(2)), 1.2 * (0.5 + u(3))),
+                format!("uncertainty.2.coeff=[{}, {}]", 0.2 * (0.5 + u(4)), 0.1 * (0.5 + u(5))),
+                format!("initial.q=[{}, {}]", 0.5 + 0.2 * (u(6) - 0.5), -0.5 + 0.2 * (u(7) - 0.5)),
+                format!("initial.qd=[{}, {}]", 2.0 + 0.4 * (u(8) - 0.5), 1.0),
+            ];
+            sets.extend(extra.iter().cloned());
+            paper("3c", &sets).build().unwrap()
+        })
+        .collect()
+}
+
+fn bits(v: &[f64]) -> Vec<u64> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+/// Every run of the batch (packs of four and a remainder alone) equals its run alone.
+fn assert_batch_is_runs_alone(exps: &[Experiment]) {
+    let batch = run_many_with_threads(exps, false, Some(2)).unwrap();
+    let plan = nnadapt_sim::pack::plan(exps, false);
+    assert_eq!(plan.iter().filter(|r| r.len() == 4).count(), exps.len() / 4, "the batch is packed");
+    // A pack of runs that all finish runs in lanes to the end (not through the one-by-one fallback).
+    for r in plan.iter().filter(|r| r.len() == 4) {
+        let all_finish = exps[r.clone()].iter().all(|e| run(e, false).is_ok());
+        assert_eq!(nnadapt_sim::pack::run_pack(&exps[r.clone()]).is_some(), all_finish, "runs {r:?}");
+    }
+    for (k, (e, b)) in exps.iter().zip(&batch).enumerate() {
+        let alone = run(e, false);
+        match (alone, b) {
+            (Ok(a), Ok(b)) => {
+                assert_eq!(a.metrics, b.metrics, "run {k}: metrics");
+                assert_eq!(bits(&a.final_state), bits(&b.final_state), "run {k}: final weights");
+            }
+            (Err(a), Err(b)) => assert_eq!(&a, b, "run {k}: error"),
+            (a, b) => panic!("run {k}: alone {:?}, in the batch {:?}", a.map(|r| r.metrics), b.as_ref().map(|r| &r.metrics)),
+        }
+    }
+}
+
+#[test]
+fn lanes_give_each_runs_own_bits() {
+    // Past each run's payload change; 9 runs: two packs and one alone.
+    assert_batch_is_runs_alone(&monte_carlo(9, 6.0, &[]));
+}
+
+/// The other readings of the projection, and torque limits that bind (per-lane saturation).
+#[test]
+fn lanes_agree_under_other_projections_and_torque_limits() {
+    for extra in [vec!["controller.projection=\"stacked\"".to_string()], vec!["controller.projection=\"box\"".to_string()], vec!["actuators.torque_limit=[12.0, 6.0]".to_string(), "actuators.check_reference=false".to_string()]] {
+        assert_batch_is_runs_alone(&monte_carlo(4, 3.0, &extra));
+    }
+}
+
+/// Runs started from saved weights (pushed outside the constraint set, so the put-back acts
+/// at t = 0) equal their runs alone.
+#[test]
+fn lanes_agree_from_saved_weights() {
+    let mut exps = monte_carlo(4, 2.0, &[]);
+    for (k, e) in exps.iter_mut().enumerate() {
+        let n = e.state_len();
+        let state: Vec<f64> = (0..n).map(|j| if j < n / 2 { 3.0 * (((j + k) % 5) as f64 - 2.0) } else { 0.4 + 0.05 * k as f64 }).collect();
+        e.set_initial_state(state).unwrap();
+    }
+    assert_batch_is_runs_alone(&exps);
+}
+
+/// One diverging run in a pack: it reports its own error (time, signal), the other three
+/// their own results.
+#[test]
+fn a_failing_lane_is_reported_and_the_others_go_on() {
+    let mut exps = monte_carlo(4, 2.0, &[]);
+    exps[2] = paper("3c", &["sim.horizon=2.0".to_string(), "initial.qd=[1e200, 0.0]".to_string()]).build().unwrap();
+    let batch = run_many_with_threads(&exps, false, Some(1)).unwrap();
+    assert!(batch[2].is_err() && batch.iter().filter(|r| r.is_ok()).count() == 3);
+    assert_batch_is_runs_alone(&exps);
+}
+
+/// The same bits with one thread, two, and again.
+#[test]
+fn packed_batches_are_bit_identical_across_thread_counts() {
+    let exps = monte_carlo(8, 2.0, &[]);
+    let runs: Vec<_> = [Some(1), Some(2), Some(2)].into_iter().map(|t| run_many_with_threads(&exps, false, t).unwrap()).collect();
+    for k in 0..exps.len() {
+        let m: Vec<_> = runs.iter().map(|r| r[k].as_ref().unwrap()).collect();
+        assert!(m.windows(2).all(|w| w[0].metrics == w[1].metrics && bits(&w[0].final_state) == bits(&w[1].final_state)), "run {k}");
+    }
+}
