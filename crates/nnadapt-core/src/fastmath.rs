@@ -12,7 +12,83 @@
 //!   by selection. Within 2 ulp of libm for |x| ≤ 1e5; larger or non-finite
 //!   arguments go to libm.
 
-use crate::real::Real;
+use crate::real::{F64x4, Real};
+
+/// The elementary functions of a [`Real`] type, for the bodies generic over it: f64 takes the
+/// functions below (with their run-time AVX2 choice), [`F64x4`] the same kernels lane by lane.
+pub trait Elementary: Real {
+    /// (sin, cos) of three angles (a trajectory's two joints and their difference):
+    /// [`sin_cos4`] on (x0, x1, x2, 0) for each trajectory.
+    fn sin_cos3(x: [Self; 3]) -> ([Self; 3], [Self; 3]);
+    /// The sines of four angles of each trajectory: [`sin_cos4`]'s first half; only the
+    /// first `m` are asked for (the rest are 0 and may be left unevaluated).
+    fn sin4(x: [Self; 4], m: usize) -> [Self; 4];
+    /// z ← exp(z) element by element ([`exp_r`]).
+    fn exp_in_place(z: &mut [Self]);
+}
+
+impl Elementary for f64 {
+    #[inline(always)]
+    fn sin_cos3([a, b, c]: [Self; 3]) -> ([Self; 3], [Self; 3]) {
+        let (s, co) = sin_cos4([a, b, c, 0.0]);
+        ([s[0], s[1], s[2]], [co[0], co[1], co[2]])
+    }
+    #[inline(always)]
+    fn sin4(x: [Self; 4], _m: usize) -> [Self; 4] {
+        sin_cos4(x).0
+    }
+    #[inline(always)]
+    fn exp_in_place(z: &mut [Self]) {
+        exp_in_place(z)
+    }
+}
+
+impl Elementary for F64x4 {
+    #[inline(always)]
+    fn sin_cos3(x: [Self; 3]) -> ([Self; 3], [Self; 3]) {
+                if x.iter().all(|v| sin_cos4_in_range(v.0)) {
+            // Each lane's value through the same kernel as the scalar call's.
+            let ((s0, c0), (s1, c1), (s2, c2)) = (sin_cos4_kernel(x[0].0), sin_cos4_kernel(x[1].0), sin_cos4_kernel(x[2].0));
+            return ([F64x4(s0), F64x4(s1), F64x4(s2)], [F64x4(c0), F64x4(c1), F64x4(c2)]);
+        }
+        // Some angle beyond the kernel's range: each trajectory's own scalar call (libm for it).
+        let (mut s, mut c) = ([F64x4::default(); 3], [F64x4::default(); 3]);
+        for k in 0..4 {
+            let (sk, ck) = sin_cos4([x[0].0[k], x[1].0[k], x[2].0[k], 0.0]);
+            for j in 0..3 {
+                s[j].0[k] = sk[j];
+                c[j].0[k] = ck[j];
+            }
+        }
+        (s, c)
+    }
+    #[inline(always)]
+    fn sin4(x: [Self; 4], m: usize) -> [Self; 4] {
+                // The zeros past m are in range, as in the scalar call.
+        if x[..m].iter().all(|v| sin_cos4_in_range(v.0)) {
+            let mut s = [F64x4::default(); 4];
+            for j in 0..m {
+                s[j] = F64x4(sin_cos4_kernel(x[j].0).0);
+            }
+            return s;
+        }
+        // As in `sin_cos3`: each trajectory's own scalar call where some angle is out of range.
+        let mut s = [F64x4::default(); 4];
+        for k in 0..4 {
+            let sk = sin_cos4([x[0].0[k], x[1].0[k], x[2].0[k], x[3].0[k]]).0;
+            for j in 0..4 {
+                s[j].0[k] = sk[j];
+            }
+        }
+        s
+    }
+    #[inline(always)]
+    fn exp_in_place(z: &mut [Self]) {
+        for v in z.iter_mut() {
+            *v = exp_r(*v);
+        }
+    }
+}
 
 const LOG2E: f64 = std::f64::consts::LOG2_E;
 const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-1;

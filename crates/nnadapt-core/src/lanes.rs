@@ -5,7 +5,29 @@
 //! itself); both forms add in the same order and give the same bits. And the
 //! finiteness test of a whole state, as one integer reduction.
 
-use crate::real::Real;
+use crate::fastmath::Elementary;
+use crate::real::{F64x4, Real};
+
+/// The number type of the controllers' generic bodies: [`Real`] with its elementary functions
+/// and the four-lane sums below (f64 with its AVX2 form, [`F64x4`] with the portable one).
+pub trait LaneReal: Elementary {
+    /// (Σ a_k b_k, Σ a_k²) in the four partial sums of [`dot_and_norm2`].
+    fn dot_and_norm2(a: &[Self], b: &[Self]) -> (Self, Self);
+}
+
+impl LaneReal for f64 {
+    #[inline(always)]
+    fn dot_and_norm2(a: &[Self], b: &[Self]) -> (Self, Self) {
+        dot_and_norm2(a, b)
+    }
+}
+
+impl LaneReal for F64x4 {
+    #[inline(always)]
+    fn dot_and_norm2(a: &[Self], b: &[Self]) -> (Self, Self) {
+        dot_and_norm2_r(a, b)
+    }
+}
 
 /// (Σ a_k b_k, Σ a_k²) in one pass.
 #[inline(always)]

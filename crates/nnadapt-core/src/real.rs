@@ -7,7 +7,8 @@
 //! lane k of an `F64x4` body gives the same bits as the `f64` body run on
 //! trajectory k alone. Branches become masks and [`Real::select`]; a rare slow
 //! path (a far-from-centres guard, a bisection) runs lane by lane on the
-//! scalar code.
+//! scalar code. The elementary functions over these types are in [`crate::fastmath`]
+//! ([`crate::fastmath::Elementary`]), the sums in [`crate::lanes`] ([`crate::lanes::LaneReal`]).
 
 use core::ops::{Add, AddAssign, BitAnd, BitOr, Div, Mul, MulAssign, Neg, Not, Sub, SubAssign};
 
@@ -59,13 +60,6 @@ pub trait Real:
     fn is_finite(self) -> Self::Mask;
     /// `a` where the mask is set, `b` elsewhere.
     fn select(m: Self::Mask, a: Self, b: Self) -> Self;
-    /// (sin, cos) of three angles (a trajectory's two joints and their difference):
-    /// [`crate::fastmath::sin_cos4`] on (x0, x1, x2, 0) for each trajectory.
-    fn sin_cos3(x: [Self; 3]) -> ([Self; 3], [Self; 3]);
-    /// z ← exp(z) element by element ([`crate::fastmath::exp_r`]).
-    fn exp_in_place(z: &mut [Self]);
-    /// (Σ a_k b_k, Σ a_k²) in the four partial sums of [`crate::lanes::dot_and_norm2`].
-    fn dot_and_norm2(a: &[Self], b: &[Self]) -> (Self, Self);
     /// `f` on lane k of `v` as f64 values (a rare path run on the scalar code), written back.
     fn with_lane(v: &mut [Self], k: usize, f: impl FnOnce(&mut [f64]));
 }
@@ -151,19 +145,6 @@ impl Real for f64 {
         } else {
             b
         }
-    }
-    #[inline(always)]
-    fn sin_cos3([a, b, c]: [Self; 3]) -> ([Self; 3], [Self; 3]) {
-        let (s, co) = crate::fastmath::sin_cos4([a, b, c, 0.0]);
-        ([s[0], s[1], s[2]], [co[0], co[1], co[2]])
-    }
-    #[inline(always)]
-    fn exp_in_place(z: &mut [Self]) {
-        crate::fastmath::exp_in_place(z)
-    }
-    #[inline(always)]
-    fn dot_and_norm2(a: &[Self], b: &[Self]) -> (Self, Self) {
-        crate::lanes::dot_and_norm2(a, b)
     }
     #[inline(always)]
     fn with_lane(v: &mut [Self], _k: usize, f: impl FnOnce(&mut [f64])) {
@@ -350,35 +331,6 @@ impl Real for F64x4 {
         // Bitwise, so that it compiles to a blend, not to branches.
         let pick = |k: usize| f64::from_bits((a.0[k].to_bits() & mask.0[k]) | (b.0[k].to_bits() & !mask.0[k]));
         F64x4([pick(0), pick(1), pick(2), pick(3)])
-    }
-    #[inline(always)]
-    fn sin_cos3(x: [Self; 3]) -> ([Self; 3], [Self; 3]) {
-        use crate::fastmath::{sin_cos4, sin_cos4_in_range, sin_cos4_kernel};
-        if x.iter().all(|v| sin_cos4_in_range(v.0)) {
-            // Each lane's value through the same kernel as the scalar call's.
-            let ((s0, c0), (s1, c1), (s2, c2)) = (sin_cos4_kernel(x[0].0), sin_cos4_kernel(x[1].0), sin_cos4_kernel(x[2].0));
-            return ([F64x4(s0), F64x4(s1), F64x4(s2)], [F64x4(c0), F64x4(c1), F64x4(c2)]);
-        }
-        // Some angle beyond the kernel's range: each trajectory's own scalar call (libm for it).
-        let (mut s, mut c) = ([F64x4::default(); 3], [F64x4::default(); 3]);
-        for k in 0..4 {
-            let (sk, ck) = sin_cos4([x[0].0[k], x[1].0[k], x[2].0[k], 0.0]);
-            for j in 0..3 {
-                s[j].0[k] = sk[j];
-                c[j].0[k] = ck[j];
-            }
-        }
-        (s, c)
-    }
-    #[inline(always)]
-    fn exp_in_place(z: &mut [Self]) {
-        for v in z.iter_mut() {
-            *v = crate::fastmath::exp_r(*v);
-        }
-    }
-    #[inline(always)]
-    fn dot_and_norm2(a: &[Self], b: &[Self]) -> (Self, Self) {
-        crate::lanes::dot_and_norm2_r(a, b)
     }
     #[cold]
     fn with_lane(v: &mut [Self], k: usize, f: impl FnOnce(&mut [f64])) {

@@ -15,7 +15,7 @@ use nnadapt_core::control::nn_adaptive::{compute_packed, ControlOutput, Workspac
 use nnadapt_core::control::{Controller, NnAdaptive, Observable, RefSample};
 use nnadapt_core::error::ConfigError;
 use nnadapt_core::plant::two_link::ArmLanes;
-use nnadapt_core::plant::{cholesky2_solve, Plant, TwoLinkArm, TwoLinkParam, TwoLinkPlant};
+use nnadapt_core::plant::{cholesky2_solve, Plant, TermLanes, TwoLinkArm, TwoLinkParam, TwoLinkPlant};
 use nnadapt_core::real::{as_x4, as_x4_mut, F64x4, Mask, Real};
 use nnadapt_core::StepStatus;
 
@@ -58,6 +58,20 @@ pub struct PackParam {
 #[derive(Debug, Clone)]
 pub struct PackPlant {
     members: [TwoLinkPlant; LANES],
+    /// Term j of every member (one kind per j, each lane its own coefficients).
+    terms: Vec<TermLanes<F64x4>>,
+}
+
+impl PackPlant {
+    /// `None` unless the members' unmodelled terms match kind for kind.
+    fn new(members: [TwoLinkPlant; LANES]) -> Option<Self> {
+        let n = members[0].terms.len();
+        if members.iter().any(|m| m.terms.len() != n) {
+            return None;
+        }
+        let terms = (0..n).map(|j| TermLanes::pack(&members.each_ref().map(|m| &m.terms[j]))).collect::<Option<Vec<_>>>()?;
+        Some(Self { members, terms })
+    }
 }
 
 /// The four arms' current parameters, also as lanes.
@@ -80,7 +94,7 @@ impl Plant for PackPlant {
         2 * LANES
     }
     fn rigid(&self) -> Self {
-        Self { members: self.members.clone().map(|p| p.rigid()) }
+        Self { members: self.members.clone().map(|p| p.rigid()), terms: Vec::new() }
     }
     fn make_data(&self) -> PackPlantData {
         let arms = [0, 1, 2, 3].map(|k| self.members[k].arm);
@@ -118,22 +132,13 @@ impl Plant for PackPlant {
         }
     }
     /// The two-link forward dynamics of `TwoLinkPlant` in lanes: M and c + g from the arms'
-    /// lanes, each lane's unmodelled terms added in its plant's order, the 2 × 2 Cholesky.
+    /// lanes, the unmodelled terms in the plants' order (each lane its coefficients), the 2 × 2 Cholesky.
     #[inline(always)]
     fn forward_dynamics(&self, d: &mut PackPlantData, t: f64, q: &[f64], qd: &[f64], u: &[f64], qdd: &mut [f64]) -> bool {
         let (q4, qd4, u4) = (as_x4(q), as_x4(qd), as_x4(u));
         let (m, mut rhs) = d.lanes.mass_and_bias([q4[0], q4[1]], [qd4[0], qd4[1]]);
-        for k in 0..LANES {
-            let terms = &self.members[k].terms;
-            if terms.is_empty() {
-                continue;
-            }
-            let (qk, qdk) = ([q4[0].0[k], q4[1].0[k]], [qd4[0].0[k], qd4[1].0[k]]);
-            let mut r = [rhs[0].0[k], rhs[1].0[k]];
-            for term in terms {
-                term.add_into(t, &qk, &qdk, &mut r);
-            }
-            (rhs[0].0[k], rhs[1].0[k]) = (r[0], r[1]);
+        for term in &self.terms {
+            term.add_into(t, &q4[..2], &qd4[..2], &mut rhs);
         }
         match cholesky2_solve(m, [u4[0] - rhs[0], u4[1] - rhs[1]]) {
             Some(x) => {
@@ -235,7 +240,13 @@ const MAX_PACK_JOINTS: usize = 2;
 
 /// Whether `e` can share a pack with `first` (checked on the built experiments).
 fn same_structure(first: &Experiment, e: &Experiment) -> bool {
-    matches!((&first.plant, &e.plant), (AnyPlant::TwoLink(..), AnyPlant::TwoLink(..)))
+    let terms_match = match (&first.plant, &e.plant) {
+        (AnyPlant::TwoLink(a, _), AnyPlant::TwoLink(b, _)) => {
+            a.terms.len() == b.terms.len() && a.terms.iter().zip(&b.terms).all(|(x, y)| x.kind() == y.kind())
+        }
+        _ => false,
+    };
+    terms_match
         && matches!((&first.controller, &e.controller), (AnyController::NnAdaptive(a), AnyController::NnAdaptive(b)) if a == b)
         && first.reference == e.reference
         && first.sim == e.sim
@@ -273,7 +284,7 @@ pub fn run_pack(exps: &[Experiment]) -> Option<Vec<RunResult>> {
         _ => unreachable!("plan packs two-link plants only"),
     });
     let AnyController::NnAdaptive(inner) = &e[0].controller else { unreachable!("plan packs nn_adaptive only") };
-    let plant = PackPlant { members };
+    let plant = PackPlant::new(members)?;
     let controller = PackController { inner: inner.clone() };
     let mut events: Vec<Event<PackParam>> = Vec::new();
     for (lane, x) in e.iter().enumerate() {

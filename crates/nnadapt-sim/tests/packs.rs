@@ -73,6 +73,20 @@ fn lanes_agree_under_other_projections_and_torque_limits() {
     }
 }
 
+/// A disturbance term too (sines of time, per-run amplitude), beside 3c's friction.
+#[test]
+fn lanes_agree_with_a_disturbance() {
+    let text = std::fs::read_to_string(format!("{}/../../scenarios/paper/3c.toml", env!("CARGO_MANIFEST_DIR"))).unwrap()
+        + "\n[[uncertainty]]\nkind = \"disturbance\"\nconstant = [0.1, -0.2]\namplitude = [0.5, 0.3]\nfrequency = [1.5, 2.5]\nphase = [0.0, 1.0]\n";
+    let exps: Vec<Experiment> = (0..4)
+        .map(|k| {
+            let sets = vec!["sim.horizon=3.0".to_string(), format!("uncertainty.3.amplitude=[{}, 0.3]", 0.2 + 0.3 * k as f64), format!("initial.q=[{}, -0.5]", 0.4 + 0.05 * k as f64)];
+            Scenario::from_toml(&text, &sets, "3c").unwrap().build().unwrap()
+        })
+        .collect();
+    assert_batch_is_runs_alone(&exps);
+}
+
 /// Runs started from saved weights (pushed outside the constraint set, so the put-back acts
 /// at t = 0) equal their runs alone.
 #[test]

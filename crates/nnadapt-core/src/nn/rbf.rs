@@ -12,6 +12,7 @@ use nalgebra::{Dim, Dyn};
 
 use crate::fastmath;
 use crate::error::ConfigError;
+use crate::fastmath::Elementary;
 use crate::real::{Mask, Real};
 
 /// A component of the state the controller measures.
@@ -242,7 +243,7 @@ impl RbfBank {
     /// (`Const<C>`; only where [`Self::centres_per_input`] is `Some(C)`) or not (`Dyn`):
     /// one algorithm, with fixed trip counts where the sizes are known (nalgebra's idea).
     #[inline(always)]
-    pub fn eval_factors_sized<C: Dim, R: Real>(&self, x: &[R], ws: &mut RbfWorkspace<R>) {
+    pub fn eval_factors_sized<C: Dim, R: Elementary>(&self, x: &[R], ws: &mut RbfWorkspace<R>) {
         if self.sized_for::<C>() {
             self.factors_with::<C, R>(x, ws)
         } else {
@@ -251,7 +252,7 @@ impl RbfBank {
     }
 
     #[inline(always)]
-    fn factors_with<C: Dim, R: Real>(&self, x: &[R], ws: &mut RbfWorkspace<R>) {
+    fn factors_with<C: Dim, R: Elementary>(&self, x: &[R], ws: &mut RbfWorkspace<R>) {
         let v = &mut ws.values;
         for f in &self.factors {
             let xi = x[f.input];

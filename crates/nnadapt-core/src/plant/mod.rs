@@ -13,7 +13,7 @@ mod two_link_kinematics;
 use crate::error::ConfigError;
 pub use chain::{ChainData, ChainDescription, ChainModel, ChainOptions, ChainParam, ChainPlant, FrameAxes, JointKind, JointLimits, LinkDescription};
 pub use rigid::{RigidData, RigidModel};
-pub use terms::Term;
+pub use terms::{Term, TermKind, TermLanes};
 pub use two_link::{TwoLinkArm, TwoLinkParam, TwoLinkPlant};
 
 /// A rigid arm with unmodelled torques, integrated by the simulator.

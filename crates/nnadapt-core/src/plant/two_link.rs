@@ -3,6 +3,7 @@
 
 use super::{Plant, Term};
 use crate::error::{num, ConfigError};
+use crate::fastmath::Elementary;
 use crate::real::Real;
 
 /// Parameters of the two-link arm. Defaults are the paper's Sec. 5 values.
@@ -112,7 +113,7 @@ pub struct ArmLanes<R> {
     pub gravity: R,
 }
 
-impl<R: Real> ArmLanes<R> {
+impl<R: Elementary> ArmLanes<R> {
     /// (M(q) row-major, c + g) of docs/method.md §1.1, sharing sin δ and cos δ (δ = q1 − q2).
     #[inline(always)]
     pub fn mass_and_bias(&self, q: [R; 2], qd: [R; 2]) -> ([R; 4], [R; 2]) {

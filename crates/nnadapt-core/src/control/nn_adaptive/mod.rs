@@ -29,7 +29,7 @@ use nalgebra::{Const, Dim, Dyn};
 use super::{Controller, Observable, RefSample, Summary, Width};
 use crate::error::StepStatus;
 use crate::nn::rbf::{RbfBank, RbfWorkspace};
-use crate::real::Real;
+use crate::lanes::LaneReal;
 pub use super::projection::ProjectionKind;
 pub use config::{AxisConfig, NnAdaptiveConfig, RbfConfig};
 use law::LawConsts;
@@ -134,7 +134,7 @@ impl NnAdaptive {
     }
 
     /// The output and scratch buffers of [`compute_packed`] for values of type R.
-    pub fn make_buffers<R: Real>(&self) -> (ControlOutput<R>, Workspace<R>) {
+    pub fn make_buffers<R: LaneReal>(&self) -> (ControlOutput<R>, Workspace<R>) {
         let nq = self.nq;
         let z = || vec![R::splat(0.0); nq];
         (
@@ -161,7 +161,7 @@ impl NnAdaptive {
 
     /// [`Self::weight_summary`] of several trajectories' weights in lanes, with the verdict per lane.
     #[inline(always)]
-    pub fn weight_summary_r<R: Real>(&self, theta_f: &[R], theta_g: &[R], tol: f64, nf: &mut [R], ng: &mut [R], gmin: &mut [R]) -> R::Mask {
+    pub fn weight_summary_r<R: LaneReal>(&self, theta_f: &[R], theta_g: &[R], tol: f64, nf: &mut [R], ng: &mut [R], gmin: &mut [R]) -> R::Mask {
         let (fmax, gmax) = (R::splat(self.f_max * (1.0 + tol)), R::splat(self.g_max * (1.0 + tol)));
         let mut ok = R::splat(0.0).le(R::splat(0.0));
         let (mut sf, mut sg) = (R::splat(0.0), R::splat(0.0));
@@ -251,7 +251,7 @@ pub fn compute(
 /// compiled for the instruction set it wants (the simulator's multiversioned loop).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-pub fn compute_packed<R: Real>(
+pub fn compute_packed<R: LaneReal>(
     m: &NnAdaptive,
     ws: &mut Workspace<R>,
     theta_f: &[R],
@@ -291,7 +291,7 @@ unsafe fn compute_avx2(m: &NnAdaptive, a: Args<'_>) -> StepStatus {
 
 /// [`compute`] with the paper's network sizes at compile time where they apply.
 #[inline(always)]
-fn compute_sized<R: Real>(m: &NnAdaptive, a: Args<'_, R>) -> StepStatus {
+fn compute_sized<R: LaneReal>(m: &NnAdaptive, a: Args<'_, R>) -> StepStatus {
     if m.paper_sizes() && m.nq == 2 {
         compute_with::<Const<27>, Const<9>, Const<3>, Const<2>, R>(m, a)
     } else if m.paper_sizes() {
@@ -304,7 +304,7 @@ fn compute_sized<R: Real>(m: &NnAdaptive, a: Args<'_, R>) -> StepStatus {
 /// [`compute`] with joint i's weights at `joint_range::<F>(i)`, `joint_range::<G>(i)`
 /// and C centres per network input (`RbfBank::eval_net_sized`).
 #[inline(always)]
-fn compute_with<F: Dim, G: Dim, C: Dim, N: Dim, R: Real>(m: &NnAdaptive, a: Args<'_, R>) -> StepStatus {
+fn compute_with<F: Dim, G: Dim, C: Dim, N: Dim, R: LaneReal>(m: &NnAdaptive, a: Args<'_, R>) -> StepStatus {
     let Args { ws, theta_f, theta_g, q, qd, r, out, dtheta_f, dtheta_g } = a;
     let nq = N::try_to_usize().unwrap_or(m.nq);
     // Every length cut once, to a constant where the sizes are: no bounds checks in the loops.
@@ -344,7 +344,7 @@ fn compute_with<F: Dim, G: Dim, C: Dim, N: Dim, R: Real>(m: &NnAdaptive, a: Args
 /// |θ_gi|², θ_fi·θ̇_fi and θ_gi·θ̇_gi for the projection.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn joint<C: Dim, R: Real>(
+fn joint<C: Dim, R: LaneReal>(
     m: &NnAdaptive,
     rbf: &RbfWorkspace<R>,
     i: usize,
@@ -366,7 +366,7 @@ fn joint<C: Dim, R: Real>(
 /// (f̂ = θ_fi·φ, |θ_fi|², ĝ = θ_gi·ψ, |θ_gi|²) are known.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn joint_from_sums<R: Real>(
+fn joint_from_sums<R: LaneReal>(
     law: &LawConsts,
     i: usize,
     [f_hat, nf2, g_hat, ng2]: [R; 4],
