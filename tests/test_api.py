@@ -95,6 +95,7 @@ def test_lanes_give_the_runs_alone_bit_for_bit():
             assert isinstance(b, nnadapt.SimulationDiverged) and b.batch_index == 6 and (b.time, b.signal) == (a.time, a.signal)
             continue
         assert a.metrics_json() == b.metrics_json(), k
+        assert np.array_equal(a.final_state, b.final_state), k
     with pytest.raises(ConfigError) as ei:
         nnadapt.simulate_many(scs[:1], lanes=3)
     assert ei.value.path == "lanes"

@@ -68,7 +68,7 @@ def simulate_many(scenarios: Sequence[Scenario], *, trace: bool = False, threads
     Args:
         trace: also return each run's trace (memory: about 200 bytes per sample).
         threads: worker threads; all cores by default.
-        lanes: 4 runs consecutive runs of one structure (the two-link arm, ``nn_adaptive``,
+        lanes: with 4, consecutive runs of one structure (the two-link arm, ``nn_adaptive``,
             the continuous loop, no trace) four at a time in SIMD lanes, with the same
             results bit for bit (docs/performance.md, "Trajectories in lanes"); 1 runs
             every run alone.

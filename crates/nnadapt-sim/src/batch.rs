@@ -18,6 +18,7 @@ pub fn run_many(exps: &[Experiment], record_trace: bool) -> Vec<Result<RunResult
 /// [`run_many`] with `lanes` = 1 (every run alone, the scalar path) or 4 (packs where they fit):
 /// the same results either way; for benchmarks and checks.
 pub fn run_many_in_lanes(exps: &[Experiment], record_trace: bool, lanes: usize) -> Vec<Result<RunResult, SimError>> {
+    assert!(lanes == 1 || lanes == crate::pack::LANES, "lanes: expected 1 or {}, got {lanes}", crate::pack::LANES);
     let units = if lanes == 1 { (0..exps.len()).map(|i| i..i + 1).collect() } else { crate::pack::plan(exps, record_trace) };
     let done: Vec<Vec<Result<RunResult, SimError>>> = units
         .par_iter()

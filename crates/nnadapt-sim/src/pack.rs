@@ -251,6 +251,8 @@ fn same_structure(first: &Experiment, e: &Experiment) -> bool {
         && first.reference == e.reference
         && first.sim == e.sim
         && first.initial_state.is_some() == e.initial_state.is_some()
+        && packable(e, false)
+        && first.task.is_none()
 }
 
 /// Whether an experiment can run in a pack at all.
@@ -278,6 +280,9 @@ pub fn plan(exps: &[Experiment], record_trace: bool) -> Vec<std::ops::Range<usiz
 /// Runs four experiments of one structure ([`plan`]) in lanes; `None` when a run failed
 /// (the caller then runs them one by one).
 pub fn run_pack(exps: &[Experiment]) -> Option<Vec<RunResult>> {
+    if exps.len() != LANES || !packable(&exps[0], false) || !exps[1..].iter().all(|e| same_structure(&exps[0], e)) {
+        return None;
+    }
     let e: [&Experiment; LANES] = std::array::from_fn(|k| &exps[k]);
     let members = e.map(|x| match &x.plant {
         AnyPlant::TwoLink(p, _) => p.clone(),

@@ -87,6 +87,19 @@ fn lanes_agree_with_a_disturbance() {
     assert_batch_is_runs_alone(&exps);
 }
 
+/// A run with a task frame (task-space metrics the pack does not carry) is never packed:
+/// it and its neighbours run alone and keep their task metrics.
+#[test]
+fn a_task_frame_keeps_its_run_out_of_packs() {
+    let mut exps = monte_carlo(4, 1.0, &[]);
+    exps[1] = paper("3c", &["sim.horizon=1.0".to_string(), "metrics.frame=\"link2\"".to_string()]).build().unwrap();
+    assert!(exps[1].task.is_some());
+    assert!(nnadapt_sim::pack::plan(&exps, false).iter().all(|r| r.len() == 1));
+    assert!(nnadapt_sim::pack::run_pack(&exps).is_none());
+    let batch = run_many_with_threads(&exps, false, Some(1)).unwrap();
+    assert!(batch[1].as_ref().unwrap().metrics.task.is_some());
+}
+
 /// Runs started from saved weights (pushed outside the constraint set, so the put-back acts
 /// at t = 0) equal their runs alone.
 #[test]

@@ -75,7 +75,8 @@ pub fn cholesky2_solve<R: crate::real::Real>(a: [R; 4], b: [R; 2]) -> Option<[R;
     let y0 = b[0] / l00;
     let y1 = (-y0 * l10 + b[1]) / l11;
     let x1 = y1 / l11;
-    let x0 = (y0 - l10 * x1) / l00;
+    // nalgebra's dot product starts from +0: the same sign of a zero.
+    let x0 = (y0 - (R::splat(0.0) + l10 * x1)) / l00;
     Some([x0, x1])
 }
 
@@ -144,7 +145,13 @@ mod tests {
                 2 => a[3] = 0.0,
                 _ => {}
             }
-            let b = [rnd(), rnd()];
+            // Signed zeros too, where the order of the last subtraction shows.
+            let b = match trial % 5 {
+                0 => [-0.0, 0.0],
+                1 => [-0.0, -0.0],
+                2 => [0.0, -0.0],
+                _ => [rnd(), rnd()],
+            };
             let ours = super::cholesky2_solve(a, b);
             let theirs = nalgebra::Matrix2::new(a[0], a[1], a[2], a[3]).cholesky().map(|ch| ch.solve(&nalgebra::Vector2::new(b[0], b[1])));
             match (ours, theirs) {
