@@ -7,18 +7,44 @@ use crate::closed_loop::{run, RunResult};
 use crate::error::SimError;
 use crate::experiment::Experiment;
 
-/// Runs every experiment on the global rayon pool; one result per experiment, in order.
-/// Consecutive runs of one structure go four at a time in SIMD lanes ([`crate::pack`]),
-/// with the same results; how the batch is cut depends on the experiments only, never on
-/// the threads.
-pub fn run_many(exps: &[Experiment], record_trace: bool) -> Vec<Result<RunResult, SimError>> {
-    run_many_in_lanes(exps, record_trace, crate::pack::LANES)
+/// Runs every experiment on all cores; one result per experiment, in order (`Err` only when
+/// no thread pool can be started). Consecutive runs of one structure go four at a time in
+/// SIMD lanes ([`crate::pack`]), with the same results; how the batch is cut depends on the
+/// experiments only, never on the threads.
+pub fn run_many(exps: &[Experiment], record_trace: bool) -> Result<Vec<Result<RunResult, SimError>>, String> {
+    run_many_with(exps, record_trace, None, crate::pack::LANES)
 }
 
-/// [`run_many`] with `lanes` = 1 (every run alone, the scalar path) or 4 (packs where they fit):
-/// the same results either way; for benchmarks and checks.
-pub fn run_many_in_lanes(exps: &[Experiment], record_trace: bool, lanes: usize) -> Vec<Result<RunResult, SimError>> {
-    assert!(lanes == 1 || lanes == crate::pack::LANES, "lanes: expected 1 or {}, got {lanes}", crate::pack::LANES);
+/// As [`run_many`], on a pool of `threads` workers (all cores when `None`).
+pub fn run_many_with_threads(exps: &[Experiment], record_trace: bool, threads: Option<usize>) -> Result<Vec<Result<RunResult, SimError>>, String> {
+    run_many_with(exps, record_trace, threads, crate::pack::LANES)
+}
+
+/// As [`run_many`], on `threads` workers (all cores when `None`), with `lanes` 1 (every run
+/// alone, the scalar path) or 4 (packs where runs fit): the same results either way.
+pub fn run_many_with(exps: &[Experiment], record_trace: bool, threads: Option<usize>, lanes: usize) -> Result<Vec<Result<RunResult, SimError>>, String> {
+    if lanes != 1 && lanes != crate::pack::LANES {
+        return Err(format!("lanes: expected 1 or {}, got {lanes}", crate::pack::LANES));
+    }
+    if threads == Some(0) {
+        return Err("threads: expected an integer >= 1, got 0".to_string());
+    }
+    // rayon's 0 is its default: all cores, or RAYON_NUM_THREADS.
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.unwrap_or(0))
+        .stack_size(WORKER_STACK)
+        .build()
+        .map_err(|e| e.to_string())?;
+    Ok(pool.install(|| in_units(exps, record_trace, lanes)))
+}
+
+/// The workers' stack. Unoptimised, the packed loop keeps every four-lane temporary in its
+/// frame and needs more than the 2 MiB a thread gets by default (an optimised build needs far
+/// less: 4 MiB was enough on x86-64); only the pages a worker touches are committed.
+pub const WORKER_STACK: usize = 16 << 20;
+
+/// The batch on the current pool, cut into runs alone (`lanes` 1) or packs where runs fit.
+fn in_units(exps: &[Experiment], record_trace: bool, lanes: usize) -> Vec<Result<RunResult, SimError>> {
     let units = if lanes == 1 { (0..exps.len()).map(|i| i..i + 1).collect() } else { crate::pack::plan(exps, record_trace) };
     let done: Vec<Vec<Result<RunResult, SimError>>> = units
         .par_iter()
@@ -35,24 +61,4 @@ pub fn run_many_in_lanes(exps: &[Experiment], record_trace: bool, lanes: usize) 
         })
         .collect();
     done.into_iter().flatten().collect()
-}
-
-/// As [`run_many`], on a pool of `threads` workers (all cores when `None`).
-pub fn run_many_with_threads(exps: &[Experiment], record_trace: bool, threads: Option<usize>) -> Result<Vec<Result<RunResult, SimError>>, String> {
-    run_many_with(exps, record_trace, threads, crate::pack::LANES)
-}
-
-/// [`run_many_in_lanes`] on `threads` workers (all cores when `None`); `lanes` is 1 or 4.
-pub fn run_many_with(exps: &[Experiment], record_trace: bool, threads: Option<usize>, lanes: usize) -> Result<Vec<Result<RunResult, SimError>>, String> {
-    if lanes != 1 && lanes != crate::pack::LANES {
-        return Err(format!("lanes: expected 1 or {}, got {lanes}", crate::pack::LANES));
-    }
-    match threads {
-        None => Ok(run_many_in_lanes(exps, record_trace, lanes)),
-        Some(0) => Err("threads: expected an integer >= 1, got 0".to_string()),
-        Some(n) => {
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(n).build().map_err(|e| e.to_string())?;
-            Ok(pool.install(|| run_many_in_lanes(exps, record_trace, lanes)))
-        }
-    }
 }

@@ -32,6 +32,14 @@ fn monte_carlo(n: usize, horizon: f64, extra: &[String]) -> Vec<Experiment> {
         .collect()
 }
 
+/// `pack::run_pack` on a thread with a batch worker's stack (an unoptimised build's packed
+/// loop needs more than a test thread's 2 MiB).
+fn run_pack(exps: &[Experiment]) -> Option<Vec<nnadapt_sim::closed_loop::RunResult>> {
+    std::thread::scope(|s| {
+        std::thread::Builder::new().stack_size(nnadapt_sim::batch::WORKER_STACK).spawn_scoped(s, || nnadapt_sim::pack::run_pack(exps)).unwrap().join().unwrap()
+    })
+}
+
 fn bits(v: &[f64]) -> Vec<u64> {
     v.iter().map(|x| x.to_bits()).collect()
 }
@@ -44,7 +52,7 @@ fn assert_batch_is_runs_alone(exps: &[Experiment]) {
     // A pack of runs that all finish runs in lanes to the end (not through the one-by-one fallback).
     for r in plan.iter().filter(|r| r.len() == 4) {
         let all_finish = exps[r.clone()].iter().all(|e| run(e, false).is_ok());
-        assert_eq!(nnadapt_sim::pack::run_pack(&exps[r.clone()]).is_some(), all_finish, "runs {r:?}");
+        assert_eq!(run_pack(&exps[r.clone()]).is_some(), all_finish, "runs {r:?}");
     }
     for (k, (e, b)) in exps.iter().zip(&batch).enumerate() {
         let alone = run(e, false);
@@ -95,7 +103,7 @@ fn a_task_frame_keeps_its_run_out_of_packs() {
     exps[1] = paper("3c", &["sim.horizon=1.0".to_string(), "metrics.frame=\"link2\"".to_string()]).build().unwrap();
     assert!(exps[1].task.is_some());
     assert!(nnadapt_sim::pack::plan(&exps, false).iter().all(|r| r.len() == 1));
-    assert!(nnadapt_sim::pack::run_pack(&exps).is_none());
+    assert!(run_pack(&exps).is_none());
     let batch = run_many_with_threads(&exps, false, Some(1)).unwrap();
     assert!(batch[1].as_ref().unwrap().metrics.task.is_some());
 }
