@@ -1,0 +1,147 @@
+//! Four lanes give each lane the scalar path's bits, also on the rare branches that run lane by
+//! lane (`Real::with_lane`) or fall back to libm: arguments past the kernels' range, non-finite
+//! lanes, a state far from every centre, weights outside the set. Each case mixes such a lane with
+//! ordinary ones, so that a fallback taken for one lane must leave the others as they were.
+
+use nalgebra::{Const, Dyn};
+use nnadapt_core::control::projection::{ball_lower_put_back, ball_lower_put_back_from, ball_put_back, ball_put_back_from, box_put_back, box_put_back_from};
+use nnadapt_core::fastmath::{exp, sin_cos4, Elementary};
+use nnadapt_core::nn::{Axis, RbfBank};
+use nnadapt_core::real::{F64x4, Real};
+use std::f64::consts::PI;
+
+fn x4(v: [f64; 4]) -> F64x4 {
+    F64x4::from_fn(|k| v[k])
+}
+
+/// Lane k of every element of `v`.
+fn lane(v: &[F64x4], k: usize) -> Vec<f64> {
+    v.iter().map(|x| x.lane(k)).collect()
+}
+
+fn bits(v: &[f64]) -> Vec<u64> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+/// Packs lane k of element j from `runs[k][j]`.
+fn pack(runs: &[Vec<f64>; 4]) -> Vec<F64x4> {
+    (0..runs[0].len()).map(|j| F64x4::from_fn(|k| runs[k][j])).collect()
+}
+
+#[test]
+fn exp_in_lanes_is_exp_per_lane_past_its_range_and_on_non_finite_lanes() {
+    let xs = [0.3, -708.5, 709.7, f64::NAN, -1e300, f64::INFINITY, f64::NEG_INFINITY, -0.0, 1e-310, -707.9, 708.9, 2.5];
+    for w in xs.windows(4) {
+        let v = x4([w[0], w[1], w[2], w[3]]);
+        let mut z = [v];
+        F64x4::exp_in_place(&mut z);
+        for k in 0..4 {
+            assert_eq!(z[0].lane(k).to_bits(), exp(w[k]).to_bits(), "exp({})", w[k]);
+        }
+    }
+}
+
+#[test]
+fn sines_in_lanes_are_the_scalar_calls_when_one_lane_is_past_the_kernel() {
+    // The kernel covers |x| ≤ 1e5; past it, or non-finite, the trajectory's own scalar call (libm).
+    let odd = [1e5 + 1.0, -3e7, f64::NAN, f64::INFINITY, 0.7];
+    for (i, &bad) in odd.iter().enumerate() {
+        for lane_bad in 0..4 {
+            let run = |k: usize, j: usize| if k == lane_bad && j == i % 3 { bad } else { 0.1 + 0.37 * (k as f64) - 1.3 * (j as f64) };
+            let x3: [F64x4; 3] = std::array::from_fn(|j| F64x4::from_fn(|k| run(k, j)));
+            let (s, c) = F64x4::sin_cos3(x3);
+            for m in [1, 2, 4] {
+                // The angles past m are 0, as the callers pass them.
+                let x4v: [F64x4; 4] = std::array::from_fn(|j| F64x4::from_fn(|k| if j < m { run(k, j % 3) * (1.0 + j as f64) } else { 0.0 }));
+                let s4 = F64x4::sin4(x4v, m);
+                for k in 0..4 {
+                    let want = sin_cos4(std::array::from_fn(|j| x4v[j].lane(k))).0;
+                    assert_eq!(bits(&(0..m).map(|j| s4[j].lane(k)).collect::<Vec<_>>()), bits(&want[..m]), "sin4, lane {k}, m {m}, {bad}");
+                }
+            }
+            for k in 0..4 {
+                let (ws, wc) = sin_cos4([run(k, 0), run(k, 1), run(k, 2), 0.0]);
+                for j in 0..3 {
+                    assert_eq!(s[j].lane(k).to_bits(), ws[j].to_bits(), "sin, lane {k}, angle {j}, {bad}");
+                    assert_eq!(c[j].lane(k).to_bits(), wc[j].to_bits(), "cos, lane {k}, angle {j}, {bad}");
+                }
+            }
+        }
+    }
+}
+
+fn paper_bank(normalized: bool) -> RbfBank {
+    let pos = Axis { min: -PI, max: PI, centres: 3, width: 2.0 * PI / 3.0 };
+    let vel = Axis { min: -2.0 * PI, max: 2.0 * PI, centres: 3, width: 4.0 * PI / 3.0 };
+    let nets = vec![
+        vec![(0, pos.clone()), (1, pos.clone()), (2, vel.clone())],
+        vec![(0, pos.clone()), (1, pos.clone()), (3, vel.clone())],
+        vec![(0, pos.clone()), (1, pos.clone())],
+        vec![(0, pos), (1, vel)],
+    ];
+    RbfBank::build(&nets, normalized).unwrap()
+}
+
+#[test]
+fn rbf_activations_in_lanes_are_each_lanes_own_also_far_from_every_centre() {
+    // Lane 1 is so far from the centres that every factor underflows (the normalised bank then
+    // renormalises that lane alone); lane 2 is NaN; lanes 0 and 3 are ordinary.
+    let runs: [Vec<f64>; 4] = [vec![0.4, -1.1, 2.0, -0.5], vec![200.0, -0.3, -900.0, 1.0], vec![f64::NAN, 0.2, 0.1, 0.0], vec![-3.0, 3.1, -6.0, 6.2]];
+    for normalized in [true, false] {
+        let bank = paper_bank(normalized);
+        let x = pack(&runs);
+        let mut ws4 = bank.make_workspace_r::<F64x4>();
+        let mut ws4_dyn = bank.make_workspace_r::<F64x4>();
+        bank.eval_factors_sized::<Const<3>, F64x4>(&x, &mut ws4);
+        bank.eval_factors_sized::<Dyn, F64x4>(&x, &mut ws4_dyn);
+        for net in 0..bank.len() {
+            let mut out4 = vec![F64x4::splat(0.0); bank.size(net)];
+            let mut out4_dyn = out4.clone();
+            bank.eval_net_sized::<Const<3>, F64x4>(net, &ws4, &mut out4);
+            bank.eval_net_sized::<Dyn, F64x4>(net, &ws4_dyn, &mut out4_dyn);
+            for (k, run) in runs.iter().enumerate() {
+                let mut ws = bank.make_workspace();
+                bank.eval_factors(run, &mut ws);
+                let mut want = vec![0.0; bank.size(net)];
+                bank.eval_net(net, &ws, &mut want);
+                assert_eq!(bits(&lane(&out4, k)), bits(&want), "net {net}, lane {k}, normalized {normalized}");
+                assert_eq!(bits(&lane(&out4_dyn, k)), bits(&want), "net {net}, lane {k}, normalized {normalized} (Dyn)");
+            }
+            if normalized {
+                // The far lane is still a partition of unity.
+                let s: f64 = lane(&out4, 1).iter().sum();
+                assert!((s - 1.0).abs() < 1e-12, "far lane sums to {s}");
+            }
+        }
+    }
+}
+
+#[test]
+fn put_backs_in_lanes_are_each_lanes_own_inside_outside_and_on_non_finite_lanes() {
+    // Inside, outside the ball (the bisection for the stacked ball with a floor), below the floor
+    // only, and a NaN lane.
+    let runs: [Vec<f64>; 4] = [
+        vec![0.3, 0.2, 0.5, 0.1, 0.9],
+        vec![3.0, -1.0, 2.5, 0.01, 4.0],
+        vec![-0.2, 0.1, 0.02, 0.3, 0.0],
+        vec![0.5, f64::NAN, 0.1, 0.2, 0.3],
+    ];
+    let step = |j: usize, t: F64x4| t + F64x4::splat(0.01 * j as f64);
+    let step1 = |j: usize, t: f64| t + 0.01 * j as f64;
+    type Lanes = fn(&mut [F64x4], &dyn Fn(usize, F64x4) -> F64x4);
+    type One = fn(&mut [f64]);
+    let cases: [(&str, Lanes, One); 3] = [
+        ("ball", |t, f| ball_put_back_from(t, 2.0, f), |t| ball_put_back(t, 2.0)),
+        ("ball with floor", |t, f| ball_lower_put_back_from(t, 0.05, 2.0, f), |t| ball_lower_put_back(t, 0.05, 2.0)),
+        ("box", |t, f| box_put_back_from(t, 0.05, 2.0, f), |t| box_put_back(t, 0.05, 2.0)),
+    ];
+    for (name, in_lanes, alone) in cases {
+        let mut theta = pack(&runs);
+        in_lanes(&mut theta, &step);
+        for (k, run) in runs.iter().enumerate() {
+            let mut want: Vec<f64> = run.iter().enumerate().map(|(j, &t)| step1(j, t)).collect();
+            alone(&mut want);
+            assert_eq!(bits(&lane(&theta, k)), bits(&want), "{name}, lane {k}");
+        }
+    }
+}
