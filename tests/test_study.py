@@ -159,12 +159,12 @@ def test_tail_split_cuts_only_the_last_chunks_of_a_long_study_and_keeps_every_ru
     assert tail_split(chunks, 4) == chunks  # not more than 4 per worker: kept, and so its parts
     split = tail_split(chunks, 2)
     assert split[:5] == chunks[:5]
-    assert split[5:9] == [(150, 156), (157, 163), (164, 170), (171, 174)]
+    assert split[5:9] == [(150, 157), (158, 165), (166, 173), (174, 174)]  # ⌈25/4⌉ = 7, rounded up to the lanes' 8
     assert [r for a, b in split for r in range(a, b + 1)] == [r for a, b in chunks for r in range(a, b + 1)]
     assert all(a // 25 == b // 25 for a, b in split)  # a piece never crosses a multiple of chunk
     assert tail_split(todo_chunks(12, 1, []), 2) == todo_chunks(12, 1, [])  # one-run chunks stay whole
     assert tail_split(todo_chunks(250, 5, []), 1) == todo_chunks(250, 5, [])  # one worker: nothing to balance
-    assert tail_split(todo_chunks(250, 5, []), 2)[-3:] == [(245, 246), (247, 248), (249, 249)]  # ⌈5/4⌉ = 2 runs a piece
+    assert tail_split(todo_chunks(250, 5, []), 2)[-3:] == [(244, 244), (245, 248), (249, 249)]  # ⌈5/4⌉ = 2, rounded up to 4 runs a piece
 
 
 # --- running ----------------------------------------------------------------

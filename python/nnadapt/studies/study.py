@@ -144,17 +144,24 @@ def todo_chunks(runs: int, chunk: int, done: list[tuple[int, int]]) -> list[tupl
     return out
 
 
+#: Runs the core packs into one SIMD pack (docs/performance.md, "Trajectories in lanes"): a piece of
+#: a chunk that is a multiple of it leaves no run to the slower path alone.
+LANES = 4
+
+
 def tail_split(chunks: list[tuple[int, int]], workers: int) -> list[tuple[int, int]]:
     """``chunks`` (those left to run) with the last ``2 · workers`` cut into up to four pieces of
-    ⌈size/4⌉ runs when there are more than ``4 · workers`` of them and more than one worker: the
-    workers then finish within a quarter chunk of each other, where one of them would otherwise run a
-    whole last chunk alone. Short studies, and one worker, keep their chunks (and so their parts)."""
+    ⌈size/4⌉ runs, rounded up to a multiple of ``LANES``, when there are more than ``4 · workers`` of
+    them and more than one worker: the workers then finish within a quarter chunk of each other, where
+    one of them would otherwise run a whole last chunk alone. Short studies, and one worker, keep their
+    chunks (and so their parts)."""
     k = 2 * workers
     if workers < 2 or len(chunks) <= 2 * k:
         return chunks
     out = chunks[:-k]
     for a, b in chunks[-k:]:
-        step = max(1, -(-(b - a + 1) // 4))
+        step = -(-(b - a + 1) // 4)
+        step = -(-step // LANES) * LANES
         out += [(s, min(b, s + step - 1)) for s in range(a, b + 1, step)]
     return out
 
