@@ -3,12 +3,13 @@
 //! lanes, a state far from every centre, weights outside the set. Each case mixes such a lane with
 //! ordinary ones, so that a fallback taken for one lane must leave the others as they were.
 
+mod common;
+
+use common::paper_bank;
 use nalgebra::{Const, Dyn};
 use nnadapt_core::control::projection::{ball_lower_put_back, ball_lower_put_back_from, ball_put_back, ball_put_back_from, box_put_back, box_put_back_from};
 use nnadapt_core::fastmath::{exp, sin_cos4, Elementary};
-use nnadapt_core::nn::{Axis, RbfBank};
 use nnadapt_core::real::{F64x4, Real};
-use std::f64::consts::PI;
 
 fn x4(v: [f64; 4]) -> F64x4 {
     F64x4::from_fn(|k| v[k])
@@ -68,18 +69,6 @@ fn sines_in_lanes_are_the_scalar_calls_when_one_lane_is_past_the_kernel() {
             }
         }
     }
-}
-
-fn paper_bank(normalized: bool) -> RbfBank {
-    let pos = Axis { min: -PI, max: PI, centres: 3, width: 2.0 * PI / 3.0 };
-    let vel = Axis { min: -2.0 * PI, max: 2.0 * PI, centres: 3, width: 4.0 * PI / 3.0 };
-    let nets = vec![
-        vec![(0, pos.clone()), (1, pos.clone()), (2, vel.clone())],
-        vec![(0, pos.clone()), (1, pos.clone()), (3, vel.clone())],
-        vec![(0, pos.clone()), (1, pos.clone())],
-        vec![(0, pos), (1, vel)],
-    ];
-    RbfBank::build(&nets, normalized).unwrap()
 }
 
 #[test]

@@ -1,21 +1,11 @@
 //! RBF grids: the separable evaluation equals the direct sum.
 
+mod common;
+
+use common::paper_bank;
 use nnadapt_core::nn::{Axis, RbfBank};
 use proptest::prelude::*;
 use std::f64::consts::PI;
-
-fn paper_bank(normalized: bool) -> RbfBank {
-    let pos = Axis { min: -PI, max: PI, centres: 3, width: 2.0 * PI / 3.0 };
-    let vel = Axis { min: -2.0 * PI, max: 2.0 * PI, centres: 3, width: 4.0 * PI / 3.0 };
-    // x = [q1, q2, qd1, qd2]; f_i(q1, q2, qd_i), g_ii(q1, q2).
-    let nets = vec![
-        vec![(0, pos.clone()), (1, pos.clone()), (2, vel.clone())],
-        vec![(0, pos.clone()), (1, pos.clone()), (3, vel.clone())],
-        vec![(0, pos.clone()), (1, pos.clone())],
-        vec![(0, pos.clone()), (1, pos.clone())],
-    ];
-    RbfBank::build(&nets, normalized).unwrap()
-}
 
 #[test]
 fn paper_grid_sizes_and_shared_factors() {
