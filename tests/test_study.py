@@ -165,6 +165,9 @@ def test_tail_split_cuts_only_the_last_chunks_of_a_long_study_and_keeps_every_ru
     assert tail_split(todo_chunks(12, 1, []), 2) == todo_chunks(12, 1, [])  # one-run chunks stay whole
     assert tail_split(todo_chunks(250, 5, []), 1) == todo_chunks(250, 5, [])  # one worker: nothing to balance
     assert tail_split(todo_chunks(250, 5, []), 2)[-3:] == [(244, 244), (245, 248), (249, 249)]  # ⌈5/4⌉ = 2, rounded up to 4 runs a piece
+    # The default chunk, 32, a multiple of the core's four lanes: every chunk and every piece too.
+    sizes = [b - a + 1 for a, b in tail_split(todo_chunks(1000, 32, []), 2)]
+    assert sum(sizes) == 1000 and len(sizes) > 1000 // 32 and all(n % 4 == 0 for n in sizes)
 
 
 # --- running ----------------------------------------------------------------

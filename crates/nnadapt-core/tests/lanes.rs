@@ -1,7 +1,8 @@
-//! Four lanes give each lane the scalar path's bits, also on the rare branches that run lane by
-//! lane (`Real::with_lane`) or fall back to libm: arguments past the kernels' range, non-finite
-//! lanes, a state far from every centre, weights outside the set. Each case mixes such a lane with
-//! ordinary ones, so that a fallback taken for one lane must leave the others as they were.
+//! Four lanes give each lane the scalar path's bits, also where a lane takes a rare branch: the
+//! sines past the kernel's range (each trajectory's scalar call, libm), RBF factors that underflow
+//! far from every centre (renormalised lane by lane), weights outside the ball with a floor (the
+//! bisection, lane by lane), exp past its range, and non-finite lanes. Each case mixes such a lane
+//! with ordinary ones, so that a branch taken for one lane must leave the others as they were.
 
 mod common;
 
@@ -30,14 +31,17 @@ fn pack(runs: &[Vec<f64>; 4]) -> Vec<F64x4> {
 }
 
 #[test]
-fn exp_in_lanes_is_exp_per_lane_past_its_range_and_on_non_finite_lanes() {
+fn exp_in_lanes_is_the_scalar_paths_exp_past_its_range_and_on_non_finite_lanes() {
     let xs = [0.3, -708.5, 709.7, f64::NAN, -1e300, f64::INFINITY, f64::NEG_INFINITY, -0.0, 1e-310, -707.9, 708.9, 2.5];
     for w in xs.windows(4) {
-        let v = x4([w[0], w[1], w[2], w[3]]);
-        let mut z = [v];
+        let mut z = [x4([w[0], w[1], w[2], w[3]])];
         F64x4::exp_in_place(&mut z);
+        // The scalar path's own call: the run-time AVX2 choice over a slice, as the RBF bank makes it.
+        let mut want = [w[0], w[1], w[2], w[3]];
+        <f64 as Elementary>::exp_in_place(&mut want);
         for k in 0..4 {
-            assert_eq!(z[0].lane(k).to_bits(), exp(w[k]).to_bits(), "exp({})", w[k]);
+            assert_eq!(z[0].lane(k).to_bits(), want[k].to_bits(), "exp({})", w[k]);
+            assert_eq!(want[k].to_bits(), exp(w[k]).to_bits(), "exp({}) one at a time", w[k]);
         }
     }
 }
@@ -73,10 +77,14 @@ fn sines_in_lanes_are_the_scalar_calls_when_one_lane_is_past_the_kernel() {
 
 #[test]
 fn rbf_activations_in_lanes_are_each_lanes_own_also_far_from_every_centre() {
-    // Lane 1 is so far from the centres that every factor underflows (the normalised bank then
-    // renormalises that lane alone); lane 2 is NaN; lanes 0 and 3 are ordinary.
-    let runs: [Vec<f64>; 4] = [vec![0.4, -1.1, 2.0, -0.5], vec![200.0, -0.3, -900.0, 1.0], vec![f64::NAN, 0.2, 0.1, 0.0], vec![-3.0, 3.1, -6.0, 6.2]];
-    for normalized in [true, false] {
+    // Far: a factor's sum at most 1e-280 (its lane renormalised alone). q1 = 200 and qd1 = -900
+    // underflow to 0; q1 = 78 sums to ≈ 6e-286 (far, not 0) and q1 = 77 to ≈ 1.7e-278 (just not far):
+    // the position axis has 1/(2σ²) = 0.114 and centres at 0, ±2π/3. Lane 2 of the first pack is NaN.
+    let packs: [[Vec<f64>; 4]; 2] = [
+        [vec![0.4, -1.1, 2.0, -0.5], vec![200.0, -0.3, -900.0, 1.0], vec![f64::NAN, 0.2, 0.1, 0.0], vec![-3.0, 3.1, -6.0, 6.2]],
+        [vec![78.0, 0.5, 0.3, -0.2], vec![77.0, 0.5, 0.3, -0.2], vec![0.1, 0.2, 0.3, 0.4], vec![-78.0, -77.0, 1.0, 1.0]],
+    ];
+    for (runs, normalized) in packs.iter().flat_map(|p| [(p, true), (p, false)]) {
         let bank = paper_bank(normalized);
         let x = pack(&runs);
         let mut ws4 = bank.make_workspace_r::<F64x4>();
@@ -97,9 +105,11 @@ fn rbf_activations_in_lanes_are_each_lanes_own_also_far_from_every_centre() {
                 assert_eq!(bits(&lane(&out4_dyn, k)), bits(&want), "net {net}, lane {k}, normalized {normalized} (Dyn)");
             }
             if normalized {
-                // The far lane is still a partition of unity.
-                let s: f64 = lane(&out4, 1).iter().sum();
-                assert!((s - 1.0).abs() < 1e-12, "far lane sums to {s}");
+                // The far lanes are still partitions of unity.
+                for k in (0..4).filter(|&k| !runs[k].iter().any(|x| x.is_nan())) {
+                    let s: f64 = lane(&out4, k).iter().sum();
+                    assert!((s - 1.0).abs() < 1e-12, "lane {k} sums to {s}");
+                }
             }
         }
     }
@@ -132,5 +142,7 @@ fn put_backs_in_lanes_are_each_lanes_own_inside_outside_and_on_non_finite_lanes(
             alone(&mut want);
             assert_eq!(bits(&lane(&theta, k)), bits(&want), "{name}, lane {k}");
         }
+        // The NaN weight: the floor's max(NaN, lo) = lo makes it lo on both paths; the others keep it.
+        assert_eq!(theta[1].lane(3).is_nan(), name != "ball with floor", "{name}: the NaN weight");
     }
 }

@@ -69,9 +69,9 @@ pub fn simulate_many<'py>(
     watch_signals();
     let results = py.detach(|| nnadapt_sim::batch::run_many_with(&exps, trace, threads, lanes));
     raise_if_cancelled(py)?;
-    let results = results.map_err(|e| {
-        let key = if e.starts_with("lanes") { "lanes" } else { "threads" };
-        PyConfigError::new_err((e.clone(), key.to_string(), e))
+    let results = results.map_err(|e| match ["lanes", "threads"].into_iter().find(|k| e.starts_with(&format!("{k}:"))) {
+        Some(key) => PyConfigError::new_err((e.clone(), key.to_string(), e)),
+        None => pyo3::exceptions::PyRuntimeError::new_err(e), // no thread pool could be started
     })?;
     let mut out = Vec::with_capacity(results.len());
     for (i, r) in results.into_iter().enumerate() {

@@ -1,6 +1,8 @@
 //! Many runs in parallel (rayon). Each worker owns its data; the models are
 //! shared. Results are in input order and do not depend on the thread count.
 
+use std::sync::OnceLock;
+
 use rayon::prelude::*;
 
 use crate::closed_loop::{run, RunResult};
@@ -26,22 +28,27 @@ pub fn run_many_with(exps: &[Experiment], record_trace: bool, threads: Option<us
     if lanes != 1 && lanes != crate::pack::LANES {
         return Err(format!("lanes: expected 1 or {}, got {lanes}", crate::pack::LANES));
     }
-    if threads == Some(0) {
-        return Err("threads: expected an integer >= 1, got 0".to_string());
+    match threads {
+        Some(0) => Err("threads: expected an integer >= 1, got 0".to_string()),
+        Some(n) => Ok(pool(n)?.install(|| in_units(exps, record_trace, lanes))),
+        None => {
+            // One all-cores pool for the process, as rayon's global one, but with our stack.
+            static ALL_CORES: OnceLock<Result<rayon::ThreadPool, String>> = OnceLock::new();
+            let all = ALL_CORES.get_or_init(|| pool(0)).as_ref().map_err(Clone::clone)?;
+            Ok(all.install(|| in_units(exps, record_trace, lanes)))
+        }
     }
-    // rayon's 0 is its default: all cores, or RAYON_NUM_THREADS.
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads.unwrap_or(0))
-        .stack_size(WORKER_STACK)
-        .build()
-        .map_err(|e| e.to_string())?;
-    Ok(pool.install(|| in_units(exps, record_trace, lanes)))
 }
 
 /// The workers' stack. Unoptimised, the packed loop keeps every four-lane temporary in its
-/// frame and needs more than the 2 MiB a thread gets by default (an optimised build needs far
-/// less: 4 MiB was enough on x86-64); only the pages a worker touches are committed.
+/// frame and needs more than a thread's default 2 MiB (4 MiB was enough on x86-64; 16 is
+/// headroom); an optimised build fits the default.
 pub const WORKER_STACK: usize = 16 << 20;
+
+/// A pool of `n` workers (rayon's 0: all cores, or RAYON_NUM_THREADS) with [`WORKER_STACK`].
+fn pool(n: usize) -> Result<rayon::ThreadPool, String> {
+    rayon::ThreadPoolBuilder::new().num_threads(n).stack_size(WORKER_STACK).build().map_err(|e| format!("thread pool: {e}"))
+}
 
 /// The batch on the current pool, cut into runs alone (`lanes` 1) or packs where runs fit.
 fn in_units(exps: &[Experiment], record_trace: bool, lanes: usize) -> Vec<Result<RunResult, SimError>> {
