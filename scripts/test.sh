@@ -14,6 +14,13 @@ if ! command -v chromium >/dev/null && [ "$(id -u)" = 0 ] && command -v apt-get 
   apt-get install -y -q chromium >/dev/null 2>&1 || { apt-get update -q >/dev/null 2>&1 && apt-get install -y -q chromium >/dev/null 2>&1; } \
     || echo "test.sh: could not install chromium; the browser checks of the reports will be skipped"
 fi
+# The C ABI's optimised build (pytest's C tests link it) is mostly one long single-threaded link-time
+# optimisation: it runs beside the debug builds below (another profile, another lock) and pytest's own
+# `cargo build --release -p nnadapt-capi` then finds it done, or waits for it. Its output is that call's.
+echo "== cargo build --release -p nnadapt-capi, in the background"
+cargo build --release -p nnadapt-capi --quiet >/dev/null 2>&1 &
+capi=$!
+trap 'kill "$capi" 2>/dev/null || true' EXIT
 echo "== cargo build -p nnadapt-core --no-default-features (the core alone: no serde, no I/O, no threads)"
 cargo build -p nnadapt-core --no-default-features --quiet
 echo "== cargo test (nnadapt-core, nnadapt-sim, nnadapt-capi: its header test fails on a stale include/nnadapt.h)"
