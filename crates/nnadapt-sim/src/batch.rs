@@ -60,11 +60,8 @@ fn in_units(exps: &[Experiment], record_trace: bool, lanes: usize) -> Vec<Result
             if r.len() == 1 {
                 return one_by_one();
             }
-            match crate::pack::run_pack(&exps[r.clone()]) {
-                Some(results) => results.into_iter().map(Ok).collect(),
-                // A lane failed: each run alone, for its own result or error.
-                None => one_by_one(),
-            }
+            // None: stopped for no run's reason (Ctrl-C); each run alone then says so.
+            crate::pack::run_pack(&exps[r.clone()]).unwrap_or_else(one_by_one)
         })
         .collect();
     done.into_iter().flatten().collect()

@@ -54,43 +54,99 @@ pub fn run(exp: &Experiment, record_trace: bool) -> Result<RunResult, SimError> 
 /// AVX2/FMA (multiversion), chosen once per run.
 #[multiversion::multiversion(targets("x86_64+avx2+fma"))]
 pub fn run_setup<P: Plant, C: Controller>(s: Setup<'_, P, C>, record_trace: bool) -> Result<RunResult, SimError> {
-    run_inline(s, record_trace).map(|mut r| r.remove(0))
+    run_inline(s, record_trace, None).and_then(|mut r| r.remove(0))
 }
 
-/// [`run_setup`] for a pack (`crate::pack`): one result per lane, in lane order.
+/// Which lane of a pack fails period k from its own loop state x (that trajectory's
+/// [q, q̇, x_c]), and with what error: [`period_error`] on that lane's own run.
+pub type LaneProbe<'p> = dyn FnMut(usize, usize, &[f64]) -> Option<SimError> + 'p;
+
+/// [`run_setup`] for a pack (`crate::pack`): one result per lane, in lane order. A lane that
+/// fails is found by `probe`, gets the probe's error and from then on follows a live lane
+/// (its results discarded), so the others go on; `Err` when a failure is no lane's (Ctrl-C,
+/// or a probe that finds none).
 #[multiversion::multiversion(targets("x86_64+avx2+fma"))]
-pub fn run_pack_setup<P: Plant, C: Controller>(s: Setup<'_, P, C>) -> Result<Vec<RunResult>, SimError> {
-    run_inline(s, false)
+pub fn run_pack_setup<P: Plant, C: Controller>(s: Setup<'_, P, C>, probe: &mut LaneProbe<'_>) -> Result<Vec<Result<RunResult, SimError>>, SimError> {
+    run_inline(s, false, Some(probe))
 }
 
-/// The run: one result per trajectory of the controller's lanes (1 but for a pack).
+/// The error of period k (its events and controller at sample k, then the integration to
+/// k + 1) of the continuous loop started there from the loop state x = [q, q̇, x_c]; `None`
+/// when it passes. The run from t = 0 that reaches x at sample k fails there with the same
+/// error: the period's values depend on x, k and the events up to k only.
+#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
+pub fn period_error<P: Plant, C: Controller>(s: Setup<'_, P, C>, k: usize, x: &[f64]) -> Option<SimError> {
+    debug_assert_eq!(s.sim.loop_kind, LoopKind::Continuous);
+    let mut lp = ClosedLoop::new(s);
+    lp.period = k;
+    lp.x.copy_from_slice(x);
+    lp.sample().and_then(|()| if k < s.sim.nperiods() { lp.advance() } else { Ok(()) }).err()
+}
+
+/// The run: one result per trajectory of the controller's lanes (1 but for a pack). With a
+/// `probe` (packs), a failing lane is masked and the others go on.
 #[inline(always)]
-fn run_inline<P: Plant, C: Controller>(s: Setup<'_, P, C>, record_trace: bool) -> Result<Vec<RunResult>, SimError> {
+fn run_inline<P: Plant, C: Controller>(s: Setup<'_, P, C>, record_trace: bool, mut probe: Option<&mut LaneProbe<'_>>) -> Result<Vec<Result<RunResult, SimError>>, SimError> {
     let mut lp = ClosedLoop::new(s);
     let n = s.sim.nperiods();
     let mut rec = Recorder::new(s, record_trace, n + 1);
-    for k in 0..=n {
-        lp.sample()?;
-        rec.sample(k, &lp);
-        if k == n {
-            break;
-        }
-        if crate::cancel::requested() {
-            return Err(SimError { time: lp.time(), signal: crate::cancel::SIGNAL.into(), reason: "by a request to stop (Ctrl-C or SIGTERM)".into() });
-        }
-        lp.advance()?;
-    }
     let lanes = s.controller.lanes();
+    let mut failed: Vec<Option<SimError>> = vec![None; lanes];
+    // A pack's state at the current sample, for a period to be run again without its failed lanes.
+    let mut saved = if probe.is_some() { lp.x.clone() } else { Vec::new() };
+    for k in 0..=n {
+        let mut recorded = false;
+        loop {
+            let Err(e) = one_period(&mut lp, &mut rec, k, n, &mut recorded, &mut saved) else { break };
+            let Some(probe) = probe.as_deref_mut() else { return Err(e) };
+            if e.signal == crate::cancel::SIGNAL {
+                return Err(e);
+            }
+            lp.x.copy_from_slice(&saved);
+            if !lp.mask_failed(k, probe, &mut failed) {
+                return Err(e);
+            }
+            if failed.iter().all(Option::is_some) {
+                return Ok(failed.into_iter().map(|f| Err(f.expect("every lane failed"))).collect());
+            }
+        }
+    }
     let state = lp.state();
     Ok(rec
         .finish()
         .into_iter()
+        .zip(failed)
         .enumerate()
-        .map(|(k, (metrics, trace))| {
-            let final_state = if lanes == 1 { state.to_vec() } else { (0..state.len() / lanes).map(|j| state[lanes * j + k]).collect() };
-            RunResult { metrics, trace, final_state }
+        .map(|(k, ((metrics, trace), failed))| match failed {
+            Some(e) => Err(e),
+            None => {
+                let final_state = if lanes == 1 { state.to_vec() } else { (0..state.len() / lanes).map(|j| state[lanes * j + k]).collect() };
+                Ok(RunResult { metrics, trace, final_state })
+            }
         })
         .collect())
+}
+
+/// Sample k (recorded once, however often the period is run) and, before the last, the
+/// integration to sample k + 1. A pack saves its state at sample k in `saved` first (the
+/// continuous loop's sample does not move it).
+#[inline(always)]
+fn one_period<P: Plant, C: Controller>(lp: &mut ClosedLoop<'_, P, C>, rec: &mut Recorder<'_>, k: usize, n: usize, recorded: &mut bool, saved: &mut [f64]) -> Result<(), SimError> {
+    if !saved.is_empty() {
+        saved.copy_from_slice(&lp.x);
+    }
+    lp.sample()?;
+    if !*recorded {
+        rec.sample(k, lp);
+        *recorded = true;
+    }
+    if k == n {
+        return Ok(());
+    }
+    if crate::cancel::requested() {
+        return Err(SimError { time: lp.time(), signal: crate::cancel::SIGNAL.into(), reason: "by a request to stop (Ctrl-C or SIGTERM)".into() });
+    }
+    lp.advance()
 }
 
 /// Metrics and trace, fed once per control sample; for a pack, metrics per lane.
@@ -459,6 +515,32 @@ impl<'a, P: Plant, C: Controller> ClosedLoop<'a, P, C> {
         &self.u
     }
 
+    /// A pack's lanes that fail period k (x as at sample k), each with its own run's error in
+    /// `failed`; then every failed lane follows the first live one (its state and arm), so
+    /// that the pack can run the period again. `false` when the probe finds no new failure.
+    #[cold]
+    fn mask_failed(&mut self, k: usize, probe: &mut LaneProbe<'_>, failed: &mut [Option<SimError>]) -> bool {
+        let lanes = failed.len();
+        let mut found = false;
+        let mut xl = vec![0.0; self.x.len() / lanes];
+        for (lane, f) in failed.iter_mut().enumerate().filter(|(_, f)| f.is_none()) {
+            xl.iter_mut().enumerate().for_each(|(j, v)| *v = self.x[lanes * j + lane]);
+            if let Some(e) = probe(lane, k, &xl) {
+                *f = Some(e);
+                found = true;
+            }
+        }
+        if let Some(live) = failed.iter().position(Option::is_none) {
+            for lane in (0..lanes).filter(|&l| failed[l].is_some()) {
+                for j in 0..self.x.len() / lanes {
+                    self.x[lanes * j + lane] = self.x[lanes * j + live];
+                }
+                self.s.plant.copy_lane(&mut self.pdata, live, lane);
+            }
+        }
+        found
+    }
+
     /// Applies due events and evaluates the controller at the current sample.
     #[inline(always)]
     pub fn sample(&mut self) -> Result<(), SimError> {
@@ -679,8 +761,8 @@ mod tests {
                 sets.push(format!("controller={{kind = \"{kind}\"}}"));
             }
             let exp = Scenario::from_toml(&text, &sets, "3c").unwrap().build().unwrap();
-            let (wide, base) = with_setup!(&exp, |s| (run_setup(s, true).unwrap(), run_inline(s, true).unwrap()));
-            let (a, b) = (wide.trace.unwrap().data, base[0].trace.clone().unwrap().data);
+            let (wide, base) = with_setup!(&exp, |s| (run_setup(s, true).unwrap(), run_inline(s, true, None).unwrap().remove(0).unwrap()));
+            let (a, b) = (wide.trace.unwrap().data, base.trace.unwrap().data);
             let worst = a.iter().zip(&b).map(|(x, y)| (x - y).abs() / x.abs().max(y.abs()).max(1.0)).fold(0.0, f64::max);
             assert!(worst <= 1e-12, "{kind}: AVX2 and baseline builds differ by {worst:e} (relative)");
         }

@@ -7,9 +7,11 @@
 //! alone (`tests/packs.rs`). Each run keeps its own arm, unmodelled terms, events, initial
 //! state and metrics; they share the reference, the controller and `[sim]`.
 //!
-//! Packs serve the batch ([`crate::batch`]): a pack in which any run fails (a diverging
-//! lane, a controller that cannot act) is run again run by run on the scalar path, so every
-//! run's result, and its error with its time and signal, is exactly the scalar run's.
+//! Packs serve the batch ([`crate::batch`]). A run that fails in a pack (a diverging lane, a
+//! controller that cannot act) is found by running the failed period again on the scalar
+//! path from each lane's state ([`crate::closed_loop::period_error`]); it gets that error,
+//! which is its run's alone (time, signal and reason), and its lane then follows a live one
+//! while the others go on. Every run's result is exactly the scalar run's.
 
 use nnadapt_core::control::nn_adaptive::{compute_packed, ControlOutput, Workspace};
 use nnadapt_core::control::{Controller, NnAdaptive, Observable, RefSample};
@@ -19,7 +21,9 @@ use nnadapt_core::plant::{cholesky2_solve, Plant, TermLanes, TwoLinkArm, TwoLink
 use nnadapt_core::real::{as_x4, as_x4_mut, F64x4, Mask, Real};
 use nnadapt_core::StepStatus;
 
-use crate::closed_loop::{run_pack_setup, RunResult};
+use crate::closed_loop::{period_error, run_pack_setup, RunResult};
+use crate::error::SimError;
+use crate::with_setup;
 use crate::event::Event;
 use crate::experiment::{Experiment, LoopKind, Setup, SimSettings};
 use crate::registry::{AnyController, AnyPlant};
@@ -58,27 +62,33 @@ pub struct PackParam {
 #[derive(Debug, Clone)]
 pub struct PackPlant {
     members: [TwoLinkPlant; LANES],
-    /// Term j of every member (one kind per j, each lane its own coefficients).
-    terms: Vec<TermLanes<F64x4>>,
 }
 
 impl PackPlant {
     /// `None` unless the members' unmodelled terms match kind for kind.
     fn new(members: [TwoLinkPlant; LANES]) -> Option<Self> {
-        let n = members[0].terms.len();
-        if members.iter().any(|m| m.terms.len() != n) {
+        let p = Self { members };
+        p.terms([0, 1, 2, 3]).map(|_| p)
+    }
+
+    /// Term j of every lane (one kind per j), lane k with member `of[k]`'s coefficients.
+    fn terms(&self, of: [usize; LANES]) -> Option<Vec<TermLanes<F64x4>>> {
+        let n = self.members[0].terms.len();
+        if self.members.iter().any(|m| m.terms.len() != n) {
             return None;
         }
-        let terms = (0..n).map(|j| TermLanes::pack(&members.each_ref().map(|m| &m.terms[j]))).collect::<Option<Vec<_>>>()?;
-        Some(Self { members, terms })
+        (0..n).map(|j| TermLanes::pack(&of.map(|k| &self.members[k].terms[j]))).collect()
     }
 }
 
-/// The four arms' current parameters, also as lanes.
+/// The four arms' current parameters, also as lanes; lane k follows member `of[k]` (itself
+/// but for a failed run's lane).
 #[derive(Debug, Clone)]
 pub struct PackPlantData {
     arms: [TwoLinkArm; LANES],
     lanes: ArmLanes<F64x4>,
+    terms: Vec<TermLanes<F64x4>>,
+    of: [usize; LANES],
 }
 
 fn arm_lanes(arms: &[TwoLinkArm; LANES]) -> ArmLanes<F64x4> {
@@ -94,16 +104,30 @@ impl Plant for PackPlant {
         2 * LANES
     }
     fn rigid(&self) -> Self {
-        Self { members: self.members.clone().map(|p| p.rigid()), terms: Vec::new() }
+        Self { members: self.members.clone().map(|p| p.rigid()) }
     }
     fn make_data(&self) -> PackPlantData {
-        let arms = [0, 1, 2, 3].map(|k| self.members[k].arm);
-        PackPlantData { lanes: arm_lanes(&arms), arms }
+        let of = [0, 1, 2, 3];
+        let arms = of.map(|k| self.members[k].arm);
+        PackPlantData { lanes: arm_lanes(&arms), arms, terms: self.terms(of).expect("checked by PackPlant::new"), of }
     }
+    /// Lane p.lane's event, on every lane that follows it; none on a failed run's lane.
     fn set_param(&self, d: &mut PackPlantData, p: PackParam, value: f64) -> Result<(), ConfigError> {
-        d.arms[p.lane] = d.arms[p.lane].with_param(p.param, value)?;
+        if d.of[p.lane] != p.lane {
+            return Ok(());
+        }
+        let arm = d.arms[p.lane].with_param(p.param, value)?;
+        for k in (0..LANES).filter(|&k| d.of[k] == p.lane) {
+            d.arms[k] = arm;
+        }
         d.lanes = arm_lanes(&d.arms);
         Ok(())
+    }
+    fn copy_lane(&self, d: &mut PackPlantData, from: usize, to: usize) {
+        d.of[to] = d.of[from];
+        d.arms[to] = d.arms[from];
+        d.lanes = arm_lanes(&d.arms);
+        d.terms = self.terms(d.of).expect("checked by PackPlant::new");
     }
     /// The packed M: lane k's M(q_k) on its own slots, zero across lanes.
     fn mass_matrix(&self, d: &mut PackPlantData, q: &[f64], m: &mut [f64]) {
@@ -137,7 +161,7 @@ impl Plant for PackPlant {
     fn forward_dynamics(&self, d: &mut PackPlantData, t: f64, q: &[f64], qd: &[f64], u: &[f64], qdd: &mut [f64]) -> bool {
         let (q4, qd4, u4) = (as_x4(q), as_x4(qd), as_x4(u));
         let (m, mut rhs) = d.lanes.mass_and_bias([q4[0], q4[1]], [qd4[0], qd4[1]]);
-        for term in &self.terms {
+        for term in &d.terms {
             term.add_into(t, &q4[..2], &qd4[..2], &mut rhs);
         }
         match cholesky2_solve(m, [u4[0] - rhs[0], u4[1] - rhs[1]]) {
@@ -277,9 +301,9 @@ pub fn plan(exps: &[Experiment], record_trace: bool) -> Vec<std::ops::Range<usiz
     units
 }
 
-/// Runs four experiments of one structure ([`plan`]) in lanes; `None` when a run failed
-/// (the caller then runs them one by one).
-pub fn run_pack(exps: &[Experiment]) -> Option<Vec<RunResult>> {
+/// Runs four experiments of one structure ([`plan`]) in lanes, a result or error per run;
+/// `None` when the pack cannot run or stops for a reason that is no run's (Ctrl-C).
+pub fn run_pack(exps: &[Experiment]) -> Option<Vec<Result<RunResult, SimError>>> {
     if exps.len() != LANES || !packable(&exps[0], false) || !exps[1..].iter().all(|e| same_structure(&exps[0], e)) {
         return None;
     }
@@ -313,5 +337,7 @@ pub fn run_pack(exps: &[Experiment]) -> Option<Vec<RunResult>> {
         task: None,
         initial_state: init.as_deref(),
     };
-    run_pack_setup(s).ok()
+    // A failed period's lane, run again alone from that lane's state.
+    let mut probe = |lane: usize, k: usize, x: &[f64]| with_setup!(e[lane], |s| period_error(s, k, x));
+    run_pack_setup(s, &mut probe).ok()
 }

@@ -34,7 +34,7 @@ fn monte_carlo(n: usize, horizon: f64, extra: &[String]) -> Vec<Experiment> {
 
 /// `pack::run_pack` on a thread with a batch worker's stack (an unoptimised build's packed
 /// loop needs more than a test thread's 2 MiB).
-fn run_pack(exps: &[Experiment]) -> Option<Vec<nnadapt_sim::closed_loop::RunResult>> {
+fn run_pack(exps: &[Experiment]) -> Option<Vec<Result<nnadapt_sim::closed_loop::RunResult, nnadapt_sim::SimError>>> {
     std::thread::scope(|s| {
         std::thread::Builder::new().stack_size(nnadapt_sim::batch::WORKER_STACK).spawn_scoped(s, || nnadapt_sim::pack::run_pack(exps)).unwrap().join().unwrap()
     })
@@ -44,26 +44,32 @@ fn bits(v: &[f64]) -> Vec<u64> {
     v.iter().map(|x| x.to_bits()).collect()
 }
 
-/// Every run of the batch (packs of four and a remainder alone) equals its run alone.
+/// Run k's result (or error) is its run's alone, bit for bit.
+fn assert_is_run_alone(k: usize, e: &Experiment, b: &Result<nnadapt_sim::closed_loop::RunResult, nnadapt_sim::SimError>) {
+    match (run(e, false), b) {
+        (Ok(a), Ok(b)) => {
+            assert_eq!(a.metrics, b.metrics, "run {k}: metrics");
+            assert_eq!(bits(&a.final_state), bits(&b.final_state), "run {k}: final weights");
+        }
+        (Err(a), Err(b)) => assert_eq!(&a, b, "run {k}: error"),
+        (a, b) => panic!("run {k}: alone {:?}, in the batch {:?}", a.map(|r| r.metrics), b.as_ref().map(|r| &r.metrics)),
+    }
+}
+
+/// Every run of the batch (packs of four and a remainder alone) equals its run alone, and
+/// every pack ran in lanes to its end, failed runs masked (not run again one by one).
 fn assert_batch_is_runs_alone(exps: &[Experiment]) {
     let batch = run_many_with_threads(exps, false, Some(2)).unwrap();
     let plan = nnadapt_sim::pack::plan(exps, false);
     assert_eq!(plan.iter().filter(|r| r.len() == 4).count(), exps.len() / 4, "the batch is packed");
-    // A pack of runs that all finish runs in lanes to the end (not through the one-by-one fallback).
     for r in plan.iter().filter(|r| r.len() == 4) {
-        let all_finish = exps[r.clone()].iter().all(|e| run(e, false).is_ok());
-        assert_eq!(run_pack(&exps[r.clone()]).is_some(), all_finish, "runs {r:?}");
+        let pack = run_pack(&exps[r.clone()]).unwrap_or_else(|| panic!("runs {r:?} ran in lanes"));
+        for (k, b) in r.clone().zip(&pack) {
+            assert_is_run_alone(k, &exps[k], b);
+        }
     }
     for (k, (e, b)) in exps.iter().zip(&batch).enumerate() {
-        let alone = run(e, false);
-        match (alone, b) {
-            (Ok(a), Ok(b)) => {
-                assert_eq!(a.metrics, b.metrics, "run {k}: metrics");
-                assert_eq!(bits(&a.final_state), bits(&b.final_state), "run {k}: final weights");
-            }
-            (Err(a), Err(b)) => assert_eq!(&a, b, "run {k}: error"),
-            (a, b) => panic!("run {k}: alone {:?}, in the batch {:?}", a.map(|r| r.metrics), b.as_ref().map(|r| &r.metrics)),
-        }
+        assert_is_run_alone(k, e, b);
     }
 }
 
@@ -129,6 +135,29 @@ fn a_failing_lane_is_reported_and_the_others_go_on() {
     exps[2] = paper("3c", &["sim.horizon=2.0".to_string(), "initial.qd=[1e200, 0.0]".to_string()]).build().unwrap();
     let batch = run_many_with_threads(&exps, false, Some(1)).unwrap();
     assert!(batch[2].is_err() && batch.iter().filter(|r| r.is_ok()).count() == 3);
+    assert_batch_is_runs_alone(&exps);
+}
+
+/// Runs that fail at different times, the first lane among them (so the masked lanes follow
+/// another): one at its first sample, one inside an RK4 step after its own payload change;
+/// the live ones go on to the end.
+#[test]
+fn lanes_that_fail_at_different_times_are_masked_one_after_another() {
+    let mut exps = monte_carlo(4, 3.0, &[]);
+    exps[0] = paper("3c", &["sim.horizon=3.0".to_string(), "initial.qd=[1e200, 0.0]".to_string()]).build().unwrap();
+    exps[3] = paper("3c", &["sim.horizon=3.0".to_string(), "events.0.t=1.0".to_string(), "events.0.value=1e12".to_string(), "sim.check_plausibility=false".to_string()]).build().unwrap();
+    let alone: Vec<_> = exps.iter().map(|e| run(e, false)).collect();
+    let (t0, t3) = (alone[0].as_ref().unwrap_err().time, alone[3].as_ref().unwrap_err().time);
+    assert!(t0 == 0.0 && t3 > 1.0 && ((t3 / 1e-3) - (t3 / 1e-3).round()).abs() > 0.25, "one fails at t = 0, the other inside a step after 1 s: {t0}, {t3}");
+    assert!(alone[1].is_ok() && alone[2].is_ok());
+    assert_batch_is_runs_alone(&exps);
+}
+
+/// Every run of a pack failing: four errors, each its run's.
+#[test]
+fn a_pack_whose_every_run_fails_gives_every_error() {
+    let exps: Vec<Experiment> = (0..4).map(|k| paper("3c", &["sim.horizon=2.0".to_string(), format!("initial.qd=[{:e}, 0.0]", 1e200 * (k + 1) as f64)]).build().unwrap()).collect();
+    assert!(exps.iter().all(|e| run(e, false).is_err()));
     assert_batch_is_runs_alone(&exps);
 }
 

@@ -55,6 +55,9 @@ pub trait Plant: Send + Sync {
     fn lane_of(&self, _p: Self::Param) -> usize {
         0
     }
+    /// A pack's lane `to` follows lane `from` from now on (arm, terms, events): a failed run
+    /// masked so that the others go on. Nothing for one arm.
+    fn copy_lane(&self, _d: &mut Self::Data, _from: usize, _to: usize) {}
 }
 
 /// x = A⁻¹ b for a symmetric positive definite 2 × 2 A (row-major) by Cholesky
