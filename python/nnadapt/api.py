@@ -68,10 +68,11 @@ def simulate_many(scenarios: Sequence[Scenario], *, trace: bool = False, threads
     Args:
         trace: also return each run's trace (memory: about 200 bytes per sample).
         threads: worker threads; all cores by default.
-        lanes: with 4, consecutive runs of one structure (the two-link arm, ``nn_adaptive``,
-            the continuous loop, no trace) four at a time in SIMD lanes, with the same
-            results bit for bit (docs/performance.md, "Trajectories in lanes"); 1 runs
-            every run alone.
+        lanes: with 4, consecutive runs of one structure (one arm: the two-link arm or a
+            chain of up to 12 joints; ``nn_adaptive``; either loop without sensor or
+            actuator models; no trace) four at a time in SIMD lanes, with the same
+            results bit for bit, a failing run's error included (docs/performance.md,
+            "Trajectories in lanes"); 1 runs every run alone.
         raise_on_failure: raise the first failure's :class:`SimulationDiverged`
             (with ``batch_index``) once all runs are done; if False, failed runs
             appear in the list as exception objects.

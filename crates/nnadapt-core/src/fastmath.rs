@@ -23,6 +23,9 @@ pub trait Elementary: Real {
     /// The sines of four angles of each trajectory: [`sin_cos4`]'s first half; only the
     /// first `m` are asked for (the rest are 0 and may be left unevaluated).
     fn sin4(x: [Self; 4], m: usize) -> [Self; 4];
+    /// [`sin_cos4`] of four angles of each trajectory (a chain's joints, four at a time);
+    /// only the first `m` are asked for (the rest are 0 and may be left unevaluated).
+    fn sin_cos4_of(x: [Self; 4], m: usize) -> ([Self; 4], [Self; 4]);
     /// z ← exp(z) element by element ([`exp_r`]).
     fn exp_in_place(z: &mut [Self]);
 }
@@ -36,6 +39,10 @@ impl Elementary for f64 {
     #[inline(always)]
     fn sin4(x: [Self; 4], _m: usize) -> [Self; 4] {
         sin_cos4(x).0
+    }
+    #[inline(always)]
+    fn sin_cos4_of(x: [Self; 4], _m: usize) -> ([Self; 4], [Self; 4]) {
+        sin_cos4(x)
     }
     #[inline(always)]
     fn exp_in_place(z: &mut [Self]) {
@@ -81,6 +88,26 @@ impl Elementary for F64x4 {
             }
         }
         s
+    }
+    #[inline(always)]
+    fn sin_cos4_of(x: [Self; 4], m: usize) -> ([Self; 4], [Self; 4]) {
+        let (mut s, mut c) = ([F64x4::default(); 4], [F64x4::default(); 4]);
+        // The zeros past m are in range, as in the scalar call.
+        if x[..m].iter().all(|v| sin_cos4_in_range(v.0)) {
+            for j in 0..m {
+                let (sj, cj) = sin_cos4_kernel(x[j].0);
+                (s[j], c[j]) = (F64x4(sj), F64x4(cj));
+            }
+            return (s, c);
+        }
+        // As in `sin_cos3`: each trajectory's own scalar call where some angle is out of range.
+        for k in 0..4 {
+            let (sk, ck) = sin_cos4([x[0].0[k], x[1].0[k], x[2].0[k], x[3].0[k]]);
+            for j in 0..4 {
+                (s[j].0[k], c[j].0[k]) = (sk[j], ck[j]);
+            }
+        }
+        (s, c)
     }
     #[inline(always)]
     fn exp_in_place(z: &mut [Self]) {

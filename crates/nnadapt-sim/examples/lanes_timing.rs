@@ -1,29 +1,46 @@
-//! Wall time of N runs of 3c (the Monte Carlo's draws) through the batch, in lanes of 1
-//! and of 4, alternated: `cargo run --release --example lanes_timing -- N threads`.
+//! Wall time of N runs through the batch, in lanes of 1 and of 4, alternated:
+//! `cargo run --release --example lanes_timing -- N threads [lanes] [panda [continuous]]`.
+//! The runs are 3c's Monte Carlo draws, or with `panda` those of the Panda's payload scenario
+//! (2 s; its sampled loop at 4 kHz, or the continuous loop).
 use std::time::Instant;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let n: usize = args.get(1).map_or(100, |s| s.parse().unwrap());
     let threads: usize = args.get(2).map_or(1, |s| s.parse().unwrap());
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper/3c.toml")).unwrap();
+    let panda = args.iter().any(|a| a == "panda");
+    let file = if panda { "panda/payload.toml" } else { "paper/3c.toml" };
+    let text = std::fs::read_to_string(format!("{}/../../scenarios/{file}", env!("CARGO_MANIFEST_DIR"))).unwrap();
     let exps: Vec<_> = (0..n)
         .map(|k| {
             let u = |j: usize| (((k * 7 + j * 13) % 17) as f64) / 16.0;
-            let mut sets = vec![
-                format!("events.0.value={}", 2.0 + 2.0 * u(0)),
-                format!("events.0.t={}", 15.0 + 10.0 * u(1)),
-                format!("uncertainty.0.coeff=[{}, {}]", 2.0 * (0.5 + u(2)), 1.2 * (0.5 + u(3))),
-                format!("initial.q=[{}, {}]", 0.5 + 0.2 * (u(6) - 0.5), -0.5 + 0.2 * (u(7) - 0.5)),
-            ];
+            let mut sets = if panda {
+                vec![
+                    "sim.horizon=2.0".to_string(),
+                    format!("events.0.t={}", 0.5 + u(1)),
+                    format!("events.0.mass={}", 1.0 + 3.0 * u(0)),
+                    format!("uncertainty.0.coeff=[{}, 0.5, 0.5, 0.5, 0.2, 0.2, 0.2]", 0.2 + u(2)),
+                    format!("initial.q=[{}, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]", 0.1 * (u(6) - 0.5)),
+                ]
+            } else {
+                vec![
+                    format!("events.0.value={}", 2.0 + 2.0 * u(0)),
+                    format!("events.0.t={}", 15.0 + 10.0 * u(1)),
+                    format!("uncertainty.0.coeff=[{}, {}]", 2.0 * (0.5 + u(2)), 1.2 * (0.5 + u(3))),
+                    format!("initial.q=[{}, {}]", 0.5 + 0.2 * (u(6) - 0.5), -0.5 + 0.2 * (u(7) - 0.5)),
+                ]
+            };
+            if panda && args.iter().any(|a| a == "continuous") {
+                sets.push("sim.loop=\"continuous\"".into());
+            }
             if std::env::var("NO_TERMS").is_ok() {
                 sets.retain(|s| !s.starts_with("uncertainty"));
                 sets.push("uncertainty=[]".into());
             }
-            nnadapt_sim::Scenario::from_toml(&text, &sets, "3c").unwrap().build().unwrap()
+            nnadapt_sim::Scenario::from_toml(&text, &sets, "x").unwrap().build().unwrap()
         })
         .collect();
-    let only: Option<usize> = args.get(3).map(|s| s.parse().unwrap());
+    let only: Option<usize> = args.get(3).and_then(|s| s.parse().ok());
     for round in 0..2 {
         for lanes in [1, 4].into_iter().filter(|l| only.is_none_or(|o| o == *l)) {
             let t0 = Instant::now();

@@ -71,15 +71,15 @@ pub fn run_pack_setup<P: Plant, C: Controller>(s: Setup<'_, P, C>, probe: &mut L
 }
 
 /// The error of period k (its events and controller at sample k, then the integration to
-/// k + 1) of the continuous loop started there from the loop state x = [q, q̇, x_c]; `None`
-/// when it passes. The run from t = 0 that reaches x at sample k fails there with the same
-/// error: the period's values depend on x, k and the events up to k only.
+/// k + 1) of the loop started there from the loop state `x` = [q, q̇, x_c] (either loop
+/// kind; ideal sensors and actuators, which keep no state of their own); `None` when it
+/// passes. The run from t = 0 that reaches x at sample k fails there with the same error:
+/// the period's values depend on x, k and the events up to k only.
 #[multiversion::multiversion(targets("x86_64+avx2+fma"))]
 pub fn period_error<P: Plant, C: Controller>(s: Setup<'_, P, C>, k: usize, x: &[f64]) -> Option<SimError> {
-    debug_assert_eq!(s.sim.loop_kind, LoopKind::Continuous);
     let mut lp = ClosedLoop::new(s);
     lp.period = k;
-    lp.x.copy_from_slice(x);
+    lp.set_whole_state(x);
     lp.sample().and_then(|()| if k < s.sim.nperiods() { lp.advance() } else { Ok(()) }).err()
 }
 
@@ -93,7 +93,7 @@ fn run_inline<P: Plant, C: Controller>(s: Setup<'_, P, C>, record_trace: bool, m
     let lanes = s.controller.lanes();
     let mut failed: Vec<Option<SimError>> = vec![None; lanes];
     // A pack's state at the current sample, for a period to be run again without its failed lanes.
-    let mut saved = if probe.is_some() { lp.x.clone() } else { Vec::new() };
+    let mut saved = if probe.is_some() { vec![0.0; lp.x.len() + lp.state.len()] } else { Vec::new() };
     for k in 0..=n {
         let mut recorded = false;
         loop {
@@ -102,7 +102,7 @@ fn run_inline<P: Plant, C: Controller>(s: Setup<'_, P, C>, record_trace: bool, m
             if e.signal == crate::cancel::SIGNAL {
                 return Err(e);
             }
-            lp.x.copy_from_slice(&saved);
+            lp.set_whole_state(&saved);
             if !lp.mask_failed(k, probe, &mut failed) {
                 return Err(e);
             }
@@ -128,12 +128,12 @@ fn run_inline<P: Plant, C: Controller>(s: Setup<'_, P, C>, record_trace: bool, m
 }
 
 /// Sample k (recorded once, however often the period is run) and, before the last, the
-/// integration to sample k + 1. A pack saves its state at sample k in `saved` first (the
-/// continuous loop's sample does not move it).
+/// integration to sample k + 1. A pack saves its state at sample k in `saved` first (a
+/// sample does not move it).
 #[inline(always)]
 fn one_period<P: Plant, C: Controller>(lp: &mut ClosedLoop<'_, P, C>, rec: &mut Recorder<'_>, k: usize, n: usize, recorded: &mut bool, saved: &mut [f64]) -> Result<(), SimError> {
     if !saved.is_empty() {
-        saved.copy_from_slice(&lp.x);
+        lp.whole_state(saved);
     }
     lp.sample()?;
     if !*recorded {
@@ -515,16 +515,33 @@ impl<'a, P: Plant, C: Controller> ClosedLoop<'a, P, C> {
         &self.u
     }
 
-    /// A pack's lanes that fail period k (x as at sample k), each with its own run's error in
-    /// `failed`; then every failed lane follows the first live one (its state and arm), so
-    /// that the pack can run the period again. `false` when the probe finds no new failure.
+    /// [q, q̇, x_c] (either loop kind) into `out`.
+    fn whole_state(&self, out: &mut [f64]) {
+        let (x, xc) = out.split_at_mut(self.x.len());
+        x.copy_from_slice(&self.x);
+        xc.copy_from_slice(&self.state);
+    }
+
+    /// The loop's state from [q, q̇, x_c] (either loop kind).
+    fn set_whole_state(&mut self, v: &[f64]) {
+        let (x, xc) = v.split_at(self.x.len());
+        self.x.copy_from_slice(x);
+        self.state.copy_from_slice(xc);
+    }
+
+    /// A pack's lanes that fail period k (its state as at sample k), each with its own run's
+    /// error in `failed`; then every failed lane follows the first live one (its state and
+    /// arm), so that the pack can run the period again. `false` when the probe finds no new
+    /// failure.
     #[cold]
     fn mask_failed(&mut self, k: usize, probe: &mut LaneProbe<'_>, failed: &mut [Option<SimError>]) -> bool {
         let lanes = failed.len();
+        let mut whole = vec![0.0; self.x.len() + self.state.len()];
+        self.whole_state(&mut whole);
         let mut found = false;
-        let mut xl = vec![0.0; self.x.len() / lanes];
+        let mut xl = vec![0.0; whole.len() / lanes];
         for (lane, f) in failed.iter_mut().enumerate().filter(|(_, f)| f.is_none()) {
-            xl.iter_mut().enumerate().for_each(|(j, v)| *v = self.x[lanes * j + lane]);
+            xl.iter_mut().enumerate().for_each(|(j, v)| *v = whole[lanes * j + lane]);
             if let Some(e) = probe(lane, k, &xl) {
                 *f = Some(e);
                 found = true;
@@ -532,11 +549,12 @@ impl<'a, P: Plant, C: Controller> ClosedLoop<'a, P, C> {
         }
         if let Some(live) = failed.iter().position(Option::is_none) {
             for lane in (0..lanes).filter(|&l| failed[l].is_some()) {
-                for j in 0..self.x.len() / lanes {
-                    self.x[lanes * j + lane] = self.x[lanes * j + live];
+                for j in 0..whole.len() / lanes {
+                    whole[lanes * j + lane] = whole[lanes * j + live];
                 }
                 self.s.plant.copy_lane(&mut self.pdata, live, lane);
             }
+            self.set_whole_state(&whole);
         }
         found
     }

@@ -3,7 +3,8 @@
 //! A pack is a [`Plant`] and a [`Controller`] whose vectors hold four runs, element j of
 //! run k at 4j + k, so that one closed loop ([`crate::closed_loop`]) runs them: its RK4 is
 //! element-wise, and the pack's plant and controller evaluate the generic bodies of the
-//! two-link arm and of `nn_adaptive` with [`F64x4`] values. Lane k gives the bits of run k
+//! two-link arm or of a chain's articulated-body algorithm, and of `nn_adaptive`, with
+//! [`F64x4`] values. Lane k gives the bits of run k
 //! alone (`tests/packs.rs`). Each run keeps its own arm, unmodelled terms, events, initial
 //! state and metrics; they share the reference, the controller and `[sim]`.
 //!
@@ -16,8 +17,11 @@
 use nnadapt_core::control::nn_adaptive::{compute_packed, ControlOutput, Workspace};
 use nnadapt_core::control::{Controller, NnAdaptive, Observable, RefSample};
 use nnadapt_core::error::ConfigError;
+use std::sync::Arc;
+
+use nnadapt_core::plant::chain::spatial::RigidInertia;
 use nnadapt_core::plant::two_link::ArmLanes;
-use nnadapt_core::plant::{cholesky2_solve, Plant, TermLanes, TwoLinkArm, TwoLinkParam, TwoLinkPlant};
+use nnadapt_core::plant::{cholesky2_solve, ChainData, ChainModel, ChainParam, ChainPlant, Plant, Term, TermLanes, TwoLinkArm, TwoLinkParam, TwoLinkPlant};
 use nnadapt_core::real::{as_x4, as_x4_mut, F64x4, Mask, Real};
 use nnadapt_core::StepStatus;
 
@@ -25,7 +29,7 @@ use crate::closed_loop::{period_error, run_pack_setup, RunResult};
 use crate::error::SimError;
 use crate::with_setup;
 use crate::event::Event;
-use crate::experiment::{Experiment, LoopKind, Setup, SimSettings};
+use crate::experiment::{Experiment, Setup, SimSettings};
 use crate::registry::{AnyController, AnyPlant};
 
 /// Runs per pack: the f64 lanes of AVX2.
@@ -53,9 +57,25 @@ pub fn interleave(lanes: [&[f64]; LANES]) -> Vec<f64> {
 
 /// A parameter of one lane's arm, for that lane's events.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PackParam {
+pub struct PackParam<P> {
     pub lane: usize,
-    pub param: TwoLinkParam,
+    pub param: P,
+}
+
+/// Term j of every lane (one kind per j), lane k with the terms `of[k]`; `None` unless the
+/// members' terms match kind for kind.
+fn term_lanes(members: [&[Term]; LANES], of: [usize; LANES]) -> Option<Vec<TermLanes<F64x4>>> {
+    let n = members[0].len();
+    if members.iter().any(|m| m.len() != n) {
+        return None;
+    }
+    (0..n).map(|j| TermLanes::pack(&of.map(|k| &members[k][j]))).collect()
+}
+
+/// The lanes an event of lane `lane` applies to: those that follow it (`of`), itself
+/// included; none when it is a failed run's lane (it follows another).
+fn event_lanes(of: &[usize; LANES], lane: usize) -> impl Iterator<Item = usize> + '_ {
+    (0..LANES).filter(move |&k| of[lane] == lane && of[k] == lane)
 }
 
 /// Four two-link arms, each with its own unmodelled terms.
@@ -71,13 +91,8 @@ impl PackPlant {
         p.terms([0, 1, 2, 3]).map(|_| p)
     }
 
-    /// Term j of every lane (one kind per j), lane k with member `of[k]`'s coefficients.
     fn terms(&self, of: [usize; LANES]) -> Option<Vec<TermLanes<F64x4>>> {
-        let n = self.members[0].terms.len();
-        if self.members.iter().any(|m| m.terms.len() != n) {
-            return None;
-        }
-        (0..n).map(|j| TermLanes::pack(&of.map(|k| &self.members[k].terms[j]))).collect()
+        term_lanes(self.members.each_ref().map(|m| m.terms.as_slice()), of)
     }
 }
 
@@ -96,9 +111,38 @@ fn arm_lanes(arms: &[TwoLinkArm; LANES]) -> ArmLanes<F64x4> {
     ArmLanes { l1: f(|a| a.l1), l2: f(|a| a.l2), m1: f(|a| a.m1), m2: f(|a| a.m2), gravity: f(|a| a.gravity) }
 }
 
+/// The packed n × n M: lane k's M(q_k) on its own slots, zero across lanes.
+fn packed_mass_matrix(nq: usize, m: &mut [f64], mut lane: impl FnMut(usize, &[f64], &mut [f64]), q: &[f64]) {
+    let n = nq * LANES;
+    m[..n * n].fill(0.0);
+    let (mut qk, mut mk) = (vec![0.0; nq], vec![0.0; nq * nq]);
+    for k in 0..LANES {
+        gather(q, k, &mut qk);
+        lane(k, &qk, &mut mk);
+        for i in 0..nq {
+            for j in 0..nq {
+                m[at(i, k) * n + at(j, k)] = mk[nq * i + j];
+            }
+        }
+    }
+}
+
+/// A per-joint function of (q, q̇) lane by lane into the packed `out`.
+fn packed_by_lane(nq: usize, q: &[f64], qd: &[f64], out: &mut [f64], mut lane: impl FnMut(usize, &[f64], &[f64], &mut [f64])) {
+    let (mut qk, mut qdk, mut ok) = (vec![0.0; nq], vec![0.0; nq], vec![0.0; nq]);
+    for k in 0..LANES {
+        gather(q, k, &mut qk);
+        gather(qd, k, &mut qdk);
+        lane(k, &qk, &qdk, &mut ok);
+        for (j, v) in ok.iter().enumerate() {
+            out[at(j, k)] = *v;
+        }
+    }
+}
+
 impl Plant for PackPlant {
     type Data = PackPlantData;
-    type Param = PackParam;
+    type Param = PackParam<TwoLinkParam>;
 
     fn nq(&self) -> usize {
         2 * LANES
@@ -111,13 +155,12 @@ impl Plant for PackPlant {
         let arms = of.map(|k| self.members[k].arm);
         PackPlantData { lanes: arm_lanes(&arms), arms, terms: self.terms(of).expect("checked by PackPlant::new"), of }
     }
-    /// Lane p.lane's event, on every lane that follows it; none on a failed run's lane.
-    fn set_param(&self, d: &mut PackPlantData, p: PackParam, value: f64) -> Result<(), ConfigError> {
+    fn set_param(&self, d: &mut PackPlantData, p: PackParam<TwoLinkParam>, value: f64) -> Result<(), ConfigError> {
         if d.of[p.lane] != p.lane {
             return Ok(());
         }
         let arm = d.arms[p.lane].with_param(p.param, value)?;
-        for k in (0..LANES).filter(|&k| d.of[k] == p.lane) {
+        for k in event_lanes(&d.of, p.lane) {
             d.arms[k] = arm;
         }
         d.lanes = arm_lanes(&d.arms);
@@ -129,31 +172,14 @@ impl Plant for PackPlant {
         d.lanes = arm_lanes(&d.arms);
         d.terms = self.terms(d.of).expect("checked by PackPlant::new");
     }
-    /// The packed M: lane k's M(q_k) on its own slots, zero across lanes.
     fn mass_matrix(&self, d: &mut PackPlantData, q: &[f64], m: &mut [f64]) {
-        let n = 2 * LANES;
-        m[..n * n].fill(0.0);
-        for k in 0..LANES {
-            let mut mk = [0.0; 4];
-            d.arms[k].mass_matrix(&[q[at(0, k)], q[at(1, k)]], &mut mk);
-            for (i, j) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
-                m[at(i, k) * n + at(j, k)] = mk[2 * i + j];
-            }
-        }
+        packed_mass_matrix(2, m, |k, q, mk| d.arms[k].mass_matrix(q, mk), q);
     }
     fn bias(&self, d: &mut PackPlantData, q: &[f64], qd: &[f64], out: &mut [f64]) {
-        for k in 0..LANES {
-            let mut b = [0.0; 2];
-            d.arms[k].bias(&[q[at(0, k)], q[at(1, k)]], &[qd[at(0, k)], qd[at(1, k)]], &mut b);
-            (out[at(0, k)], out[at(1, k)]) = (b[0], b[1]);
-        }
+        packed_by_lane(2, q, qd, out, |k, q, qd, o| d.arms[k].bias(q, qd, o));
     }
     fn gravity(&self, d: &mut PackPlantData, q: &[f64], out: &mut [f64]) {
-        for k in 0..LANES {
-            let mut g = [0.0; 2];
-            d.arms[k].gravity_torques(&[q[at(0, k)], q[at(1, k)]], &mut g);
-            (out[at(0, k)], out[at(1, k)]) = (g[0], g[1]);
-        }
+        packed_by_lane(2, q, q, out, |k, q, _, o| d.arms[k].gravity_torques(q, o));
     }
     /// The two-link forward dynamics of `TwoLinkPlant` in lanes: M and c + g from the arms'
     /// lanes, the unmodelled terms in the plants' order (each lane its coefficients), the 2 × 2 Cholesky.
@@ -172,7 +198,7 @@ impl Plant for PackPlant {
             None => false,
         }
     }
-    fn lane_of(&self, p: PackParam) -> usize {
+    fn lane_of(&self, p: PackParam<TwoLinkParam>) -> usize {
         p.lane
     }
     fn energy(&self, d: &mut PackPlantData, q: &[f64], qd: &[f64]) -> f64 {
@@ -181,6 +207,148 @@ impl Plant for PackPlant {
                 let mut dk = self.members[k].make_data();
                 dk.arm = d.arms[k];
                 self.members[k].energy(&mut dk, &[q[at(0, k)], q[at(1, k)]], &[qd[at(0, k)], qd[at(1, k)]])
+            })
+            .sum()
+    }
+}
+
+/// Four chains of one model (URDF, MJCF or built in), each with its own unmodelled terms
+/// and payload events.
+#[derive(Debug, Clone)]
+pub struct PackChain {
+    members: [ChainPlant; LANES],
+}
+
+impl PackChain {
+    /// `None` unless the members share one model and their terms match kind for kind.
+    fn new(members: [ChainPlant; LANES]) -> Option<Self> {
+        if members[1..].iter().any(|m| !same_model(&members[0].model, &m.model)) {
+            return None;
+        }
+        let p = Self { members };
+        p.terms([0, 1, 2, 3]).map(|_| p)
+    }
+
+    fn terms(&self, of: [usize; LANES]) -> Option<Vec<TermLanes<F64x4>>> {
+        term_lanes(self.members.each_ref().map(|m| m.terms.as_slice()), of)
+    }
+
+    fn model(&self) -> &ChainModel {
+        &self.members[0].model
+    }
+}
+
+fn same_model(a: &Arc<ChainModel>, b: &Arc<ChainModel>) -> bool {
+    Arc::ptr_eq(a, b) || a == b
+}
+
+/// The four chains' current inertias (per lane, and as lanes for the ABA), the terms as
+/// lanes, and a chain's data for the lane-by-lane algorithms.
+#[derive(Debug, Clone)]
+pub struct PackChainData {
+    lanes: ChainData<F64x4>,
+    inertia: [Vec<RigidInertia>; LANES],
+    terms: Vec<TermLanes<F64x4>>,
+    of: [usize; LANES],
+    tau: Vec<F64x4>,
+    one: ChainData,
+}
+
+impl PackChainData {
+    /// Body b's inertia as lanes, from each lane's.
+    fn set_body(&mut self, b: usize) {
+        let inertia = &self.inertia;
+        self.lanes.inertia[b] = RigidInertia::from_lanes(|k| inertia[k][b]);
+    }
+    /// Lane k's chain data (its inertias) for a lane-by-lane algorithm.
+    fn lane(&mut self, k: usize) -> &mut ChainData {
+        self.one.inertia.copy_from_slice(&self.inertia[k]);
+        &mut self.one
+    }
+}
+
+impl Plant for PackChain {
+    type Data = PackChainData;
+    type Param = PackParam<ChainParam>;
+
+    fn nq(&self) -> usize {
+        self.model().nq() * LANES
+    }
+    fn rigid(&self) -> Self {
+        Self { members: self.members.clone().map(|p| p.rigid()) }
+    }
+    fn make_data(&self) -> PackChainData {
+        let of = [0, 1, 2, 3];
+        let one = self.members[0].make_data();
+        PackChainData {
+            lanes: self.model().make_data_r(),
+            inertia: of.map(|_| one.inertia.clone()),
+            terms: self.terms(of).expect("checked by PackChain::new"),
+            of,
+            tau: vec![F64x4::default(); self.model().nq()],
+            one,
+        }
+    }
+    fn set_param(&self, d: &mut PackChainData, p: PackParam<ChainParam>, value: f64) -> Result<(), ConfigError> {
+        if d.of[p.lane] != p.lane {
+            return Ok(());
+        }
+        // The member's own check and inertia, on a chain's data.
+        self.members[p.lane].set_param(&mut d.one, p.param, value)?;
+        let ChainParam::Payload { body, .. } = p.param;
+        let new = d.one.inertia[body];
+        for k in event_lanes(&d.of, p.lane) {
+            d.inertia[k][body] = new;
+        }
+        d.set_body(body);
+        Ok(())
+    }
+    fn copy_lane(&self, d: &mut PackChainData, from: usize, to: usize) {
+        d.of[to] = d.of[from];
+        d.inertia[to] = d.inertia[from].clone();
+        for b in 0..self.model().nq() {
+            d.set_body(b);
+        }
+        d.terms = self.terms(d.of).expect("checked by PackChain::new");
+    }
+    fn mass_matrix(&self, d: &mut PackChainData, q: &[f64], m: &mut [f64]) {
+        let model = self.model();
+        packed_mass_matrix(model.nq(), m, |k, q, mk| model.crba(d.lane(k), q, mk), q);
+    }
+    fn bias(&self, d: &mut PackChainData, q: &[f64], qd: &[f64], out: &mut [f64]) {
+        let model = self.model();
+        packed_by_lane(model.nq(), q, qd, out, |k, q, qd, o| model.rnea(d.lane(k), q, qd, None, true, o));
+    }
+    fn gravity(&self, d: &mut PackChainData, q: &[f64], out: &mut [f64]) {
+        let model = self.model();
+        packed_by_lane(model.nq(), q, q, out, |k, q, _, o| model.gravity(d.lane(k), q, o));
+    }
+    /// `ChainPlant`'s forward dynamics in lanes: the unmodelled terms in the plants' order
+    /// (each lane its coefficients), then the ABA on each lane's inertias.
+    #[inline(always)]
+    fn forward_dynamics(&self, d: &mut PackChainData, t: f64, q: &[f64], qd: &[f64], u: &[f64], qdd: &mut [f64]) -> bool {
+        let (q4, qd4, u4) = (as_x4(q), as_x4(qd), as_x4(u));
+        let tau = &mut d.tau;
+        tau.fill(F64x4::default());
+        for term in &d.terms {
+            term.add_into(t, q4, qd4, tau);
+        }
+        for (ti, ui) in tau.iter_mut().zip(u4) {
+            *ti = *ui - *ti;
+        }
+        self.model().aba_r(&mut d.lanes, q4, qd4, tau, as_x4_mut(qdd)).all()
+    }
+    fn lane_of(&self, p: PackParam<ChainParam>) -> usize {
+        p.lane
+    }
+    fn energy(&self, d: &mut PackChainData, q: &[f64], qd: &[f64]) -> f64 {
+        let (model, nq) = (self.model(), self.model().nq());
+        let (mut qk, mut qdk) = (vec![0.0; nq], vec![0.0; nq]);
+        (0..LANES)
+            .map(|k| {
+                gather(q, k, &mut qk);
+                gather(qd, k, &mut qdk);
+                model.energy(d.lane(k), &qk, &qdk)
             })
             .sum()
     }
@@ -259,18 +427,18 @@ impl Controller for PackController {
     }
 }
 
-/// Joints of the packed arm (the two-link arm's).
-const MAX_PACK_JOINTS: usize = 2;
+/// Most joints of a packed arm (a chain of more runs alone).
+const MAX_PACK_JOINTS: usize = 12;
 
 /// Whether `e` can share a pack with `first` (checked on the built experiments).
 fn same_structure(first: &Experiment, e: &Experiment) -> bool {
-    let terms_match = match (&first.plant, &e.plant) {
-        (AnyPlant::TwoLink(a, _), AnyPlant::TwoLink(b, _)) => {
-            a.terms.len() == b.terms.len() && a.terms.iter().zip(&b.terms).all(|(x, y)| x.kind() == y.kind())
-        }
+    let kinds = |a: &[Term], b: &[Term]| a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.kind() == y.kind());
+    let plants_match = match (&first.plant, &e.plant) {
+        (AnyPlant::TwoLink(a, _), AnyPlant::TwoLink(b, _)) => kinds(&a.terms, &b.terms),
+        (AnyPlant::Chain(a, _), AnyPlant::Chain(b, _)) => kinds(&a.terms, &b.terms) && same_model(&a.model, &b.model),
         _ => false,
     };
-    terms_match
+    plants_match
         && matches!((&first.controller, &e.controller), (AnyController::NnAdaptive(a), AnyController::NnAdaptive(b)) if a == b)
         && first.reference == e.reference
         && first.sim == e.sim
@@ -283,9 +451,14 @@ fn same_structure(first: &Experiment, e: &Experiment) -> bool {
 fn packable(e: &Experiment, record_trace: bool) -> bool {
     !record_trace
         && e.task.is_none()
-        && e.sim.loop_kind == LoopKind::Continuous
+        // Either loop; sensors and actuators (noise, delay, quantisation) run alone.
+        && e.sim.sensors.is_none()
+        && e.sim.actuators.is_none()
         && !e.sim.external_engine
-        && matches!(e.plant, AnyPlant::TwoLink(..))
+        && match &e.plant {
+            AnyPlant::TwoLink(..) => true,
+            AnyPlant::Chain(c, _) => c.model.nq() <= MAX_PACK_JOINTS,
+        }
         && matches!(e.controller, AnyController::NnAdaptive(_))
 }
 
@@ -308,27 +481,53 @@ pub fn run_pack(exps: &[Experiment]) -> Option<Vec<Result<RunResult, SimError>>>
         return None;
     }
     let e: [&Experiment; LANES] = std::array::from_fn(|k| &exps[k]);
-    let members = e.map(|x| match &x.plant {
-        AnyPlant::TwoLink(p, _) => p.clone(),
-        _ => unreachable!("plan packs two-link plants only"),
-    });
-    let AnyController::NnAdaptive(inner) = &e[0].controller else { unreachable!("plan packs nn_adaptive only") };
-    let plant = PackPlant::new(members)?;
-    let controller = PackController { inner: inner.clone() };
-    let mut events: Vec<Event<PackParam>> = Vec::new();
-    for (lane, x) in e.iter().enumerate() {
-        if let AnyPlant::TwoLink(_, ev) = &x.plant {
-            events.extend(ev.iter().map(|v| Event { t: v.t, param: PackParam { lane, param: v.param }, value: v.value }));
+    match &e[0].plant {
+        AnyPlant::TwoLink(..) => {
+            let plant = PackPlant::new(e.map(|x| match &x.plant {
+                AnyPlant::TwoLink(p, _) => p.clone(),
+                _ => unreachable!("same_structure: one plant kind"),
+            }))?;
+            let events = lane_events(e, |p| match p {
+                AnyPlant::TwoLink(_, ev) => ev.as_slice(),
+                _ => &[],
+            });
+            run_lanes(e, &plant, &events)
+        }
+        AnyPlant::Chain(..) => {
+            let plant = PackChain::new(e.map(|x| match &x.plant {
+                AnyPlant::Chain(p, _) => p.clone(),
+                _ => unreachable!("same_structure: one plant kind"),
+            }))?;
+            let events = lane_events(e, |p| match p {
+                AnyPlant::Chain(_, ev) => ev.as_slice(),
+                _ => &[],
+            });
+            run_lanes(e, &plant, &events)
         }
     }
-    // Sorted by time, stably: a lane's own events keep their order.
+}
+
+/// Every lane's events, each marked with its lane, sorted by time (stably: a lane's own
+/// events keep their order).
+fn lane_events<P: Copy>(e: [&Experiment; LANES], of: impl Fn(&AnyPlant) -> &[Event<P>]) -> Vec<Event<PackParam<P>>> {
+    let mut events: Vec<Event<PackParam<P>>> = Vec::new();
+    for (lane, x) in e.iter().enumerate() {
+        events.extend(of(&x.plant).iter().map(|v| Event { t: v.t, param: PackParam { lane, param: v.param }, value: v.value }));
+    }
     events.sort_by(|a, b| a.t.total_cmp(&b.t));
+    events
+}
+
+/// The pack's run on `plant`, with the controller, reference and `[sim]` the runs share.
+fn run_lanes<P: Plant>(e: [&Experiment; LANES], plant: &P, events: &[Event<P::Param>]) -> Option<Vec<Result<RunResult, SimError>>> {
+    let AnyController::NnAdaptive(inner) = &e[0].controller else { unreachable!("plan packs nn_adaptive only") };
+    let controller = PackController { inner: inner.clone() };
     let sim = SimSettings { torque_limit: interleave([&e[0].sim.torque_limit; LANES].map(|v| v.as_slice())), ..e[0].sim.clone() };
     let (q0, qd0) = (interleave(e.map(|x| x.q0.as_slice())), interleave(e.map(|x| x.qd0.as_slice())));
     let init = e[0].initial_state.is_some().then(|| interleave(e.map(|x| x.initial_state.as_deref().unwrap_or(&[]))));
-    let s: Setup<'_, PackPlant, PackController> = Setup {
-        plant: &plant,
-        events: &events,
+    let s: Setup<'_, P, PackController> = Setup {
+        plant,
+        events,
         controller: &controller,
         reference: &e[0].reference,
         q0: &q0,

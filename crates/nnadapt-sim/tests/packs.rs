@@ -171,3 +171,58 @@ fn packed_batches_are_bit_identical_across_thread_counts() {
         assert!(m.windows(2).all(|w| w[0].metrics == w[1].metrics && bits(&w[0].final_state) == bits(&w[1].final_state)), "run {k}");
     }
 }
+
+/// The Panda (a 7-joint chain from its URDF) in lanes: each run its own payload (mass, time),
+/// friction and x(0); the articulated-body algorithm on four runs at once gives each its bits.
+fn panda(n: usize, extra: &[&str]) -> Vec<Experiment> {
+    let text = std::fs::read_to_string(format!("{}/../../scenarios/panda/payload.toml", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    (0..n)
+        .map(|k| {
+            let u = |j: usize| (((k * 7 + j * 13) % 17) as f64) / 16.0;
+            let mut sets = vec![
+                "sim.horizon=0.2".to_string(),
+                format!("events.0.t={}", 0.05 + 0.1 * u(0)),
+                format!("events.0.mass={}", 1.0 + 3.0 * u(1)),
+                format!("uncertainty.0.coeff=[{}, 0.5, 0.5, 0.5, 0.2, 0.2, {}]", 0.2 + u(2), 0.1 + 0.2 * u(3)),
+                format!("initial.q=[{}, -0.785, 0.0, -2.356, {}, 1.571, 0.785]", 0.1 * (u(4) - 0.5), 0.2 * (u(5) - 0.5)),
+            ];
+            sets.extend(extra.iter().map(|s| s.to_string()));
+            Scenario::from_toml(&text, &sets, "panda").unwrap().build().unwrap()
+        })
+        .collect()
+}
+
+#[test]
+fn chains_in_lanes_give_each_runs_own_bits() {
+    // The continuous loop, and the scenario's own: the sampled loop at 4 kHz.
+    assert_batch_is_runs_alone(&panda(5, &["sim.loop=\"continuous\""]));
+    let mut exps = panda(4, &[]);
+    assert_batch_is_runs_alone(&exps);
+    // A run that diverges among them: masked, its error its own.
+    exps[2] = panda(1, &["initial.qd=[1e200, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]"]).remove(0);
+    assert!(run(&exps[2], false).is_err());
+    assert_batch_is_runs_alone(&exps);
+}
+
+/// The sampled loop (a digital controller, the plant in RK4 substeps) on the paper's arm, with
+/// a run that diverges: the Euler step and the put-back in lanes, and a failed lane masked.
+#[test]
+fn the_sampled_loop_in_lanes_gives_each_runs_own_bits() {
+    let sampled = ["sim.loop=\"sampled\"".to_string(), "sim.control_period=0.005".to_string()];
+    let mut exps = monte_carlo(4, 3.0, &sampled);
+    assert_batch_is_runs_alone(&exps);
+    let mut sets = vec!["sim.horizon=3.0".to_string(), "initial.qd=[1e200, 0.0]".to_string()];
+    sets.extend(sampled.iter().cloned());
+    exps[1] = paper("3c", &sets).build().unwrap();
+    assert!(run(&exps[1], false).is_err());
+    assert_batch_is_runs_alone(&exps);
+}
+
+/// Sensors or actuators (each run's own noise stream and delay line) keep a run out of packs.
+#[test]
+fn sensors_keep_their_runs_out_of_packs() {
+    let sets = ["sim.loop=\"sampled\"".to_string(), "sim.control_period=0.005".to_string(), "sensors.position_noise=1e-4".to_string()];
+    let exps = monte_carlo(4, 0.5, &sets);
+    assert!(exps[0].sim.sensors.is_some());
+    assert!(nnadapt_sim::pack::plan(&exps, false).iter().all(|r| r.len() == 1));
+}

@@ -28,7 +28,8 @@ use std::sync::Arc;
 
 pub use description::{ChainDescription, JointKind, JointLimits, LinkDescription};
 pub use kinematics::FrameAxes;
-use spatial::{axis_angle, Inertia6, RigidInertia, Sv, Xform, M3, V3};
+use spatial::{axis_angle, m3_r, v3_r, Inertia6, RigidInertia, SpatialReal, Sv, Xform, M3, V3};
+use crate::fastmath::Elementary;
 
 use super::{Plant, Term};
 use crate::error::{num, ConfigError};
@@ -83,29 +84,30 @@ pub const ROOT: usize = usize::MAX;
 /// regressor is nq × 10 nq).
 pub const MAX_LINKS: usize = 1000;
 
-/// Buffers of the recursive algorithms, and the current inertias.
+/// Buffers of the recursive algorithms, and the current inertias; R: f64, or trajectories
+/// in lanes for the articulated-body algorithm (`ChainModel::aba_r`).
 #[derive(Debug, Clone, PartialEq)]
-pub struct ChainData {
+pub struct ChainData<R = f64> {
     /// The bodies' inertias now (the model's plus payloads).
-    pub inertia: Vec<RigidInertia>,
-    x: Vec<Xform>,
-    v: Vec<Sv>,
-    a: Vec<Sv>,
-    f: Vec<Sv>,
-    c: Vec<Sv>,
-    ia: Vec<Inertia6>,
-    pa: Vec<Sv>,
-    u6: Vec<Sv>,
-    dd: Vec<f64>,
-    uu: Vec<f64>,
+    pub inertia: Vec<RigidInertia<R>>,
+    x: Vec<Xform<R>>,
+    v: Vec<Sv<R>>,
+    a: Vec<Sv<R>>,
+    f: Vec<Sv<R>>,
+    c: Vec<Sv<R>>,
+    ia: Vec<Inertia6<R>>,
+    pa: Vec<Sv<R>>,
+    u6: Vec<Sv<R>>,
+    dd: Vec<R>,
+    uu: Vec<R>,
     /// (nq) forward dynamics' effective torque.
-    tau: Vec<f64>,
+    tau: Vec<R>,
     /// Per body, the 10 columns of its force regressor (6 × 10).
-    k: Vec<[Sv; 10]>,
+    k: Vec<[Sv<R>; 10]>,
     /// Per body, world pose (rotation, origin), velocity (ω, ṗ) and its rate at q̈ = 0.
-    pose: Vec<(M3, V3)>,
-    vel: Vec<(V3, V3)>,
-    acc: Vec<(V3, V3)>,
+    pose: Vec<(M3<R>, V3<R>)>,
+    vel: Vec<(V3<R>, V3<R>)>,
+    acc: Vec<(V3<R>, V3<R>)>,
 }
 
 impl ChainModel {
@@ -308,24 +310,30 @@ impl ChainModel {
     }
 
     pub fn make_data(&self) -> ChainData {
+        self.make_data_r()
+    }
+
+    /// [`Self::make_data`] for R values (each lane the model's inertias).
+    pub fn make_data_r<R: SpatialReal>(&self) -> ChainData<R> {
         let n = self.nq();
+        let (zero, z3) = (R::splat(0.0), V3::zeros());
         ChainData {
-            inertia: self.inertia.clone(),
-            x: vec![Xform::IDENTITY; n],
-            v: vec![Sv::ZERO; n],
-            a: vec![Sv::ZERO; n],
-            f: vec![Sv::ZERO; n],
-            c: vec![Sv::ZERO; n],
+            inertia: self.inertia.iter().map(|i| RigidInertia { m: R::splat(i.m), h: v3_r(&i.h), i: m3_r(&i.i) }).collect(),
+            x: vec![Xform { e: M3::identity(), r: z3 }; n],
+            v: vec![Sv::zero(); n],
+            a: vec![Sv::zero(); n],
+            f: vec![Sv::zero(); n],
+            c: vec![Sv::zero(); n],
             ia: vec![Inertia6::default(); n],
-            pa: vec![Sv::ZERO; n],
-            u6: vec![Sv::ZERO; n],
-            dd: vec![0.0; n],
-            uu: vec![0.0; n],
-            tau: vec![0.0; n],
-            k: vec![[Sv::ZERO; 10]; n],
-            pose: vec![(M3::identity(), V3::zeros()); n],
-            vel: vec![(V3::zeros(), V3::zeros()); n],
-            acc: vec![(V3::zeros(), V3::zeros()); n],
+            pa: vec![Sv::zero(); n],
+            u6: vec![Sv::zero(); n],
+            dd: vec![zero; n],
+            uu: vec![zero; n],
+            tau: vec![zero; n],
+            k: vec![[Sv::zero(); 10]; n],
+            pose: vec![(M3::identity(), z3); n],
+            vel: vec![(z3, z3); n],
+            acc: vec![(z3, z3); n],
         }
     }
 
@@ -341,21 +349,22 @@ impl ChainModel {
 
     /// Parent → body transforms at q into `d.x`.
     #[inline(always)]
-    fn kinematics(&self, d: &mut ChainData, q: &[f64]) {
+    fn kinematics<R: SpatialReal + Elementary>(&self, d: &mut ChainData<R>, q: &[R]) {
         let n = self.nq();
         // Four joints' sines and cosines per call (one vector pass, not n calls of libm).
         for i0 in (0..n).step_by(4) {
             let m = (n - i0).min(4);
-            let mut angles = [0.0; 4];
+            let mut angles = [R::splat(0.0); 4];
             angles[..m].copy_from_slice(&q[i0..i0 + m]);
-            let (sn, cs) = crate::fastmath::sin_cos4(angles);
+            let (sn, cs) = R::sin_cos4_of(angles, m);
             for j in 0..m {
                 let i = i0 + j;
                 let t = &self.tree[i];
+                let (e, r, axis) = (m3_r::<R>(&t.e), v3_r::<R>(&t.r), v3_r::<R>(&self.axis[i]));
                 d.x[i] = if self.prismatic[i] {
-                    Xform { e: t.e, r: t.r + t.e.tr_mul(&(self.axis[i] * q[i])) }
+                    Xform { e, r: r + spatial::tmv(&e, &(axis * q[i])) }
                 } else {
-                    Xform { e: joint_rotation_t(&self.axis[i], sn[j], cs[j], &t.e), r: t.r }
+                    Xform { e: joint_rotation_t(&axis, sn[j], cs[j], &e), r }
                 };
             }
         }
@@ -401,11 +410,11 @@ impl ChainModel {
 /// axis a (Rodrigues, with [a]×² = a aᵀ − I): column by column,
 /// c e − s (a × e) + (1 − c)(a · e) a — a third of the products of forming R.
 #[inline(always)]
-fn joint_rotation_t(a: &V3, s: f64, c: f64, e: &M3) -> M3 {
+fn joint_rotation_t<R: SpatialReal>(a: &V3<R>, s: R, c: R, e: &M3<R>) -> M3<R> {
     let mut out = M3::zeros();
     for j in 0..3 {
         let col = e.column(j).into_owned();
-        out.set_column(j, &(col * c - a.cross(&col) * s + a * ((1.0 - c) * a.dot(&col))));
+        out.set_column(j, &(col * c - a.cross(&col) * s + a * ((R::splat(1.0) - c) * a.dot(&col))));
     }
     out
 }

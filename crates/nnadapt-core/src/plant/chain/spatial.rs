@@ -6,60 +6,179 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-pub type V3 = Vector3<f64>;
-pub type M3 = Matrix3<f64>;
+use crate::real::{F64x4, Real};
+
+/// The number type of the spatial algebra: f64, or trajectories in lanes ([`Real`]), with
+/// what nalgebra's fixed-size vectors and matrices ask of their elements. nalgebra's
+/// operations are generic code, the same for every such type, so lane k of a 4-lane
+/// body has the bits of the f64 body (docs/performance.md, "Trajectories in lanes").
+pub trait SpatialReal: Real + num_traits::Zero + num_traits::One {}
+impl<T: Real + num_traits::Zero + num_traits::One> SpatialReal for T {}
+
+impl num_traits::Zero for F64x4 {
+    #[inline(always)]
+    fn zero() -> Self {
+        F64x4::splat(0.0)
+    }
+    fn is_zero(&self) -> bool {
+        self.0.iter().all(|v| *v == 0.0)
+    }
+}
+impl num_traits::One for F64x4 {
+    #[inline(always)]
+    fn one() -> Self {
+        F64x4::splat(1.0)
+    }
+}
+
+pub type V3<R = f64> = Vector3<R>;
+pub type M3<R = f64> = Matrix3<R>;
+
+/// f64 vectors and matrices (a model's constants) as R values.
+#[inline(always)]
+pub fn v3_r<R: SpatialReal>(v: &V3) -> V3<R> {
+    v.map(R::splat)
+}
+#[inline(always)]
+pub fn m3_r<R: SpatialReal>(m: &M3) -> M3<R> {
+    m.map(R::splat)
+}
+
+// 3 × 3 products written out in nalgebra's order (`gemv`: y = a₀x₀, then y += a_j x_j
+// column by column; `tr_mul`: the columns' dot products, (p₀ + p₁) + p₂), so that the f64
+// path keeps nalgebra's bits while four-lane values, which nalgebra's generic products
+// leave outlined (and so without AVX2), inline into the loop.
+
+/// a x.
+#[inline(always)]
+pub fn mv<R: SpatialReal>(a: &M3<R>, x: &V3<R>) -> V3<R> {
+    V3::new(
+        a[(0, 0)] * x[0] + a[(0, 1)] * x[1] + a[(0, 2)] * x[2],
+        a[(1, 0)] * x[0] + a[(1, 1)] * x[1] + a[(1, 2)] * x[2],
+        a[(2, 0)] * x[0] + a[(2, 1)] * x[1] + a[(2, 2)] * x[2],
+    )
+}
+
+/// aᵀ x.
+#[inline(always)]
+pub fn tmv<R: SpatialReal>(a: &M3<R>, x: &V3<R>) -> V3<R> {
+    V3::new(
+        a[(0, 0)] * x[0] + a[(1, 0)] * x[1] + a[(2, 0)] * x[2],
+        a[(0, 1)] * x[0] + a[(1, 1)] * x[1] + a[(2, 1)] * x[2],
+        a[(0, 2)] * x[0] + a[(1, 2)] * x[1] + a[(2, 2)] * x[2],
+    )
+}
+
+/// a b, column by column.
+#[inline(always)]
+pub fn mm<R: SpatialReal>(a: &M3<R>, b: &M3<R>) -> M3<R> {
+    let mut out = M3::zeros();
+    for j in 0..3 {
+        let y = mv(a, &V3::new(b[(0, j)], b[(1, j)], b[(2, j)]));
+        (out[(0, j)], out[(1, j)], out[(2, j)]) = (y[0], y[1], y[2]);
+    }
+    out
+}
+
+/// aᵀ b.
+#[inline(always)]
+pub fn tmm<R: SpatialReal>(a: &M3<R>, b: &M3<R>) -> M3<R> {
+    let mut out = M3::zeros();
+    for j in 0..3 {
+        let y = tmv(a, &V3::new(b[(0, j)], b[(1, j)], b[(2, j)]));
+        (out[(0, j)], out[(1, j)], out[(2, j)]) = (y[0], y[1], y[2]);
+    }
+    out
+}
+
+/// a ← a + b, element by element.
+#[inline(always)]
+fn add_assign_m<R: SpatialReal>(a: &mut M3<R>, b: &M3<R>) {
+    for j in 0..3 {
+        for i in 0..3 {
+            a[(i, j)] += b[(i, j)];
+        }
+    }
+}
+
+/// a ← a − (u vᵀ) k, element by element ((u_i v_j) k, as nalgebra's `u * v.transpose() * k`).
+#[inline(always)]
+fn sub_outer_scaled<R: SpatialReal>(a: &mut M3<R>, u: &V3<R>, v: &V3<R>, k: R) {
+    for j in 0..3 {
+        for i in 0..3 {
+            a[(i, j)] -= u[i] * v[j] * k;
+        }
+    }
+}
 
 /// A 6-D motion or force vector as its two 3-D halves.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Sv {
-    pub ang: V3,
-    pub lin: V3,
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sv<R = f64> {
+    pub ang: V3<R>,
+    pub lin: V3<R>,
 }
 
 impl Sv {
     pub const ZERO: Sv = Sv { ang: V3::new(0.0, 0.0, 0.0), lin: V3::new(0.0, 0.0, 0.0) };
+}
 
+impl<R: SpatialReal> Default for Sv<R> {
+    fn default() -> Self {
+        Self::zero()
+    }
+}
+
+impl<R: SpatialReal> Sv<R> {
     #[inline(always)]
-    pub fn new(ang: V3, lin: V3) -> Self {
+    pub fn new(ang: V3<R>, lin: V3<R>) -> Self {
         Self { ang, lin }
     }
     #[inline(always)]
-    pub fn dot(&self, o: &Sv) -> f64 {
+    pub fn zero() -> Self {
+        Self { ang: V3::zeros(), lin: V3::zeros() }
+    }
+    /// An f64 vector (a model's constant) in every lane.
+    #[inline(always)]
+    pub fn splat(v: &Sv) -> Self {
+        Self { ang: v3_r(&v.ang), lin: v3_r(&v.lin) }
+    }
+    #[inline(always)]
+    pub fn dot(&self, o: &Sv<R>) -> R {
         self.ang.dot(&o.ang) + self.lin.dot(&o.lin)
     }
     #[inline(always)]
-    pub fn scale(&self, k: f64) -> Sv {
+    pub fn scale(&self, k: R) -> Sv<R> {
         Sv::new(self.ang * k, self.lin * k)
     }
     /// Motion cross product v ×ₘ m.
     #[inline(always)]
-    pub fn cross_motion(&self, m: &Sv) -> Sv {
+    pub fn cross_motion(&self, m: &Sv<R>) -> Sv<R> {
         Sv::new(self.ang.cross(&m.ang), self.ang.cross(&m.lin) + self.lin.cross(&m.ang))
     }
     /// Force cross product v ×f f.
     #[inline(always)]
-    pub fn cross_force(&self, f: &Sv) -> Sv {
+    pub fn cross_force(&self, f: &Sv<R>) -> Sv<R> {
         Sv::new(self.ang.cross(&f.ang) + self.lin.cross(&f.lin), self.ang.cross(&f.lin))
     }
 }
 
-impl core::ops::Add for Sv {
-    type Output = Sv;
+impl<R: SpatialReal> core::ops::Add for Sv<R> {
+    type Output = Sv<R>;
     #[inline(always)]
-    fn add(self, o: Sv) -> Sv {
+    fn add(self, o: Sv<R>) -> Sv<R> {
         Sv::new(self.ang + o.ang, self.lin + o.lin)
     }
 }
-impl core::ops::Sub for Sv {
-    type Output = Sv;
+impl<R: SpatialReal> core::ops::Sub for Sv<R> {
+    type Output = Sv<R>;
     #[inline(always)]
-    fn sub(self, o: Sv) -> Sv {
+    fn sub(self, o: Sv<R>) -> Sv<R> {
         Sv::new(self.ang - o.ang, self.lin - o.lin)
     }
 }
-impl core::ops::AddAssign for Sv {
+impl<R: SpatialReal> core::ops::AddAssign for Sv<R> {
     #[inline(always)]
-    fn add_assign(&mut self, o: Sv) {
+    fn add_assign(&mut self, o: Sv<R>) {
         self.ang += o.ang;
         self.lin += o.lin;
     }
@@ -67,8 +186,9 @@ impl core::ops::AddAssign for Sv {
 
 /// The skew matrix [x]× with [x]× y = x × y.
 #[inline(always)]
-pub fn skew(x: &V3) -> M3 {
-    M3::new(0.0, -x.z, x.y, x.z, 0.0, -x.x, -x.y, x.x, 0.0)
+pub fn skew<R: SpatialReal>(x: &V3<R>) -> M3<R> {
+    let z = R::zero();
+    M3::new(z, -x.z, x.y, x.z, z, -x.x, -x.y, x.x, z)
 }
 
 /// Rotation by `angle` about the unit vector `axis` (Rodrigues).
@@ -104,9 +224,9 @@ pub fn quat(q: [f64; 4]) -> M3 {
 /// at `r` and its axes `Eᵀ` (columns), both in parent coordinates.
 /// (Featherstone's X = rot(E) xlt(r).)
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Xform {
-    pub e: M3,
-    pub r: V3,
+pub struct Xform<R = f64> {
+    pub e: M3<R>,
+    pub r: V3<R>,
 }
 
 impl Default for Xform {
@@ -137,16 +257,19 @@ impl Xform {
         let r1 = self.rot();
         Xform::from_pose(&(r1 * next.rot()), &(self.r + r1 * next.r))
     }
+}
+
+impl<R: SpatialReal> Xform<R> {
     /// A motion vector in parent coordinates, seen in the child's.
     #[inline(always)]
-    pub fn apply_motion(&self, m: &Sv) -> Sv {
-        Sv::new(self.e * m.ang, self.e * (m.lin - self.r.cross(&m.ang)))
+    pub fn apply_motion(&self, m: &Sv<R>) -> Sv<R> {
+        Sv::new(mv(&self.e, &m.ang), mv(&self.e, &(m.lin - self.r.cross(&m.ang))))
     }
     /// A force in child coordinates, seen in the parent's (Xᵀ f).
     #[inline(always)]
-    pub fn force_to_parent(&self, f: &Sv) -> Sv {
-        let n = self.e.tr_mul(&f.ang);
-        let fl = self.e.tr_mul(&f.lin);
+    pub fn force_to_parent(&self, f: &Sv<R>) -> Sv<R> {
+        let n = tmv(&self.e, &f.ang);
+        let fl = tmv(&self.e, &f.lin);
         Sv::new(n + self.r.cross(&fl), fl)
     }
 }
@@ -155,10 +278,27 @@ impl Xform {
 /// moment h = m c, rotational inertia Ī about the origin. Linear in these
 /// ten numbers (the standard inertial parameters).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RigidInertia {
-    pub m: f64,
-    pub h: V3,
-    pub i: M3,
+pub struct RigidInertia<R = f64> {
+    pub m: R,
+    pub h: V3<R>,
+    pub i: M3<R>,
+}
+
+impl<R: SpatialReal> RigidInertia<R> {
+    /// The inertia times a motion vector: a momentum (force-like).
+    #[inline(always)]
+    pub fn mul(&self, v: &Sv<R>) -> Sv<R> {
+        Sv::new(mv(&self.i, &v.ang) + self.h.cross(&v.lin), v.lin * self.m - self.h.cross(&v.ang))
+    }
+    /// Lane k of four inertias (`from_fn` of each number).
+    pub fn from_lanes(of: impl Fn(usize) -> RigidInertia) -> Self {
+        let each: Vec<RigidInertia> = (0..R::LANES).map(of).collect();
+        RigidInertia {
+            m: R::from_fn(|k| each[k].m),
+            h: V3::from_fn(|r, _| R::from_fn(|k| each[k].h[r])),
+            i: M3::from_fn(|r, c| R::from_fn(|k| each[k].i[(r, c)])),
+        }
+    }
 }
 
 impl RigidInertia {
@@ -172,11 +312,6 @@ impl RigidInertia {
     /// A point mass at `c`.
     pub fn point(m: f64, c: &V3) -> Self {
         Self::from_com(m, c, &M3::zeros())
-    }
-    /// The inertia times a motion vector: a momentum (force-like).
-    #[inline(always)]
-    pub fn mul(&self, v: &Sv) -> Sv {
-        Sv::new(self.i * v.ang + self.h.cross(&v.lin), v.lin * self.m - self.h.cross(&v.ang))
     }
     pub fn add(&self, o: &RigidInertia) -> RigidInertia {
         RigidInertia { m: self.m + o.m, h: self.h + o.h, i: self.i + o.i }
@@ -202,56 +337,56 @@ impl RigidInertia {
 
 /// A general symmetric spatial inertia [[A, B], [Bᵀ, C]] (the articulated-body inertia of ABA).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Inertia6 {
-    pub a: M3,
-    pub b: M3,
-    pub c: M3,
+pub struct Inertia6<R = f64> {
+    pub a: M3<R>,
+    pub b: M3<R>,
+    pub c: M3<R>,
 }
 
-impl Default for Inertia6 {
+impl<R: SpatialReal> Default for Inertia6<R> {
     fn default() -> Self {
         Self { a: M3::zeros(), b: M3::zeros(), c: M3::zeros() }
     }
 }
 
-impl Inertia6 {
+impl<R: SpatialReal> Inertia6<R> {
     #[inline(always)]
-    pub fn from_rigid(r: &RigidInertia) -> Self {
+    pub fn from_rigid(r: &RigidInertia<R>) -> Self {
         Self { a: r.i, b: skew(&r.h), c: M3::identity() * r.m }
     }
     #[inline(always)]
-    pub fn mul(&self, v: &Sv) -> Sv {
-        Sv::new(self.a * v.ang + self.b * v.lin, self.b.tr_mul(&v.ang) + self.c * v.lin)
+    pub fn mul(&self, v: &Sv<R>) -> Sv<R> {
+        Sv::new(mv(&self.a, &v.ang) + mv(&self.b, &v.lin), tmv(&self.b, &v.ang) + mv(&self.c, &v.lin))
     }
     /// self − u uᵀ / d.
     #[inline(always)]
-    pub fn sub_outer(&mut self, u: &Sv, d: f64) {
-        let k = 1.0 / d;
-        self.a -= u.ang * u.ang.transpose() * k;
-        self.b -= u.ang * u.lin.transpose() * k;
-        self.c -= u.lin * u.lin.transpose() * k;
+    pub fn sub_outer(&mut self, u: &Sv<R>, d: R) {
+        let k = R::splat(1.0) / d;
+        sub_outer_scaled(&mut self.a, &u.ang, &u.ang, k);
+        sub_outer_scaled(&mut self.b, &u.ang, &u.lin, k);
+        sub_outer_scaled(&mut self.c, &u.lin, &u.lin, k);
     }
     /// Xᵀ I X: this inertia (child coordinates) in the parent's coordinates, added to `acc`.
     #[inline(always)]
-    pub fn add_to_parent(&self, x: &Xform, acc: &mut Inertia6) {
+    pub fn add_to_parent(&self, x: &Xform<R>, acc: &mut Inertia6<R>) {
         // X = rot(E) · [[1, 0], [−r×, 1]]; rotate the blocks, then shift (see the module notes).
         // A and C are symmetric: [r]× C = −(C [r]×)ᵀ and [r]× C [r]× = −(C [r]×)ᵀ [r]×.
         let e = &x.e;
         let a = rotate_symmetric(&self.a, e);
-        let b = e.tr_mul(&(self.b * e));
+        let b = tmm(e, &mm(&self.b, e));
         let c = rotate_symmetric(&self.c, e);
         let brx = mul_skew(&b, &x.r);
         let crx_t = mul_skew(&c, &x.r).transpose();
-        acc.a += a - brx - brx.transpose() + mul_skew(&crx_t, &x.r);
-        acc.b += b - crx_t;
-        acc.c += c;
+        add_assign_m(&mut acc.a, &(a - brx - brx.transpose() + mul_skew(&crx_t, &x.r)));
+        add_assign_m(&mut acc.b, &(b - crx_t));
+        add_assign_m(&mut acc.c, &c);
     }
 }
 
 /// Eᵀ S E for a symmetric S: the upper triangle, mirrored (exactly symmetric).
 #[inline(always)]
-fn rotate_symmetric(s: &M3, e: &M3) -> M3 {
-    let t = s * e;
+fn rotate_symmetric<R: SpatialReal>(s: &M3<R>, e: &M3<R>) -> M3<R> {
+    let t = mm(s, e);
     let mut out = M3::zeros();
     for j in 0..3 {
         for i in 0..=j {
@@ -265,7 +400,7 @@ fn rotate_symmetric(s: &M3, e: &M3) -> M3 {
 
 /// M [r]×, column by column (a third fewer products than forming [r]× and multiplying).
 #[inline(always)]
-fn mul_skew(m: &M3, r: &V3) -> M3 {
+fn mul_skew<R: SpatialReal>(m: &M3<R>, r: &V3<R>) -> M3<R> {
     let (m0, m1, m2) = (m.column(0), m.column(1), m.column(2));
     M3::from_columns(&[m1 * r[2] - m2 * r[1], m2 * r[0] - m0 * r[2], m0 * r[1] - m1 * r[0]])
 }
