@@ -33,6 +33,12 @@ fn main() {
             if panda && args.iter().any(|a| a == "continuous") {
                 sets.push("sim.loop=\"continuous\"".into());
             }
+            // FAIL_EVERY=n: every n-th run diverges after its payload change (a payload of 1e12 kg).
+            if let Some(n) = std::env::var("FAIL_EVERY").ok().and_then(|v| v.parse::<usize>().ok()) {
+                if !panda && k % n == n - 1 {
+                    sets.extend(["events.0.value=1e12".to_string(), "sim.check_plausibility=false".to_string()]);
+                }
+            }
             if std::env::var("NO_TERMS").is_ok() {
                 sets.retain(|s| !s.starts_with("uncertainty"));
                 sets.push("uncertainty=[]".into());
@@ -46,7 +52,7 @@ fn main() {
             let t0 = Instant::now();
             let r = nnadapt_sim::batch::run_many_with(&exps, false, Some(threads), lanes).unwrap();
             let dt = t0.elapsed().as_secs_f64();
-            assert!(r.iter().all(|x| x.is_ok()));
+            assert!(std::env::var("FAIL_EVERY").is_ok() || r.iter().all(|x| x.is_ok()));
             println!("round {round} lanes {lanes}: {n} runs on {threads} threads in {dt:.3} s ({:.2} ms/run)", 1e3 * dt / n as f64);
         }
     }
