@@ -69,7 +69,7 @@ def simulate_many(scenarios: Sequence[Scenario], *, trace: bool = False, threads
         trace: also return each run's trace (memory: about 200 bytes per sample).
         threads: worker threads; all cores by default.
         lanes: with 4, consecutive runs of one structure (one arm: the two-link arm or a
-            chain of up to 12 joints; ``nn_adaptive``; either loop without sensor or
+            chain of one model with up to 12 joints; ``nn_adaptive``; either loop without sensor or
             actuator models; no trace) four at a time in SIMD lanes, with the same
             results bit for bit, a failing run's error included (docs/performance.md,
             "Trajectories in lanes"); 1 runs every run alone.

@@ -60,7 +60,8 @@ fn in_units(exps: &[Experiment], record_trace: bool, lanes: usize) -> Vec<Result
             if r.len() == 1 {
                 return one_by_one();
             }
-            // None: stopped for no run's reason (Ctrl-C); each run alone then says so.
+            // None: the runs cannot share a pack after all, or it stopped for no run's reason
+            // (Ctrl-C, or a failure no lane's run gives): each run alone, for its own result.
             crate::pack::run_pack(&exps[r.clone()]).unwrap_or_else(one_by_one)
         })
         .collect();

@@ -97,13 +97,20 @@ fn run_inline<P: Plant, C: Controller>(s: Setup<'_, P, C>, record_trace: bool, m
     for k in 0..=n {
         let mut recorded = false;
         loop {
-            let Err(e) = one_period(&mut lp, &mut rec, k, n, &mut recorded, &mut saved) else { break };
+            let mut sampled = None;
+            let Err(e) = one_period(&mut lp, &mut rec, k, n, &mut recorded, &mut saved, &mut sampled) else { break };
             let Some(probe) = probe.as_deref_mut() else { return Err(e) };
             if e.signal == crate::cancel::SIGNAL {
                 return Err(e);
             }
             lp.set_whole_state(&saved);
+            // Events the failed attempt applied in the sampled loop's substeps are undone.
+            if let Some(ev) = sampled.filter(|&ev| ev != lp.next_event) {
+                lp.events_up_to(ev)?;
+            }
             if !lp.mask_failed(k, probe, &mut failed) {
+                // The pack failed where no lane's run alone does: lanes and runs alone disagree.
+                debug_assert!(false, "a pack's failure that no lane's run gives: {e}");
                 return Err(e);
             }
             if failed.iter().all(Option::is_some) {
@@ -129,13 +136,15 @@ fn run_inline<P: Plant, C: Controller>(s: Setup<'_, P, C>, record_trace: bool, m
 
 /// Sample k (recorded once, however often the period is run) and, before the last, the
 /// integration to sample k + 1. A pack saves its state at sample k in `saved` first (a
-/// sample does not move it).
+/// sample does not move it), and `sampled` is then how many events sample k has applied.
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn one_period<P: Plant, C: Controller>(lp: &mut ClosedLoop<'_, P, C>, rec: &mut Recorder<'_>, k: usize, n: usize, recorded: &mut bool, saved: &mut [f64]) -> Result<(), SimError> {
+fn one_period<P: Plant, C: Controller>(lp: &mut ClosedLoop<'_, P, C>, rec: &mut Recorder<'_>, k: usize, n: usize, recorded: &mut bool, saved: &mut [f64], sampled: &mut Option<usize>) -> Result<(), SimError> {
     if !saved.is_empty() {
         lp.whole_state(saved);
     }
     lp.sample()?;
+    *sampled = Some(lp.next_event);
     if !*recorded {
         rec.sample(k, lp);
         *recorded = true;
@@ -527,6 +536,18 @@ impl<'a, P: Plant, C: Controller> ClosedLoop<'a, P, C> {
         let (x, xc) = v.split_at(self.x.len());
         self.x.copy_from_slice(x);
         self.state.copy_from_slice(xc);
+    }
+
+    /// The plant's parameters after the first `n` events only (each event sets its parameter,
+    /// so applying them again in order gives what they gave), with the rest still to come.
+    #[cold]
+    fn events_up_to(&mut self, n: usize) -> Result<(), SimError> {
+        self.pdata = self.s.plant.make_data();
+        for ev in &self.s.events[..n] {
+            self.s.plant.set_param(&mut self.pdata, ev.param, ev.value).map_err(|e| SimError { time: ev.t, signal: format!("event {:?}", ev.param), reason: e.to_string() })?;
+        }
+        self.next_event = n;
+        Ok(())
     }
 
     /// A pack's lanes that fail period k (its state as at sample k), each with its own run's

@@ -475,7 +475,8 @@ pub fn plan(exps: &[Experiment], record_trace: bool) -> Vec<std::ops::Range<usiz
 }
 
 /// Runs four experiments of one structure ([`plan`]) in lanes, a result or error per run;
-/// `None` when the pack cannot run or stops for a reason that is no run's (Ctrl-C).
+/// `None` when the pack cannot run or stops for a reason that is no run's (Ctrl-C, or a
+/// failure that no lane's run alone gives, which would be a bug).
 pub fn run_pack(exps: &[Experiment]) -> Option<Vec<Result<RunResult, SimError>>> {
     if exps.len() != LANES || !packable(&exps[0], false) || !exps[1..].iter().all(|e| same_structure(&exps[0], e)) {
         return None;

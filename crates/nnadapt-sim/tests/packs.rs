@@ -218,6 +218,28 @@ fn the_sampled_loop_in_lanes_gives_each_runs_own_bits() {
     assert_batch_is_runs_alone(&exps);
 }
 
+/// The sampled loop with a run failing inside a period's RK4 substeps while another run's
+/// payload changes at a substep of that same period: the period run again after the masking
+/// gives that run its event at its own time (the event the failed attempt applied is undone).
+#[test]
+fn a_failed_period_keeps_the_other_runs_substep_events() {
+    let sampled = ["sim.loop=\"sampled\"".to_string(), "sim.control_period=0.005".to_string(), "sim.horizon=2.5".to_string()];
+    let with = |extra: &[&str]| {
+        let mut sets = sampled.to_vec();
+        sets.extend(extra.iter().map(|s| s.to_string()));
+        paper("3c", &sets).build().unwrap()
+    };
+    let exps = vec![
+        with(&["events.0.t=1.702", "events.0.value=3.0"]),
+        with(&["events.0.t=1.0", "events.0.value=1e12", "sim.check_plausibility=false"]),
+        with(&["events.0.t=1.5", "events.0.value=2.0"]),
+        with(&["events.0.t=2.0", "events.0.value=2.5"]),
+    ];
+    let t = run(&exps[1], false).unwrap_err().time;
+    assert!(t > 1.7 && t < 1.705, "run 1 fails in the period of run 0's event (1.700 to 1.705 s): {t}");
+    assert_batch_is_runs_alone(&exps);
+}
+
 /// Sensors or actuators (each run's own noise stream and delay line) keep a run out of packs.
 #[test]
 fn sensors_keep_their_runs_out_of_packs() {
