@@ -14,6 +14,7 @@
 
 use nnadapt_core::control::{self, Controller, RefSample};
 use nnadapt_core::plant::Plant;
+use nnadapt_core::real::{as_x4, F64x4, Real, M4};
 use nnadapt_core::reference::Reference;
 use nnadapt_core::StepStatus;
 
@@ -158,26 +159,24 @@ fn one_period<P: Plant, C: Controller>(lp: &mut ClosedLoop<'_, P, C>, rec: &mut 
     lp.advance()
 }
 
-/// Metrics and trace, fed once per control sample; for a pack, metrics per lane.
+/// Metrics and trace, fed once per control sample; for a pack, metrics in lanes.
 struct Recorder<'a> {
-    /// One per lane.
-    acc: Vec<Accumulator>,
+    /// One run's.
+    acc: Accumulator,
     task: Option<TaskRecorder<'a>>,
     trace: Option<Trace>,
     every: usize,
     e: Vec<f64>,
     obs: Vec<f64>,
-    /// A pack's lane at a time (q, q̇, u, saturated, state); `None` for one trajectory.
-    lane: Option<LaneBuf>,
+    /// A pack's runs' metrics, in lanes; `None` for one trajectory.
+    lanes: Option<LaneRecorder>,
 }
 
-/// One lane of a pack's vectors, and every lane's observables.
-struct LaneBuf {
-    lanes: usize,
-    q: Vec<f64>,
-    qd: Vec<f64>,
-    u: Vec<f64>,
-    sat: Vec<bool>,
+/// A pack's metrics: one accumulator over its lanes, fed the packed vectors as they are.
+struct LaneRecorder {
+    acc: Accumulator<F64x4>,
+    e: Vec<F64x4>,
+    /// Packed observables (element j of lane k at 4j + k), and each lane's verdict.
     obs: Vec<f64>,
     ok: Vec<bool>,
 }
@@ -194,13 +193,17 @@ impl<'a> Recorder<'a> {
         };
         let window_start = s.sim.horizon - s.sim.metrics_window - EVENT_SLACK;
         let extra: &[&str] = if s.task.is_some() { &TaskRecorder::columns() } else { &[] };
-        let acc = (0..lanes)
-            .map(|k| Accumulator::new(nq, window_start, s.sim.metrics_window, s.sim.threshold, last_event(k), observables).with_limits(&s.sim.position_limits, &s.sim.velocity_limit))
-            .collect();
-        let lane = (lanes > 1).then(|| LaneBuf { lanes, q: vec![0.0; nq], qd: vec![0.0; nq], u: vec![0.0; nq], sat: vec![false; nq], obs: vec![0.0; lanes * nobs], ok: vec![false; lanes] });
+        let last_events: Vec<Option<f64>> = (0..lanes).map(last_event).collect();
+        fn acc<R: Real>(s: Setup<'_, impl Plant, impl Controller>, nq: usize, window_start: f64, last: Vec<Option<f64>>) -> Accumulator<R> {
+            Accumulator::new(nq, window_start, s.sim.metrics_window, s.sim.threshold, last, s.controller.observables()).with_limits(&s.sim.position_limits, &s.sim.velocity_limit)
+        }
+        let lanes = (lanes > 1).then(|| {
+            assert_eq!(lanes, F64x4::LANES, "a pack's runs are in the four lanes of F64x4");
+            LaneRecorder { acc: acc(s, nq, window_start, last_events.clone()), e: vec![F64x4::splat(0.0); nq], obs: vec![0.0; lanes * nobs], ok: vec![false; lanes] }
+        });
         Recorder {
-            acc,
-            lane,
+            acc: acc(s, nq, window_start, last_events[..1].to_vec()),
+            lanes,
             task: s.task.map(|t| TaskRecorder::new(t, window_start)),
             trace: record_trace.then(|| Trace::new(Trace::columns_for(nq, observables, extra), nsamples / s.sim.trace_every + 2)),
             every: s.sim.trace_every,
@@ -212,35 +215,31 @@ impl<'a> Recorder<'a> {
     /// Sample number k, right after [`ClosedLoop::sample`].
     #[inline(always)]
     fn sample<P: Plant, C: Controller>(&mut self, k: usize, lp: &ClosedLoop<'_, P, C>) {
-        let Some(mut b) = self.lane.take() else {
+        let Some(b) = self.lanes.as_mut() else {
             let ok = lp.s.controller.observe(&lp.cdata, lp.state(), &mut self.obs);
-            return self.record(0, k, lp.time(), lp.q(), lp.qd(), &lp.r.q, &lp.r.qd, &lp.u, &lp.sat, ok);
+            return self.record(k, lp.time(), lp.q(), lp.qd(), &lp.r.q, &lp.r.qd, &lp.u, &lp.sat, ok);
         };
-        let (n, nobs) = (b.lanes, self.obs.len());
+        // Every lane's values at once, as the run alone computes each (e = q_r − q, then the sums).
         lp.s.controller.observe_lanes(&lp.cdata, lp.state(), &mut b.obs, &mut b.ok);
-        for lane in 0..n {
-            let pick = |v: &[f64], out: &mut [f64]| out.iter_mut().enumerate().for_each(|(j, o)| *o = v[n * j + lane]);
-            pick(lp.q(), &mut b.q);
-            pick(lp.qd(), &mut b.qd);
-            pick(&lp.u, &mut b.u);
-            b.sat.iter_mut().enumerate().for_each(|(j, o)| *o = lp.sat[n * j + lane]);
-            self.obs.copy_from_slice(&b.obs[lane * nobs..(lane + 1) * nobs]);
-            self.record(lane, k, lp.time(), &b.q, &b.qd, &lp.r.q, &lp.r.qd, &b.u, &b.sat, b.ok[lane]);
+        let (q, qd, u) = (as_x4(lp.q()), as_x4(lp.qd()), as_x4(&lp.u));
+        for (i, e) in b.e.iter_mut().enumerate() {
+            *e = F64x4::splat(lp.r.q[i]) - q[i];
         }
-        self.lane = Some(b);
+        let ok = M4(std::array::from_fn(|k| (b.ok[k] as u64).wrapping_neg()));
+        b.acc.add(lp.time(), &b.e, u, as_x4(&b.obs), ok);
+        b.acc.add_limits(q, qd, &lp.sat);
     }
 
     /// Sample number k from its values: time, measurement, reference, torque, and the
     /// controller's data and state right after the `compute` that gave u.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn record(&mut self, lane: usize, k: usize, t: f64, q: &[f64], qd: &[f64], rq: &[f64], rqd: &[f64], u: &[f64], sat: &[bool], ok: bool) {
+    fn record(&mut self, k: usize, t: f64, q: &[f64], qd: &[f64], rq: &[f64], rqd: &[f64], u: &[f64], sat: &[bool], ok: bool) {
         for i in 0..self.e.len() {
             self.e[i] = rq[i] - q[i];
         }
-        let acc = &mut self.acc[lane];
-        acc.add(t, &self.e, u, &self.obs, ok);
-        acc.add_limits(q, qd, sat);
+        self.acc.add(t, &self.e, u, &self.obs, ok);
+        self.acc.add_limits(q, qd, sat);
         if let Some(task) = self.task.as_mut() {
             task.add(t, q, rq);
         }
@@ -259,10 +258,12 @@ impl<'a> Recorder<'a> {
 
     /// Per lane (a pack's have no task frame or trace).
     fn finish(self) -> Vec<(Metrics, Option<Trace>)> {
-        let mut out: Vec<(Metrics, Option<Trace>)> = self.acc.into_iter().map(|a| (a.finish(), None)).collect();
-        out[0].0.task = self.task.map(|t| t.finish());
-        out[0].1 = self.trace;
-        out
+        if let Some(b) = self.lanes {
+            return (0..F64x4::LANES).map(|k| (b.acc.lane(k).finish(), None)).collect();
+        }
+        let mut m = self.acc.finish();
+        m.task = self.task.map(|t| t.finish());
+        vec![(m, self.trace)]
     }
 }
 
@@ -352,7 +353,7 @@ fn external_setup<P: Plant, C: Controller>(s: Setup<'_, P, C>, plant: &mut dyn E
         io.actuate(s.sim, &mut u, &mut sat);
         plant.apply(k, t, &u)?;
         let ok = s.controller.observe(&cdata, &state, &mut rec.obs);
-        rec.record(0, k, t, &qk, &qdk, &r.q, &r.qd, &u, &sat, ok);
+        rec.record(k, t, &qk, &qdk, &r.q, &r.qd, &u, &sat, ok);
         if k < n && control::advance_state(s.controller, &mut state, &rate, s.sim.control_period) != StepStatus::Ok {
             return Err(SimError { time: t, signal: "state_rate".into(), reason: "is not finite: the controller's adaptive state diverged".into() });
         }

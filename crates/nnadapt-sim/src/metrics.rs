@@ -3,6 +3,7 @@
 use std::collections::BTreeMap;
 
 use nnadapt_core::control::{Observable, Summary};
+use nnadapt_core::real::{Mask, Real};
 use serde::Serialize;
 
 /// Summary of one run; per-joint metrics have one entry per joint.
@@ -60,46 +61,50 @@ impl Metrics {
     }
 }
 
-#[derive(Debug, Clone, Copy, Default)]
-struct JointStats {
-    sum_sq: f64,
-    sum_sq_last: f64,
-    max_abs_e: f64,
-    max_abs_e_last: f64,
-    max_abs_u: f64,
+#[derive(Debug, Clone, Copy)]
+struct JointStats<R> {
+    sum_sq: R,
+    sum_sq_last: R,
+    max_abs_e: R,
+    max_abs_e_last: R,
+    max_abs_u: R,
 }
 
-/// Running sums behind [`Metrics`].
+/// Running sums behind [`Metrics`]: of one run (R = f64), or of a pack's runs in lanes
+/// (R = [`F64x4`](nnadapt_core::real::F64x4)), lane k with exactly the values of run k alone.
 #[derive(Debug, Clone)]
-pub(crate) struct Accumulator {
+pub(crate) struct Accumulator<R: Real = f64> {
     window_start: f64,
     window: f64,
     threshold: f64,
-    last_event: Option<f64>,
+    /// Per lane: the time of the last event of its run.
+    last_event: Vec<Option<f64>>,
     n: usize,
     n_last: usize,
-    joints: Vec<JointStats>,
-    bounds_held: bool,
-    /// Time of the first sample of the current run of samples below the threshold.
-    ok_since: Option<f64>,
+    joints: Vec<JointStats<R>>,
+    bounds_held: R::Mask,
+    /// Time of the first sample of the current run of samples below the threshold (NaN: none).
+    ok_since: R,
     /// Per observable value: its summary, the last value and the running extreme.
     modes: Vec<Summary>,
-    last: Vec<f64>,
-    extreme: Vec<f64>,
+    last: Vec<R>,
+    extreme: Vec<R>,
     observables: Vec<(Observable, usize)>,
     position_limits: Vec<(f64, f64)>,
     velocity_limit: Vec<f64>,
-    saturated: Vec<usize>,
-    over: Vec<f64>,
-    too_fast: Vec<bool>,
+    /// Per joint, the number of saturated samples (an integer, exact in f64).
+    saturated: Vec<R>,
+    over: Vec<R>,
+    too_fast: Vec<R::Mask>,
 }
 
-impl Accumulator {
-    /// `observables` with their lengths; `last_event` the time of the last event in the run.
-    pub fn new(nq: usize, window_start: f64, window: f64, threshold: f64, last_event: Option<f64>, observables: &[Observable]) -> Self {
+impl<R: Real> Accumulator<R> {
+    /// `observables` with their lengths; `last_event` per lane, the time of the last event in its run.
+    pub fn new(nq: usize, window_start: f64, window: f64, threshold: f64, last_event: Vec<Option<f64>>, observables: &[Observable]) -> Self {
         let observables: Vec<(Observable, usize)> = observables.iter().map(|o| (*o, o.len(nq))).collect();
         let modes: Vec<Summary> = observables.iter().flat_map(|(o, n)| std::iter::repeat_n(o.summary, *n)).collect();
-        let extreme = modes.iter().map(|m| if matches!(m, Summary::Min(_)) { f64::INFINITY } else { f64::NEG_INFINITY }).collect();
+        let extreme = modes.iter().map(|m| R::splat(if matches!(m, Summary::Min(_)) { f64::INFINITY } else { f64::NEG_INFINITY })).collect();
+        let (zero, yes) = (R::splat(0.0), R::splat(0.0).le(R::splat(0.0)));
         Self {
             window_start,
             window,
@@ -107,18 +112,18 @@ impl Accumulator {
             last_event,
             n: 0,
             n_last: 0,
-            joints: vec![JointStats::default(); nq],
-            bounds_held: true,
-            ok_since: None,
-            last: vec![0.0; modes.len()],
+            joints: vec![JointStats { sum_sq: zero, sum_sq_last: zero, max_abs_e: zero, max_abs_e_last: zero, max_abs_u: zero }; nq],
+            bounds_held: yes,
+            ok_since: R::splat(f64::NAN),
+            last: vec![zero; modes.len()],
             modes,
             extreme,
             observables,
             position_limits: vec![(f64::NEG_INFINITY, f64::INFINITY); nq],
             velocity_limit: vec![f64::INFINITY; nq],
-            saturated: vec![0; nq],
-            over: vec![0.0; nq],
-            too_fast: vec![false; nq],
+            saturated: vec![zero; nq],
+            over: vec![zero; nq],
+            too_fast: vec![!yes; nq],
         }
     }
 
@@ -129,26 +134,28 @@ impl Accumulator {
         self
     }
 
-    /// One sample's limit checks: position and speed, and which commands were saturated.
+    /// One sample's limit checks: position and speed, and which commands were saturated
+    /// (`saturated[LANES·i + k]`: joint i of lane k).
     #[inline(always)]
-    pub fn add_limits(&mut self, q: &[f64], qd: &[f64], saturated: &[bool]) {
+    pub fn add_limits(&mut self, q: &[R], qd: &[R], saturated: &[bool]) {
         for i in 0..q.len() {
             let (lo, hi) = self.position_limits[i];
-            self.over[i] = self.over[i].max(q[i] - hi).max(lo - q[i]);
-            self.too_fast[i] |= qd[i].abs() > self.velocity_limit[i];
-            self.saturated[i] += saturated[i] as usize;
+            self.over[i] = self.over[i].max(q[i] - R::splat(hi)).max(R::splat(lo) - q[i]);
+            self.too_fast[i] = self.too_fast[i] | qd[i].abs().gt(R::splat(self.velocity_limit[i]));
+            self.saturated[i] += R::from_fn(|k| saturated[R::LANES * i + k] as u8 as f64);
         }
     }
 
     /// One sample: position errors e_i, torques u_i, the observables and whether the bounds held.
     #[inline(always)]
-    pub fn add(&mut self, t: f64, e: &[f64], u: &[f64], obs: &[f64], bounds_ok: bool) {
+    pub fn add(&mut self, t: f64, e: &[R], u: &[R], obs: &[R], bounds_ok: R::Mask) {
         self.n += 1;
         let last = t >= self.window_start;
         if last {
             self.n_last += 1;
         }
-        let mut settled = true;
+        let threshold = R::splat(self.threshold);
+        let mut settled = R::splat(0.0).le(R::splat(0.0));
         for (i, j) in self.joints.iter_mut().enumerate() {
             let (e, u) = (e[i], u[i]);
             let e2 = e * e;
@@ -159,9 +166,11 @@ impl Accumulator {
                 j.max_abs_e_last = j.max_abs_e_last.max(e.abs());
             }
             j.max_abs_u = j.max_abs_u.max(u.abs());
-            settled &= e.abs() < self.threshold;
+            settled = settled & e.abs().lt(threshold);
         }
-        self.ok_since = if settled { self.ok_since.or(Some(t)) } else { None };
+        // Since the first sample of the current run of settled samples: kept, or t, or none.
+        let since = R::select(self.ok_since.is_finite(), self.ok_since, R::splat(t));
+        self.ok_since = R::select(settled, since, R::splat(f64::NAN));
         for (k, m) in self.modes.iter().enumerate() {
             match m {
                 Summary::None => {}
@@ -173,13 +182,45 @@ impl Accumulator {
                 Summary::Min(_) => self.extreme[k] = self.extreme[k].min(obs[k]),
             }
         }
-        self.bounds_held &= bounds_ok;
+        self.bounds_held = self.bounds_held & bounds_ok;
     }
 
+    /// Lane k's sums alone.
+    pub fn lane(&self, k: usize) -> Accumulator<f64> {
+        let l = |v: &[R]| v.iter().map(|x| x.lane(k)).collect::<Vec<f64>>();
+        Accumulator {
+            window_start: self.window_start,
+            window: self.window,
+            threshold: self.threshold,
+            last_event: vec![self.last_event[k]],
+            n: self.n,
+            n_last: self.n_last,
+            joints: self
+                .joints
+                .iter()
+                .map(|j| JointStats { sum_sq: j.sum_sq.lane(k), sum_sq_last: j.sum_sq_last.lane(k), max_abs_e: j.max_abs_e.lane(k), max_abs_e_last: j.max_abs_e_last.lane(k), max_abs_u: j.max_abs_u.lane(k) })
+                .collect(),
+            bounds_held: self.bounds_held.test(k),
+            ok_since: self.ok_since.lane(k),
+            modes: self.modes.clone(),
+            last: l(&self.last),
+            extreme: l(&self.extreme),
+            observables: self.observables.clone(),
+            position_limits: self.position_limits.clone(),
+            velocity_limit: self.velocity_limit.clone(),
+            saturated: l(&self.saturated),
+            over: l(&self.over),
+            too_fast: self.too_fast.iter().map(|m| m.test(k)).collect(),
+        }
+    }
+}
+
+impl Accumulator<f64> {
     pub fn finish(self) -> Metrics {
         let n = self.n.max(1) as f64;
+        let ok_since = (!self.ok_since.is_nan()).then_some(self.ok_since);
         let nl = self.n_last.max(1) as f64;
-        let col = |f: &dyn Fn(&JointStats) -> f64| self.joints.iter().map(f).collect::<Vec<f64>>();
+        let col = |f: &dyn Fn(&JointStats<f64>) -> f64| self.joints.iter().map(f).collect::<Vec<f64>>();
         let mut controller = BTreeMap::new();
         let mut at = 0;
         for (o, len) in &self.observables {
@@ -207,7 +248,7 @@ impl Accumulator {
         } else {
             format!("not tracking: joint {} last-{}-s RMS {worst_rms:.3} rad > {}", worst + 1, self.window, self.threshold)
         };
-        let saturation: Vec<f64> = self.saturated.iter().map(|&k| k as f64 / n).collect();
+        let saturation: Vec<f64> = self.saturated.iter().map(|&k| k / n).collect();
         let (js, smax) = saturation.iter().copied().enumerate().fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
         if smax >= 0.01 {
             verdict += &format!("; saturated {:.0} % of the time (joint {})", 100.0 * smax, js + 1);
@@ -225,8 +266,8 @@ impl Accumulator {
             rms_e_last5: rms_last,
             max_abs_e_last5: col(&|j| j.max_abs_e_last),
             max_abs_u: col(&|j| j.max_abs_u),
-            settle_time: self.ok_since,
-            recovery_time: match (self.ok_since, self.last_event) {
+            settle_time: ok_since,
+            recovery_time: match (ok_since, self.last_event[0]) {
                 (Some(ok), Some(ev)) => Some((ok - ev).max(0.0)),
                 _ => None,
             },

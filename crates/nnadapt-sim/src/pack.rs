@@ -405,24 +405,20 @@ impl Controller for PackController {
     fn lanes(&self) -> usize {
         LANES
     }
+    // Inlined into the loop, so compiled with its instruction set (AVX2 where the CPU has it).
+    #[inline(always)]
     fn observe_lanes(&self, d: &PackControllerData, state: &[f64], out: &mut [f64], ok: &mut [bool]) {
-        // The weights' summary of all lanes in one pass, then spread to each lane's observables.
+        // The weights' summary of all lanes in one pass, written packed: (f̂, ĝ, |θ_f|, |θ_g|, min θ_g).
         let nq = self.inner.nq();
         let (tf, tg) = as_x4(state).split_at(self.inner.nf());
-        let mut norms = [F64x4::default(); 3 * MAX_PACK_JOINTS];
-        let (nf, rest) = norms.split_at_mut(nq);
-        let (ng, rest) = rest.split_at_mut(nq);
-        let mask = self.inner.weight_summary_r(tf, tg, 1e-9, nf, ng, &mut rest[..nq]);
-        let n = 5 * nq;
-        for (k, o) in out.chunks_exact_mut(n).enumerate().take(LANES) {
-            for i in 0..nq {
-                o[i] = d.out.f_hat[i].lane(k);
-                o[nq + i] = d.out.g_hat[i].lane(k);
-                o[2 * nq + i] = norms[i].lane(k);
-                o[3 * nq + i] = norms[nq + i].lane(k);
-                o[4 * nq + i] = norms[2 * nq + i].lane(k);
-            }
-            ok[k] = mask.test(k);
+        let out = as_x4_mut(out);
+        out[..nq].copy_from_slice(&d.out.f_hat);
+        out[nq..2 * nq].copy_from_slice(&d.out.g_hat);
+        let (nf, rest) = out[2 * nq..5 * nq].split_at_mut(nq);
+        let (ng, gmin) = rest.split_at_mut(nq);
+        let mask = self.inner.weight_summary_r(tf, tg, 1e-9, nf, ng, gmin);
+        for (k, o) in ok.iter_mut().enumerate().take(LANES) {
+            *o = mask.test(k);
         }
     }
 }

@@ -153,9 +153,9 @@ pub trait Controller: Send + Sync {
         1
     }
 
-    /// [`Controller::observe`] for every lane at once: lane k's observables at
-    /// `out[k·n..(k+1)·n]` (n = Σ len(nq) of one trajectory) and its verdict in `ok[k]`,
-    /// from the (packed) state.
+    /// [`Controller::observe`] for every lane at once, packed as every vector of a pack:
+    /// value j of lane k at `out[lanes·j + k]` (j < Σ len(nq) of one trajectory), and lane
+    /// k's verdict in `ok[k]`, from the (packed) state.
     fn observe_lanes(&self, d: &Self::Data, state: &[f64], out: &mut [f64], ok: &mut [bool]) {
         ok[0] = self.observe(d, state, out);
     }
