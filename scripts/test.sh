@@ -17,13 +17,14 @@ fi
 # The C ABI's optimised build (pytest's C tests link it) is mostly one long single-threaded link-time
 # optimisation: it runs beside the debug builds below (another profile, another lock) and pytest's own
 # `cargo build --release -p nnadapt-capi` then finds it done, or waits for it. Its output is that call's.
-echo "== cargo build --release -p nnadapt-capi, in the background"
+echo "== cargo build --release -p nnadapt-capi, in the background (set-up took ${SECONDS} s)"
 cargo build --release -p nnadapt-capi --quiet >/dev/null 2>&1 &
 capi=$!
 trap 'kill "$capi" 2>/dev/null || true' EXIT
 echo "== cargo build -p nnadapt-core --no-default-features (the core alone: no serde, no I/O, no threads)"
 cargo build -p nnadapt-core --no-default-features --quiet
-echo "== cargo test (nnadapt-core, nnadapt-sim, nnadapt-capi: its header test fails on a stale include/nnadapt.h)"
+echo "== cargo test (nnadapt-core, nnadapt-sim, nnadapt-capi: its header test fails on a stale include/nnadapt.h; ${SECONDS} s so far)"
 cargo test -p nnadapt-core -p nnadapt-sim -p nnadapt-capi --quiet
-echo "== pytest (Python package and CLI)"
+echo "== pytest (Python package and CLI; ${SECONDS} s so far)"
 .venv/bin/python -m pytest -q "$@"
+echo "== all tests passed in ${SECONDS} s"
