@@ -19,8 +19,4 @@ if [ ! -x .venv/bin/python ]; then
 fi
 .venv/bin/python -m pip install --quiet --upgrade pip
 echo "setup: building and installing nnadapt[$extras] (the first build of the Rust core takes a minute or two)"
-# NNADAPT_CARGO_PROFILE (a profile of Cargo.toml) builds the core in it; release unless set.
-if [ -n "${NNADAPT_CARGO_PROFILE:-}" ]; then
-  export MATURIN_PEP517_ARGS="--profile $NNADAPT_CARGO_PROFILE"
-fi
 .venv/bin/python -m pip install --quiet -e ".[$extras]"

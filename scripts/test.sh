@@ -5,9 +5,6 @@
 # ABI with its C examples compiled by the system compiler).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-# The tests build the Rust code in Cargo.toml's `ci` profile: the release code without link-time
-# optimisation, built in far less time (the main job's scripts/reproduce.sh builds release again).
-export NNADAPT_CARGO_PROFILE="${NNADAPT_CARGO_PROFILE:-ci}"
 bash scripts/setup.sh test,plot,parquet
 # The reports are checked in a real headless browser (tests/test_reports_in_browser.py): Debian's
 # Chromium, installed here when this runs as root with apt-get; without it those tests skip, saying so.
@@ -17,11 +14,11 @@ if ! command -v chromium >/dev/null && [ "$(id -u)" = 0 ] && command -v apt-get 
   apt-get install -y -q chromium >/dev/null 2>&1 || { apt-get update -q >/dev/null 2>&1 && apt-get install -y -q chromium >/dev/null 2>&1; } \
     || echo "test.sh: could not install chromium; the browser checks of the reports will be skipped"
 fi
-# The C ABI's optimised build (pytest's C tests link it) runs beside the debug builds below (another
-# profile, another lock); pytest's own `cargo build` of it (tests/conftest.py) then finds it done, or
-# waits for it. Its output is that call's.
-echo "== cargo build --profile $NNADAPT_CARGO_PROFILE -p nnadapt-capi, in the background (set-up took ${SECONDS} s)"
-cargo build --profile "$NNADAPT_CARGO_PROFILE" -p nnadapt-capi --quiet >/dev/null 2>&1 &
+# The C ABI's optimised build (pytest's C tests link it) is mostly one long single-threaded link-time
+# optimisation: it runs beside the debug builds below (another profile, another lock) and pytest's own
+# `cargo build --release -p nnadapt-capi` then finds it done, or waits for it. Its output is that call's.
+echo "== cargo build --release -p nnadapt-capi, in the background (set-up took ${SECONDS} s)"
+cargo build --release -p nnadapt-capi --quiet >/dev/null 2>&1 &
 capi=$!
 trap 'kill "$capi" 2>/dev/null || true' EXIT
 echo "== cargo build -p nnadapt-core --no-default-features (the core alone: no serde, no I/O, no threads)"

@@ -1,8 +1,4 @@
-import os
-import shutil
 import signal
-import subprocess
-from pathlib import Path
 
 import pytest
 
@@ -13,19 +9,6 @@ import nnadapt
 # here means the children it starts begin with SIGINT at its default (exec resets handlers, not SIG_IGN).
 if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
     signal.signal(signal.SIGINT, signal.default_int_handler)
-
-
-@pytest.fixture(scope="session")
-def capi_dir() -> Path:
-    """The folder of the C ABI's libraries (``libnnadapt.a``, ``libnnadapt.so``), built (or found up to
-    date) by cargo in the profile ``NNADAPT_CARGO_PROFILE`` names: ``release`` unless set, ``ci`` under
-    scripts/test.sh (the same code without link-time optimisation, built in a third of the time)."""
-    if shutil.which("cargo") is None:
-        pytest.skip("needs cargo")
-    profile = os.environ.get("NNADAPT_CARGO_PROFILE", "release")
-    root = Path(__file__).resolve().parents[1]
-    subprocess.run(["cargo", "build", "--profile", profile, "-q", "-p", "nnadapt-capi"], cwd=root, check=True)
-    return root / "target" / profile
 
 
 @pytest.fixture(scope="session")

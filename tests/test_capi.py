@@ -22,9 +22,10 @@ SAMPLED = ['sim.loop="sampled"', "sim.control_period=0.005"]
 
 
 @pytest.fixture(scope="module")
-def libnnadapt(capi_dir) -> Path:
+def libnnadapt() -> Path:
     """The static library, built (or found up to date) by cargo."""
-    lib = capi_dir / "libnnadapt.a"
+    subprocess.run(["cargo", "build", "--release", "-q", "-p", "nnadapt-capi"], cwd=ROOT, check=True)
+    lib = ROOT / "target" / "release" / "libnnadapt.a"
     assert lib.exists()
     return lib
 
