@@ -103,12 +103,15 @@ def test_a_7_joint_comparison_with_the_arm_in_motion_reads_in_a_browser(tmp_path
 def test_a_grid_study_reads_in_a_browser(tmp_path):
     extra = ('\n[[vary]]\nkey = "controller.gamma_f"\ngrid = [0.005, 0.01, 0.02]\n'
              '\n[[vary]]\nkey = "controller.gamma_g"\ngrid = [0.0005, 0.001, 0.002]\n')
-    p = study_file(tmp_path, runs=9, chunk=9, extra=extra)
-    r = nnadapt_cmd("study", p, "--out", tmp_path / "out", "--workers", "1")
+    # The study's path is the page's title: one word wider than a narrow window, which must break, not widen the page.
+    d = tmp_path / "a_folder_whose_name_alone_is_wider_than_a_narrow_window_at_a_title_size"
+    d.mkdir()
+    p = study_file(d, runs=9, chunk=9, extra=extra)
+    r = nnadapt_cmd("study", p, "--out", d / "out", "--workers", "1")
     assert r.returncode == 0, r.stderr
-    page = tmp_path / "out/study.html"
-    assert "figures/grid.png" in (tmp_path / "out/study.md").read_text()
-    assert_readable(page, tmp_path, 3)  # each metric per varied value, the grid's heatmaps, the histograms
+    page = d / "out/study.html"
+    assert "figures/grid.png" in (d / "out/study.md").read_text()
+    assert_readable(page, d, 3)  # each metric per varied value, the grid's heatmaps, the histograms
 
 
 def test_the_check_catches_a_page_that_scrolls_sideways(tmp_path):

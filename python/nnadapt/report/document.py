@@ -66,7 +66,8 @@ def to_markdown(blocks: Sequence[Block]) -> str:
     return "\n".join(out)
 
 
-_CSS = """body{font-family:system-ui,-apple-system,Segoe UI,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222;line-height:1.45}
+# A word longer than the line (a study's path in its title) breaks rather than widening the page (overflow-wrap).
+_CSS = """body{font-family:system-ui,-apple-system,Segoe UI,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222;line-height:1.45;overflow-wrap:break-word}
 table{border-collapse:collapse;margin:1em 0;font-size:0.9em}.wide{overflow-x:auto;max-width:100%}th,td{border:1px solid #ccc;padding:4px 8px;text-align:left;vertical-align:top}
 th{background:#f3f3f3}img{max-width:100%;border:1px solid #ddd}figure{margin:1.5em 0}figcaption{font-style:italic;color:#555}
 .held{color:#0a7d28;font-weight:600}.best{font-weight:700;background:#e8f5e9}.not{color:#b3261e;font-weight:600}.na{color:#777;font-weight:600}code{background:#f5f5f5;padding:0 3px}"""
