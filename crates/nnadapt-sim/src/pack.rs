@@ -27,7 +27,6 @@ use nnadapt_core::StepStatus;
 
 use crate::closed_loop::{period_error, run_pack_setup, RunResult};
 use crate::error::SimError;
-use crate::with_setup;
 use crate::event::Event;
 use crate::experiment::{Experiment, Setup, SimSettings};
 use crate::registry::{AnyController, AnyPlant};
@@ -533,7 +532,11 @@ fn run_lanes<P: Plant>(e: [&Experiment; LANES], plant: &P, events: &[Event<P::Pa
         task: None,
         initial_state: init.as_deref(),
     };
-    // A failed period's lane, run again alone from that lane's state.
-    let mut probe = |lane: usize, k: usize, x: &[f64]| with_setup!(e[lane], |s| period_error(s, k, x));
+    // A failed period's lane, run again alone from that lane's state. Its controller is nn_adaptive,
+    // as every lane's: not `with_setup!`, which would compile the period for every controller kind.
+    let mut probe = |lane: usize, k: usize, x: &[f64]| {
+        let AnyController::NnAdaptive(c) = &e[lane].controller else { unreachable!("plan packs nn_adaptive only") };
+        crate::with_plant!(&e[lane].plant, |p, ev| period_error(e[lane].setup(p, ev, c), k, x))
+    };
     run_pack_setup(s, &mut probe).ok()
 }

@@ -180,8 +180,9 @@ fn panda(n: usize, extra: &[&str]) -> Vec<Experiment> {
         .map(|k| {
             let u = |j: usize| (((k * 7 + j * 13) % 17) as f64) / 16.0;
             let mut sets = vec![
-                "sim.horizon=0.2".to_string(),
-                format!("events.0.t={}", 0.05 + 0.1 * u(0)),
+                // Short: the debug build's articulated-body algorithm is slow, and 0.1 s holds each run's event.
+                "sim.horizon=0.1".to_string(),
+                format!("events.0.t={}", 0.02 + 0.06 * u(0)),
                 format!("events.0.mass={}", 1.0 + 3.0 * u(1)),
                 format!("uncertainty.0.coeff=[{}, 0.5, 0.5, 0.5, 0.2, 0.2, {}]", 0.2 + u(2), 0.1 + 0.2 * u(3)),
                 format!("initial.q=[{}, -0.785, 0.0, -2.356, {}, 1.571, 0.785]", 0.1 * (u(4) - 0.5), 0.2 * (u(5) - 0.5)),
