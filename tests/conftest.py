@@ -1,4 +1,8 @@
+import os
+import shutil
 import signal
+import subprocess
+from pathlib import Path
 
 import pytest
 
@@ -36,3 +40,16 @@ def importable(tmp_path_factory):
     yield make
     for d in folders:
         sys.path.remove(d)
+
+
+@pytest.fixture(scope="session")
+def capi_dir() -> Path:
+    """The folder of the C ABI's libnnadapt.{a,so}, built (or found up to date) by cargo in the release
+    profile, or in NNADAPT_CAPI_PROFILE: scripts/test.sh names `release-capi` (the release profile under
+    another name, Cargo.toml), whose own folder and lock let it build beside the extension's release build."""
+    if shutil.which("cargo") is None:
+        pytest.skip("needs cargo")
+    profile = os.environ.get("NNADAPT_CAPI_PROFILE", "release")
+    root = Path(__file__).resolve().parents[1]
+    subprocess.run(["cargo", "build", "--profile", profile, "-q", "-p", "nnadapt-capi"], cwd=root, check=True)
+    return root / "target" / profile

@@ -22,10 +22,9 @@ SAMPLED = ['sim.loop="sampled"', "sim.control_period=0.005"]
 
 
 @pytest.fixture(scope="module")
-def libnnadapt() -> Path:
-    """The static library, built (or found up to date) by cargo."""
-    subprocess.run(["cargo", "build", "--release", "-q", "-p", "nnadapt-capi"], cwd=ROOT, check=True)
-    lib = ROOT / "target" / "release" / "libnnadapt.a"
+def libnnadapt(capi_dir) -> Path:
+    """The static library (conftest.py's `capi_dir`)."""
+    lib = capi_dir / "libnnadapt.a"
     assert lib.exists()
     return lib
 

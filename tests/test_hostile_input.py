@@ -477,11 +477,10 @@ def test_the_signal_tests_pass_with_sigint_ignored_as_in_the_background(tmp_path
     assert r.returncode == 0 and "2 passed" in r.stdout, r.stdout[-2000:]
 
 
-def test_the_c_abi_refuses_the_deep_urdf_and_a_fifo_without_crashing(tmp_path, fifo):
+def test_the_c_abi_refuses_the_deep_urdf_and_a_fifo_without_crashing(tmp_path, fifo, capi_dir):
     """`nnadapt_controller_from_toml` reads a scenario's URDF through the same opener and parser
     (it died of SIGSEGV on the 20,000-deep file); called through ctypes in a child process."""
-    subprocess.run(["cargo", "build", "--release", "-q", "-p", "nnadapt-capi"], cwd=ROOT, check=True)
-    lib = ROOT / "target/release/libnnadapt.so"
+    lib = capi_dir / "libnnadapt.so"
     deep = _urdf(tmp_path, "deep.urdf", "<robot name='r'><link name='a'/>" + "<x>" * 20000 + "</x>" * 20000 + "</robot>")
     script = f"""
 import ctypes, sys

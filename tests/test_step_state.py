@@ -5,16 +5,12 @@ next ordinary step then succeeds (the header's promise; docs/reliability.md)."""
 from __future__ import annotations
 
 import ctypes
-import shutil
-import subprocess
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 import nnadapt
 
-ROOT = Path(__file__).resolve().parents[1]
 KINDS = nnadapt.CONTROLLER_KINDS
 
 
@@ -51,11 +47,8 @@ def test_a_huge_step_leaves_the_python_controllers_state_as_it_was(kind):
 
 
 @pytest.fixture(scope="module")
-def lib():
-    if shutil.which("cargo") is None:
-        pytest.skip("needs cargo")
-    subprocess.run(["cargo", "build", "--release", "-q", "-p", "nnadapt-capi"], cwd=ROOT, check=True)
-    return ctypes.CDLL(str(ROOT / "target" / "release" / "libnnadapt.so"))
+def lib(capi_dir):
+    return ctypes.CDLL(str(capi_dir / "libnnadapt.so"))
 
 
 @pytest.mark.parametrize("kind", KINDS)
