@@ -18,5 +18,5 @@ if [ ! -x .venv/bin/python ]; then
   "$py" -m venv .venv
 fi
 .venv/bin/python -m pip install --quiet --upgrade pip
-echo "setup: building and installing nnadapt[$extras] (the first build of the Rust core takes a minute or two)"
+echo "setup: building and installing nnadapt[$extras] (the first optimised build of the Rust core takes about 10 minutes on 2 cores)"
 .venv/bin/python -m pip install --quiet -e ".[$extras]"
