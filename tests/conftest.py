@@ -52,4 +52,5 @@ def capi_dir() -> Path:
     profile = os.environ.get("NNADAPT_CAPI_PROFILE", "release")
     root = Path(__file__).resolve().parents[1]
     subprocess.run(["cargo", "build", "--profile", profile, "-q", "-p", "nnadapt-capi"], cwd=root, check=True)
-    return root / "target" / profile
+    target = Path(os.environ.get("CARGO_TARGET_DIR", root / "target"))
+    return target / ("debug" if profile in ("dev", "test") else profile)
