@@ -9,7 +9,7 @@ within a stated tolerance, then prints each time, µs per RK4 step and
 nnadapt's time over each (three plain C loops: one exp() per basis function
 at -O2 and at -O3 -march=native, and per-axis Gaussian factors at -O3
 -march=native, the strongest), then batch throughput (1 vs 2 threads) and a 1,000-run Monte Carlo
-of 3c in SIMD lanes of 1 and 4 on 1 and 2 threads, and the controller step measured by a Rust example. No number here is
+of 3c in SIMD lanes of 1, 4 and 8 on 1 and 2 threads, and the controller step measured by a Rust example. No number here is
 asserted by a test: speed lives in benchmarks."""
 
 from __future__ import annotations
@@ -153,29 +153,32 @@ def main() -> int:
           f"(target ≥ 1.8×) {'met' if t1 / t2 >= 1.8 else 'MISSED'}")
     figures.update(batch_1_thread_s=t1, batch_2_threads_s=t2, batch_speedup=t1 / t2)
 
-    # Monte Carlo of 3c: the runs drawn first, then the batch in lanes of 1 and of 4 (the same
-    # results, checked), on 1 and 2 threads, alternated.
+    # Monte Carlo of 3c: the runs drawn first, then the batch in lanes of 1, 4 and 8 (the same
+    # results, checked), on 1 and 2 threads, alternated. The default is the CPU's lane count.
     n_mc = 50 if args.quick else args.mc_runs
     spec = load_study(Path(__file__).resolve().parents[1] / "studies" / "montecarlo_3c.toml", runs=n_mc)
     scs = [spec.scenario(r)[0] for r in range(n_mc)]
     lane_t: dict[tuple[int, int], float] = {}
     outs = {}
-    for lanes, threads in [(1, 2), (4, 2), (1, 1), (4, 1)]:
-        t = time.perf_counter()
-        outs[lanes] = nnadapt.simulate_many(scs, raise_on_failure=False, threads=threads, lanes=lanes)
-        lane_t[lanes, threads] = time.perf_counter() - t
-    same = all((isinstance(a, Exception) and isinstance(b, Exception)) or
-               (not isinstance(a, Exception) and not isinstance(b, Exception) and json.dumps(a.metrics_json()) == json.dumps(b.metrics_json()))
-               for a, b in zip(outs[1], outs[4]))
-    t_mc = lane_t[4, 2]
+    for threads in (2, 1):
+        for lanes in (1, 4, 8):
+            t = time.perf_counter()
+            outs[lanes] = nnadapt.simulate_many(scs, raise_on_failure=False, threads=threads, lanes=lanes)
+            lane_t[lanes, threads] = time.perf_counter() - t
+    def same_runs(xs, ys):
+        return all((isinstance(a, Exception) and isinstance(b, Exception)) or
+                   (not isinstance(a, Exception) and not isinstance(b, Exception) and json.dumps(a.metrics_json()) == json.dumps(b.metrics_json()))
+                   for a, b in zip(xs, ys))
+    same = same_runs(outs[1], outs[4]) and same_runs(outs[1], outs[8])
+    default = nnadapt._core.pack_lanes()
+    t_mc = lane_t[default, 2]
     failed = sum(isinstance(r, Exception) for r in outs[4])
     print(f"\nMonte Carlo: {n_mc} perturbed runs of 3c (40 s each), {failed} failed; lanes give the same metrics: {'yes' if same else 'NO'}")
-    print(f"{'':<12}{'1 thread':>12}{'2 threads':>12}{'threads ×':>11}")
-    for lanes in (1, 4):
+    print(f"{'':<12}{'1 thread':>12}{'2 threads':>12}{'threads ×':>11}{'over lanes 1 (2 threads)':>26}")
+    for lanes in (1, 4, 8):
         a, b = lane_t[lanes, 1], lane_t[lanes, 2]
-        print(f"lanes {lanes:<6}{a:>11.2f}s{b:>11.2f}s{a / b:>10.2f}×")
-    print(f"lanes 4 over lanes 1: {lane_t[1, 1] / lane_t[4, 1]:.2f}× (1 thread), {lane_t[1, 2] / lane_t[4, 2]:.2f}× (2 threads)"
-          f"; 1,000 runs ≤ 6 s on 2 cores (issue 22): {'' if n_mc != 1000 else ('met' if t_mc <= 6 else 'MISSED')}"
+        print(f"lanes {lanes:<6}{a:>11.2f}s{b:>11.2f}s{a / b:>10.2f}×{lane_t[1, 2] / b:>25.2f}×")
+    print(f"this CPU's lanes: {default}; 1,000 runs ≤ 6 s on 2 cores (issue 22): {'' if n_mc != 1000 else ('met' if t_mc <= 6 else 'MISSED')}"
           f" {t_mc * 1000 / n_mc:.1f} s per 1,000")
     figures.update(montecarlo_runs=n_mc, montecarlo_s=t_mc, montecarlo_lanes={f"{l}x{t}": v for (l, t), v in lane_t.items()})
 

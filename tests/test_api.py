@@ -84,18 +84,19 @@ def test_simulate_many_matches_simulate_and_ignores_threads():
 
 
 def test_lanes_give_the_runs_alone_bit_for_bit():
-    # One structure, per-run payload, event time and x(0): packed four at a time (plus one alone).
+    # One structure, per-run payload, event time and x(0): packed four or eight at a time (plus one alone).
     scs = [nnadapt.load_scenario("3c").set(sim__horizon=3.0, events__0__t=1.0 + 0.2 * k, events__0__value=2.0 + 0.1 * k,
                                            initial__q=[0.5 + 0.01 * k, -0.5]) for k in range(9)]
     scs[6] = scs[6].set(initial__qd=[1e200, 0.0])  # one failing run inside the second pack
     alone = nnadapt.simulate_many(scs, lanes=1, raise_on_failure=False)
-    packed = nnadapt.simulate_many(scs, lanes=4, raise_on_failure=False)
-    for k, (a, b) in enumerate(zip(alone, packed)):
-        if k == 6:
-            assert isinstance(b, nnadapt.SimulationDiverged) and b.batch_index == 6 and (b.time, b.signal) == (a.time, a.signal)
-            continue
-        assert a.metrics_json() == b.metrics_json(), k
-        assert np.array_equal(a.final_state, b.final_state), k
+    for lanes in (4, 8, None):  # None: the CPU's
+        packed = nnadapt.simulate_many(scs, lanes=lanes, raise_on_failure=False)
+        for k, (a, b) in enumerate(zip(alone, packed)):
+            if k == 6:
+                assert isinstance(b, nnadapt.SimulationDiverged) and b.batch_index == 6 and (b.time, b.signal) == (a.time, a.signal)
+                continue
+            assert a.metrics_json() == b.metrics_json(), (lanes, k)
+            assert np.array_equal(a.final_state, b.final_state), (lanes, k)
     with pytest.raises(ConfigError) as ei:
         nnadapt.simulate_many(scs[:1], lanes=3)
     assert ei.value.path == "lanes"

@@ -164,10 +164,11 @@ def test_tail_split_cuts_only_the_last_chunks_of_a_long_study_and_keeps_every_ru
     assert all(a // 25 == b // 25 for a, b in split)  # a piece never crosses a multiple of chunk
     assert tail_split(todo_chunks(12, 1, []), 2) == todo_chunks(12, 1, [])  # one-run chunks stay whole
     assert tail_split(todo_chunks(250, 5, []), 1) == todo_chunks(250, 5, [])  # one worker: nothing to balance
-    assert tail_split(todo_chunks(250, 5, []), 2)[-3:] == [(244, 244), (245, 248), (249, 249)]  # ⌈5/4⌉ = 2, rounded up to 4 runs a piece
-    # The default chunk, 32, a multiple of the core's four lanes: every chunk and every piece too.
+    assert tail_split(todo_chunks(250, 5, []), 2) == todo_chunks(250, 5, [])  # ⌈5/4⌉ = 2, rounded up to 8 runs a piece: whole chunks
+    assert tail_split(todo_chunks(400, 20, []), 2)[-3:] == [(380, 387), (388, 395), (396, 399)]  # ⌈20/4⌉ = 5, rounded up to 8
+    # The default chunk, 32, a multiple of the core's lanes (4 or 8): every chunk and every piece too.
     sizes = [b - a + 1 for a, b in tail_split(todo_chunks(1000, 32, []), 2)]
-    assert sum(sizes) == 1000 and len(sizes) > 1000 // 32 and all(n % 4 == 0 for n in sizes)
+    assert sum(sizes) == 1000 and len(sizes) > 1000 // 32 and all(n % 8 == 0 for n in sizes)
 
 
 # --- running ----------------------------------------------------------------

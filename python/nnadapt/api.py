@@ -61,18 +61,19 @@ def simulate(scenario: Scenario, *, trace: bool = True, initial_state=None, cont
 
 
 def simulate_many(scenarios: Sequence[Scenario], *, trace: bool = False, threads: int | None = None,
-                  raise_on_failure: bool = True, lanes: int = 4) -> list[Result | SimulationDiverged]:
+                  raise_on_failure: bool = True, lanes: int | None = None) -> list[Result | SimulationDiverged]:
     """Runs many scenarios in parallel inside the core (rayon, GIL released).
     Results are in input order and do not depend on ``threads`` or ``lanes``.
 
     Args:
         trace: also return each run's trace (memory: about 200 bytes per sample).
         threads: worker threads; all cores by default.
-        lanes: with 4, consecutive runs of one structure (one arm: the two-link arm or a
+        lanes: with 4 or 8, consecutive runs of one structure (one arm: the two-link arm or a
             chain of one model with up to 12 joints; ``nn_adaptive``; either loop without sensor or
-            actuator models; no trace) four at a time in SIMD lanes, with the same
+            actuator models; no trace) that many at a time in SIMD lanes, with the same
             results bit for bit, a failing run's error included (docs/performance.md,
-            "Trajectories in lanes"); 1 runs every run alone.
+            "Trajectories in lanes"); 1 runs every run alone. By default the CPU's: 8 where
+            the core's AVX-512 build runs, else 4.
         raise_on_failure: raise the first failure's :class:`SimulationDiverged`
             (with ``batch_index``) once all runs are done; if False, failed runs
             appear in the list as exception objects.
@@ -80,8 +81,8 @@ def simulate_many(scenarios: Sequence[Scenario], *, trace: bool = False, threads
     if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or not 1 <= threads <= 4096):
         raise ConfigError(f"threads: expected an integer in 1..4096 or None, got {threads!r}", "threads",
                           f"expected an integer in 1..4096 or None, got {threads!r}")
-    if lanes not in (1, 4) or isinstance(lanes, bool):
-        raise ConfigError(f"lanes: expected 1 or 4, got {lanes!r}", "lanes", f"expected 1 or 4, got {lanes!r}")
+    if lanes is not None and (lanes not in (1, 4, 8) or isinstance(lanes, bool)):
+        raise ConfigError(f"lanes: expected 1, 4, 8 or None, got {lanes!r}", "lanes", f"expected 1, 4, 8 or None, got {lanes!r}")
     scs = list(scenarios)
     for i, s in enumerate(scs):
         if not isinstance(s, Scenario):

@@ -12,10 +12,10 @@
 //!   by selection. Within 2 ulp of libm for |x| ≤ 1e5; larger or non-finite
 //!   arguments go to libm.
 
-use crate::real::{F64x4, Real};
+use crate::real::{F64s, Real};
 
 /// The elementary functions of a [`Real`] type, for the bodies generic over it: f64 takes the
-/// functions below (with their run-time AVX2 choice), [`F64x4`] the same kernels lane by lane.
+/// functions below (with their run-time AVX2 choice), [`F64s`] the same kernels lane by lane.
 pub trait Elementary: Real {
     /// (sin, cos) of three angles (a trajectory's two joints and their difference):
     /// [`sin_cos4`] on (x0, x1, x2, 0) for each trajectory.
@@ -50,17 +50,34 @@ impl Elementary for f64 {
     }
 }
 
-impl Elementary for F64x4 {
+/// Lane group g (lanes 4g … 4g + 3) of v: the kernels' four.
+#[inline(always)]
+fn quad<const N: usize>(v: F64s<N>, g: usize) -> [f64; 4] {
+    core::array::from_fn(|i| v.0[4 * g + i])
+}
+
+#[inline(always)]
+fn set_quad<const N: usize>(v: &mut F64s<N>, g: usize, x: [f64; 4]) {
+    v.0[4 * g..4 * g + 4].copy_from_slice(&x);
+}
+
+impl<const N: usize> Elementary for F64s<N> {
     #[inline(always)]
     fn sin_cos3(x: [Self; 3]) -> ([Self; 3], [Self; 3]) {
-                if x.iter().all(|v| sin_cos4_in_range(v.0)) {
-            // Each lane's value through the same kernel as the scalar call's.
-            let ((s0, c0), (s1, c1), (s2, c2)) = (sin_cos4_kernel(x[0].0), sin_cos4_kernel(x[1].0), sin_cos4_kernel(x[2].0));
-            return ([F64x4(s0), F64x4(s1), F64x4(s2)], [F64x4(c0), F64x4(c1), F64x4(c2)]);
+        let (mut s, mut c) = ([Self::default(); 3], [Self::default(); 3]);
+        if x.iter().all(|v| (0..N / 4).all(|g| sin_cos4_in_range(quad(*v, g)))) {
+            // Each lane's value through the same kernel as the scalar call's, four lanes per call.
+            for j in 0..3 {
+                for g in 0..N / 4 {
+                    let (sj, cj) = sin_cos4_kernel(quad(x[j], g));
+                    set_quad(&mut s[j], g, sj);
+                    set_quad(&mut c[j], g, cj);
+                }
+            }
+            return (s, c);
         }
         // Some angle beyond the kernel's range: each trajectory's own scalar call (libm for it).
-        let (mut s, mut c) = ([F64x4::default(); 3], [F64x4::default(); 3]);
-        for k in 0..4 {
+        for k in 0..N {
             let (sk, ck) = sin_cos4([x[0].0[k], x[1].0[k], x[2].0[k], 0.0]);
             for j in 0..3 {
                 s[j].0[k] = sk[j];
@@ -71,17 +88,18 @@ impl Elementary for F64x4 {
     }
     #[inline(always)]
     fn sin4(x: [Self; 4], m: usize) -> [Self; 4] {
-                // The zeros past m are in range, as in the scalar call.
-        if x[..m].iter().all(|v| sin_cos4_in_range(v.0)) {
-            let mut s = [F64x4::default(); 4];
+        let mut s = [Self::default(); 4];
+        // The zeros past m are in range, as in the scalar call.
+        if x[..m].iter().all(|v| (0..N / 4).all(|g| sin_cos4_in_range(quad(*v, g)))) {
             for j in 0..m {
-                s[j] = F64x4(sin_cos4_kernel(x[j].0).0);
+                for g in 0..N / 4 {
+                    set_quad(&mut s[j], g, sin_cos4_kernel(quad(x[j], g)).0);
+                }
             }
             return s;
         }
         // As in `sin_cos3`: each trajectory's own scalar call where some angle is out of range.
-        let mut s = [F64x4::default(); 4];
-        for k in 0..4 {
+        for k in 0..N {
             let sk = sin_cos4([x[0].0[k], x[1].0[k], x[2].0[k], x[3].0[k]]).0;
             for j in 0..4 {
                 s[j].0[k] = sk[j];
@@ -91,17 +109,20 @@ impl Elementary for F64x4 {
     }
     #[inline(always)]
     fn sin_cos4_of(x: [Self; 4], m: usize) -> ([Self; 4], [Self; 4]) {
-        let (mut s, mut c) = ([F64x4::default(); 4], [F64x4::default(); 4]);
+        let (mut s, mut c) = ([Self::default(); 4], [Self::default(); 4]);
         // The zeros past m are in range, as in the scalar call.
-        if x[..m].iter().all(|v| sin_cos4_in_range(v.0)) {
+        if x[..m].iter().all(|v| (0..N / 4).all(|g| sin_cos4_in_range(quad(*v, g)))) {
             for j in 0..m {
-                let (sj, cj) = sin_cos4_kernel(x[j].0);
-                (s[j], c[j]) = (F64x4(sj), F64x4(cj));
+                for g in 0..N / 4 {
+                    let (sj, cj) = sin_cos4_kernel(quad(x[j], g));
+                    set_quad(&mut s[j], g, sj);
+                    set_quad(&mut c[j], g, cj);
+                }
             }
             return (s, c);
         }
         // As in `sin_cos3`: each trajectory's own scalar call where some angle is out of range.
-        for k in 0..4 {
+        for k in 0..N {
             let (sk, ck) = sin_cos4([x[0].0[k], x[1].0[k], x[2].0[k], x[3].0[k]]);
             for j in 0..4 {
                 (s[j].0[k], c[j].0[k]) = (sk[j], ck[j]);

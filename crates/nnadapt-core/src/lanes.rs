@@ -6,10 +6,10 @@
 //! finiteness test of a whole state, as one integer reduction.
 
 use crate::fastmath::Elementary;
-use crate::real::{F64x4, Real};
+use crate::real::{F64s, Real};
 
 /// The number type of the controllers' generic bodies: [`Real`] with its elementary functions
-/// and the four-lane sums below (f64 with its AVX2 form, [`F64x4`] with the portable one).
+/// and the four-lane sums below (f64 with its AVX2 form, [`F64s`] with the portable one).
 pub trait LaneReal: Elementary {
     /// (Σ a_k b_k, Σ a_k²) in the four partial sums of [`dot_and_norm2`].
     fn dot_and_norm2(a: &[Self], b: &[Self]) -> (Self, Self);
@@ -22,7 +22,7 @@ impl LaneReal for f64 {
     }
 }
 
-impl LaneReal for F64x4 {
+impl<const N: usize> LaneReal for F64s<N> {
     #[inline(always)]
     fn dot_and_norm2(a: &[Self], b: &[Self]) -> (Self, Self) {
         dot_and_norm2_r(a, b)

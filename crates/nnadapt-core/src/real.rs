@@ -1,10 +1,11 @@
 //! The number type of the bodies that run one trajectory or several at once
 //! (docs/performance.md, "Trajectories in lanes"): [`Real`] is `f64` (one lane,
-//! the scalar path) or [`F64x4`] (four independent trajectories, one per lane).
+//! the scalar path) or [`F64s`] (N independent trajectories, one per lane:
+//! [`F64x4`] for AVX2, [`F64x8`] for AVX-512).
 //!
 //! Every operation is the IEEE operation of f64 applied lane by lane, in the
 //! same order, and Rust never contracts a·b + c into a fused multiply-add, so
-//! lane k of an `F64x4` body gives the same bits as the `f64` body run on
+//! lane k of an `F64s` body gives the same bits as the `f64` body run on
 //! trajectory k alone. Branches become masks and [`Real::select`]; a rare slow
 //! path (a far-from-centres guard, a bisection) runs lane by lane on the
 //! scalar code. The elementary functions over these types are in [`crate::fastmath`]
@@ -12,7 +13,7 @@
 
 use core::ops::{Add, AddAssign, BitAnd, BitOr, Div, Mul, MulAssign, Neg, Not, Sub, SubAssign};
 
-/// A comparison's result: `bool` for one lane, [`M4`] for four.
+/// A comparison's result: `bool` for one lane, [`Ms`] for several.
 pub trait Mask: Copy + BitAnd<Output = Self> + BitOr<Output = Self> + Not<Output = Self> {
     /// Whether lane k is set.
     fn test(self, k: usize) -> bool;
@@ -152,59 +153,78 @@ impl Real for f64 {
     }
 }
 
-/// Four f64 lanes: four trajectories. Plain arrays, lane by lane: the compiler
-/// turns each operation into one AVX2 instruction where the caller is compiled for it.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+/// N f64 lanes: N trajectories. Plain arrays, lane by lane: the compiler turns each
+/// operation into one vector instruction (or two) where the caller is compiled for it.
+/// The lane count is a type parameter, as storage is: [`F64x4`] for AVX2, [`F64x8`] for
+/// AVX-512; N is a multiple of 4 (the elementary functions' kernels take four lanes).
+#[derive(Debug, Clone, Copy, PartialEq)]
 #[repr(transparent)]
-pub struct F64x4(pub [f64; 4]);
+pub struct F64s<const N: usize>(pub [f64; N]);
 
-/// Four lanes' comparison results: all bits set (true) or none (false) per lane, the
-/// form AVX2's compares write and its blends read.
+/// Four trajectories (AVX2's f64 lanes).
+pub type F64x4 = F64s<4>;
+/// Eight trajectories (AVX-512's f64 lanes).
+pub type F64x8 = F64s<8>;
+
+impl<const N: usize> Default for F64s<N> {
+    #[inline(always)]
+    fn default() -> Self {
+        F64s([0.0; N])
+    }
+}
+
+/// N lanes' comparison results: all bits set (true) or none (false) per lane, the
+/// form vector compares write and blends read.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(transparent)]
-pub struct M4(pub [u64; 4]);
+pub struct Ms<const N: usize>(pub [u64; N]);
+
+/// [`F64x4`]'s mask.
+pub type M4 = Ms<4>;
 
 #[inline(always)]
 fn m(b: bool) -> u64 {
     (b as u64).wrapping_neg()
 }
 
-macro_rules! lanewise {
-    ($a:expr, $b:expr, |$x:ident, $y:ident| $e:expr) => {{
-        let (a, b) = ($a, $b);
-        [
-            {
-                let ($x, $y) = (a[0], b[0]);
-                $e
-            },
-            {
-                let ($x, $y) = (a[1], b[1]);
-                $e
-            },
-            {
-                let ($x, $y) = (a[2], b[2]);
-                $e
-            },
-            {
-                let ($x, $y) = (a[3], b[3]);
-                $e
-            },
-        ]
-    }};
+/// f lane by lane, written out element by element for 4 and 8 lanes: straight-line code that
+/// the compiler's SLP vectoriser turns into whole vector operations. (`array::from_fn` or
+/// `map` left a sixth of a 4-lane pack's arithmetic in 128-bit halves: callgrind, 3c.)
+#[inline(always)]
+fn lanewise<T: Copy, U: Copy, const N: usize>(a: [T; N], b: [T; N], f: impl Fn(T, T) -> U) -> [U; N] {
+    match N {
+        4 => same_len([f(a[0], b[0]), f(a[1], b[1]), f(a[2], b[2]), f(a[3], b[3])]),
+        8 => same_len([f(a[0], b[0]), f(a[1], b[1]), f(a[2], b[2]), f(a[3], b[3]), f(a[4], b[4]), f(a[5], b[5]), f(a[6], b[6]), f(a[7], b[7])]),
+        _ => core::array::from_fn(|k| f(a[k], b[k])),
+    }
+}
+
+/// [U; M] as [U; N], where M = N (the arm of [`lanewise`] that N selects).
+#[inline(always)]
+fn same_len<U: Copy, const M: usize, const N: usize>(x: [U; M]) -> [U; N] {
+    assert!(M == N);
+    // SAFETY: the same type and length.
+    unsafe { core::mem::transmute_copy(&x) }
+}
+
+/// [`lanewise`] of one operand.
+#[inline(always)]
+fn each<T: Copy, U: Copy, const N: usize>(a: [T; N], f: impl Fn(T) -> U) -> [U; N] {
+    lanewise(a, a, |x, _| f(x))
 }
 
 macro_rules! binop {
     ($tr:ident, $f:ident, $op:tt, $atr:ident, $af:ident) => {
-        impl $tr for F64x4 {
-            type Output = F64x4;
+        impl<const N: usize> $tr for F64s<N> {
+            type Output = F64s<N>;
             #[inline(always)]
-            fn $f(self, o: F64x4) -> F64x4 {
-                F64x4(lanewise!(self.0, o.0, |x, y| x $op y))
+            fn $f(self, o: F64s<N>) -> F64s<N> {
+                F64s(lanewise(self.0, o.0, |x, y| x $op y))
             }
         }
-        impl $atr for F64x4 {
+        impl<const N: usize> $atr for F64s<N> {
             #[inline(always)]
-            fn $af(&mut self, o: F64x4) {
+            fn $af(&mut self, o: F64s<N>) {
                 *self = *self $op o;
             }
         }
@@ -214,123 +234,127 @@ binop!(Add, add, +, AddAssign, add_assign);
 binop!(Sub, sub, -, SubAssign, sub_assign);
 binop!(Mul, mul, *, MulAssign, mul_assign);
 
-impl Div for F64x4 {
-    type Output = F64x4;
+impl<const N: usize> Div for F64s<N> {
+    type Output = F64s<N>;
     #[inline(always)]
-    fn div(self, o: F64x4) -> F64x4 {
-        F64x4(lanewise!(self.0, o.0, |x, y| x / y))
+    fn div(self, o: F64s<N>) -> F64s<N> {
+        F64s(lanewise(self.0, o.0, |x, y| x / y))
     }
 }
 
-impl Neg for F64x4 {
-    type Output = F64x4;
+impl<const N: usize> Neg for F64s<N> {
+    type Output = F64s<N>;
     #[inline(always)]
-    fn neg(self) -> F64x4 {
-        F64x4(self.0.map(|x| -x))
+    fn neg(self) -> F64s<N> {
+        F64s(each(self.0, |x| -x))
     }
 }
 
-impl BitAnd for M4 {
-    type Output = M4;
+impl<const N: usize> BitAnd for Ms<N> {
+    type Output = Ms<N>;
     #[inline(always)]
-    fn bitand(self, o: M4) -> M4 {
-        M4(lanewise!(self.0, o.0, |x, y| x & y))
+    fn bitand(self, o: Ms<N>) -> Ms<N> {
+        Ms(lanewise(self.0, o.0, |x, y| x & y))
     }
 }
-impl BitOr for M4 {
-    type Output = M4;
+impl<const N: usize> BitOr for Ms<N> {
+    type Output = Ms<N>;
     #[inline(always)]
-    fn bitor(self, o: M4) -> M4 {
-        M4(lanewise!(self.0, o.0, |x, y| x | y))
+    fn bitor(self, o: Ms<N>) -> Ms<N> {
+        Ms(lanewise(self.0, o.0, |x, y| x | y))
     }
 }
-impl Not for M4 {
-    type Output = M4;
+impl<const N: usize> Not for Ms<N> {
+    type Output = Ms<N>;
     #[inline(always)]
-    fn not(self) -> M4 {
-        M4(lanewise!(self.0, self.0, |x, _y| !x))
+    fn not(self) -> Ms<N> {
+        Ms(each(self.0, |x| !x))
     }
 }
 
-impl Mask for M4 {
+impl<const N: usize> Mask for Ms<N> {
     #[inline(always)]
     fn test(self, k: usize) -> bool {
         self.0[k] != 0
     }
     #[inline(always)]
     fn any(self) -> bool {
-        ((self.0[0] | self.0[1]) | (self.0[2] | self.0[3])) != 0
+        self.0.iter().fold(0, |a, &x| a | x) != 0
     }
     #[inline(always)]
     fn all(self) -> bool {
-        ((self.0[0] & self.0[1]) & (self.0[2] & self.0[3])) != 0
+        self.0.iter().fold(u64::MAX, |a, &x| a & x) != 0
     }
 }
 
-impl Real for F64x4 {
-    type Mask = M4;
-    const LANES: usize = 4;
+impl<const N: usize> Real for F64s<N> {
+    type Mask = Ms<N>;
+    const LANES: usize = {
+        assert!(N > 0 && N % 4 == 0, "lanes come in fours (the elementary functions' kernels)");
+        N
+    };
     #[inline(always)]
     fn splat(x: f64) -> Self {
-        F64x4([x; 4])
+        F64s([x; N])
     }
     #[inline(always)]
     fn lane(self, k: usize) -> f64 {
         self.0[k]
     }
     #[inline(always)]
-    fn from_fn(mut f: impl FnMut(usize) -> f64) -> Self {
-        F64x4([f(0), f(1), f(2), f(3)])
+    fn from_fn(f: impl FnMut(usize) -> f64) -> Self {
+        F64s(core::array::from_fn(f))
     }
     #[inline(always)]
     fn map(self, f: impl Fn(f64) -> f64) -> Self {
-        F64x4(self.0.map(f))
+        F64s(each(self.0, f))
     }
     #[inline(always)]
     fn sqrt(self) -> Self {
-        F64x4(self.0.map(f64::sqrt))
+        F64s(each(self.0, f64::sqrt))
     }
     #[inline(always)]
     fn abs(self) -> Self {
-        F64x4(self.0.map(f64::abs))
+        F64s(each(self.0, f64::abs))
     }
     #[inline(always)]
     fn max(self, o: Self) -> Self {
-        F64x4(lanewise!(self.0, o.0, |x, y| x.max(y)))
+        F64s(lanewise(self.0, o.0, f64::max))
     }
     #[inline(always)]
     fn min(self, o: Self) -> Self {
-        F64x4(lanewise!(self.0, o.0, |x, y| x.min(y)))
+        F64s(lanewise(self.0, o.0, f64::min))
     }
     #[inline(always)]
     fn clamp(self, lo: f64, hi: f64) -> Self {
-        F64x4(self.0.map(|x| x.clamp(lo, hi)))
+        F64s(each(self.0, |x| x.clamp(lo, hi)))
     }
     #[inline(always)]
-    fn lt(self, o: Self) -> M4 {
-        M4(lanewise!(self.0, o.0, |x, y| m(x < y)))
+    fn lt(self, o: Self) -> Ms<N> {
+        Ms(lanewise(self.0, o.0, |x, y| m(x < y)))
     }
     #[inline(always)]
-    fn le(self, o: Self) -> M4 {
-        M4(lanewise!(self.0, o.0, |x, y| m(x <= y)))
+    fn le(self, o: Self) -> Ms<N> {
+        Ms(lanewise(self.0, o.0, |x, y| m(x <= y)))
     }
     #[inline(always)]
-    fn gt(self, o: Self) -> M4 {
-        M4(lanewise!(self.0, o.0, |x, y| m(x > y)))
+    fn gt(self, o: Self) -> Ms<N> {
+        Ms(lanewise(self.0, o.0, |x, y| m(x > y)))
     }
     #[inline(always)]
-    fn ge(self, o: Self) -> M4 {
-        M4(lanewise!(self.0, o.0, |x, y| m(x >= y)))
+    fn ge(self, o: Self) -> Ms<N> {
+        Ms(lanewise(self.0, o.0, |x, y| m(x >= y)))
     }
     #[inline(always)]
-    fn is_finite(self) -> M4 {
-        M4(lanewise!(self.0, self.0, |x, _y| m(x.is_finite())))
+    fn is_finite(self) -> Ms<N> {
+        Ms(each(self.0, |x| m(x.is_finite())))
     }
     #[inline(always)]
-    fn select(mask: M4, a: Self, b: Self) -> Self {
+    fn select(mask: Ms<N>, a: Self, b: Self) -> Self {
         // Bitwise, so that it compiles to a blend, not to branches.
         let pick = |k: usize| f64::from_bits((a.0[k].to_bits() & mask.0[k]) | (b.0[k].to_bits() & !mask.0[k]));
-        F64x4([pick(0), pick(1), pick(2), pick(3)])
+        let k: [usize; N] = core::array::from_fn(|k| k);
+        F64s(each(k, pick))
     }
     #[cold]
     fn with_lane(v: &mut [Self], k: usize, f: impl FnOnce(&mut [f64])) {
@@ -343,22 +367,22 @@ impl Real for F64x4 {
     }
 }
 
-/// A slice of 4n f64 seen as n `F64x4` (element j of lane k at 4j + k): the
-/// packed layout of four trajectories' vectors.
+/// A slice of Nn f64 seen as n `F64s<N>` (element j of lane k at Nj + k): the
+/// packed layout of N trajectories' vectors.
 #[inline(always)]
-pub fn as_x4(v: &[f64]) -> &[F64x4] {
-    let (chunks, rest) = v.as_chunks::<4>();
+pub fn as_lanes<const N: usize>(v: &[f64]) -> &[F64s<N>] {
+    let (chunks, rest) = v.as_chunks::<N>();
     debug_assert!(rest.is_empty());
-    // SAFETY: F64x4 is repr(transparent) over [f64; 4].
-    unsafe { core::slice::from_raw_parts(chunks.as_ptr().cast::<F64x4>(), chunks.len()) }
+    // SAFETY: F64s<N> is repr(transparent) over [f64; N].
+    unsafe { core::slice::from_raw_parts(chunks.as_ptr().cast::<F64s<N>>(), chunks.len()) }
 }
 
-/// [`as_x4`], mutable.
+/// [`as_lanes`], mutable.
 #[inline(always)]
-pub fn as_x4_mut(v: &mut [f64]) -> &mut [F64x4] {
-    let (chunks, rest) = v.as_chunks_mut::<4>();
+pub fn as_lanes_mut<const N: usize>(v: &mut [f64]) -> &mut [F64s<N>] {
+    let (chunks, rest) = v.as_chunks_mut::<N>();
     debug_assert!(rest.is_empty());
     let n = chunks.len();
-    // SAFETY: F64x4 is repr(transparent) over [f64; 4].
-    unsafe { core::slice::from_raw_parts_mut(chunks.as_mut_ptr().cast::<F64x4>(), n) }
+    // SAFETY: F64s<N> is repr(transparent) over [f64; N].
+    unsafe { core::slice::from_raw_parts_mut(chunks.as_mut_ptr().cast::<F64s<N>>(), n) }
 }

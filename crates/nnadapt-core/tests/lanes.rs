@@ -1,4 +1,4 @@
-//! Four lanes give each lane the scalar path's bits, also where a lane takes a rare branch: the
+//! Lanes (four, and eight below) give each lane the scalar path's bits, also where a lane takes a rare branch: the
 //! sines past the kernel's range (each trajectory's scalar call, libm), RBF factors that underflow
 //! far from every centre (renormalised lane by lane), weights outside the ball with a floor (the
 //! bisection, lane by lane), exp past its range, and non-finite lanes. Each case mixes such a lane
@@ -144,5 +144,37 @@ fn put_backs_in_lanes_are_each_lanes_own_inside_outside_and_on_non_finite_lanes(
         }
         // The NaN weight: the floor's max(NaN, lo) = lo makes it lo on both paths; the others keep it.
         assert_eq!(theta[1].lane(3).is_nan(), name != "ball with floor", "{name}: the NaN weight");
+    }
+}
+
+/// Eight lanes (AVX-512's) go through the four-lane kernels two groups at a time: each lane still
+/// gets its scalar call's bits, also where a lane of either group is past the kernel's range.
+#[test]
+fn eight_lanes_are_each_lanes_own_in_both_groups_of_four() {
+    use nnadapt_core::real::F64x8;
+    let xs = [0.3, -708.5, 709.7, f64::NAN, -1e300, f64::INFINITY, -0.0, 2.5];
+    let mut z = [F64x8::from_fn(|k| xs[k])];
+    F64x8::exp_in_place(&mut z);
+    for k in 0..8 {
+        assert_eq!(z[0].lane(k).to_bits(), exp(xs[k]).to_bits(), "exp({})", xs[k]);
+    }
+    for lane_bad in [None, Some(1), Some(6)] {
+        let run = |k: usize, j: usize| if Some(k) == lane_bad && j == 1 { 3e7 } else { 0.1 + 0.37 * (k as f64) - 1.3 * (j as f64) };
+        let x3: [F64x8; 3] = std::array::from_fn(|j| F64x8::from_fn(|k| run(k, j)));
+        let (s, c) = F64x8::sin_cos3(x3);
+        let x4v: [F64x8; 4] = std::array::from_fn(|j| F64x8::from_fn(|k| run(k, j % 3) * (1.0 + j as f64)));
+        let (s4, c4) = F64x8::sin_cos4_of(x4v, 4);
+        let s4m = F64x8::sin4(x4v, 3);
+        for k in 0..8 {
+            let (ws, wc) = sin_cos4([run(k, 0), run(k, 1), run(k, 2), 0.0]);
+            let (ws4, wc4) = sin_cos4(std::array::from_fn(|j| x4v[j].lane(k)));
+            for j in 0..3 {
+                assert_eq!((s[j].lane(k).to_bits(), c[j].lane(k).to_bits()), (ws[j].to_bits(), wc[j].to_bits()), "sin_cos3, lane {k}, angle {j}, bad {lane_bad:?}");
+                assert_eq!(s4m[j].lane(k).to_bits(), ws4[j].to_bits(), "sin4, lane {k}, angle {j}, bad {lane_bad:?}");
+            }
+            for j in 0..4 {
+                assert_eq!((s4[j].lane(k).to_bits(), c4[j].lane(k).to_bits()), (ws4[j].to_bits(), wc4[j].to_bits()), "sin_cos4_of, lane {k}, angle {j}, bad {lane_bad:?}");
+            }
+        }
     }
 }

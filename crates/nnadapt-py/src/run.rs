@@ -49,17 +49,23 @@ pub fn simulate<'py>(py: Python<'py>, sc: &PyScenario, trace: bool, initial_stat
         })
     }
 
+/// The runs `simulate_many` packs at a time by default on this CPU: 8 with AVX-512, else 4.
+#[pyfunction]
+pub fn pack_lanes() -> usize {
+    nnadapt_sim::pack::lanes()
+}
+
 /// Builds every scenario, then runs them in parallel (rayon) with the GIL
 /// released. Returns, per scenario, (metrics JSON, trace, columns) or a
 /// SimulationDiverged instance (not raised) for a failed run.
 #[pyfunction]
-#[pyo3(signature = (scenarios, trace = false, threads = None, lanes = 4))]
+#[pyo3(signature = (scenarios, trace = false, threads = None, lanes = None))]
 pub fn simulate_many<'py>(
     py: Python<'py>,
     scenarios: Vec<PyRef<'py, PyScenario>>,
     trace: bool,
     threads: Option<usize>,
-    lanes: usize,
+    lanes: Option<usize>,
 ) -> PyResult<Vec<Bound<'py, PyAny>>> {
         guard(|| {
     let mut exps = Vec::with_capacity(scenarios.len());
@@ -67,7 +73,7 @@ pub fn simulate_many<'py>(
         exps.push(s.inner.build().map_err(|e| config_err(ConfigError::new(e.path, format!("{} (scenario {i}, {:?})", e.message, s.inner.name))))?);
     }
     watch_signals();
-    let results = py.detach(|| nnadapt_sim::batch::run_many_with(&exps, trace, threads, lanes));
+    let results = py.detach(|| nnadapt_sim::batch::run_many_with(&exps, trace, threads, lanes.unwrap_or_else(nnadapt_sim::pack::lanes)));
     raise_if_cancelled(py)?;
     let results = results.map_err(|e| match ["lanes", "threads"].into_iter().find(|k| e.starts_with(&format!("{k}:"))) {
         Some(key) => PyConfigError::new_err((e.clone(), key.to_string(), e)),

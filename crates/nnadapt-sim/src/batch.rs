@@ -10,23 +10,24 @@ use crate::error::SimError;
 use crate::experiment::Experiment;
 
 /// Runs every experiment on all cores; one result per experiment, in order (`Err` only when
-/// no thread pool can be started). Consecutive runs of one structure go four at a time in
-/// SIMD lanes ([`crate::pack`]), with the same results; how the batch is cut depends on the
-/// experiments only, never on the threads.
+/// no thread pool can be started). Consecutive runs of one structure go [`crate::pack::lanes`]
+/// at a time (4, or 8 with AVX-512) in SIMD lanes ([`crate::pack`]), with the same results; how
+/// the batch is cut depends on the experiments and that lane count only, never on the threads.
 pub fn run_many(exps: &[Experiment], record_trace: bool) -> Result<Vec<Result<RunResult, SimError>>, String> {
-    run_many_with(exps, record_trace, None, crate::pack::LANES)
+    run_many_with(exps, record_trace, None, crate::pack::lanes())
 }
 
 /// As [`run_many`], on a pool of `threads` workers (all cores when `None`).
 pub fn run_many_with_threads(exps: &[Experiment], record_trace: bool, threads: Option<usize>) -> Result<Vec<Result<RunResult, SimError>>, String> {
-    run_many_with(exps, record_trace, threads, crate::pack::LANES)
+    run_many_with(exps, record_trace, threads, crate::pack::lanes())
 }
 
 /// As [`run_many`], on `threads` workers (all cores when `None`), with `lanes` 1 (every run
-/// alone, the scalar path) or 4 (packs where runs fit): the same results either way.
+/// alone, the scalar path), 4 or 8 (packs of that many where runs fit): the same results
+/// every way.
 pub fn run_many_with(exps: &[Experiment], record_trace: bool, threads: Option<usize>, lanes: usize) -> Result<Vec<Result<RunResult, SimError>>, String> {
-    if lanes != 1 && lanes != crate::pack::LANES {
-        return Err(format!("lanes: expected 1 or {}, got {lanes}", crate::pack::LANES));
+    if lanes != 1 && !crate::pack::PACK_LANES.contains(&lanes) {
+        return Err(format!("lanes: expected 1, 4 or 8, got {lanes}"));
     }
     match threads {
         Some(0) => Err("threads: expected an integer >= 1, got 0".to_string()),
@@ -52,7 +53,7 @@ fn pool(n: usize) -> Result<rayon::ThreadPool, String> {
 
 /// The batch on the current pool, cut into runs alone (`lanes` 1) or packs where runs fit.
 fn in_units(exps: &[Experiment], record_trace: bool, lanes: usize) -> Vec<Result<RunResult, SimError>> {
-    let units = if lanes == 1 { (0..exps.len()).map(|i| i..i + 1).collect() } else { crate::pack::plan(exps, record_trace) };
+    let units = if lanes == 1 { (0..exps.len()).map(|i| i..i + 1).collect() } else { crate::pack::plan(exps, record_trace, lanes) };
     let done: Vec<Vec<Result<RunResult, SimError>>> = units
         .par_iter()
         .map(|r| {

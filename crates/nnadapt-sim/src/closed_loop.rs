@@ -14,7 +14,7 @@
 
 use nnadapt_core::control::{self, Controller, RefSample};
 use nnadapt_core::plant::Plant;
-use nnadapt_core::real::{as_x4, F64x4, Real, M4};
+use nnadapt_core::real::{as_lanes, F64s, Ms, Real};
 use nnadapt_core::reference::Reference;
 use nnadapt_core::StepStatus;
 
@@ -68,6 +68,13 @@ pub type LaneProbe<'p> = dyn FnMut(usize, usize, &[f64]) -> Option<SimError> + '
 /// or a probe that finds none).
 #[multiversion::multiversion(targets("x86_64+avx2+fma"))]
 pub fn run_pack_setup<P: Plant, C: Controller>(s: Setup<'_, P, C>, probe: &mut LaneProbe<'_>) -> Result<Vec<Result<RunResult, SimError>>, SimError> {
+    run_inline(s, false, Some(probe))
+}
+
+/// [`run_pack_setup`] for packs of 8, also compiled for AVX-512 (multiversion's AVX-512
+/// target: Ice Lake's extensions, as [`crate::pack::lanes`] asks).
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512vl+avx512dq+avx2+fma", "x86_64+avx2+fma"))]
+pub fn run_pack8_setup<P: Plant, C: Controller>(s: Setup<'_, P, C>, probe: &mut LaneProbe<'_>) -> Result<Vec<Result<RunResult, SimError>>, SimError> {
     run_inline(s, false, Some(probe))
 }
 
@@ -169,16 +176,45 @@ struct Recorder<'a> {
     e: Vec<f64>,
     obs: Vec<f64>,
     /// A pack's runs' metrics, in lanes; `None` for one trajectory.
-    lanes: Option<LaneRecorder>,
+    lanes: Option<Lanes>,
 }
 
-/// A pack's metrics: one accumulator over its lanes, fed the packed vectors as they are.
-struct LaneRecorder {
-    acc: Accumulator<F64x4>,
-    e: Vec<F64x4>,
-    /// Packed observables (element j of lane k at 4j + k), and each lane's verdict.
+/// A pack's recorder, for its lane count.
+enum Lanes {
+    X4(LaneRecorder<4>),
+    X8(LaneRecorder<8>),
+}
+
+/// A pack's metrics: one accumulator over its N lanes, fed the packed vectors as they are.
+struct LaneRecorder<const N: usize> {
+    acc: Accumulator<F64s<N>>,
+    e: Vec<F64s<N>>,
+    /// Packed observables (element j of lane k at Nj + k), and each lane's verdict.
     obs: Vec<f64>,
     ok: Vec<bool>,
+}
+
+impl<const N: usize> LaneRecorder<N> {
+    fn new(acc: Accumulator<F64s<N>>, nq: usize, nobs: usize) -> Self {
+        LaneRecorder { acc, e: vec![F64s::splat(0.0); nq], obs: vec![0.0; N * nobs], ok: vec![false; N] }
+    }
+
+    /// Every lane's values at once, as the run alone computes each (e = q_r − q, then the sums).
+    #[inline(always)]
+    fn sample<P: Plant, C: Controller>(&mut self, lp: &ClosedLoop<'_, P, C>) {
+        lp.s.controller.observe_lanes(&lp.cdata, lp.state(), &mut self.obs, &mut self.ok);
+        let (q, qd, u) = (as_lanes::<N>(lp.q()), as_lanes::<N>(lp.qd()), as_lanes::<N>(&lp.u));
+        for (i, e) in self.e.iter_mut().enumerate() {
+            *e = F64s::splat(lp.r.q[i]) - q[i];
+        }
+        let ok = Ms(std::array::from_fn(|k| (self.ok[k] as u64).wrapping_neg()));
+        self.acc.add(lp.time(), &self.e, u, as_lanes::<N>(&self.obs), ok);
+        self.acc.add_limits(q, qd, &lp.sat);
+    }
+
+    fn finish(self) -> Vec<(Metrics, Option<Trace>)> {
+        (0..N).map(|k| (self.acc.lane(k).finish(), None)).collect()
+    }
 }
 
 impl<'a> Recorder<'a> {
@@ -197,10 +233,12 @@ impl<'a> Recorder<'a> {
         fn acc<R: Real>(s: Setup<'_, impl Plant, impl Controller>, nq: usize, window_start: f64, last: Vec<Option<f64>>) -> Accumulator<R> {
             Accumulator::new(nq, window_start, s.sim.metrics_window, s.sim.threshold, last, s.controller.observables()).with_limits(&s.sim.position_limits, &s.sim.velocity_limit)
         }
-        let lanes = (lanes > 1).then(|| {
-            assert_eq!(lanes, F64x4::LANES, "a pack's runs are in the four lanes of F64x4");
-            LaneRecorder { acc: acc(s, nq, window_start, last_events.clone()), e: vec![F64x4::splat(0.0); nq], obs: vec![0.0; lanes * nobs], ok: vec![false; lanes] }
-        });
+        let lanes = match lanes {
+            1 => None,
+            4 => Some(Lanes::X4(LaneRecorder::new(acc(s, nq, window_start, last_events.clone()), nq, nobs))),
+            8 => Some(Lanes::X8(LaneRecorder::new(acc(s, nq, window_start, last_events.clone()), nq, nobs))),
+            n => unreachable!("a pack's runs are in 4 or 8 lanes, not {n}"),
+        };
         Recorder {
             acc: acc(s, nq, window_start, last_events[..1].to_vec()),
             lanes,
@@ -215,19 +253,15 @@ impl<'a> Recorder<'a> {
     /// Sample number k, right after [`ClosedLoop::sample`].
     #[inline(always)]
     fn sample<P: Plant, C: Controller>(&mut self, k: usize, lp: &ClosedLoop<'_, P, C>) {
-        let Some(b) = self.lanes.as_mut() else {
-            let ok = lp.s.controller.observe(&lp.cdata, lp.state(), &mut self.obs);
-            return self.record(k, lp.time(), lp.q(), lp.qd(), &lp.r.q, &lp.r.qd, &lp.u, &lp.sat, ok);
-        };
-        // Every lane's values at once, as the run alone computes each (e = q_r − q, then the sums).
-        lp.s.controller.observe_lanes(&lp.cdata, lp.state(), &mut b.obs, &mut b.ok);
-        let (q, qd, u) = (as_x4(lp.q()), as_x4(lp.qd()), as_x4(&lp.u));
-        for (i, e) in b.e.iter_mut().enumerate() {
-            *e = F64x4::splat(lp.r.q[i]) - q[i];
+        // `lanes()` is a constant of each controller type: one arm is left per loop instance.
+        match (lp.s.controller.lanes(), self.lanes.as_mut()) {
+            (4, Some(Lanes::X4(b))) => b.sample(lp),
+            (8, Some(Lanes::X8(b))) => b.sample(lp),
+            _ => {
+                let ok = lp.s.controller.observe(&lp.cdata, lp.state(), &mut self.obs);
+                self.record(k, lp.time(), lp.q(), lp.qd(), &lp.r.q, &lp.r.qd, &lp.u, &lp.sat, ok)
+            }
         }
-        let ok = M4(std::array::from_fn(|k| (b.ok[k] as u64).wrapping_neg()));
-        b.acc.add(lp.time(), &b.e, u, as_x4(&b.obs), ok);
-        b.acc.add_limits(q, qd, &lp.sat);
     }
 
     /// Sample number k from its values: time, measurement, reference, torque, and the
@@ -258,8 +292,10 @@ impl<'a> Recorder<'a> {
 
     /// Per lane (a pack's have no task frame or trace).
     fn finish(self) -> Vec<(Metrics, Option<Trace>)> {
-        if let Some(b) = self.lanes {
-            return (0..F64x4::LANES).map(|k| (b.acc.lane(k).finish(), None)).collect();
+        match self.lanes {
+            Some(Lanes::X4(b)) => return b.finish(),
+            Some(Lanes::X8(b)) => return b.finish(),
+            None => {}
         }
         let mut m = self.acc.finish();
         m.task = self.task.map(|t| t.finish());

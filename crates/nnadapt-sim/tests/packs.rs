@@ -3,7 +3,7 @@
 //! initial states and saved weights; a failing lane leaves the others' results and gets its
 //! own error; batches stay bit-identical across thread counts.
 
-use nnadapt_sim::batch::run_many_with_threads;
+use nnadapt_sim::batch::{run_many_with, run_many_with_threads};
 use nnadapt_sim::{run, Experiment, Scenario};
 
 fn paper(id: &str, sets: &[String]) -> Scenario {
@@ -44,38 +44,44 @@ fn bits(v: &[f64]) -> Vec<u64> {
     v.iter().map(|x| x.to_bits()).collect()
 }
 
-/// Run k's result (or error) is its run's alone, bit for bit.
-fn assert_is_run_alone(k: usize, e: &Experiment, b: &Result<nnadapt_sim::closed_loop::RunResult, nnadapt_sim::SimError>) {
-    match (run(e, false), b) {
+type Outcome = Result<nnadapt_sim::closed_loop::RunResult, nnadapt_sim::SimError>;
+
+/// Run k's result (or error) in a batch is `a`, its run's alone, bit for bit.
+fn assert_is_run_alone(k: usize, a: &Outcome, b: &Outcome) {
+    match (a, b) {
         (Ok(a), Ok(b)) => {
             assert_eq!(a.metrics, b.metrics, "run {k}: metrics");
             assert_eq!(bits(&a.final_state), bits(&b.final_state), "run {k}: final weights");
         }
-        (Err(a), Err(b)) => assert_eq!(&a, b, "run {k}: error"),
-        (a, b) => panic!("run {k}: alone {:?}, in the batch {:?}", a.map(|r| r.metrics), b.as_ref().map(|r| &r.metrics)),
+        (Err(a), Err(b)) => assert_eq!(a, b, "run {k}: error"),
+        (a, b) => panic!("run {k}: alone {:?}, in the batch {:?}", a.as_ref().map(|r| &r.metrics), b.as_ref().map(|r| &r.metrics)),
     }
 }
 
-/// Every run of the batch (packs of four and a remainder alone) equals its run alone, and
-/// every pack ran in lanes to its end, failed runs masked (not run again one by one).
+/// For each lane count the batch fills (4 and 8): every run of the batch (packs and a
+/// remainder alone) equals its run alone, and every pack ran in lanes to its end, failed
+/// runs masked (not run again one by one).
 fn assert_batch_is_runs_alone(exps: &[Experiment]) {
-    let batch = run_many_with_threads(exps, false, Some(2)).unwrap();
-    let plan = nnadapt_sim::pack::plan(exps, false);
-    assert_eq!(plan.iter().filter(|r| r.len() == 4).count(), exps.len() / 4, "the batch is packed");
-    for r in plan.iter().filter(|r| r.len() == 4) {
-        let pack = run_pack(&exps[r.clone()]).unwrap_or_else(|| panic!("runs {r:?} ran in lanes"));
-        for (k, b) in r.clone().zip(&pack) {
-            assert_is_run_alone(k, &exps[k], b);
+    let alone: Vec<Outcome> = exps.iter().map(|e| run(e, false)).collect();
+    for lanes in nnadapt_sim::pack::PACK_LANES.into_iter().filter(|&l| l <= exps.len()) {
+        let plan = nnadapt_sim::pack::plan(exps, false, lanes);
+        assert_eq!(plan.iter().filter(|r| r.len() == lanes).count(), exps.len() / lanes, "the batch is packed in {lanes}s");
+        for r in plan.iter().filter(|r| r.len() == lanes) {
+            let pack = run_pack(&exps[r.clone()]).unwrap_or_else(|| panic!("runs {r:?} ran in {lanes} lanes"));
+            for (k, b) in r.clone().zip(&pack) {
+                assert_is_run_alone(k, &alone[k], b);
+            }
         }
-    }
-    for (k, (e, b)) in exps.iter().zip(&batch).enumerate() {
-        assert_is_run_alone(k, e, b);
+        let batch = run_many_with(exps, false, Some(2), lanes).unwrap();
+        for (k, b) in batch.iter().enumerate() {
+            assert_is_run_alone(k, &alone[k], b);
+        }
     }
 }
 
 #[test]
 fn lanes_give_each_runs_own_bits() {
-    // Past each run's payload change; 9 runs: two packs and one alone.
+    // Past each run's payload change; 9 runs: two packs of four or one of eight, and one alone.
     assert_batch_is_runs_alone(&monte_carlo(9, 6.0, &[]));
 }
 
@@ -108,7 +114,7 @@ fn a_task_frame_keeps_its_run_out_of_packs() {
     let mut exps = monte_carlo(4, 1.0, &[]);
     exps[1] = paper("3c", &["sim.horizon=1.0".to_string(), "metrics.frame=\"link2\"".to_string()]).build().unwrap();
     assert!(exps[1].task.is_some());
-    assert!(nnadapt_sim::pack::plan(&exps, false).iter().all(|r| r.len() == 1));
+    assert!(nnadapt_sim::pack::PACK_LANES.iter().all(|&l| nnadapt_sim::pack::plan(&exps, false, l).iter().all(|r| r.len() == 1)));
     assert!(run_pack(&exps).is_none());
     let batch = run_many_with_threads(&exps, false, Some(1)).unwrap();
     assert!(batch[1].as_ref().unwrap().metrics.task.is_some());
@@ -127,14 +133,15 @@ fn lanes_agree_from_saved_weights() {
     assert_batch_is_runs_alone(&exps);
 }
 
-/// One diverging run in a pack: it reports its own error (time, signal), the other three
-/// their own results.
+/// Diverging runs in a pack: each reports its own error (time, signal), the others their own
+/// results.
 #[test]
 fn a_failing_lane_is_reported_and_the_others_go_on() {
-    let mut exps = monte_carlo(4, 2.0, &[]);
+    let mut exps = monte_carlo(8, 2.0, &[]);
     exps[2] = paper("3c", &["sim.horizon=2.0".to_string(), "initial.qd=[1e200, 0.0]".to_string()]).build().unwrap();
+    exps[6] = paper("3c", &["sim.horizon=2.0".to_string(), "events.0.t=0.5".to_string(), "events.0.value=1e12".to_string(), "sim.check_plausibility=false".to_string()]).build().unwrap();
     let batch = run_many_with_threads(&exps, false, Some(1)).unwrap();
-    assert!(batch[2].is_err() && batch.iter().filter(|r| r.is_ok()).count() == 3);
+    assert!(batch[2].is_err() && batch[6].is_err() && batch.iter().filter(|r| r.is_ok()).count() == 6);
     assert_batch_is_runs_alone(&exps);
 }
 
@@ -143,7 +150,7 @@ fn a_failing_lane_is_reported_and_the_others_go_on() {
 /// the live ones go on to the end.
 #[test]
 fn lanes_that_fail_at_different_times_are_masked_one_after_another() {
-    let mut exps = monte_carlo(4, 3.0, &[]);
+    let mut exps = monte_carlo(8, 3.0, &[]);
     exps[0] = paper("3c", &["sim.horizon=3.0".to_string(), "initial.qd=[1e200, 0.0]".to_string()]).build().unwrap();
     exps[3] = paper("3c", &["sim.horizon=3.0".to_string(), "events.0.t=1.0".to_string(), "events.0.value=1e12".to_string(), "sim.check_plausibility=false".to_string()]).build().unwrap();
     let alone: Vec<_> = exps.iter().map(|e| run(e, false)).collect();
@@ -161,11 +168,11 @@ fn a_pack_whose_every_run_fails_gives_every_error() {
     assert_batch_is_runs_alone(&exps);
 }
 
-/// The same bits with one thread, two, and again.
+/// The same bits with one thread, two, and again, in packs of four and of eight.
 #[test]
 fn packed_batches_are_bit_identical_across_thread_counts() {
     let exps = monte_carlo(8, 2.0, &[]);
-    let runs: Vec<_> = [Some(1), Some(2), Some(2)].into_iter().map(|t| run_many_with_threads(&exps, false, t).unwrap()).collect();
+    let runs: Vec<_> = [(Some(1), 4), (Some(2), 4), (Some(2), 4), (Some(1), 8), (Some(2), 8)].into_iter().map(|(t, l)| run_many_with(&exps, false, t, l).unwrap()).collect();
     for k in 0..exps.len() {
         let m: Vec<_> = runs.iter().map(|r| r[k].as_ref().unwrap()).collect();
         assert!(m.windows(2).all(|w| w[0].metrics == w[1].metrics && bits(&w[0].final_state) == bits(&w[1].final_state)), "run {k}");
@@ -197,9 +204,9 @@ fn panda(n: usize, extra: &[&str]) -> Vec<Experiment> {
 fn chains_in_lanes_give_each_runs_own_bits() {
     // The continuous loop, and the scenario's own: the sampled loop at 4 kHz.
     assert_batch_is_runs_alone(&panda(5, &["sim.loop=\"continuous\""]));
-    let mut exps = panda(4, &[]);
-    assert_batch_is_runs_alone(&exps);
-    // A run that diverges among them: masked, its error its own.
+    // Eight: two packs of four, or one of eight. A run that diverges among them: masked, its
+    // error its own.
+    let mut exps = panda(8, &[]);
     exps[2] = panda(1, &["initial.qd=[1e200, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]"]).remove(0);
     assert!(run(&exps[2], false).is_err());
     assert_batch_is_runs_alone(&exps);
@@ -210,7 +217,7 @@ fn chains_in_lanes_give_each_runs_own_bits() {
 #[test]
 fn the_sampled_loop_in_lanes_gives_each_runs_own_bits() {
     let sampled = ["sim.loop=\"sampled\"".to_string(), "sim.control_period=0.005".to_string()];
-    let mut exps = monte_carlo(4, 3.0, &sampled);
+    let mut exps = monte_carlo(8, 3.0, &sampled);
     assert_batch_is_runs_alone(&exps);
     let mut sets = vec!["sim.horizon=3.0".to_string(), "initial.qd=[1e200, 0.0]".to_string()];
     sets.extend(sampled.iter().cloned());
@@ -245,7 +252,7 @@ fn a_failed_period_keeps_the_other_runs_substep_events() {
 #[test]
 fn sensors_keep_their_runs_out_of_packs() {
     let sets = ["sim.loop=\"sampled\"".to_string(), "sim.control_period=0.005".to_string(), "sensors.position_noise=1e-4".to_string()];
-    let exps = monte_carlo(4, 0.5, &sets);
+    let exps = monte_carlo(8, 0.5, &sets);
     assert!(exps[0].sim.sensors.is_some());
-    assert!(nnadapt_sim::pack::plan(&exps, false).iter().all(|r| r.len() == 1));
+    assert!(nnadapt_sim::pack::PACK_LANES.iter().all(|&l| nnadapt_sim::pack::plan(&exps, false, l).iter().all(|r| r.len() == 1)));
 }

@@ -313,7 +313,7 @@ class StudySpec:
     runs: int
     seed: int
     sampling: str = "random"
-    chunk: int = 32  # a multiple of the core's four lanes
+    chunk: int = 32  # a multiple of the core's lanes (4, or 8 with AVX-512)
     trace: bool = False
     description: str = ""
     sets: list[str] = field(default_factory=list)

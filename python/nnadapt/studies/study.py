@@ -144,9 +144,10 @@ def todo_chunks(runs: int, chunk: int, done: list[tuple[int, int]]) -> list[tupl
     return out
 
 
-#: Runs the core packs into one SIMD pack (docs/performance.md, "Trajectories in lanes"): a piece of
-#: a chunk that is a multiple of it leaves no run to the slower path alone.
-LANES = 4
+#: A multiple of the runs the core packs into one SIMD pack (4, or 8 with AVX-512; docs/performance.md,
+#: "Trajectories in lanes"), whichever the workers' CPUs have: a piece of a chunk that is a multiple of
+#: it leaves no run to the slower path alone.
+LANES = 8
 
 
 def tail_split(chunks: list[tuple[int, int]], workers: int) -> list[tuple[int, int]]:

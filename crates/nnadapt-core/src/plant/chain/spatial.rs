@@ -6,7 +6,7 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-use crate::real::{F64x4, Real};
+use crate::real::{F64s, Real};
 
 /// The number type of the spatial algebra: f64, or trajectories in lanes ([`Real`]), with
 /// what nalgebra's fixed-size vectors and matrices ask of their elements. nalgebra's
@@ -15,19 +15,19 @@ use crate::real::{F64x4, Real};
 pub trait SpatialReal: Real + num_traits::Zero + num_traits::One {}
 impl<T: Real + num_traits::Zero + num_traits::One> SpatialReal for T {}
 
-impl num_traits::Zero for F64x4 {
+impl<const N: usize> num_traits::Zero for F64s<N> {
     #[inline(always)]
     fn zero() -> Self {
-        F64x4::splat(0.0)
+        Self::splat(0.0)
     }
     fn is_zero(&self) -> bool {
         self.0.iter().all(|v| *v == 0.0)
     }
 }
-impl num_traits::One for F64x4 {
+impl<const N: usize> num_traits::One for F64s<N> {
     #[inline(always)]
     fn one() -> Self {
-        F64x4::splat(1.0)
+        Self::splat(1.0)
     }
 }
 
