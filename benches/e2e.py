@@ -160,8 +160,9 @@ def main() -> int:
     scs = [spec.scenario(r)[0] for r in range(n_mc)]
     lane_t: dict[tuple[int, int], float] = {}
     outs = {}
+    counts = [1, *nnadapt._core.pack_lane_counts()]  # 8 with the lanes8 feature
     for threads in (2, 1):
-        for lanes in (1, 4, 8):
+        for lanes in counts:
             t = time.perf_counter()
             outs[lanes] = nnadapt.simulate_many(scs, raise_on_failure=False, threads=threads, lanes=lanes)
             lane_t[lanes, threads] = time.perf_counter() - t
@@ -169,16 +170,16 @@ def main() -> int:
         return all((isinstance(a, Exception) and isinstance(b, Exception)) or
                    (not isinstance(a, Exception) and not isinstance(b, Exception) and json.dumps(a.metrics_json()) == json.dumps(b.metrics_json()))
                    for a, b in zip(xs, ys))
-    same = same_runs(outs[1], outs[4]) and same_runs(outs[1], outs[8])
+    same = all(same_runs(outs[1], outs[n]) for n in counts[1:])
     default = nnadapt._core.pack_lanes()
     t_mc = lane_t[default, 2]
     failed = sum(isinstance(r, Exception) for r in outs[4])
     print(f"\nMonte Carlo: {n_mc} perturbed runs of 3c (40 s each), {failed} failed; lanes give the same metrics: {'yes' if same else 'NO'}")
     print(f"{'':<12}{'1 thread':>12}{'2 threads':>12}{'threads ×':>11}{'over lanes 1 (2 threads)':>26}")
-    for lanes in (1, 4, 8):
+    for lanes in counts:
         a, b = lane_t[lanes, 1], lane_t[lanes, 2]
         print(f"lanes {lanes:<6}{a:>11.2f}s{b:>11.2f}s{a / b:>10.2f}×{lane_t[1, 2] / b:>25.2f}×")
-    print(f"this CPU's lanes: {default}; 1,000 runs ≤ 6 s on 2 cores (issue 22): {'' if n_mc != 1000 else ('met' if t_mc <= 6 else 'MISSED')}"
+    print(f"this CPU's lanes: {default}{'' if 8 in counts else ' (packs of 8: build with --features lanes8)'}; 1,000 runs ≤ 6 s on 2 cores (issue 22): {'' if n_mc != 1000 else ('met' if t_mc <= 6 else 'MISSED')}"
           f" {t_mc * 1000 / n_mc:.1f} s per 1,000")
     figures.update(montecarlo_runs=n_mc, montecarlo_s=t_mc, montecarlo_lanes={f"{l}x{t}": v for (l, t), v in lane_t.items()})
 

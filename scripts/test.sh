@@ -17,7 +17,7 @@ echo "== in the background: cargo test --no-run, the core alone (no serde, no I/
 # leaves no build running that would hold a lock on the next try.
 set -m
 ( cargo build -p nnadapt-core --no-default-features --quiet \
-  && cargo test --no-run -p nnadapt-core -p nnadapt-sim -p nnadapt-capi --quiet ) >target/test-builds.log 2>&1 &
+  && cargo test --no-run -p nnadapt-core -p nnadapt-sim -p nnadapt-capi --features nnadapt-sim/lanes8 --quiet ) >target/test-builds.log 2>&1 &
 builds=$!
 cargo build --profile "$NNADAPT_CAPI_PROFILE" -p nnadapt-capi --quiet >target/capi-build.log 2>&1 &
 capi=$!
@@ -39,7 +39,7 @@ echo "== waiting for the Rust tests' builds (set-up took ${SECONDS} s)"
 wait "$builds" || { cat target/test-builds.log; echo "test.sh: the Rust tests' builds failed (above)"; exit 1; }
 [ ! -s target/test-builds.log ] || cat target/test-builds.log  # their warnings
 echo "== cargo test (nnadapt-core, nnadapt-sim, nnadapt-capi: its header test fails on a stale include/nnadapt.h; ${SECONDS} s so far)"
-cargo test -p nnadapt-core -p nnadapt-sim -p nnadapt-capi --quiet
+cargo test -p nnadapt-core -p nnadapt-sim -p nnadapt-capi --features nnadapt-sim/lanes8 --quiet
 echo "== waiting for the C ABI's build (${SECONDS} s so far)"
 wait "$capi" || { cat target/capi-build.log; echo "test.sh: the C ABI's build failed (above)"; exit 1; }
 [ ! -s target/capi-build.log ] || cat target/capi-build.log

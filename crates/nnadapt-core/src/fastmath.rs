@@ -50,28 +50,29 @@ impl Elementary for f64 {
     }
 }
 
-/// Lane group g (lanes 4g … 4g + 3) of v: the kernels' four.
+/// Lane group g (lanes 4g … 4g + 3) of v: the kernels' four, as they lie in v.
 #[inline(always)]
-fn quad<const N: usize>(v: F64s<N>, g: usize) -> [f64; 4] {
-    core::array::from_fn(|i| v.0[4 * g + i])
+fn quad<const N: usize>(v: &F64s<N>, g: usize) -> [f64; 4] {
+    v.0.as_chunks::<4>().0[g]
 }
 
 #[inline(always)]
-fn set_quad<const N: usize>(v: &mut F64s<N>, g: usize, x: [f64; 4]) {
-    v.0[4 * g..4 * g + 4].copy_from_slice(&x);
+fn quad_mut<const N: usize>(v: &mut F64s<N>, g: usize) -> &mut [f64; 4] {
+    &mut v.0.as_chunks_mut::<4>().0[g]
 }
 
-impl<const N: usize> Elementary for F64s<N> {
+impl<const N: usize> Elementary for F64s<N>
+where
+    F64s<N>: Real,
+{
     #[inline(always)]
     fn sin_cos3(x: [Self; 3]) -> ([Self; 3], [Self; 3]) {
         let (mut s, mut c) = ([Self::default(); 3], [Self::default(); 3]);
-        if x.iter().all(|v| (0..N / 4).all(|g| sin_cos4_in_range(quad(*v, g)))) {
+        if x.iter().all(|v| (0..N / 4).all(|g| sin_cos4_in_range(quad(v, g)))) {
             // Each lane's value through the same kernel as the scalar call's, four lanes per call.
             for j in 0..3 {
                 for g in 0..N / 4 {
-                    let (sj, cj) = sin_cos4_kernel(quad(x[j], g));
-                    set_quad(&mut s[j], g, sj);
-                    set_quad(&mut c[j], g, cj);
+                    (*quad_mut(&mut s[j], g), *quad_mut(&mut c[j], g)) = sin_cos4_kernel(quad(&x[j], g));
                 }
             }
             return (s, c);
@@ -90,10 +91,10 @@ impl<const N: usize> Elementary for F64s<N> {
     fn sin4(x: [Self; 4], m: usize) -> [Self; 4] {
         let mut s = [Self::default(); 4];
         // The zeros past m are in range, as in the scalar call.
-        if x[..m].iter().all(|v| (0..N / 4).all(|g| sin_cos4_in_range(quad(*v, g)))) {
+        if x[..m].iter().all(|v| (0..N / 4).all(|g| sin_cos4_in_range(quad(v, g)))) {
             for j in 0..m {
                 for g in 0..N / 4 {
-                    set_quad(&mut s[j], g, sin_cos4_kernel(quad(x[j], g)).0);
+                    *quad_mut(&mut s[j], g) = sin_cos4_kernel(quad(&x[j], g)).0;
                 }
             }
             return s;
@@ -111,12 +112,10 @@ impl<const N: usize> Elementary for F64s<N> {
     fn sin_cos4_of(x: [Self; 4], m: usize) -> ([Self; 4], [Self; 4]) {
         let (mut s, mut c) = ([Self::default(); 4], [Self::default(); 4]);
         // The zeros past m are in range, as in the scalar call.
-        if x[..m].iter().all(|v| (0..N / 4).all(|g| sin_cos4_in_range(quad(*v, g)))) {
+        if x[..m].iter().all(|v| (0..N / 4).all(|g| sin_cos4_in_range(quad(v, g)))) {
             for j in 0..m {
                 for g in 0..N / 4 {
-                    let (sj, cj) = sin_cos4_kernel(quad(x[j], g));
-                    set_quad(&mut s[j], g, sj);
-                    set_quad(&mut c[j], g, cj);
+                    (*quad_mut(&mut s[j], g), *quad_mut(&mut c[j], g)) = sin_cos4_kernel(quad(&x[j], g));
                 }
             }
             return (s, c);

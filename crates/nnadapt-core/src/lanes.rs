@@ -22,7 +22,10 @@ impl LaneReal for f64 {
     }
 }
 
-impl<const N: usize> LaneReal for F64s<N> {
+impl<const N: usize> LaneReal for F64s<N>
+where
+    F64s<N>: Real,
+{
     #[inline(always)]
     fn dot_and_norm2(a: &[Self], b: &[Self]) -> (Self, Self) {
         dot_and_norm2_r(a, b)

@@ -156,7 +156,8 @@ impl Real for f64 {
 /// N f64 lanes: N trajectories. Plain arrays, lane by lane: the compiler turns each
 /// operation into one vector instruction (or two) where the caller is compiled for it.
 /// The lane count is a type parameter, as storage is: [`F64x4`] for AVX2, [`F64x8`] for
-/// AVX-512; N is a multiple of 4 (the elementary functions' kernels take four lanes).
+/// AVX-512 (the counts [`Real`] is implemented for; the elementary functions' kernels take
+/// four lanes at a time).
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[repr(transparent)]
 pub struct F64s<const N: usize>(pub [f64; N]);
@@ -187,185 +188,178 @@ fn m(b: bool) -> u64 {
     (b as u64).wrapping_neg()
 }
 
-/// f lane by lane, written out element by element for 4 and 8 lanes: straight-line code that
-/// the compiler's SLP vectoriser turns into whole vector operations. (`array::from_fn` or
-/// `map` left a sixth of a 4-lane pack's arithmetic in 128-bit halves: callgrind, 3c.)
-#[inline(always)]
-fn lanewise<T: Copy, U: Copy, const N: usize>(a: [T; N], b: [T; N], f: impl Fn(T, T) -> U) -> [U; N] {
-    match N {
-        4 => same_len([f(a[0], b[0]), f(a[1], b[1]), f(a[2], b[2]), f(a[3], b[3])]),
-        8 => same_len([f(a[0], b[0]), f(a[1], b[1]), f(a[2], b[2]), f(a[3], b[3]), f(a[4], b[4]), f(a[5], b[5]), f(a[6], b[6]), f(a[7], b[7])]),
-        _ => core::array::from_fn(|k| f(a[k], b[k])),
-    }
-}
-
-/// [U; M] as [U; N], where M = N (the arm of [`lanewise`] that N selects).
-#[inline(always)]
-fn same_len<U: Copy, const M: usize, const N: usize>(x: [U; M]) -> [U; N] {
-    assert!(M == N);
-    // SAFETY: the same type and length.
-    unsafe { core::mem::transmute_copy(&x) }
-}
-
-/// [`lanewise`] of one operand.
-#[inline(always)]
-fn each<T: Copy, U: Copy, const N: usize>(a: [T; N], f: impl Fn(T) -> U) -> [U; N] {
-    lanewise(a, a, |x, _| f(x))
-}
-
-macro_rules! binop {
-    ($tr:ident, $f:ident, $op:tt, $atr:ident, $af:ident) => {
-        impl<const N: usize> $tr for F64s<N> {
-            type Output = F64s<N>;
+/// The operations of `F64s<N>` and `Ms<N>` for one lane count, each written out element by
+/// element: straight-line code that the compiler's SLP vectoriser turns into whole vector
+/// operations. (Generic over N with `array::from_fn`, a sixth of a 4-lane pack's arithmetic
+/// came out in 128-bit halves: callgrind, 3c, 2026-12-24.)
+macro_rules! lanes {
+    ($n:literal; $($k:literal)*) => {
+        impl Add for F64s<$n> {
+            type Output = Self;
             #[inline(always)]
-            fn $f(self, o: F64s<N>) -> F64s<N> {
-                F64s(lanewise(self.0, o.0, |x, y| x $op y))
+            fn add(self, o: Self) -> Self {
+                F64s([$(self.0[$k] + o.0[$k]),*])
             }
         }
-        impl<const N: usize> $atr for F64s<N> {
+        impl Sub for F64s<$n> {
+            type Output = Self;
             #[inline(always)]
-            fn $af(&mut self, o: F64s<N>) {
-                *self = *self $op o;
+            fn sub(self, o: Self) -> Self {
+                F64s([$(self.0[$k] - o.0[$k]),*])
+            }
+        }
+        impl Mul for F64s<$n> {
+            type Output = Self;
+            #[inline(always)]
+            fn mul(self, o: Self) -> Self {
+                F64s([$(self.0[$k] * o.0[$k]),*])
+            }
+        }
+        impl Div for F64s<$n> {
+            type Output = Self;
+            #[inline(always)]
+            fn div(self, o: Self) -> Self {
+                F64s([$(self.0[$k] / o.0[$k]),*])
+            }
+        }
+        impl AddAssign for F64s<$n> {
+            #[inline(always)]
+            fn add_assign(&mut self, o: Self) {
+                *self = *self + o;
+            }
+        }
+        impl SubAssign for F64s<$n> {
+            #[inline(always)]
+            fn sub_assign(&mut self, o: Self) {
+                *self = *self - o;
+            }
+        }
+        impl MulAssign for F64s<$n> {
+            #[inline(always)]
+            fn mul_assign(&mut self, o: Self) {
+                *self = *self * o;
+            }
+        }
+        impl Neg for F64s<$n> {
+            type Output = Self;
+            #[inline(always)]
+            fn neg(self) -> Self {
+                F64s([$(-self.0[$k]),*])
+            }
+        }
+        impl BitAnd for Ms<$n> {
+            type Output = Self;
+            #[inline(always)]
+            fn bitand(self, o: Self) -> Self {
+                Ms([$(self.0[$k] & o.0[$k]),*])
+            }
+        }
+        impl BitOr for Ms<$n> {
+            type Output = Self;
+            #[inline(always)]
+            fn bitor(self, o: Self) -> Self {
+                Ms([$(self.0[$k] | o.0[$k]),*])
+            }
+        }
+        impl Not for Ms<$n> {
+            type Output = Self;
+            #[inline(always)]
+            fn not(self) -> Self {
+                Ms([$(!self.0[$k]),*])
+            }
+        }
+        impl Mask for Ms<$n> {
+            #[inline(always)]
+            fn test(self, k: usize) -> bool {
+                self.0[k] != 0
+            }
+            #[inline(always)]
+            fn any(self) -> bool {
+                (0 $(| self.0[$k])*) != 0
+            }
+            #[inline(always)]
+            fn all(self) -> bool {
+                (u64::MAX $(& self.0[$k])*) != 0
+            }
+        }
+        impl Real for F64s<$n> {
+            type Mask = Ms<$n>;
+            const LANES: usize = $n;
+            #[inline(always)]
+            fn splat(x: f64) -> Self {
+                F64s([x; $n])
+            }
+            #[inline(always)]
+            fn lane(self, k: usize) -> f64 {
+                self.0[k]
+            }
+            #[inline(always)]
+            fn from_fn(mut f: impl FnMut(usize) -> f64) -> Self {
+                F64s([$(f($k)),*])
+            }
+            #[inline(always)]
+            fn map(self, f: impl Fn(f64) -> f64) -> Self {
+                F64s([$(f(self.0[$k])),*])
+            }
+            #[inline(always)]
+            fn sqrt(self) -> Self {
+                F64s([$(self.0[$k].sqrt()),*])
+            }
+            #[inline(always)]
+            fn abs(self) -> Self {
+                F64s([$(self.0[$k].abs()),*])
+            }
+            #[inline(always)]
+            fn max(self, o: Self) -> Self {
+                F64s([$(self.0[$k].max(o.0[$k])),*])
+            }
+            #[inline(always)]
+            fn min(self, o: Self) -> Self {
+                F64s([$(self.0[$k].min(o.0[$k])),*])
+            }
+            #[inline(always)]
+            fn clamp(self, lo: f64, hi: f64) -> Self {
+                F64s([$(self.0[$k].clamp(lo, hi)),*])
+            }
+            #[inline(always)]
+            fn lt(self, o: Self) -> Ms<$n> {
+                Ms([$(m(self.0[$k] < o.0[$k])),*])
+            }
+            #[inline(always)]
+            fn le(self, o: Self) -> Ms<$n> {
+                Ms([$(m(self.0[$k] <= o.0[$k])),*])
+            }
+            #[inline(always)]
+            fn gt(self, o: Self) -> Ms<$n> {
+                Ms([$(m(self.0[$k] > o.0[$k])),*])
+            }
+            #[inline(always)]
+            fn ge(self, o: Self) -> Ms<$n> {
+                Ms([$(m(self.0[$k] >= o.0[$k])),*])
+            }
+            #[inline(always)]
+            fn is_finite(self) -> Ms<$n> {
+                Ms([$(m(self.0[$k].is_finite())),*])
+            }
+            #[inline(always)]
+            fn select(mask: Ms<$n>, a: Self, b: Self) -> Self {
+                // Bitwise, so that it compiles to a blend, not to branches.
+                F64s([$(f64::from_bits((a.0[$k].to_bits() & mask.0[$k]) | (b.0[$k].to_bits() & !mask.0[$k]))),*])
+            }
+            #[cold]
+            fn with_lane(v: &mut [Self], k: usize, f: impl FnOnce(&mut [f64])) {
+                // Batch runs only (packs are not the real-time path): a buffer of the lane's values.
+                let mut lane: Vec<f64> = v.iter().map(|x| x.0[k]).collect();
+                f(&mut lane);
+                for (x, y) in v.iter_mut().zip(lane) {
+                    x.0[k] = y;
+                }
             }
         }
     };
 }
-binop!(Add, add, +, AddAssign, add_assign);
-binop!(Sub, sub, -, SubAssign, sub_assign);
-binop!(Mul, mul, *, MulAssign, mul_assign);
-
-impl<const N: usize> Div for F64s<N> {
-    type Output = F64s<N>;
-    #[inline(always)]
-    fn div(self, o: F64s<N>) -> F64s<N> {
-        F64s(lanewise(self.0, o.0, |x, y| x / y))
-    }
-}
-
-impl<const N: usize> Neg for F64s<N> {
-    type Output = F64s<N>;
-    #[inline(always)]
-    fn neg(self) -> F64s<N> {
-        F64s(each(self.0, |x| -x))
-    }
-}
-
-impl<const N: usize> BitAnd for Ms<N> {
-    type Output = Ms<N>;
-    #[inline(always)]
-    fn bitand(self, o: Ms<N>) -> Ms<N> {
-        Ms(lanewise(self.0, o.0, |x, y| x & y))
-    }
-}
-impl<const N: usize> BitOr for Ms<N> {
-    type Output = Ms<N>;
-    #[inline(always)]
-    fn bitor(self, o: Ms<N>) -> Ms<N> {
-        Ms(lanewise(self.0, o.0, |x, y| x | y))
-    }
-}
-impl<const N: usize> Not for Ms<N> {
-    type Output = Ms<N>;
-    #[inline(always)]
-    fn not(self) -> Ms<N> {
-        Ms(each(self.0, |x| !x))
-    }
-}
-
-impl<const N: usize> Mask for Ms<N> {
-    #[inline(always)]
-    fn test(self, k: usize) -> bool {
-        self.0[k] != 0
-    }
-    #[inline(always)]
-    fn any(self) -> bool {
-        self.0.iter().fold(0, |a, &x| a | x) != 0
-    }
-    #[inline(always)]
-    fn all(self) -> bool {
-        self.0.iter().fold(u64::MAX, |a, &x| a & x) != 0
-    }
-}
-
-impl<const N: usize> Real for F64s<N> {
-    type Mask = Ms<N>;
-    const LANES: usize = {
-        assert!(N > 0 && N % 4 == 0, "lanes come in fours (the elementary functions' kernels)");
-        N
-    };
-    #[inline(always)]
-    fn splat(x: f64) -> Self {
-        F64s([x; N])
-    }
-    #[inline(always)]
-    fn lane(self, k: usize) -> f64 {
-        self.0[k]
-    }
-    #[inline(always)]
-    fn from_fn(f: impl FnMut(usize) -> f64) -> Self {
-        F64s(core::array::from_fn(f))
-    }
-    #[inline(always)]
-    fn map(self, f: impl Fn(f64) -> f64) -> Self {
-        F64s(each(self.0, f))
-    }
-    #[inline(always)]
-    fn sqrt(self) -> Self {
-        F64s(each(self.0, f64::sqrt))
-    }
-    #[inline(always)]
-    fn abs(self) -> Self {
-        F64s(each(self.0, f64::abs))
-    }
-    #[inline(always)]
-    fn max(self, o: Self) -> Self {
-        F64s(lanewise(self.0, o.0, f64::max))
-    }
-    #[inline(always)]
-    fn min(self, o: Self) -> Self {
-        F64s(lanewise(self.0, o.0, f64::min))
-    }
-    #[inline(always)]
-    fn clamp(self, lo: f64, hi: f64) -> Self {
-        F64s(each(self.0, |x| x.clamp(lo, hi)))
-    }
-    #[inline(always)]
-    fn lt(self, o: Self) -> Ms<N> {
-        Ms(lanewise(self.0, o.0, |x, y| m(x < y)))
-    }
-    #[inline(always)]
-    fn le(self, o: Self) -> Ms<N> {
-        Ms(lanewise(self.0, o.0, |x, y| m(x <= y)))
-    }
-    #[inline(always)]
-    fn gt(self, o: Self) -> Ms<N> {
-        Ms(lanewise(self.0, o.0, |x, y| m(x > y)))
-    }
-    #[inline(always)]
-    fn ge(self, o: Self) -> Ms<N> {
-        Ms(lanewise(self.0, o.0, |x, y| m(x >= y)))
-    }
-    #[inline(always)]
-    fn is_finite(self) -> Ms<N> {
-        Ms(each(self.0, |x| m(x.is_finite())))
-    }
-    #[inline(always)]
-    fn select(mask: Ms<N>, a: Self, b: Self) -> Self {
-        // Bitwise, so that it compiles to a blend, not to branches.
-        let pick = |k: usize| f64::from_bits((a.0[k].to_bits() & mask.0[k]) | (b.0[k].to_bits() & !mask.0[k]));
-        let k: [usize; N] = core::array::from_fn(|k| k);
-        F64s(each(k, pick))
-    }
-    #[cold]
-    fn with_lane(v: &mut [Self], k: usize, f: impl FnOnce(&mut [f64])) {
-        // Batch runs only (packs are not the real-time path): a buffer of the lane's values.
-        let mut lane: Vec<f64> = v.iter().map(|x| x.0[k]).collect();
-        f(&mut lane);
-        for (x, y) in v.iter_mut().zip(lane) {
-            x.0[k] = y;
-        }
-    }
-}
+lanes!(4; 0 1 2 3);
+lanes!(8; 0 1 2 3 4 5 6 7);
 
 /// A slice of Nn f64 seen as n `F64s<N>` (element j of lane k at Nj + k): the
 /// packed layout of N trajectories' vectors.

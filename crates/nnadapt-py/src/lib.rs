@@ -16,7 +16,7 @@ use controller::PyController;
 use errors::*;
 use external::PyExternal;
 use plant::PyPlant;
-use run::{pack_lanes, simulate, simulate_many};
+use run::{pack_lane_counts, pack_lanes, simulate, simulate_many};
 use scenario::PyScenario;
 
 /// A URDF document without the elements that say nothing about dynamics (what the loader parses).
@@ -49,6 +49,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_many, m)?)?;
     m.add_function(wrap_pyfunction!(pack_lanes, m)?)?;
+    m.add_function(wrap_pyfunction!(pack_lane_counts, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("CONTROLLER_KINDS", nnadapt_sim::scenario::ControllerConfig::BUILT_IN.to_vec())?;
     m.add("ALL_CONTROLLER_KINDS", nnadapt_sim::scenario::ControllerConfig::KINDS.to_vec())?;

@@ -49,10 +49,17 @@ pub fn simulate<'py>(py: Python<'py>, sc: &PyScenario, trace: bool, initial_stat
         })
     }
 
-/// The runs `simulate_many` packs at a time by default on this CPU: 8 with AVX-512, else 4.
+/// The runs `simulate_many` packs at a time by default on this CPU: 8 with AVX-512 (in a build
+/// with the `lanes8` feature), else 4.
 #[pyfunction]
 pub fn pack_lanes() -> usize {
     nnadapt_sim::pack::lanes()
+}
+
+/// The pack sizes this build has: [4], or [4, 8] with the `lanes8` feature.
+#[pyfunction]
+pub fn pack_lane_counts() -> Vec<usize> {
+    nnadapt_sim::pack::PACK_LANES.to_vec()
 }
 
 /// Builds every scenario, then runs them in parallel (rayon) with the GIL

@@ -27,7 +27,8 @@ pub fn run_many_with_threads(exps: &[Experiment], record_trace: bool, threads: O
 /// every way.
 pub fn run_many_with(exps: &[Experiment], record_trace: bool, threads: Option<usize>, lanes: usize) -> Result<Vec<Result<RunResult, SimError>>, String> {
     if lanes != 1 && !crate::pack::PACK_LANES.contains(&lanes) {
-        return Err(format!("lanes: expected 1, 4 or 8, got {lanes}"));
+        let built = if cfg!(feature = "lanes8") { "1, 4 or 8" } else { "1 or 4 (packs of 8 need a build with the lanes8 feature)" };
+        return Err(format!("lanes: expected {built}, got {lanes}"));
     }
     match threads {
         Some(0) => Err("threads: expected an integer >= 1, got 0".to_string()),

@@ -71,8 +71,9 @@ pub fn run_pack_setup<P: Plant, C: Controller>(s: Setup<'_, P, C>, probe: &mut L
     run_inline(s, false, Some(probe))
 }
 
-/// [`run_pack_setup`] for packs of 8, also compiled for AVX-512 (multiversion's AVX-512
+/// [`run_pack_setup`] for packs of 8 (`lanes8` feature), also compiled for AVX-512 (multiversion's AVX-512
 /// target: Ice Lake's extensions, as [`crate::pack::lanes`] asks).
+#[cfg(feature = "lanes8")]
 #[multiversion::multiversion(targets("x86_64+avx512f+avx512vl+avx512dq+avx2+fma", "x86_64+avx2+fma"))]
 pub fn run_pack8_setup<P: Plant, C: Controller>(s: Setup<'_, P, C>, probe: &mut LaneProbe<'_>) -> Result<Vec<Result<RunResult, SimError>>, SimError> {
     run_inline(s, false, Some(probe))
@@ -186,7 +187,10 @@ enum Lanes {
 }
 
 /// A pack's metrics: one accumulator over its N lanes, fed the packed vectors as they are.
-struct LaneRecorder<const N: usize> {
+struct LaneRecorder<const N: usize>
+where
+    F64s<N>: Real<Mask = Ms<N>>,
+{
     acc: Accumulator<F64s<N>>,
     e: Vec<F64s<N>>,
     /// Packed observables (element j of lane k at Nj + k), and each lane's verdict.
@@ -194,7 +198,10 @@ struct LaneRecorder<const N: usize> {
     ok: Vec<bool>,
 }
 
-impl<const N: usize> LaneRecorder<N> {
+impl<const N: usize> LaneRecorder<N>
+where
+    F64s<N>: Real<Mask = Ms<N>>,
+{
     fn new(acc: Accumulator<F64s<N>>, nq: usize, nobs: usize) -> Self {
         LaneRecorder { acc, e: vec![F64s::splat(0.0); nq], obs: vec![0.0; N * nobs], ok: vec![false; N] }
     }

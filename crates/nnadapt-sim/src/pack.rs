@@ -22,21 +22,28 @@ use std::sync::Arc;
 use nnadapt_core::plant::chain::spatial::RigidInertia;
 use nnadapt_core::plant::two_link::ArmLanes;
 use nnadapt_core::plant::{cholesky2_solve, ChainData, ChainModel, ChainParam, ChainPlant, Plant, Term, TermLanes, TwoLinkArm, TwoLinkParam, TwoLinkPlant};
+use nnadapt_core::lanes::LaneReal;
+use nnadapt_core::plant::chain::spatial::SpatialReal;
 use nnadapt_core::real::{as_lanes, as_lanes_mut, F64s, Mask, Real};
 use nnadapt_core::StepStatus;
 
-use crate::closed_loop::{period_error, run_pack8_setup, run_pack_setup, LaneProbe, RunResult};
+use crate::closed_loop::{period_error, run_pack_setup, LaneProbe, RunResult};
 use crate::error::SimError;
 use crate::event::Event;
 use crate::experiment::{Experiment, Setup, SimSettings};
 use crate::registry::{AnyController, AnyPlant};
 
-/// Runs per pack on this CPU: 8 where the loop's AVX-512 copy runs
-/// ([`crate::closed_loop::run_pack8_setup`]), else 4 (AVX2's f64 lanes; also what a CPU
+/// The number type of a pack of N runs: `F64s<N>` (4 or 8 lanes) with the elementary functions,
+/// lane sums and spatial algebra the pack's plant and controller evaluate.
+pub trait Packed: LaneReal + SpatialReal {}
+impl<T: LaneReal + SpatialReal> Packed for T {}
+
+/// Runs per pack on this CPU: 8 where the loop's AVX-512 copy runs (`run_pack8_setup`, built
+/// with the `lanes8` feature), else 4 (AVX2's f64 lanes; also what a CPU
 /// without AVX2 gets, whose packs still share the reference and the loop).
 pub fn lanes() -> usize {
     static LANES: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
-    *LANES.get_or_init(|| if avx512() { 8 } else { 4 })
+    *LANES.get_or_init(|| if cfg!(feature = "lanes8") && avx512() { 8 } else { 4 })
 }
 
 /// Whether multiversion picks its AVX-512 target here: it asks for Ice Lake's extensions
@@ -53,8 +60,8 @@ fn avx512() -> bool {
     }
 }
 
-/// The loop of a pack of N lanes: [`run_pack_setup`] for 4, [`run_pack8_setup`] (with its
-/// AVX-512 copy) for 8.
+/// The loop of a pack of N lanes: [`run_pack_setup`] for 4, `run_pack8_setup` (with its
+/// AVX-512 copy; `lanes8` feature) for 8.
 pub trait PackLoop {
     fn run<P: Plant, C: Controller>(s: Setup<'_, P, C>, probe: &mut LaneProbe<'_>) -> Result<Vec<Result<RunResult, SimError>>, SimError>;
 }
@@ -65,14 +72,15 @@ impl PackLoop for [(); 4] {
     }
 }
 
+#[cfg(feature = "lanes8")]
 impl PackLoop for [(); 8] {
     fn run<P: Plant, C: Controller>(s: Setup<'_, P, C>, probe: &mut LaneProbe<'_>) -> Result<Vec<Result<RunResult, SimError>>, SimError> {
-        run_pack8_setup(s, probe)
+        crate::closed_loop::run_pack8_setup(s, probe)
     }
 }
 
-/// The lane counts a pack may have.
-pub const PACK_LANES: [usize; 2] = [4, 8];
+/// The lane counts a pack may have in this build: 8 with the `lanes8` feature.
+pub const PACK_LANES: &[usize] = if cfg!(feature = "lanes8") { &[4, 8] } else { &[4] };
 
 /// Element j of lane k of a packed vector of N lanes.
 #[inline(always)]
@@ -108,7 +116,10 @@ pub struct PackParam<P> {
 
 /// Term j of every lane (one kind per j), lane k with the terms `of[k]`; `None` unless the
 /// members' terms match kind for kind.
-fn term_lanes<const N: usize>(members: [&[Term]; N], of: [usize; N]) -> Option<Vec<TermLanes<F64s<N>>>> {
+fn term_lanes<const N: usize>(members: [&[Term]; N], of: [usize; N]) -> Option<Vec<TermLanes<F64s<N>>>>
+where
+    F64s<N>: Packed,
+{
     let n = members[0].len();
     if members.iter().any(|m| m.len() != n) {
         return None;
@@ -128,7 +139,10 @@ pub struct PackPlant<const N: usize> {
     members: [TwoLinkPlant; N],
 }
 
-impl<const N: usize> PackPlant<N> {
+impl<const N: usize> PackPlant<N>
+where
+    F64s<N>: Packed,
+{
     /// `None` unless the members' unmodelled terms match kind for kind.
     fn new(members: [TwoLinkPlant; N]) -> Option<Self> {
         let p = Self { members };
@@ -150,7 +164,10 @@ pub struct PackPlantData<const N: usize> {
     of: [usize; N],
 }
 
-fn arm_lanes<const N: usize>(arms: &[TwoLinkArm; N]) -> ArmLanes<F64s<N>> {
+fn arm_lanes<const N: usize>(arms: &[TwoLinkArm; N]) -> ArmLanes<F64s<N>>
+where
+    F64s<N>: Packed,
+{
     let f = |g: fn(&TwoLinkArm) -> f64| F64s::from_fn(|k| g(&arms[k]));
     ArmLanes { l1: f(|a| a.l1), l2: f(|a| a.l2), m1: f(|a| a.m1), m2: f(|a| a.m2), gravity: f(|a| a.gravity) }
 }
@@ -184,7 +201,10 @@ fn packed_by_lane<const N: usize>(nq: usize, q: &[f64], qd: &[f64], out: &mut [f
     }
 }
 
-impl<const N: usize> Plant for PackPlant<N> {
+impl<const N: usize> Plant for PackPlant<N>
+where
+    F64s<N>: Packed,
+{
     type Data = PackPlantData<N>;
     type Param = PackParam<TwoLinkParam>;
 
@@ -263,7 +283,10 @@ pub struct PackChain<const N: usize> {
     members: [ChainPlant; N],
 }
 
-impl<const N: usize> PackChain<N> {
+impl<const N: usize> PackChain<N>
+where
+    F64s<N>: Packed,
+{
     /// `None` unless the members share one model and their terms match kind for kind.
     fn new(members: [ChainPlant; N]) -> Option<Self> {
         if members[1..].iter().any(|m| !same_model(&members[0].model, &m.model)) {
@@ -298,7 +321,10 @@ pub struct PackChainData<const N: usize> {
     one: ChainData,
 }
 
-impl<const N: usize> PackChainData<N> {
+impl<const N: usize> PackChainData<N>
+where
+    F64s<N>: Packed,
+{
     /// Body b's inertia as lanes, from each lane's.
     fn set_body(&mut self, b: usize) {
         let inertia = &self.inertia;
@@ -311,7 +337,10 @@ impl<const N: usize> PackChainData<N> {
     }
 }
 
-impl<const N: usize> Plant for PackChain<N> {
+impl<const N: usize> Plant for PackChain<N>
+where
+    F64s<N>: Packed,
+{
     type Data = PackChainData<N>;
     type Param = PackParam<ChainParam>;
 
@@ -411,7 +440,10 @@ pub struct PackControllerData<const N: usize> {
     ws: Workspace<F64s<N>>,
 }
 
-impl<const N: usize> Controller for PackController<N> {
+impl<const N: usize> Controller for PackController<N>
+where
+    F64s<N>: Packed,
+{
     type Data = PackControllerData<N>;
 
     fn nq(&self) -> usize {
@@ -524,6 +556,7 @@ pub fn run_pack(exps: &[Experiment]) -> Option<Vec<Result<RunResult, SimError>>>
     }
     match exps.len() {
         4 => run_pack_n::<4>(exps),
+        #[cfg(feature = "lanes8")]
         8 => run_pack_n::<8>(exps),
         _ => None,
     }
@@ -532,6 +565,7 @@ pub fn run_pack(exps: &[Experiment]) -> Option<Vec<Result<RunResult, SimError>>>
 fn run_pack_n<const N: usize>(exps: &[Experiment]) -> Option<Vec<Result<RunResult, SimError>>>
 where
     [(); N]: PackLoop,
+    F64s<N>: Packed,
 {
     let e: [&Experiment; N] = std::array::from_fn(|k| &exps[k]);
     match &e[0].plant {
@@ -575,6 +609,7 @@ fn lane_events<P: Copy, const N: usize>(e: [&Experiment; N], of: impl Fn(&AnyPla
 fn run_lanes<const N: usize, P: Plant>(e: [&Experiment; N], plant: &P, events: &[Event<P::Param>]) -> Option<Vec<Result<RunResult, SimError>>>
 where
     [(); N]: PackLoop,
+    F64s<N>: Packed,
 {
     let AnyController::NnAdaptive(inner) = &e[0].controller else { unreachable!("plan packs nn_adaptive only") };
     let controller = PackController::<N> { inner: inner.clone() };

@@ -1,7 +1,8 @@
 //! Runs in SIMD lanes (`nnadapt_sim::pack`) give, lane by lane, the bits of the same runs
 //! alone: metrics and final weights, with per-run payloads, event times, friction,
 //! initial states and saved weights; a failing lane leaves the others' results and gets its
-//! own error; batches stay bit-identical across thread counts.
+//! own error; batches stay bit-identical across thread counts. Packs of 4, and of 8 with the
+//! `lanes8` feature (which `scripts/test.sh` turns on for these tests).
 
 use nnadapt_sim::batch::{run_many_with, run_many_with_threads};
 use nnadapt_sim::{run, Experiment, Scenario};
@@ -63,7 +64,7 @@ fn assert_is_run_alone(k: usize, a: &Outcome, b: &Outcome) {
 /// runs masked (not run again one by one).
 fn assert_batch_is_runs_alone(exps: &[Experiment]) {
     let alone: Vec<Outcome> = exps.iter().map(|e| run(e, false)).collect();
-    for lanes in nnadapt_sim::pack::PACK_LANES.into_iter().filter(|&l| l <= exps.len()) {
+    for lanes in nnadapt_sim::pack::PACK_LANES.iter().copied().filter(|&l| l <= exps.len()) {
         let plan = nnadapt_sim::pack::plan(exps, false, lanes);
         assert_eq!(plan.iter().filter(|r| r.len() == lanes).count(), exps.len() / lanes, "the batch is packed in {lanes}s");
         for r in plan.iter().filter(|r| r.len() == lanes) {
@@ -168,11 +169,12 @@ fn a_pack_whose_every_run_fails_gives_every_error() {
     assert_batch_is_runs_alone(&exps);
 }
 
-/// The same bits with one thread, two, and again, in packs of four and of eight.
+/// The same bits with one thread, two, and again, in packs of four and (`lanes8`) of eight.
 #[test]
 fn packed_batches_are_bit_identical_across_thread_counts() {
     let exps = monte_carlo(8, 2.0, &[]);
-    let runs: Vec<_> = [(Some(1), 4), (Some(2), 4), (Some(2), 4), (Some(1), 8), (Some(2), 8)].into_iter().map(|(t, l)| run_many_with(&exps, false, t, l).unwrap()).collect();
+    let counts = [(Some(1), 4), (Some(2), 4), (Some(2), 4), (Some(1), 8), (Some(2), 8)];
+    let runs: Vec<_> = counts.into_iter().filter(|(_, l)| nnadapt_sim::pack::PACK_LANES.contains(l)).map(|(t, l)| run_many_with(&exps, false, t, l).unwrap()).collect();
     for k in 0..exps.len() {
         let m: Vec<_> = runs.iter().map(|r| r[k].as_ref().unwrap()).collect();
         assert!(m.windows(2).all(|w| w[0].metrics == w[1].metrics && bits(&w[0].final_state) == bits(&w[1].final_state)), "run {k}");

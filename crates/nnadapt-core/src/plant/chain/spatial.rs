@@ -15,7 +15,10 @@ use crate::real::{F64s, Real};
 pub trait SpatialReal: Real + num_traits::Zero + num_traits::One {}
 impl<T: Real + num_traits::Zero + num_traits::One> SpatialReal for T {}
 
-impl<const N: usize> num_traits::Zero for F64s<N> {
+impl<const N: usize> num_traits::Zero for F64s<N>
+where
+    F64s<N>: Real,
+{
     #[inline(always)]
     fn zero() -> Self {
         Self::splat(0.0)
@@ -24,7 +27,10 @@ impl<const N: usize> num_traits::Zero for F64s<N> {
         self.0.iter().all(|v| *v == 0.0)
     }
 }
-impl<const N: usize> num_traits::One for F64s<N> {
+impl<const N: usize> num_traits::One for F64s<N>
+where
+    F64s<N>: Real,
+{
     #[inline(always)]
     fn one() -> Self {
         Self::splat(1.0)
