@@ -1,7 +1,7 @@
-//! Four runs of one structure in SIMD lanes (docs/performance.md, "Trajectories in lanes").
+//! Runs of one structure in SIMD lanes, 4 or 8 (docs/performance.md, "Trajectories in lanes").
 //!
-//! A pack is a [`Plant`] and a [`Controller`] whose vectors hold four runs, element j of
-//! run k at 4j + k, so that one closed loop ([`crate::closed_loop`]) runs them: its RK4 is
+//! A pack is a [`Plant`] and a [`Controller`] whose vectors hold N runs, element j of
+//! run k at Nj + k, so that one closed loop ([`crate::closed_loop`]) runs them: its RK4 is
 //! element-wise, and the pack's plant and controller evaluate the generic bodies of the
 //! two-link arm or of a chain's articulated-body algorithm, and of `nn_adaptive`, with
 //! [`F64s`] values (N lanes: 4 with AVX2, 8 with AVX-512). Lane k gives the bits of run k
@@ -133,7 +133,7 @@ fn event_lanes<const N: usize>(of: &[usize; N], lane: usize) -> impl Iterator<It
     (0..N).filter(move |&k| of[lane] == lane && of[k] == lane)
 }
 
-/// Four two-link arms, each with its own unmodelled terms.
+/// N two-link arms, each with its own unmodelled terms.
 #[derive(Debug, Clone)]
 pub struct PackPlant<const N: usize> {
     members: [TwoLinkPlant; N],
@@ -154,7 +154,7 @@ where
     }
 }
 
-/// The four arms' current parameters, also as lanes; lane k follows member `of[k]` (itself
+/// The N arms' current parameters, also as lanes; lane k follows member `of[k]` (itself
 /// but for a failed run's lane).
 #[derive(Debug, Clone)]
 pub struct PackPlantData<const N: usize> {
@@ -276,7 +276,7 @@ where
     }
 }
 
-/// Four chains of one model (URDF, MJCF or built in), each with its own unmodelled terms
+/// N chains of one model (URDF, MJCF or built in), each with its own unmodelled terms
 /// and payload events.
 #[derive(Debug, Clone)]
 pub struct PackChain<const N: usize> {
@@ -309,7 +309,7 @@ fn same_model(a: &Arc<ChainModel>, b: &Arc<ChainModel>) -> bool {
     Arc::ptr_eq(a, b) || a == b
 }
 
-/// The four chains' current inertias (per lane, and as lanes for the ABA), the terms as
+/// The N chains' current inertias (per lane, and as lanes for the ABA), the terms as
 /// lanes, and a chain's data for the lane-by-lane algorithms.
 #[derive(Debug, Clone)]
 pub struct PackChainData<const N: usize> {
@@ -427,7 +427,7 @@ where
     }
 }
 
-/// The paper's controller on four runs at once.
+/// The paper's controller on N runs at once.
 #[derive(Debug, Clone)]
 pub struct PackController<const N: usize> {
     inner: NnAdaptive,
