@@ -35,6 +35,7 @@ import baselines  # noqa: E402
 
 import nnadapt  # noqa: E402
 from nnadapt.studies.spec import load_study  # noqa: E402
+from nnadapt import _core  # noqa: E402
 
 RK4_TOL = 1e-9  # same algorithm, same step: only rounding differs
 IVP_TOL = 1e-4  # adaptive RK45 at rtol 1e-8 against RK4 at 1 ms
@@ -160,7 +161,7 @@ def main() -> int:
     scs = [spec.scenario(r)[0] for r in range(n_mc)]
     lane_t: dict[tuple[int, int], float] = {}
     outs = {}
-    counts = [1, *nnadapt._core.pack_lane_counts()]  # 8 with the lanes8 feature
+    counts = [1, *_core.pack_lane_counts()]  # 8 with the lanes8 feature
     for threads in (2, 1):
         for lanes in counts:
             t = time.perf_counter()
@@ -171,7 +172,7 @@ def main() -> int:
                    (not isinstance(a, Exception) and not isinstance(b, Exception) and json.dumps(a.metrics_json()) == json.dumps(b.metrics_json()))
                    for a, b in zip(xs, ys))
     same = all(same_runs(outs[1], outs[n]) for n in counts[1:])
-    default = nnadapt._core.pack_lanes()
+    default = _core.pack_lanes()
     t_mc = lane_t[default, 2]
     failed = sum(isinstance(r, Exception) for r in outs[4])
     print(f"\nMonte Carlo: {n_mc} perturbed runs of 3c (40 s each), {failed} failed; lanes give the same metrics: {'yes' if same else 'NO'}")

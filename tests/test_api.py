@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import nnadapt
-from nnadapt import ConfigError, ScenarioError
+from nnadapt import ConfigError, ScenarioError, _core
 
 COLUMNS = (["t"] + [f"{g}{i}" for g in ("q", "qd", "q_ref", "qd_ref", "u", "f_hat", "g_hat",
                                          "theta_f_norm", "theta_g_norm", "theta_g_min") for i in (1, 2)])
@@ -90,7 +90,7 @@ def test_lanes_give_the_runs_alone_bit_for_bit():
     scs[6] = scs[6].set(initial__qd=[1e200, 0.0])  # one failing run inside the second pack
     alone = nnadapt.simulate_many(scs, lanes=1, raise_on_failure=False)
     for lanes in (4, 8, None):  # None: the CPU's
-        if lanes == 8 and 8 not in nnadapt._core.pack_lane_counts():
+        if lanes == 8 and 8 not in _core.pack_lane_counts():
             with pytest.raises(ConfigError, match="lanes8"):  # not in this build: says how to get it
                 nnadapt.simulate_many(scs, lanes=8)
             continue
