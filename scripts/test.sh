@@ -17,7 +17,8 @@ echo "== in the background: cargo test --no-run, the core alone (no serde, no I/
 # leaves no build running that would hold a lock on the next try.
 set -m
 ( cargo build -p nnadapt-core --no-default-features --quiet \
-  && cargo test --no-run -p nnadapt-core -p nnadapt-sim -p nnadapt-capi --features nnadapt-sim/lanes8 --quiet ) >target/test-builds.log 2>&1 &
+  && cargo test --no-run -p nnadapt-core -p nnadapt-sim -p nnadapt-capi --features nnadapt-sim/lanes8 --quiet \
+  && cargo check --tests -p nnadapt-sim --quiet ) >target/test-builds.log 2>&1 &  # the tests also compile without lanes8
 builds=$!
 cargo build --profile "$NNADAPT_CAPI_PROFILE" -p nnadapt-capi --quiet >target/capi-build.log 2>&1 &
 capi=$!

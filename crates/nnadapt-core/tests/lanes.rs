@@ -155,8 +155,11 @@ fn eight_lanes_are_each_lanes_own_in_both_groups_of_four() {
     let xs = [0.3, -708.5, 709.7, f64::NAN, -1e300, f64::INFINITY, -0.0, 2.5];
     let mut z = [F64x8::from_fn(|k| xs[k])];
     F64x8::exp_in_place(&mut z);
+    // The scalar path's own call over a slice, as the RBF bank makes it.
+    let mut want = xs;
+    <f64 as Elementary>::exp_in_place(&mut want);
     for k in 0..8 {
-        assert_eq!(z[0].lane(k).to_bits(), exp(xs[k]).to_bits(), "exp({})", xs[k]);
+        assert_eq!(z[0].lane(k).to_bits(), want[k].to_bits(), "exp({})", xs[k]);
     }
     for lane_bad in [None, Some(1), Some(6)] {
         let run = |k: usize, j: usize| if Some(k) == lane_bad && j == 1 { 3e7 } else { 0.1 + 0.37 * (k as f64) - 1.3 * (j as f64) };
@@ -164,13 +167,16 @@ fn eight_lanes_are_each_lanes_own_in_both_groups_of_four() {
         let (s, c) = F64x8::sin_cos3(x3);
         let x4v: [F64x8; 4] = std::array::from_fn(|j| F64x8::from_fn(|k| run(k, j % 3) * (1.0 + j as f64)));
         let (s4, c4) = F64x8::sin_cos4_of(x4v, 4);
-        let s4m = F64x8::sin4(x4v, 3);
+        // sin4 with m = 3: the angle past m is 0, as the callers pass it.
+        let x3z: [F64x8; 4] = std::array::from_fn(|j| if j < 3 { x4v[j] } else { F64x8::splat(0.0) });
+        let s4m = F64x8::sin4(x3z, 3);
         for k in 0..8 {
             let (ws, wc) = sin_cos4([run(k, 0), run(k, 1), run(k, 2), 0.0]);
             let (ws4, wc4) = sin_cos4(std::array::from_fn(|j| x4v[j].lane(k)));
+            let ws3 = sin_cos4(std::array::from_fn(|j| x3z[j].lane(k))).0;
             for j in 0..3 {
                 assert_eq!((s[j].lane(k).to_bits(), c[j].lane(k).to_bits()), (ws[j].to_bits(), wc[j].to_bits()), "sin_cos3, lane {k}, angle {j}, bad {lane_bad:?}");
-                assert_eq!(s4m[j].lane(k).to_bits(), ws4[j].to_bits(), "sin4, lane {k}, angle {j}, bad {lane_bad:?}");
+                assert_eq!(s4m[j].lane(k).to_bits(), ws3[j].to_bits(), "sin4, lane {k}, angle {j}, bad {lane_bad:?}");
             }
             for j in 0..4 {
                 assert_eq!((s4[j].lane(k).to_bits(), c4[j].lane(k).to_bits()), (ws4[j].to_bits(), wc4[j].to_bits()), "sin_cos4_of, lane {k}, angle {j}, bad {lane_bad:?}");

@@ -42,9 +42,9 @@ pub fn run_many_with(exps: &[Experiment], record_trace: bool, threads: Option<us
     }
 }
 
-/// The workers' stack. Unoptimised, the packed loop keeps every four-lane temporary in its
-/// frame and needs more than a thread's default 2 MiB (4 MiB was enough on x86-64; 16 is
-/// headroom); an optimised build fits the default.
+/// The workers' stack. Unoptimised, the packed loop keeps every lane temporary in its frame and
+/// needs more than a thread's default 2 MiB (4 MiB was enough for 4 lanes on x86-64; 16 is
+/// headroom, and runs the debug tests' packs of 8); an optimised build fits the default.
 pub const WORKER_STACK: usize = 16 << 20;
 
 /// A pool of `n` workers (rayon's 0: all cores, or RAYON_NUM_THREADS) with [`WORKER_STACK`].

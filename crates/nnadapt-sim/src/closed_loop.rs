@@ -183,6 +183,7 @@ struct Recorder<'a> {
 /// A pack's recorder, for its lane count.
 enum Lanes {
     X4(LaneRecorder<4>),
+    #[cfg(feature = "lanes8")]
     X8(LaneRecorder<8>),
 }
 
@@ -243,6 +244,7 @@ impl<'a> Recorder<'a> {
         let lanes = match lanes {
             1 => None,
             4 => Some(Lanes::X4(LaneRecorder::new(acc(s, nq, window_start, last_events.clone()), nq, nobs))),
+            #[cfg(feature = "lanes8")]
             8 => Some(Lanes::X8(LaneRecorder::new(acc(s, nq, window_start, last_events.clone()), nq, nobs))),
             n => unreachable!("a pack's runs are in 4 or 8 lanes, not {n}"),
         };
@@ -262,12 +264,14 @@ impl<'a> Recorder<'a> {
     fn sample<P: Plant, C: Controller>(&mut self, k: usize, lp: &ClosedLoop<'_, P, C>) {
         // `lanes()` is a constant of each controller type: one arm is left per loop instance.
         match (lp.s.controller.lanes(), self.lanes.as_mut()) {
-            (4, Some(Lanes::X4(b))) => b.sample(lp),
-            (8, Some(Lanes::X8(b))) => b.sample(lp),
-            _ => {
+            (1, _) => {
                 let ok = lp.s.controller.observe(&lp.cdata, lp.state(), &mut self.obs);
                 self.record(k, lp.time(), lp.q(), lp.qd(), &lp.r.q, &lp.r.qd, &lp.u, &lp.sat, ok)
             }
+            (4, Some(Lanes::X4(b))) => b.sample(lp),
+            #[cfg(feature = "lanes8")]
+            (8, Some(Lanes::X8(b))) => b.sample(lp),
+            (n, _) => unreachable!("a pack of {n} lanes has no recorder of that width"),
         }
     }
 
@@ -301,6 +305,7 @@ impl<'a> Recorder<'a> {
     fn finish(self) -> Vec<(Metrics, Option<Trace>)> {
         match self.lanes {
             Some(Lanes::X4(b)) => return b.finish(),
+            #[cfg(feature = "lanes8")]
             Some(Lanes::X8(b)) => return b.finish(),
             None => {}
         }

@@ -481,7 +481,7 @@ where
     fn lanes(&self) -> usize {
         N
     }
-    // Inlined into the loop, so compiled with its instruction set (AVX2 where the CPU has it).
+    // Inlined into the loop, so compiled with its instruction set (AVX2 or AVX-512 where the CPU has it).
     #[inline(always)]
     fn observe_lanes(&self, d: &PackControllerData<N>, state: &[f64], out: &mut [f64], ok: &mut [bool]) {
         // The weights' summary of all lanes in one pass, written packed: (f̂, ĝ, |θ_f|, |θ_g|, min θ_g).
@@ -534,13 +534,15 @@ fn packable(e: &Experiment, record_trace: bool) -> bool {
         && matches!(e.controller, AnyController::NnAdaptive(_))
 }
 
-/// How a batch is cut: consecutive runs of one structure in packs of `lanes` ([`PACK_LANES`]),
-/// the rest alone (all of them with `lanes` = 1).
+/// How a batch is cut: consecutive runs of one structure in packs of `lanes` ([`PACK_LANES`];
+/// with 8, packs of 4 where 8 do not fill), the rest alone (all of them with `lanes` = 1).
 pub fn plan(exps: &[Experiment], record_trace: bool, lanes: usize) -> Vec<std::ops::Range<usize>> {
+    // The widest pack that fills: with 8, what cannot fill one goes in packs of 4 before runs alone.
+    let fits = |i: usize, n: usize| i + n <= exps.len() && packable(&exps[i], record_trace) && exps[i + 1..i + n].iter().all(|e| same_structure(&exps[i], e));
     let mut units = Vec::new();
     let mut i = 0;
     while i < exps.len() {
-        let n = if lanes > 1 && i + lanes <= exps.len() && packable(&exps[i], record_trace) && exps[i + 1..i + lanes].iter().all(|e| same_structure(&exps[i], e)) { lanes } else { 1 };
+        let n = PACK_LANES.iter().rev().copied().filter(|&n| n <= lanes).find(|&n| fits(i, n)).unwrap_or(1);
         units.push(i..i + n);
         i += n;
     }
@@ -551,7 +553,7 @@ pub fn plan(exps: &[Experiment], record_trace: bool, lanes: usize) -> Vec<std::o
 /// `None` when the pack cannot run or stops for a reason that is no run's (Ctrl-C, or a
 /// failure that no lane's run alone gives, which would be a bug).
 pub fn run_pack(exps: &[Experiment]) -> Option<Vec<Result<RunResult, SimError>>> {
-    if !packable(&exps[0], false) || !exps[1..].iter().all(|e| same_structure(&exps[0], e)) {
+    if !PACK_LANES.contains(&exps.len()) || !packable(&exps[0], false) || !exps[1..].iter().all(|e| same_structure(&exps[0], e)) {
         return None;
     }
     match exps.len() {

@@ -59,12 +59,13 @@ fn assert_is_run_alone(k: usize, a: &Outcome, b: &Outcome) {
     }
 }
 
-/// For each lane count the batch fills (4 and 8): every run of the batch (packs and a
-/// remainder alone) equals its run alone, and every pack ran in lanes to its end, failed
-/// runs masked (not run again one by one).
+/// For each lane count of the build (4, and 8 with `lanes8`): every run of the batch (packs and
+/// a remainder alone) equals its run alone, and every pack ran in lanes to its end, failed
+/// runs masked (not run again one by one). The batch fills a pack of every count.
 fn assert_batch_is_runs_alone(exps: &[Experiment]) {
     let alone: Vec<Outcome> = exps.iter().map(|e| run(e, false)).collect();
-    for lanes in nnadapt_sim::pack::PACK_LANES.iter().copied().filter(|&l| l <= exps.len()) {
+    for &lanes in nnadapt_sim::pack::PACK_LANES {
+        assert!(exps.len() >= lanes, "{} runs cannot fill a pack of {lanes}", exps.len());
         let plan = nnadapt_sim::pack::plan(exps, false, lanes);
         assert_eq!(plan.iter().filter(|r| r.len() == lanes).count(), exps.len() / lanes, "the batch is packed in {lanes}s");
         for r in plan.iter().filter(|r| r.len() == lanes) {
@@ -90,7 +91,7 @@ fn lanes_give_each_runs_own_bits() {
 #[test]
 fn lanes_agree_under_other_projections_and_torque_limits() {
     for extra in [vec!["controller.projection=\"stacked\"".to_string()], vec!["controller.projection=\"box\"".to_string()], vec!["actuators.torque_limit=[12.0, 6.0]".to_string(), "actuators.check_reference=false".to_string()]] {
-        assert_batch_is_runs_alone(&monte_carlo(4, 3.0, &extra));
+        assert_batch_is_runs_alone(&monte_carlo(8, 3.0, &extra));
     }
 }
 
@@ -99,7 +100,7 @@ fn lanes_agree_under_other_projections_and_torque_limits() {
 fn lanes_agree_with_a_disturbance() {
     let text = std::fs::read_to_string(format!("{}/../../scenarios/paper/3c.toml", env!("CARGO_MANIFEST_DIR"))).unwrap()
         + "\n[[uncertainty]]\nkind = \"disturbance\"\nconstant = [0.1, -0.2]\namplitude = [0.5, 0.3]\nfrequency = [1.5, 2.5]\nphase = [0.0, 1.0]\n";
-    let exps: Vec<Experiment> = (0..4)
+    let exps: Vec<Experiment> = (0..8)
         .map(|k| {
             let sets = vec!["sim.horizon=3.0".to_string(), format!("uncertainty.3.amplitude=[{}, 0.3]", 0.2 + 0.3 * k as f64), format!("initial.q=[{}, -0.5]", 0.4 + 0.05 * k as f64)];
             Scenario::from_toml(&text, &sets, "3c").unwrap().build().unwrap()
@@ -125,7 +126,7 @@ fn a_task_frame_keeps_its_run_out_of_packs() {
 /// at t = 0) equal their runs alone.
 #[test]
 fn lanes_agree_from_saved_weights() {
-    let mut exps = monte_carlo(4, 2.0, &[]);
+    let mut exps = monte_carlo(8, 2.0, &[]);
     for (k, e) in exps.iter_mut().enumerate() {
         let n = e.state_len();
         let state: Vec<f64> = (0..n).map(|j| if j < n / 2 { 3.0 * (((j + k) % 5) as f64 - 2.0) } else { 0.4 + 0.05 * k as f64 }).collect();
@@ -161,10 +162,10 @@ fn lanes_that_fail_at_different_times_are_masked_one_after_another() {
     assert_batch_is_runs_alone(&exps);
 }
 
-/// Every run of a pack failing: four errors, each its run's.
+/// Every run of a pack failing: an error per run, each its run's.
 #[test]
 fn a_pack_whose_every_run_fails_gives_every_error() {
-    let exps: Vec<Experiment> = (0..4).map(|k| paper("3c", &["sim.horizon=2.0".to_string(), format!("initial.qd=[{:e}, 0.0]", 1e200 * (k + 1) as f64)]).build().unwrap()).collect();
+    let exps: Vec<Experiment> = (0..8).map(|k| paper("3c", &["sim.horizon=2.0".to_string(), format!("initial.qd=[{:e}, 0.0]", 1e200 * (k + 1) as f64)]).build().unwrap()).collect();
     assert!(exps.iter().all(|e| run(e, false).is_err()));
     assert_batch_is_runs_alone(&exps);
 }
@@ -182,7 +183,7 @@ fn packed_batches_are_bit_identical_across_thread_counts() {
 }
 
 /// The Panda (a 7-joint chain from its URDF) in lanes: each run its own payload (mass, time),
-/// friction and x(0); the articulated-body algorithm on four runs at once gives each its bits.
+/// friction and x(0); the articulated-body algorithm on N runs at once gives each its bits.
 fn panda(n: usize, extra: &[&str]) -> Vec<Experiment> {
     let text = std::fs::read_to_string(format!("{}/../../scenarios/panda/payload.toml", env!("CARGO_MANIFEST_DIR"))).unwrap();
     (0..n)
@@ -205,7 +206,7 @@ fn panda(n: usize, extra: &[&str]) -> Vec<Experiment> {
 #[test]
 fn chains_in_lanes_give_each_runs_own_bits() {
     // The continuous loop, and the scenario's own: the sampled loop at 4 kHz.
-    assert_batch_is_runs_alone(&panda(5, &["sim.loop=\"continuous\""]));
+    assert_batch_is_runs_alone(&panda(9, &["sim.loop=\"continuous\""]));
     // Eight: two packs of four, or one of eight. A run that diverges among them: masked, its
     // error its own.
     let mut exps = panda(8, &[]);
@@ -244,6 +245,10 @@ fn a_failed_period_keeps_the_other_runs_substep_events() {
         with(&["events.0.t=1.0", "events.0.value=1e12", "sim.check_plausibility=false"]),
         with(&["events.0.t=1.5", "events.0.value=2.0"]),
         with(&["events.0.t=2.0", "events.0.value=2.5"]),
+        with(&["events.0.t=1.701", "events.0.value=2.2"]),
+        with(&["events.0.t=0.9", "events.0.value=3.5"]),
+        with(&["events.0.t=1.2", "events.0.value=2.8"]),
+        with(&["events.0.t=2.2", "events.0.value=3.1"]),
     ];
     let t = run(&exps[1], false).unwrap_err().time;
     assert!(t > 1.7 && t < 1.705, "run 1 fails in the period of run 0's event (1.700 to 1.705 s): {t}");

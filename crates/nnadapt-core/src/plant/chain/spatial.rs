@@ -52,7 +52,7 @@ pub fn m3_r<R: SpatialReal>(m: &M3) -> M3<R> {
 
 // 3 × 3 products written out in nalgebra's order (`gemv`: y = a₀x₀, then y += a_j x_j
 // column by column; `tr_mul`: the columns' dot products, (p₀ + p₁) + p₂), so that the f64
-// path keeps nalgebra's bits while four-lane values, which nalgebra's generic products
+// path keeps nalgebra's bits while lane values, which nalgebra's generic products
 // leave outlined (and so without AVX2), inline into the loop.
 
 /// a x.
@@ -296,7 +296,7 @@ impl<R: SpatialReal> RigidInertia<R> {
     pub fn mul(&self, v: &Sv<R>) -> Sv<R> {
         Sv::new(mv(&self.i, &v.ang) + self.h.cross(&v.lin), v.lin * self.m - self.h.cross(&v.ang))
     }
-    /// Lane k of four inertias (`from_fn` of each number).
+    /// Lane k of the lanes' inertias (`from_fn` of each number).
     pub fn from_lanes(of: impl Fn(usize) -> RigidInertia) -> Self {
         let each: Vec<RigidInertia> = (0..R::LANES).map(of).collect();
         RigidInertia {
