@@ -9,10 +9,16 @@
  *   of a sum of squares is the product of per-axis Gaussians, so each evaluation
  *   takes 3 exp() per axis (q1, q2 shared by both joints' networks, then qd1, qd2:
  *   12 in all) and multiplies them.
+ * - -DFACTORED -DONE_EXP: the same with one exp() per axis (4 in all). The centres
+ *   are equally spaced (c_j = c_1 + (j - 1) h) and the grid is normalised, so any
+ *   common factor of an axis cancels: exp(-a (x - c_j)^2) is proportional to
+ *   1, w e^(a h^2), w^2 with w = exp(-2 a h |x - c_1|), in the order that puts 1 at the
+ *   nearer end (nnadapt's evaluation, docs/method.md §2).
  *
  * Build: gcc -O2 -o baseline_loop baseline_loop.c -lm
- *        gcc -O3 -march=native -DFACTORED -o baseline_factored baseline_loop.c -lm
- *        (benches/e2e.py builds both, and the one-exp loop at -O3 -march=native too)
+ *        gcc -O3 -march=native -DFACTORED -DONE_EXP -o baseline_factored baseline_loop.c -lm
+ *        (benches/e2e.py builds these, the one-exp-per-RBF loop at -O3 -march=native and
+ *        the 3-exp-per-axis loop too)
  * Run:   ./baseline_loop REPS OUT.bin   -> prints the median run time in
  *        seconds; OUT.bin holds q1, q2 at every step (float64, row-major). */
 #include <math.h>
@@ -32,6 +38,16 @@ static const double KP = 16, KD = 8, P21 = 3.125, P22 = 6.640625;
 static const double GAMMA_F = 0.01, GAMMA_G = 0.001, F_MAX = 20, G_MIN = 0.5, G_MAX = 2.5;
 static double CP[3], CV[3], AP, AV; /* centres, 1/(2 sigma^2) */
 
+#ifdef ONE_EXP
+static double BP, BV, EP, EV; /* 2 a h and exp(a h^2) per axis kind */
+
+/* e[j] proportional to exp(-a (x - c[j])^2) for three equally spaced centres: one exp(). */
+static inline void axis3(double x, double c1, double b, double e1, double *e) {
+    double u = x - c1, w = exp(-b * fabs(u)), mid = w * e1, far = w * w;
+    if (u >= 0) { e[0] = far; e[1] = mid; e[2] = 1; } else { e[0] = 1; e[1] = mid; e[2] = far; }
+}
+#endif
+
 static void reference(double t, double *qr, double *qdr, double *qddr) {
     const double ph[2] = {0.0, M_PI / 2};
     for (int i = 0; i < 2; i++) {
@@ -47,17 +63,26 @@ static void rhs(double t, const double *x, double *dx) {
     reference(t, qr, qdr, qddr);
 #ifdef FACTORED
     double e1[3], e2[3];
+#ifdef ONE_EXP
+    axis3(q[0], CP[1], BP, EP, e1);
+    axis3(q[1], CP[1], BP, EP, e2);
+#else
     for (int a = 0; a < 3; a++) {
         e1[a] = exp(-AP * (q[0] - CP[a]) * (q[0] - CP[a]));
         e2[a] = exp(-AP * (q[1] - CP[a]) * (q[1] - CP[a]));
     }
+#endif
 #endif
     for (int i = 0; i < 2; i++) {
         const double *thf = x + 4 + i * NF, *thg = x + 4 + 2 * NF + i * NG;
         double phi[NF], psi[NG], sf = 0, sg = 0;
 #ifdef FACTORED
         double ev[3];
+#ifdef ONE_EXP
+        axis3(qd[i], CV[1], BV, EV, ev);
+#else
         for (int c = 0; c < 3; c++) ev[c] = exp(-AV * (qd[i] - CV[c]) * (qd[i] - CV[c]));
+#endif
         for (int a = 0; a < 3; a++)
             for (int b = 0; b < 3; b++) {
                 double g = e1[a] * e2[b];
@@ -163,6 +188,12 @@ int main(int argc, char **argv) {
     double sp = 2 * M_PI / 3, sv = 4 * M_PI / 3;
     AP = 1 / (2 * sp * sp);
     AV = 1 / (2 * sv * sv);
+#ifdef ONE_EXP
+    BP = 2 * AP * sp; /* the spacing equals the width on the paper's grids */
+    BV = 2 * AV * sv;
+    EP = exp(AP * sp * sp);
+    EV = exp(AV * sv * sv);
+#endif
     double *out = malloc(sizeof(double) * 2 * (NSTEP + 1)), times[64];
     if (reps < 1 || reps > 64) reps = 5;
     for (int r = 0; r < reps; r++) {

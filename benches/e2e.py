@@ -6,9 +6,9 @@ write, on experiment 3a (40 s, 1 ms), in one run on one machine.
 
 First it checks that every baseline gives the same trajectory as nnadapt
 within a stated tolerance, then prints each time, µs per RK4 step and
-nnadapt's time over each (three plain C loops: one exp() per basis function
-at -O2 and at -O3 -march=native, and per-axis Gaussian factors at -O3
--march=native, the strongest), then batch throughput (1 vs 2 threads) and a 1,000-run Monte Carlo
+nnadapt's time over each (four plain C loops: one exp() per basis function
+at -O2 and at -O3 -march=native, per-axis Gaussian factors at -O3
+-march=native, and those with one exp() per axis, the strongest), then batch throughput (1 vs 2 threads) and a 1,000-run Monte Carlo
 of 3c in SIMD lanes of 1, 4 and 8 on 1 and 2 threads, and the controller step measured by a Rust example. No number here is
 asserted by a test: speed lives in benchmarks."""
 
@@ -62,12 +62,16 @@ def cpu_name() -> str:
 
 #: The C baselines: (label, compiler flags). The one-exp loop as a researcher writes it first, at -O2 and
 #: at -O3 -march=native; the per-axis-factored loop (what a competent C programmer writes for a tensor
-#: grid: 12 exp() per evaluation instead of 72) at -O3 -march=native, the strongest plain C.
+#: grid: 12 exp() per evaluation instead of 72) at -O3 -march=native; and the same with one exp() per
+#: axis (4 per evaluation: equally spaced centres of a normalised grid, as nnadapt evaluates them), the
+#: strongest plain C and the one the target is set against.
 C_BUILDS = (
     ("C, one exp per RBF, gcc -O2", ["-O2"]),
     ("C, one exp per RBF, gcc -O3 -march=native", ["-O3", "-march=native"]),
     ("C, per-axis factors, gcc -O3 -march=native", ["-O3", "-march=native", "-DFACTORED"]),
+    ("C, one exp per axis, gcc -O3 -march=native", ["-O3", "-march=native", "-DFACTORED", "-DONE_EXP"]),
 )
+STRONGEST_C = C_BUILDS[-1][0]
 
 
 def build_c(tmp: Path, flags: list[str], nstep: int) -> Path:
@@ -127,7 +131,7 @@ def main() -> int:
 
     print(f"\n{'implementation':<46}{'time [s]':>10}{'µs/step':>10}{'nnadapt/this':>14}  target")
     table = [("nnadapt.simulate (Python → Rust)", t_nn, "", None)]
-    table += [(label, tc, "nnadapt ≤ 0.40× this" if "factors" in label else "", "c") for label, tc, _ in c_runs]
+    table += [(label, tc, "nnadapt ≤ 0.40× this" if label == STRONGEST_C else "", "c") for label, tc, _ in c_runs]
     table += [(f"scipy solve_ivp RK45 ({nfev} f-evals)", t_ivp, "≥ 100× faster", 100),
               ("plain numpy RK4 loop", t_np, "≥ 1000× faster", 1000)]
     for name, tt, target, need in table:

@@ -77,12 +77,15 @@ fn sines_in_lanes_are_the_scalar_calls_when_one_lane_is_past_the_kernel() {
 
 #[test]
 fn rbf_activations_in_lanes_are_each_lanes_own_also_far_from_every_centre() {
-    // Far: a factor's sum at most 1e-280 (its lane renormalised alone). q1 = 200 and qd1 = -900
-    // underflow to 0; q1 = 78 sums to ≈ 6e-286 (far, not 0) and q1 = 77 to ≈ 1.7e-278 (just not far):
-    // the position axis has 1/(2σ²) = 0.114 and centres at 0, ±2π/3. Lane 2 of the first pack is NaN.
-    let packs: [[Vec<f64>; 4]; 2] = [
+    // Far, without normalisation: a factor's sum at most 1e-280 (its lane renormalised alone).
+    // q1 = 200 and qd1 = -900 underflow to 0; q1 = 78 sums to ≈ 6e-286 (far, not 0) and q1 = 77
+    // to ≈ 1.7e-278 (just not far): the position axis has 1/(2σ²) = 0.114 and centres at 0, ±2π/3.
+    // Far, normalised (one exponential per factor): w = exp(−|x|/σ) below 1e-260, |q| > 1,255 or
+    // |qd| > 2,510 (σ = 2π/3, 4π/3); 1,200 and 2,400 are just not. Lane 2 of the first pack is NaN.
+    let packs: [[Vec<f64>; 4]; 3] = [
         [vec![0.4, -1.1, 2.0, -0.5], vec![200.0, -0.3, -900.0, 1.0], vec![f64::NAN, 0.2, 0.1, 0.0], vec![-3.0, 3.1, -6.0, 6.2]],
         [vec![78.0, 0.5, 0.3, -0.2], vec![77.0, 0.5, 0.3, -0.2], vec![0.1, 0.2, 0.3, 0.4], vec![-78.0, -77.0, 1.0, 1.0]],
+        [vec![1300.0, 0.5, 0.3, -0.2], vec![1200.0, -1300.0, 2400.0, -0.2], vec![0.1, 0.2, -3000.0, 0.4], vec![-1e6, 1e6, 1.0, 1e9]],
     ];
     for (runs, normalized) in packs.iter().flat_map(|p| [(p, true), (p, false)]) {
         let bank = paper_bank(normalized);

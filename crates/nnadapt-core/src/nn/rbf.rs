@@ -7,6 +7,10 @@
 //! product of the per-input sums. A [`RbfBank`] holds several networks over
 //! one state vector; networks that read the same (signal, axis) share its
 //! factor, computed once per evaluation.
+//!
+//! A normalised factor needs one exponential, not one per centre: its centres
+//! are equally spaced, so its values are proportional to q_j·w^k_j with a single
+//! w = exp(−2a·h·|x − c_mid|) (see [`Factor`]'s `q`, docs/method.md §2).
 
 use nalgebra::{Dim, Dyn};
 
@@ -104,6 +108,16 @@ struct Factor {
     centres: Vec<f64>,
     inv_two_var: f64, // 1/(2σ²)
     offset: usize,    // into the factor value buffer
+    // For a normalised factor (one exponential). With a = 1/(2σ²), spacing h,
+    // u = x − mid and d_j = j − (n−1)/2, the exponent of centre j is
+    // −a·u² + 2ah·d_j·u − ah²·d_j². Dropping the common factor exp(−a·u² − ah(n−1)|u| + ah²d_0²),
+    // which normalisation removes, leaves t_j = Π_{i≤j} w·r_i for u < 0 and t_{n−1−j} for
+    // u ≥ 0, with w = exp(−2ah|u|) and r_i = exp(ah²(n − 2i)): t_0 = 1 bounds the sum
+    // from below, and t ≤ exp(ah²d_0²) from above, so nothing overflows where that is finite.
+    mid: f64,        // (min + max)/2, the middle of the centres
+    two_ah: f64,     // 2ah
+    ratio: Vec<f64>, // r_i (r_0 = 1, unused)
+    peak: f64,       // ah²·d_0², the logarithm of the bound on t
 }
 
 
@@ -135,6 +149,8 @@ pub struct RbfBank {
     nvalues: usize,
     /// C when every factor has C centres (the paper's: 3).
     centres: Option<usize>,
+    /// Normalised, and every factor's q_0 far above underflow: one exponential per factor.
+    one_exp: bool,
 }
 
 /// Buffers for one bank evaluation; made by [`RbfBank::make_workspace`] (one trajectory)
@@ -143,6 +159,8 @@ pub struct RbfBank {
 pub struct RbfWorkspace<R = f64> {
     /// 1-D factor values, all factors back to back (normalised per factor if the bank is).
     values: Vec<R>,
+    /// One exponent per factor (the one-exponential path of a normalised bank).
+    exponents: Vec<R>,
 }
 
 impl RbfBank {
@@ -165,11 +183,18 @@ impl RbfBank {
                     Some(p) => p,
                     None => {
                         keys.push((*input, axis.clone()));
+                        let a = 1.0 / (2.0 * axis.width * axis.width);
+                        let h = Axis::spacing(axis.min, axis.max, axis.centres);
+                        let half = (axis.centres - 1) as f64 / 2.0;
                         factors.push(Factor {
                             input: *input,
                             centres: (0..axis.centres).map(|j| axis.centre(j)).collect(),
-                            inv_two_var: 1.0 / (2.0 * axis.width * axis.width),
+                            inv_two_var: a,
                             offset: nvalues,
+                            mid: 0.5 * (axis.min + axis.max),
+                            two_ah: 2.0 * a * h,
+                            ratio: (0..axis.centres).map(|i| if i == 0 { 1.0 } else { (a * h * h * (axis.centres as f64 - 2.0 * i as f64)).exp() }).collect(),
+                            peak: a * h * h * half * half,
                         });
                         nvalues += axis.centres;
                         factors.len() - 1
@@ -187,7 +212,10 @@ impl RbfBank {
             out_nets.push(Net { factors: idx, size });
         }
         let centres = factors.first().map(|f| f.centres.len()).filter(|&c| factors.iter().all(|f| f.centres.len() == c));
-        Ok(Self { factors, nets: out_nets, normalized, nvalues, centres })
+        // Values up to e^peak with a sum ≥ 1: far from overflow, and the normalised
+        // values lose nothing above 1e-308 (the far path's guard: 1e-280).
+        let one_exp = normalized && factors.iter().all(|f| f.peak < 644.0);
+        Ok(Self { factors, nets: out_nets, normalized, nvalues, centres, one_exp })
     }
 
     pub fn make_workspace(&self) -> RbfWorkspace {
@@ -196,7 +224,7 @@ impl RbfBank {
 
     /// [`Self::make_workspace`] for values of type R (lanes).
     pub fn make_workspace_r<R: Real>(&self) -> RbfWorkspace<R> {
-        RbfWorkspace { values: vec![R::splat(0.0); self.nvalues] }
+        RbfWorkspace { values: vec![R::splat(0.0); self.nvalues], exponents: vec![R::splat(0.0); self.factors.len()] }
     }
 
     pub fn len(&self) -> usize {
@@ -225,9 +253,10 @@ impl RbfBank {
         C::try_to_usize().is_none_or(|c| Some(c) == self.centres)
     }
 
-    /// Number of exponentials per evaluation of the whole bank.
+    /// Number of exponentials per evaluation of the whole bank: one per factor
+    /// when normalised, one per centre and factor otherwise.
     pub fn n_exponentials(&self) -> usize {
-        self.nvalues
+        if self.one_exp { self.factors.len() } else { self.nvalues }
     }
 
     /// Evaluates every factor at x. Call once per x, before [`Self::eval_net`].
@@ -253,6 +282,9 @@ impl RbfBank {
 
     #[inline(always)]
     fn factors_with<C: Dim, R: Elementary>(&self, x: &[R], ws: &mut RbfWorkspace<R>) {
+        if self.one_exp {
+            return self.factors_one_exp::<C, R>(x, ws);
+        }
         let v = &mut ws.values;
         for f in &self.factors {
             let xi = x[f.input];
@@ -279,6 +311,48 @@ impl RbfBank {
                 for z in vals.iter_mut() {
                     *z *= inv;
                 }
+            }
+        }
+    }
+
+    /// Normalised factors, one exponential each (the identity at [`Factor`]).
+    #[inline(always)]
+    fn factors_one_exp<C: Dim, R: Elementary>(&self, x: &[R], ws: &mut RbfWorkspace<R>) {
+        let RbfWorkspace { values, exponents } = ws;
+        for (z, f) in exponents.iter_mut().zip(&self.factors) {
+            let u = x[f.input] - R::splat(f.mid);
+            // u − u is +0 for a finite u and NaN otherwise: a non-finite input gives NaN values.
+            *z = -(u.abs() * R::splat(f.two_ah)) + (u - u);
+        }
+        R::exp_in_place(exponents);
+        for (f, &w) in self.factors.iter().zip(exponents.iter()) {
+            let n = f.centres_sized::<C>().len();
+            let vals = &mut values[f.offset..f.offset + n];
+            // t_j in order, then mirrored where u ≥ 0.
+            let mut t = R::splat(1.0);
+            vals[0] = t;
+            for (z, r) in vals[1..].iter_mut().zip(&f.ratio[1..n]) {
+                t *= w * R::splat(*r);
+                *z = t;
+            }
+            let right = x[f.input].ge(R::splat(f.mid));
+            for j in 0..n / 2 {
+                let (lo, hi) = (vals[j], vals[n - 1 - j]);
+                vals[j] = R::select(right, hi, lo);
+                vals[n - 1 - j] = R::select(right, lo, hi);
+            }
+            // w below e^-600 (x some 300 widths past the axis's middle, for the paper's grids
+            // 1,300 rad away) would be imprecise: those lanes take one exponential per centre.
+            let far = w.lt(R::splat(1e-260));
+            if far.any() {
+                for k in (0..R::LANES).filter(|&k| far.test(k)) {
+                    R::with_lane(vals, k, |vk| normalise_far(&f.centres, f.inv_two_var, x[f.input].lane(k), vk));
+                }
+            }
+            let s = vals.iter().fold(R::splat(-0.0), |a, b| a + *b);
+            let inv = R::select(far, R::splat(1.0), R::splat(1.0) / s);
+            for z in vals.iter_mut() {
+                *z *= inv;
             }
         }
     }
@@ -340,10 +414,12 @@ impl RbfBank {
     }
 
     /// Reference evaluation of network k: one exponential per basis function,
-    /// summed directly. For tests; allocates.
+    /// summed directly (normalised: exponents shifted so the largest is 0, which
+    /// keeps every value a normal number where it matters). For tests; allocates.
     pub fn eval_net_direct(&self, k: usize, x: &[f64]) -> Vec<f64> {
         let net = &self.nets[k];
         let mut out = Vec::with_capacity(net.size);
+        let mut exponents = Vec::with_capacity(net.size);
         for flat in 0..net.size {
             // Decode the grid index, first input slowest.
             let mut rem = flat;
@@ -355,8 +431,10 @@ impl RbfBank {
                 let d = x[f.input] - f.centres[j];
                 exponent += d * d * f.inv_two_var;
             }
-            out.push((-exponent).exp());
+            exponents.push(exponent);
         }
+        let shift = if self.normalized { exponents.iter().copied().fold(f64::INFINITY, f64::min) } else { 0.0 };
+        out.extend(exponents.iter().map(|e| (-(e - shift)).exp()));
         if self.normalized {
             let s: f64 = out.iter().sum();
             out.iter_mut().for_each(|v| *v /= s);
