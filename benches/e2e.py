@@ -72,6 +72,7 @@ C_BUILDS = (
     ("C, one exp per axis, gcc -O3 -march=native", ["-O3", "-march=native", "-DFACTORED", "-DONE_EXP"]),
 )
 STRONGEST_C = C_BUILDS[-1][0]
+ROUNDS = 3
 
 
 def build_c(tmp: Path, flags: list[str], nstep: int) -> Path:
@@ -100,14 +101,19 @@ def main() -> int:
     sc = nnadapt.load_scenario("3a").set(sim__horizon=horizon)
     ref = nnadapt.simulate(sc)
     q_ref = np.stack([ref.trace["q1"], ref.trace["q2"]], axis=1)
-    t_nn = median_time(lambda: nnadapt.simulate(sc), reps)
-
+    # nnadapt and the C loops in alternation, ROUNDS times: each figure is the best round's median,
+    # so a slow spell of a shared machine does not land on one implementation only.
     c_runs = []  # (label, time, trajectory)
     with tempfile.TemporaryDirectory() as d:
-        for label, flags in C_BUILDS:
-            exe = build_c(Path(d), flags, nstep)
-            out = subprocess.run([str(exe), str(reps), str(Path(d) / "c.bin")], check=True, capture_output=True, text=True)
-            c_runs.append((label, float(out.stdout.strip()), np.fromfile(Path(d) / "c.bin").reshape(-1, 2)))
+        exes = [(label, build_c(Path(d), flags, nstep)) for label, flags in C_BUILDS]
+        t_nn, t_c = float("inf"), {label: float("inf") for label, _ in exes}
+        for _ in range(1 if args.quick else ROUNDS):
+            t_nn = min(t_nn, median_time(lambda: nnadapt.simulate(sc), reps))
+            for label, exe in exes:
+                out = subprocess.run([str(exe), str(reps), str(Path(d) / f"{exe.name}.bin")], check=True, capture_output=True, text=True)
+                t_c[label] = min(t_c[label], float(out.stdout.strip()))
+        for label, exe in exes:
+            c_runs.append((label, t_c[label], np.fromfile(Path(d) / f"{exe.name}.bin").reshape(-1, 2)))
 
     t = time.perf_counter()
     q_np = baselines.rk4_loop(horizon)
