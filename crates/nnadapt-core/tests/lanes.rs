@@ -80,8 +80,8 @@ fn rbf_activations_in_lanes_are_each_lanes_own_also_far_from_every_centre() {
     // Far, without normalisation: a factor's sum at most 1e-280 (its lane renormalised alone).
     // q1 = 200 and qd1 = -900 underflow to 0; q1 = 78 sums to ≈ 6e-286 (far, not 0) and q1 = 77
     // to ≈ 1.7e-278 (just not far): the position axis has 1/(2σ²) = 0.114 and centres at 0, ±2π/3.
-    // Far, normalised (one exponential per factor): w = exp(−|x|/σ) below 1e-260, |q| > 1,255 or
-    // |qd| > 2,510 (σ = 2π/3, 4π/3); 1,200 and 2,400 are just not. Lane 2 of the first pack is NaN.
+    // Far, normalised (one exponential per factor): w = exp(−|x|/σ) below 1e-260, |q| > 1,254 or
+    // |qd| > 2,508 (σ = 2π/3, 4π/3); 1,200 and 2,400 are just not. Lane 2 of the first pack is NaN.
     let packs: [[Vec<f64>; 4]; 3] = [
         [vec![0.4, -1.1, 2.0, -0.5], vec![200.0, -0.3, -900.0, 1.0], vec![f64::NAN, 0.2, 0.1, 0.0], vec![-3.0, 3.1, -6.0, 6.2]],
         [vec![78.0, 0.5, 0.3, -0.2], vec![77.0, 0.5, 0.3, -0.2], vec![0.1, 0.2, 0.3, 0.4], vec![-78.0, -77.0, 1.0, 1.0]],
@@ -114,6 +114,39 @@ fn rbf_activations_in_lanes_are_each_lanes_own_also_far_from_every_centre() {
                     assert!((s - 1.0).abs() < 1e-12, "lane {k} sums to {s}");
                 }
             }
+        }
+    }
+}
+
+/// The one-exponential path on other grids: an even centre count, a single centre, five narrow
+/// centres, near and far (past w = 1e-260) lanes in one pack, bit for bit against each run alone.
+#[test]
+fn rbf_one_exponential_path_in_lanes_on_even_single_and_narrow_grids() {
+    use nnadapt_core::nn::{Axis, RbfBank};
+    let nets = vec![
+        vec![(0, Axis { min: -1.0, max: 1.0, centres: 2, width: 0.4 }), (1, Axis { min: -2.0, max: 2.0, centres: 1, width: 0.5 })],
+        vec![(2, Axis { min: 0.0, max: 1.0, centres: 5, width: 0.02 }), (0, Axis { min: -1.0, max: 1.0, centres: 2, width: 0.4 })],
+    ];
+    let bank = RbfBank::build(&nets, true).unwrap();
+    assert_eq!(bank.n_exponentials(), 3, "every factor on the one-exponential path");
+    // Far (w < 1e-260) for the narrow factor where |x − 0.5| > 598.7/(2ah) = 1.197 (a = 1250,
+    // h = 0.2); for the even one where |x| > 598.7/6.25 = 95.8 (a = 3.125, h = 1). Lanes 1 and 3
+    // are far on both, lanes 0 and 2 on neither; lane 2 is NaN on the single centre's input.
+    let runs: [Vec<f64>; 4] = [vec![0.1, 0.0, 0.45], vec![200.0, 3.0, 1.9], vec![-0.3, f64::NAN, 0.2], vec![-150.0, 1e9, -0.8]];
+    let x = pack(&runs);
+    let mut ws4 = bank.make_workspace_r::<F64x4>();
+    bank.eval_factors_sized::<Dyn, F64x4>(&x, &mut ws4);
+    for net in 0..bank.len() {
+        let mut out4 = vec![F64x4::splat(0.0); bank.size(net)];
+        bank.eval_net_sized::<Dyn, F64x4>(net, &ws4, &mut out4);
+        for (k, run) in runs.iter().enumerate() {
+            let mut ws = bank.make_workspace();
+            bank.eval_factors(run, &mut ws);
+            let mut want = vec![0.0; bank.size(net)];
+            bank.eval_net(net, &ws, &mut want);
+            assert_eq!(bits(&lane(&out4, k)), bits(&want), "net {net}, lane {k}");
+            let s: f64 = want.iter().sum();
+            assert!(if run.iter().any(|v| v.is_nan()) && net == 0 { s.is_nan() } else { (s - 1.0).abs() < 1e-14 }, "net {net}, lane {k}: {s}");
         }
     }
 }

@@ -47,16 +47,16 @@ proptest! {
         }
     }
 
-    /// The one-exponential path of normalised factors (any centre count, odd or even,
-    /// narrow or wide Gaussians, inside and far outside the axis) against one exponential
-    /// per basis function; and where q_0 would underflow, the path with one per centre.
+    /// Normalised factors of any centre count (odd or even, up to 63), narrow or wide Gaussians,
+    /// inside and far outside the axis, against one exponential per basis function. Most take
+    /// the one-exponential path; a bank with a factor unfit for it, one exponential per centre.
     #[test]
-    fn normalised_grids_of_any_size_match_direct(x in prop::array::uniform3(-30.0..30.0f64), n0 in 1usize..8, n1 in 1usize..8, w in 0.05..3.0f64) {
-        let nets = vec![vec![
+    fn normalised_grids_of_any_size_match_direct(x in prop::array::uniform3(-30.0..30.0f64), n0 in 1usize..64, n1 in 1usize..8, w in 0.05..3.0f64) {
+        let axes = [
             (2, Axis { min: -1.0, max: 2.0, centres: n0, width: w }),
             (0, Axis { min: -3.0, max: 3.0, centres: n1, width: 2.0 * w }),
-        ]];
-        let b = RbfBank::build(&nets, true).unwrap();
+        ];
+        let b = RbfBank::build(&[axes.to_vec()], true).unwrap();
         let mut ws = b.make_workspace();
         b.eval_factors(&x, &mut ws);
         let mut out = vec![0.0; b.size(0)];
@@ -64,13 +64,21 @@ proptest! {
         let direct = b.eval_net_direct(0, &x);
         let s: f64 = out.iter().sum();
         prop_assert!((s - 1.0).abs() < 1e-14, "sum {}", s);
-        // The values agree to rounding times the largest exponent (exp's condition number).
-        let e = |x: f64, mid: f64, half: f64, w: f64| ((x - mid).abs() + half).powi(2) / (2.0 * w * w);
-        let e_max = e(x[2], 0.5, 1.5, w) + e(x[0], 0.0, 3.0, 2.0 * w);
+        // Each grid value's exponent, smallest and largest: a(x − c)² summed over the axes.
+        let (mut e_min, mut e_max) = (0.0, 0.0);
+        for (input, a) in &axes {
+            let e: Vec<f64> = (0..a.centres).map(|j| (x[*input] - a.centre(j)).powi(2) / (2.0 * a.width * a.width)).collect();
+            e_min += e.iter().copied().fold(f64::INFINITY, f64::min);
+            e_max += e.iter().copied().fold(0.0, f64::max);
+        }
+        // Relative: rounding times the largest exponent (exp's condition number) and two
+        // roundings per centre of the recurrence. Absolute: values below 1e-280 may flush to 0;
+        // one exponential per centre also loses those whose own exponent passes 700.
+        let one_exp = b.n_exponentials() == 2;
+        let tol = 1e-15 * (4.0 + 2.0 * (n0 + n1) as f64 + e_max);
+        let abs = if one_exp { 1e-280 } else { 1e-280 + (e_min - 700.0).exp() };
         for (a, d) in out.iter().zip(&direct) {
-            let tol = 1e-15 * (4.0 + e_max);
-            // Below 1e-280 a value may flush to zero (it is 1e-280 of the sum of one).
-            prop_assert!((a - d).abs() <= tol * d + 1e-280, "{:e} vs {:e}", a, d);
+            prop_assert!((a - d).abs() <= tol * d + abs, "{:e} vs {:e} (one exponential per factor: {})", a, d, one_exp);
         }
     }
 
@@ -113,7 +121,7 @@ fn normalised_far_from_centres_is_finite() {
     assert!(out[2] > 0.999, "{out:?}");
 }
 
-/// Gaussians so narrow that q_0 = exp(−a·h²·((n−1)/2)²) underflows take one exponential
+/// Gaussians too narrow for the identity (here a·h²·((n−1)/2)² = 2,222 ≥ 644) take one exponential
 /// per centre and the far path; both give partitions of unity with the nearest centre on top.
 #[test]
 fn very_narrow_normalised_gaussians_use_the_path_with_one_exponential_per_centre() {
@@ -130,6 +138,29 @@ fn very_narrow_normalised_gaussians_use_the_path_with_one_exponential_per_centre
     }
 }
 
+/// Where w = exp(−2ah|x − mid|) would be subnormal, the products w·r_j would lose digits:
+/// such inputs take one exponential per centre. Here ah² = 160 (the grid fits the identity) and
+/// x = 1.5 makes w = e^−720, while the middle value is e^−560 of the sum: kept to rounding.
+#[test]
+fn far_inputs_keep_small_values_exact() {
+    let h = 2.0 / 3.0;
+    let sigma = (h * h / 320.0_f64).sqrt();
+    let nets = vec![vec![(0, Axis { min: -1.0, max: 1.0, centres: 3, width: sigma })]];
+    let b = RbfBank::build(&nets, true).unwrap();
+    assert_eq!(b.n_exponentials(), 1, "the identity's path");
+    let mut ws = b.make_workspace();
+    for x in [1.5, -1.5, 1.2] {
+        b.eval_factors(&[x], &mut ws);
+        let mut out = vec![0.0; 3];
+        b.eval_net(0, &ws, &mut out);
+        let direct = b.eval_net_direct(0, &[x]);
+        for (a, d) in out.iter().zip(&direct) {
+            assert!(*d == 0.0 || *d > 1e-250, "{x}: {d:e} is a value this test can see");
+            assert!((a - d).abs() <= 2e-12 * d, "{x}: {a:e} vs {d:e}");
+        }
+    }
+}
+
 /// A non-finite input gives NaN values on the one-exponential path, as the path with one
 /// exponential per centre gives (there 0/0; plain Gaussians take their limit 0 at ±∞).
 #[test]
@@ -143,5 +174,15 @@ fn non_finite_inputs_give_nan_when_normalised() {
             b.eval_net(0, &ws, &mut out);
             assert!(out.iter().all(|v| v.is_nan()), "{bad}, normalized {normalized}: {out:?}");
         }
+    }
+    // A single centre (its normalised value is 1 for every finite input).
+    let one = RbfBank::build(&[vec![(0, Axis { min: -1.0, max: 1.0, centres: 1, width: 0.3 })]], true).unwrap();
+    assert_eq!(one.n_exponentials(), 1);
+    let mut ws = one.make_workspace();
+    for (x, nan) in [(0.3, false), (1e300, false), (f64::NAN, true), (f64::INFINITY, true), (f64::NEG_INFINITY, true)] {
+        one.eval_factors(&[x], &mut ws);
+        let mut out = vec![0.0; 1];
+        one.eval_net(0, &ws, &mut out);
+        assert!(if nan { out[0].is_nan() } else { out[0] == 1.0 }, "{x}: {out:?}");
     }
 }

@@ -9,8 +9,8 @@
 //! factor, computed once per evaluation.
 //!
 //! A normalised factor needs one exponential, not one per centre: its centres
-//! are equally spaced, so its values are proportional to q_j·w^k_j with a single
-//! w = exp(−2a·h·|x − c_mid|) (see [`Factor`]'s `q`, docs/method.md §2).
+//! are equally spaced, so its values are proportional to a recurrence in a single
+//! w = exp(−2a·h·|x − c_mid|) (see [`Factor`]'s `ratio`, docs/method.md §2).
 
 use nalgebra::{Dim, Dyn};
 
@@ -110,14 +110,18 @@ struct Factor {
     offset: usize,    // into the factor value buffer
     // For a normalised factor (one exponential). With a = 1/(2σ²), spacing h,
     // u = x − mid and d_j = j − (n−1)/2, the exponent of centre j is
-    // −a·u² + 2ah·d_j·u − ah²·d_j². Dropping the common factor exp(−a·u² − ah(n−1)|u| + ah²d_0²),
+    // −a·u² + 2ah·d_j·u − ah²·d_j². Dropping the common factor exp(−a·u² + ah(n−1)|u| − ah²d_0²),
     // which normalisation removes, leaves t_j = Π_{i≤j} w·r_i for u < 0 and t_{n−1−j} for
     // u ≥ 0, with w = exp(−2ah|u|) and r_i = exp(ah²(n − 2i)): t_0 = 1 bounds the sum
     // from below, and t ≤ exp(ah²d_0²) from above, so nothing overflows where that is finite.
     mid: f64,        // (min + max)/2, the middle of the centres
     two_ah: f64,     // 2ah
     ratio: Vec<f64>, // r_i (r_0 = 1, unused)
-    peak: f64,       // ah²·d_0², the logarithm of the bound on t
+    // Values up to e^(ah²d_0²) with a sum ≥ 1: far from overflow where ah²d_0² < 644, and the
+    // normalised values lose nothing above 1e-308. With 2ah·(max − min) ≤ 1000 as well, w stays
+    // above 1e-260 out to 0.1 axis lengths past either end: the far fallback is never taken on
+    // the axis. A single centre needs neither.
+    fits_one_exp: bool,
 }
 
 
@@ -149,7 +153,8 @@ pub struct RbfBank {
     nvalues: usize,
     /// C when every factor has C centres (the paper's: 3).
     centres: Option<usize>,
-    /// Normalised, and every factor's q_0 far above underflow: one exponential per factor.
+    /// Normalised, and every factor fit for the recurrence (see `build`): one exponential per
+    /// factor. One factor that is not sends the whole bank to one exponential per centre.
     one_exp: bool,
 }
 
@@ -194,7 +199,8 @@ impl RbfBank {
                             mid: 0.5 * (axis.min + axis.max),
                             two_ah: 2.0 * a * h,
                             ratio: (0..axis.centres).map(|i| if i == 0 { 1.0 } else { (a * h * h * (axis.centres as f64 - 2.0 * i as f64)).exp() }).collect(),
-                            peak: a * h * h * half * half,
+                            fits_one_exp: axis.centres == 1
+                                || (a * h * h * half * half < 644.0 && 2.0 * a * h * (axis.max - axis.min) <= 1000.0),
                         });
                         nvalues += axis.centres;
                         factors.len() - 1
@@ -212,9 +218,7 @@ impl RbfBank {
             out_nets.push(Net { factors: idx, size });
         }
         let centres = factors.first().map(|f| f.centres.len()).filter(|&c| factors.iter().all(|f| f.centres.len() == c));
-        // Values up to e^peak with a sum ≥ 1: far from overflow, and the normalised
-        // values lose nothing above 1e-308 (the far path's guard: 1e-280).
-        let one_exp = normalized && factors.iter().all(|f| f.peak < 644.0);
+        let one_exp = normalized && factors.iter().all(|f| f.fits_one_exp);
         Ok(Self { factors, nets: out_nets, normalized, nvalues, centres, one_exp })
     }
 
@@ -328,8 +332,9 @@ impl RbfBank {
         for (f, &w) in self.factors.iter().zip(exponents.iter()) {
             let n = f.centres_sized::<C>().len();
             let vals = &mut values[f.offset..f.offset + n];
-            // t_j in order, then mirrored where u ≥ 0.
-            let mut t = R::splat(1.0);
+            // t_j in order, then mirrored where u ≥ 0. The seed is 1, or NaN where w is (a
+            // non-finite input), so that a single centre gives NaN there too.
+            let mut t = R::splat(1.0) + (w - w);
             vals[0] = t;
             for (z, r) in vals[1..].iter_mut().zip(&f.ratio[1..n]) {
                 t *= w * R::splat(*r);
@@ -341,9 +346,10 @@ impl RbfBank {
                 vals[j] = R::select(right, hi, lo);
                 vals[n - 1 - j] = R::select(right, lo, hi);
             }
-            // w below e^-600 (x some 300 widths past the axis's middle, for the paper's grids
-            // 1,300 rad away) would be imprecise: those lanes take one exponential per centre.
-            let far = w.lt(R::splat(1e-260));
+            // Where w < 1e-260 (|x − mid| > 598.7/(2ah): past the axis, 1,254 rad on the paper's
+            // position axes) the products w·r_j could pass through subnormals: those lanes take
+            // one exponential per centre. A single centre needs no w.
+            let far = if n > 1 { w.lt(R::splat(1e-260)) } else { R::splat(0.0).lt(R::splat(0.0)) };
             if far.any() {
                 for k in (0..R::LANES).filter(|&k| far.test(k)) {
                     R::with_lane(vals, k, |vk| normalise_far(&f.centres, f.inv_two_var, x[f.input].lane(k), vk));
