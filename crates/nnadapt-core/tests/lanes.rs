@@ -26,6 +26,15 @@ fn bits(v: &[f64]) -> Vec<u64> {
 }
 
 /// Packs lane k of element j from `runs[k][j]`.
+/// Network `net`'s activations for one run alone (the scalar path).
+fn alone(bank: &nnadapt_core::nn::RbfBank, run: &[f64], net: usize) -> Vec<f64> {
+    let mut ws = bank.make_workspace();
+    bank.eval_factors(run, &mut ws);
+    let mut out = vec![0.0; bank.size(net)];
+    bank.eval_net(net, &ws, &mut out);
+    out
+}
+
 fn pack(runs: &[Vec<f64>; 4]) -> Vec<F64x4> {
     (0..runs[0].len()).map(|j| F64x4::from_fn(|k| runs[k][j])).collect()
 }
@@ -100,10 +109,7 @@ fn rbf_activations_in_lanes_are_each_lanes_own_also_far_from_every_centre() {
             bank.eval_net_sized::<Const<3>, F64x4>(net, &ws4, &mut out4);
             bank.eval_net_sized::<Dyn, F64x4>(net, &ws4_dyn, &mut out4_dyn);
             for (k, run) in runs.iter().enumerate() {
-                let mut ws = bank.make_workspace();
-                bank.eval_factors(run, &mut ws);
-                let mut want = vec![0.0; bank.size(net)];
-                bank.eval_net(net, &ws, &mut want);
+                let want = alone(&bank, run, net);
                 assert_eq!(bits(&lane(&out4, k)), bits(&want), "net {net}, lane {k}, normalized {normalized}");
                 assert_eq!(bits(&lane(&out4_dyn, k)), bits(&want), "net {net}, lane {k}, normalized {normalized} (Dyn)");
             }
@@ -140,10 +146,7 @@ fn rbf_one_exponential_path_in_lanes_on_even_single_and_narrow_grids() {
         let mut out4 = vec![F64x4::splat(0.0); bank.size(net)];
         bank.eval_net_sized::<Dyn, F64x4>(net, &ws4, &mut out4);
         for (k, run) in runs.iter().enumerate() {
-            let mut ws = bank.make_workspace();
-            bank.eval_factors(run, &mut ws);
-            let mut want = vec![0.0; bank.size(net)];
-            bank.eval_net(net, &ws, &mut want);
+            let want = alone(&bank, run, net);
             assert_eq!(bits(&lane(&out4, k)), bits(&want), "net {net}, lane {k}");
             let s: f64 = want.iter().sum();
             assert!(if run.iter().any(|v| v.is_nan()) && net == 0 { s.is_nan() } else { (s - 1.0).abs() < 1e-14 }, "net {net}, lane {k}: {s}");

@@ -51,9 +51,9 @@ impl SimSettings {
     /// Clips u at the torque limits in place; writes whether each joint's command was beyond its limit.
     #[inline(always)]
     pub fn saturate(&self, u: &mut [f64], saturated: &mut [bool]) {
-        for ((ui, lim), sat) in u.iter_mut().zip(&self.torque_limit).zip(saturated.iter_mut()) {
-            *sat = ui.abs() > *lim;
-            *ui = ui.clamp(-lim, *lim);
+        for ((ui, &lim), sat) in u.iter_mut().zip(&self.torque_limit).zip(saturated.iter_mut()) {
+            *sat = ui.abs() > lim;
+            *ui = clip(*ui, lim);
         }
     }
 
@@ -67,7 +67,34 @@ impl SimSettings {
     }
 }
 
+/// `x.clamp(-lim, lim)` for lim ≥ 0 (NaN stays NaN), as selects without clamp's assertion:
+/// the loop over a pack's torques vectorises.
+#[inline(always)]
+fn clip(x: f64, lim: f64) -> f64 {
+    if x > lim {
+        lim
+    } else if x < -lim {
+        -lim
+    } else {
+        x
+    }
+}
+
 pub use crate::event::Event;
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn clip_is_clamp_bit_for_bit() {
+        let xs = [0.0, -0.0, 1.0, -1.0, 2.5, -2.5, 1e300, -1e300, f64::INFINITY, f64::NEG_INFINITY, f64::NAN, 5e-324, -5e-324];
+        let lims = [0.0, 1.0, 2.5, 1e-300, 1e300, f64::INFINITY];
+        for &x in &xs {
+            for &l in &lims {
+                assert_eq!(super::clip(x, l).to_bits(), x.clamp(-l, l).to_bits(), "{x} at {l}");
+            }
+        }
+    }
+}
 
 pub use crate::registry::{AnyController, AnyPlant};
 use crate::with_controller;
