@@ -1,7 +1,7 @@
 """End-to-end benchmark of nnadapt against the baselines a researcher would
 write, on experiment 3a (40 s, 1 ms), in one run on one machine.
 
-    .venv/bin/python benches/e2e.py            # everything (about a minute)
+    .venv/bin/python benches/e2e.py            # everything (about four minutes on 2 cores, most of it the Monte Carlo)
     .venv/bin/python benches/e2e.py --quick    # 4 s horizon, fewer repeats (a smoke run)
 
 First it checks that every baseline gives the same trajectory as nnadapt
