@@ -11,6 +11,9 @@
 //!   three-part Cody–Waite π/2, fdlibm's kernels on |r| ≤ π/4, the quadrant
 //!   by selection. Within 2 ulp of libm for |x| ≤ 1e5; larger or non-finite
 //!   arguments go to libm.
+//!
+//! Both evaluate with fused multiply-adds ([`Real::mul_add`]): one instruction in the
+//! AVX2/FMA builds the hot paths run, libm's `fma` (same bits, slower) in a baseline build.
 
 use crate::real::{F64s, Real};
 
@@ -153,27 +156,28 @@ pub fn exp(x: f64) -> f64 {
 pub fn exp_r<R: Real>(x: R) -> R {
     let c = R::splat;
     let xc = x.clamp(-708.0, 709.0);
-    let t = xc * c(LOG2E) + c(SHIFTER);
+    // Fused multiply-adds throughout (one rounding each, as every caller's).
+    let t = xc.mul_add(c(LOG2E), c(SHIFTER));
     let k = t - c(SHIFTER);
-    let r = (xc - k * c(LN2_HI)) - k * c(LN2_LO);
+    let r = (-k).mul_add(c(LN2_LO), (-k).mul_add(c(LN2_HI), xc));
     // 1/n! for n = 0 … 13, by Estrin's scheme: a short dependency chain
     // (the RBF factors sit on the critical path of every RK4 stage).
     let r2 = r * r;
     let r4 = r2 * r2;
     let r8 = r4 * r4;
     let p01 = c(1.0) + r;
-    let p23 = c(0.5) + r * c(1.0 / 6.0);
-    let p45 = c(1.0 / 24.0) + r * c(1.0 / 120.0);
-    let p67 = c(1.0 / 720.0) + r * c(1.0 / 5_040.0);
-    let p89 = c(1.0 / 40_320.0) + r * c(1.0 / 362_880.0);
-    let p1011 = c(1.0 / 3_628_800.0) + r * c(1.0 / 39_916_800.0);
-    let p1213 = c(1.0 / 479_001_600.0) + r * c(1.0 / 6_227_020_800.0);
-    let p03 = p01 + r2 * p23;
-    let p47 = p45 + r2 * p67;
-    let p811 = p89 + r2 * p1011;
-    let p07 = p03 + r4 * p47;
-    let p813 = p811 + r4 * p1213;
-    let p = p07 + r8 * p813;
+    let p23 = r.mul_add(c(1.0 / 6.0), c(0.5));
+    let p45 = r.mul_add(c(1.0 / 120.0), c(1.0 / 24.0));
+    let p67 = r.mul_add(c(1.0 / 5_040.0), c(1.0 / 720.0));
+    let p89 = r.mul_add(c(1.0 / 362_880.0), c(1.0 / 40_320.0));
+    let p1011 = r.mul_add(c(1.0 / 39_916_800.0), c(1.0 / 3_628_800.0));
+    let p1213 = r.mul_add(c(1.0 / 6_227_020_800.0), c(1.0 / 479_001_600.0));
+    let p03 = r2.mul_add(p23, p01);
+    let p47 = r2.mul_add(p67, p45);
+    let p811 = r2.mul_add(p1011, p89);
+    let p07 = r4.mul_add(p47, p03);
+    let p813 = r4.mul_add(p1213, p811);
+    let p = r8.mul_add(p813, p07);
     // The low bits of t hold k (two's complement); only the low 11 bits of k + 1023 survive the shift.
     let scale = t.map(|t| f64::from_bits(t.to_bits().wrapping_add(1023) << 52));
     let y = p * scale;
@@ -224,12 +228,29 @@ const C: [f64; 6] = [
 /// Above this |x| the reduction above loses accuracy: libm takes over.
 const TRIG_MAX: f64 = 1e5;
 
-/// (sin x_k, cos x_k) for four arguments.
+/// (sin x_k, cos x_k) for four arguments; with AVX2 and FMA where the CPU has them, as
+/// [`exp_in_place`]: its fused multiply-adds are then instructions, not calls to libm's `fma`,
+/// for the callers that are not compiled for FMA themselves (a plant's model outside the
+/// loop, the other controllers' step through the C ABI).
 #[inline(always)]
 pub fn sin_cos4(x: [f64; 4]) -> ([f64; 4], [f64; 4]) {
     if !sin_cos4_in_range(x) {
         return sin_cos4_libm(x);
     }
+    #[cfg(target_arch = "x86_64")]
+    {
+        if crate::cpu::has_avx2_fma() {
+            // SAFETY: the CPU supports the features this function is compiled for.
+            return unsafe { sin_cos4_kernel_avx2(x) };
+        }
+    }
+    sin_cos4_kernel(x)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+unsafe fn sin_cos4_kernel_avx2(x: [f64; 4]) -> ([f64; 4], [f64; 4]) {
     sin_cos4_kernel(x)
 }
 
@@ -244,17 +265,18 @@ pub(crate) fn sin_cos4_in_range(x: [f64; 4]) -> bool {
 pub(crate) fn sin_cos4_kernel(x: [f64; 4]) -> ([f64; 4], [f64; 4]) {
     let (mut s, mut c) = ([0.0; 4], [0.0; 4]);
     for j in 0..4 {
-        let t = x[j] * FRAC_2_PI + SHIFTER; // k = round(x·2/π) in the low mantissa bits
-        let k = t - SHIFTER;
-        let r = ((x[j] - k * PIO2_1) - k * PIO2_2) - k * PIO2_3;
-        let r = r - k * PIO2_3T;
+        // Fused multiply-adds as in `exp`.
+        let t = x[j].mul_add(FRAC_2_PI, SHIFTER); // k = round(x·2/π) in the low mantissa bits
+        let nk = SHIFTER - t; // −k, exactly
+        let r = nk.mul_add(PIO2_3, nk.mul_add(PIO2_2, nk.mul_add(PIO2_1, x[j])));
+        let r = nk.mul_add(PIO2_3T, r);
         let z = r * r;
         let (z2, z4) = (z * z, z * z * z * z);
         // The kernels' polynomials in z by Estrin's scheme (short dependency chains).
-        let ps = r + r * z * estrin6(z, z2, z4, &S);
+        let ps = (r * z).mul_add(estrin6(z, z2, z4, &S), r);
         let hz = 0.5 * z;
         let w = 1.0 - hz;
-        let pc = w + (((1.0 - w) - hz) + z2 * estrin6(z, z2, z4, &C));
+        let pc = w + z2.mul_add(estrin6(z, z2, z4, &C), (1.0 - w) - hz);
         // Quadrant k mod 4: sin x = (s, c, −s, −c), cos x = (c, −s, −c, s).
         // From the bits of t (two's complement, as in `exp`): no float-to-int conversion.
         let q = t.to_bits() & 3;
@@ -268,7 +290,7 @@ pub(crate) fn sin_cos4_kernel(x: [f64; 4]) -> ([f64; 4], [f64; 4]) {
 /// c0 + c1 z + … + c5 z⁵ by Estrin's scheme, given z² and z⁴.
 #[inline(always)]
 fn estrin6(z: f64, z2: f64, z4: f64, c: &[f64; 6]) -> f64 {
-    (c[0] + z * c[1]) + z2 * (c[2] + z * c[3]) + z4 * (c[4] + z * c[5])
+    z4.mul_add(z.mul_add(c[5], c[4]), z2.mul_add(z.mul_add(c[3], c[2]), z.mul_add(c[1], c[0])))
 }
 
 #[cold]

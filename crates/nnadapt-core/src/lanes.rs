@@ -57,13 +57,13 @@ pub fn dot_and_norm2_r<R: Real>(a: &[R], b: &[R]) -> (R, R) {
     let ((ca, ra), (cb, rb)) = (a.as_chunks::<4>(), b.as_chunks::<4>());
     for (x, y) in ca.iter().zip(cb) {
         for l in 0..4 {
-            d[l] += x[l] * y[l];
-            q[l] += x[l] * x[l];
+            d[l] = x[l].mul_add(y[l], d[l]);
+            q[l] = x[l].mul_add(x[l], q[l]);
         }
     }
     for (l, (x, y)) in ra.iter().zip(rb).enumerate() {
-        d[l] += *x * *y;
-        q[l] += *x * *x;
+        d[l] = x.mul_add(*y, d[l]);
+        q[l] = x.mul_add(*x, q[l]);
     }
     (sum_lanes(d), sum_lanes(q))
 }
@@ -83,14 +83,14 @@ pub fn map_and_norm2<R: Real>(a: &mut [R], f: impl Fn(usize, R) -> R) -> R {
     for (c, x) in chunks.iter_mut().enumerate() {
         for l in 0..4 {
             x[l] = f(4 * c + l, x[l]);
-            q[l] += x[l] * x[l];
+            q[l] = x[l].mul_add(x[l], q[l]);
         }
     }
     let at = 4 * chunks.len();
     for (l, x) in rest.iter_mut().enumerate() {
         *x = f(at + l, *x);
         let v = *x;
-        q[l] += v * v;
+        q[l] = v.mul_add(v, q[l]);
     }
     sum_lanes(q)
 }
@@ -126,9 +126,9 @@ fn sum_lanes<R: Real>(l: [R; 4]) -> R {
 mod avx {
     use std::arch::x86_64::*;
 
-    /// Lane masks for a tail of 0..4 elements: masked lanes load +0, and
-    /// as every lane starts at +0 (a sum of terms is never −0 then), adding
-    /// +0 changes no bit.
+    /// Lane masks for a tail of 0..4 elements: masked lanes load +0 and keep
+    /// their partial sums (a fused +0·+0 would turn a −0 partial sum, which an
+    /// underflowing negative product can leave, into +0).
     static TAIL: [[i64; 4]; 4] = [[0, 0, 0, 0], [-1, 0, 0, 0], [-1, -1, 0, 0], [-1, -1, -1, 0]];
 
     #[target_feature(enable = "avx2,fma")]
@@ -139,17 +139,17 @@ mod avx {
         for (x, y) in ca.iter().zip(cb) {
             // SAFETY: each chunk is 4 f64 (unaligned loads).
             let (x, y) = unsafe { (_mm256_loadu_pd(x.as_ptr()), _mm256_loadu_pd(y.as_ptr())) };
-            d = _mm256_add_pd(d, _mm256_mul_pd(x, y));
-            q = _mm256_add_pd(q, _mm256_mul_pd(x, x));
+            d = _mm256_fmadd_pd(x, y, d);
+            q = _mm256_fmadd_pd(x, x, q);
         }
         if !ra.is_empty() {
             // SAFETY: the mask enables exactly the ra.len() = rb.len() < 4 elements there are.
-            let (x, y) = unsafe {
+            let (x, y, mask) = unsafe {
                 let mask = _mm256_loadu_si256(TAIL[ra.len()].as_ptr().cast());
-                (_mm256_maskload_pd(ra.as_ptr(), mask), _mm256_maskload_pd(rb.as_ptr(), mask))
+                (_mm256_maskload_pd(ra.as_ptr(), mask), _mm256_maskload_pd(rb.as_ptr(), mask), _mm256_castsi256_pd(mask))
             };
-            d = _mm256_add_pd(d, _mm256_mul_pd(x, y));
-            q = _mm256_add_pd(q, _mm256_mul_pd(x, x));
+            d = _mm256_blendv_pd(d, _mm256_fmadd_pd(x, y, d), mask);
+            q = _mm256_blendv_pd(q, _mm256_fmadd_pd(x, x, q), mask);
         }
         // [d0+d1, q0+q1, d2+d3, q2+q3], then the halves added: (d0+d1)+(d2+d3), as `sum_lanes`.
         let h = _mm256_hadd_pd(d, q);
@@ -207,7 +207,7 @@ mod tests {
                 assert_eq!(got.to_bits(), super::norm2(&want).to_bits(), "n = {n}, scale {scale}");
                 let mut q = [0.0; 4];
                 for (k, x) in want.iter().enumerate() {
-                    q[k % 4] += x * x;
+                    q[k % 4] = x.mul_add(*x, q[k % 4]);
                 }
                 assert_eq!(got.to_bits(), super::sum_lanes(q).to_bits(), "n = {n}, scale {scale}");
             }
@@ -222,12 +222,38 @@ mod tests {
             let b: Vec<f64> = (0..n).map(|_| next()).collect();
             let fast = super::dot_and_norm2(&a, &b);
             let (mut d, mut q) = ([0.0; 4], [0.0; 4]);
+            // Fused, element k into partial sum k mod 4.
             for k in 0..n {
-                d[k % 4] += a[k] * b[k];
-                q[k % 4] += a[k] * a[k];
+                d[k % 4] = a[k].mul_add(b[k], d[k % 4]);
+                q[k % 4] = a[k].mul_add(a[k], q[k % 4]);
             }
             assert_eq!(fast.0.to_bits(), super::sum_lanes(d).to_bits(), "n = {n}");
             assert_eq!(fast.1.to_bits(), super::sum_lanes(q).to_bits(), "n = {n}");
+        }
+        // Products that underflow to −0 leave −0 partial sums; a tail must not turn them into
+        // +0 (the AVX form's masked lanes keep theirs). From n = 4 every partial sum is −0,
+        // and so is the sum, in both forms.
+        for n in 1..12 {
+            let (a, b) = (vec![1e-200; n], vec![-1e-200; n]);
+            let (fast, generic) = (super::dot_and_norm2(&a, &b), super::dot_and_norm2_r::<f64>(&a, &b));
+            assert_eq!(fast.0.to_bits(), generic.0.to_bits(), "n = {n}");
+            assert_eq!(fast.0.is_sign_negative(), n >= 4, "n = {n}");
+        }
+    }
+
+    /// `Real::mul_add` rounds once, lane by lane: where a·b + c rounded twice loses the
+    /// low bits, the fused form keeps them, and every lane has the scalar's bits.
+    #[test]
+    fn mul_add_is_fused_in_every_lane() {
+        use crate::real::{F64s, Real};
+        let e = f64::EPSILON;
+        let (a, b, c) = (1.0 + e, 1.0 - e, -1.0);
+        assert_eq!(a * b + c, 0.0);
+        assert_eq!(Real::mul_add(a, b, c), -e * e);
+        let v = <F64s<4> as Real>::from_fn(|k| a + k as f64);
+        let got = v.mul_add(F64s::splat(b), F64s::splat(c));
+        for k in 0..4 {
+            assert_eq!(got.lane(k).to_bits(), (a + k as f64).mul_add(b, c).to_bits(), "lane {k}");
         }
     }
 }

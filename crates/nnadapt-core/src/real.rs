@@ -4,9 +4,10 @@
 //! [`F64x4`] for AVX2, [`F64x8`] for AVX-512).
 //!
 //! Every operation is the IEEE operation of f64 applied lane by lane, in the
-//! same order, and Rust never contracts a·b + c into a fused multiply-add, so
-//! lane k of an `F64s` body gives the same bits as the `f64` body run on
-//! trajectory k alone. Branches become masks and [`Real::select`]; a rare slow
+//! same order, and Rust never contracts a·b + c into a fused multiply-add by
+//! itself: where a body fuses one, it says so ([`Real::mul_add`], one rounding,
+//! the same in every lane and on every instruction set). So lane k of an `F64s`
+//! body gives the same bits as the `f64` body run on trajectory k alone. Branches become masks and [`Real::select`]; a rare slow
 //! path (a far-from-centres guard, a bisection) runs lane by lane on the
 //! scalar code. The elementary functions over these types are in [`crate::fastmath`]
 //! ([`crate::fastmath::Elementary`]), the sums in [`crate::lanes`] ([`crate::lanes::LaneReal`]).
@@ -48,6 +49,10 @@ pub trait Real:
     /// f(lane) in every lane (bit manipulations of the elementary functions).
     fn map(self, f: impl Fn(f64) -> f64) -> Self;
     fn sqrt(self) -> Self;
+    /// self·a + b rounded once (IEEE fusedMultiplyAdd, lane by lane). One instruction where
+    /// the code is compiled for FMA (the loop's AVX2 copies); elsewhere libm's `fma`, slower
+    /// but with the same bits.
+    fn mul_add(self, a: Self, b: Self) -> Self;
     fn abs(self) -> Self;
     /// f64::max and f64::min lane by lane (NaN loses).
     fn max(self, o: Self) -> Self;
@@ -102,6 +107,10 @@ impl Real for f64 {
     #[inline(always)]
     fn sqrt(self) -> Self {
         f64::sqrt(self)
+    }
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        f64::mul_add(self, a, b)
     }
     #[inline(always)]
     fn abs(self) -> Self {
@@ -304,6 +313,10 @@ macro_rules! lanes {
             #[inline(always)]
             fn sqrt(self) -> Self {
                 F64s([$(self.0[$k].sqrt()),*])
+            }
+            #[inline(always)]
+            fn mul_add(self, a: Self, b: Self) -> Self {
+                F64s([$(self.0[$k].mul_add(a.0[$k], b.0[$k])),*])
             }
             #[inline(always)]
             fn abs(self) -> Self {

@@ -492,7 +492,7 @@ where
         out[nq..2 * nq].copy_from_slice(&d.out.g_hat);
         let (nf, rest) = out[2 * nq..5 * nq].split_at_mut(nq);
         let (ng, gmin) = rest.split_at_mut(nq);
-        let mask = self.inner.weight_summary_r(tf, tg, 1e-9, nf, ng, gmin);
+        let mask = self.inner.summary_after_compute(&d.ws, tf, tg, 1e-9, nf, ng, gmin);
         for (k, o) in ok.iter_mut().enumerate().take(N) {
             *o = mask.test(k);
         }

@@ -141,7 +141,7 @@ pub trait Controller: Send + Sync {
     }
 
     /// Writes the observables (Σ len(nq) values, in order) from the last `compute` and the
-    /// state; returns whether the state satisfies the controller's own bounds
+    /// state that compute was given (a controller may reuse what it computed); returns whether the state satisfies the controller's own bounds
     /// (Theorem 1 for `nn_adaptive`; true where there are none).
     fn observe(&self, _d: &Self::Data, _state: &[f64], _out: &mut [f64]) -> bool {
         true

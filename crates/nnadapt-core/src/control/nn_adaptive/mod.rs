@@ -162,13 +162,40 @@ impl NnAdaptive {
     /// [`Self::weight_summary`] of several trajectories' weights in lanes, with the verdict per lane.
     #[inline(always)]
     pub fn weight_summary_r<R: LaneReal>(&self, theta_f: &[R], theta_g: &[R], tol: f64, nf: &mut [R], ng: &mut [R], gmin: &mut [R]) -> R::Mask {
+        for i in 0..self.nq {
+            let (f, g) = (&theta_f[self.f_ranges[i].clone()], &theta_g[self.g_ranges[i].clone()]);
+            (nf[i], ng[i]) = (R::dot_and_norm2(f, f).1, R::dot_and_norm2(g, g).1);
+        }
+        self.summary_from_norm2(theta_f, theta_g, tol, nf, ng, gmin)
+    }
+
+    /// The observables' summary of the weights a [`compute`] was just given: that compute
+    /// left |θ_fi|² and |θ_gi|² in its workspace, with the bits [`Self::weight_summary_r`]
+    /// would sum (the same `dot_and_norm2`, whose norm does not depend on the activations).
+    #[inline(always)]
+    pub fn summary_after_compute<R: LaneReal>(&self, ws: &Workspace<R>, theta_f: &[R], theta_g: &[R], tol: f64, nf: &mut [R], ng: &mut [R], gmin: &mut [R]) -> R::Mask {
+        nf.copy_from_slice(&ws.nf2);
+        ng.copy_from_slice(&ws.ng2);
+        // Checked in the debug builds the tests run: the same bits as summing again.
+        #[cfg(debug_assertions)]
+        for i in 0..self.nq {
+            let (f, g) = (&theta_f[self.f_ranges[i].clone()], &theta_g[self.g_ranges[i].clone()]);
+            let same = |a: R, b: R| (0..R::LANES).all(|k| a.lane(k).to_bits() == b.lane(k).to_bits());
+            debug_assert!(same(R::dot_and_norm2(f, f).1, nf[i]) && same(R::dot_and_norm2(g, g).1, ng[i]), "observed weights are not those the last compute was given");
+        }
+        self.summary_from_norm2(theta_f, theta_g, tol, nf, ng, gmin)
+    }
+
+    /// [`Self::weight_summary_r`] from |θ_fi|², |θ_gi|² in `nf`, `ng` (their roots written there).
+    #[inline(always)]
+    fn summary_from_norm2<R: LaneReal>(&self, theta_f: &[R], theta_g: &[R], tol: f64, nf: &mut [R], ng: &mut [R], gmin: &mut [R]) -> R::Mask {
         let (fmax, gmax) = (R::splat(self.f_max * (1.0 + tol)), R::splat(self.g_max * (1.0 + tol)));
         let mut ok = R::splat(0.0).le(R::splat(0.0));
         let (mut sf, mut sg) = (R::splat(0.0), R::splat(0.0));
         for i in 0..self.nq {
             let f = &theta_f[self.f_ranges[i].clone()];
             let g = &theta_g[self.g_ranges[i].clone()];
-            let (f2, g2) = (R::dot_and_norm2(f, f).1, R::dot_and_norm2(g, g).1);
+            let (f2, g2) = (nf[i], ng[i]);
             nf[i] = f2.sqrt();
             ng[i] = g2.sqrt();
             gmin[i] = R::splat(f64::INFINITY);
@@ -463,7 +490,7 @@ impl Controller for NnAdaptive {
         fg[nq..].copy_from_slice(&d.out.g_hat);
         let (nf, rest) = norms.split_at_mut(nq);
         let (ng, gmin) = rest.split_at_mut(nq);
-        self.weight_summary(tf, tg, 1e-9, nf, ng, gmin)
+        self.summary_after_compute(&d.ws, tf, tg, 1e-9, nf, ng, gmin)
     }
 
     fn explain(&self, d: &NnAdaptiveData, status: StepStatus) -> Option<(String, String)> {
