@@ -241,19 +241,19 @@ mod tests {
         }
     }
 
-    /// `Real::mul_add` rounds once, lane by lane: where a·b + c rounded twice loses the
-    /// low bits, the fused form keeps them, and every lane has the scalar's bits.
+    /// `Real::mul_add` rounds once, in every lane: (1 + 2^k ε)(1 − 2^k ε) − 1 is −4^k ε²
+    /// exactly, where a·b + c rounded twice gives 0.
     #[test]
     fn mul_add_is_fused_in_every_lane() {
         use crate::real::{F64s, Real};
         let e = f64::EPSILON;
-        let (a, b, c) = (1.0 + e, 1.0 - e, -1.0);
-        assert_eq!(a * b + c, 0.0);
-        assert_eq!(Real::mul_add(a, b, c), -e * e);
-        let v = <F64s<4> as Real>::from_fn(|k| a + k as f64);
-        let got = v.mul_add(F64s::splat(b), F64s::splat(c));
+        let (a, b) = (|k: usize| 1.0 + (1u64 << k) as f64 * e, |k: usize| 1.0 - (1u64 << k) as f64 * e);
+        let exact = |k: usize| -((1u64 << (2 * k)) as f64) * e * e;
+        assert_eq!(a(0) * b(0) - 1.0, 0.0);
+        assert_eq!(Real::mul_add(a(0), b(0), -1.0), exact(0));
+        let got = <F64s<4> as Real>::from_fn(a).mul_add(F64s::from_fn(b), F64s::splat(-1.0));
         for k in 0..4 {
-            assert_eq!(got.lane(k).to_bits(), (a + k as f64).mul_add(b, c).to_bits(), "lane {k}");
+            assert_eq!(got.lane(k), exact(k), "lane {k}");
         }
     }
 }

@@ -830,7 +830,8 @@ mod tests {
     use crate::Scenario;
 
     /// The AVX2/FMA build of the loop and the baseline x86-64 build agree to
-    /// ≤ 1e-12 relative (FMA may contract a·b + c; the rule is agreement, not bit-identity).
+    /// ≤ 1e-12 relative (the rule is agreement, not bit-identity; nothing is contracted, and
+    /// the explicit `mul_add`s are one IEEE operation on either build).
     #[test]
     fn instruction_sets_agree() {
         // Both builds of every loop in one frame: more stack than a test thread has unoptimised.

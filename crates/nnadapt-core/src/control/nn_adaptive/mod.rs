@@ -172,6 +172,8 @@ impl NnAdaptive {
     /// The observables' summary of the weights a [`compute`] was just given: that compute
     /// left |θ_fi|² and |θ_gi|² in its workspace, with the bits [`Self::weight_summary_r`]
     /// would sum (the same `dot_and_norm2`, whose norm does not depend on the activations).
+    /// Precondition: `ws` is the workspace of a successful compute on exactly these weights.
+    /// Debug builds check it; a release build given another workspace reports wrong norms.
     #[inline(always)]
     pub fn summary_after_compute<R: LaneReal>(&self, ws: &Workspace<R>, theta_f: &[R], theta_g: &[R], tol: f64, nf: &mut [R], ng: &mut [R], gmin: &mut [R]) -> R::Mask {
         nf.copy_from_slice(&ws.nf2);
@@ -567,8 +569,10 @@ mod tests {
     }
 
     /// The AVX2 build of `compute` (taken where the CPU has AVX2 and FMA) and the
-    /// baseline build give the same bits (no fused multiply-adds are formed), for the
-    /// paper's networks and for run-time-sized ones. (Without AVX2 both are the baseline.)
+    /// baseline build give the same bits (nothing is contracted; the explicit `mul_add`s are
+    /// one IEEE operation on either), for the paper's networks and for run-time-sized ones.
+    /// The baseline build's leaf kernels (weight sums, exp, sine) still take their own AVX2
+    /// instances where the CPU has them. (Without AVX2 both are the baseline.)
     #[test]
     fn instruction_sets_agree_bit_for_bit() {
         let two_input = Some(vec![vec!["q1".to_string(), "qd1".to_string()], vec!["q2".to_string(), "qd2".to_string()]]);
