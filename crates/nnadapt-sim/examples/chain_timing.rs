@@ -5,8 +5,10 @@
 //! `cargo run --release -p nnadapt-sim --example chain_timing`
 use std::hint::black_box;
 
-use nnadapt_core::plant::{ChainDescription, ChainModel, ChainOptions, FrameAxes, JointKind, LinkDescription};
+use nnadapt_core::control::Controller;
+use nnadapt_core::plant::{ChainDescription, ChainModel, ChainOptions, FrameAxes, JointKind, LinkDescription, Plant};
 use nnadapt_sim::closed_loop::ClosedLoop;
+use nnadapt_sim::experiment::Setup;
 use nnadapt_sim::{with_setup, Scenario};
 
 #[path = "common/counting.rs"]
@@ -14,7 +16,9 @@ mod counting;
 #[global_allocator]
 static GLOBAL: counting::Counting = counting::Counting;
 
-/// Best of 5 rounds of n/5 calls: ns per call, and allocations over all calls.
+/// Best of 5 rounds of n/5 calls: ns per call, and allocations over all calls. Inlined, so that
+/// `f` is compiled with its caller's instruction set.
+#[inline(always)]
 fn time(n: usize, mut f: impl FnMut(usize)) -> (f64, usize) {
     for k in 0..n / 10 {
         f(k);
@@ -55,18 +59,24 @@ fn serial_chain(n: usize) -> ChainDescription {
 /// One control period (`sample` + `advance`), restarted every 4000 periods (1 s at 4 kHz) to stay on
 /// the scenario's trajectory: ns per period and allocations (the restarts included).
 fn period_ns(exp: &nnadapt_sim::Experiment) -> (f64, usize) {
-    with_setup!(exp, |s| {
-        let mut lp = ClosedLoop::new(s);
-        let mut k = 0usize;
-        time(200_000, |_| {
-            if k == 4000 {
-                lp = ClosedLoop::new(s);
-                k = 0;
-            }
-            lp.sample().unwrap();
-            lp.advance().unwrap();
-            k += 1;
-        })
+    with_setup!(exp, |s| periods_ns(s))
+}
+
+/// [`period_ns`] for one plant and controller, compiled the way a run's loop is
+/// (`closed_loop::run_setup`'s AVX2/FMA copy, chosen at run time), so the period is timed as
+/// runs execute it: in a baseline-compiled loop each fused multiply-add would be a call.
+#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
+fn periods_ns<P: Plant, C: Controller>(s: Setup<'_, P, C>) -> (f64, usize) {
+    let mut lp = ClosedLoop::new(s);
+    let mut k = 0usize;
+    time(200_000, |_| {
+        if k == 4000 {
+            lp = ClosedLoop::new(s);
+            k = 0;
+        }
+        lp.sample().unwrap();
+        lp.advance().unwrap();
+        k += 1;
     })
 }
 
