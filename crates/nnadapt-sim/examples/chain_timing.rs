@@ -16,8 +16,8 @@ mod counting;
 #[global_allocator]
 static GLOBAL: counting::Counting = counting::Counting;
 
-/// Best of 5 rounds of n/5 calls: ns per call, and allocations over all calls. Inlined, so that
-/// `f` is compiled with its caller's instruction set.
+/// Best of 5 rounds of n/5 calls: ns per call, and allocations over all calls. (`f`, a closure
+/// in a multiversioned caller, is compiled with that caller's instruction set.)
 #[inline(always)]
 fn time(n: usize, mut f: impl FnMut(usize)) -> (f64, usize) {
     for k in 0..n / 10 {
