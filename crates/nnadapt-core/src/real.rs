@@ -68,6 +68,13 @@ pub trait Real:
     fn select(m: Self::Mask, a: Self, b: Self) -> Self;
     /// `f` on lane k of `v` as f64 values (a rare path run on the scalar code), written back.
     fn with_lane(v: &mut [Self], k: usize, f: impl FnOnce(&mut [f64]));
+    /// Ends one element's work in a loop over a slice whose body is one operation per element.
+    /// A no-op but for packs of 8, where it is an empty `asm!`: LLVM's loop vectoriser cannot
+    /// widen a loop that holds one, and in the loop's AVX-512 copy it would otherwise
+    /// vectorise such loops across elements, with gathers and scatters, instead of leaving
+    /// each element one 512-bit operation (docs/performance.md, "A VM with AVX-512").
+    #[inline(always)]
+    fn element_done() {}
 }
 
 impl Mask for bool {
@@ -294,6 +301,15 @@ macro_rules! lanes {
         impl Real for F64s<$n> {
             type Mask = Ms<$n>;
             const LANES: usize = $n;
+            #[inline(always)]
+            fn element_done() {
+                // No memory, no stack, no flags: only a call the loop vectoriser cannot widen.
+                #[cfg(any(target_arch = "x86_64", target_arch = "x86"))]
+                if $n == 8 {
+                    // SAFETY: an empty instruction sequence.
+                    unsafe { core::arch::asm!("", options(nomem, nostack, preserves_flags)) }
+                }
+            }
             #[inline(always)]
             fn splat(x: f64) -> Self {
                 F64s([x; $n])

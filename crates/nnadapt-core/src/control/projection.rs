@@ -57,6 +57,7 @@ pub fn ball_rate_with<R: Real>(theta: &[R], y: &mut [R], n2: R, ty: R, r: f64) {
         let c = ty / n2;
         for (yk, tk) in y.iter_mut().zip(theta) {
             *yk = R::select(out, *yk - c * *tk, *yk);
+            R::element_done();
         }
     }
 }
@@ -68,6 +69,7 @@ pub fn lower_rate<R: Real>(theta: &[R], y: &mut [R], lo: f64) {
         // A select, not a branch, so that the loop vectorises.
         let clip = tk.le(R::splat(lo)) & yk.lt(R::splat(0.0));
         *yk = R::select(clip, R::splat(0.0), *yk);
+        R::element_done();
     }
 }
 
@@ -78,6 +80,7 @@ pub fn box_rate<R: Real>(theta: &[R], y: &mut [R], lo: f64, hi: f64) {
     for (yk, tk) in y.iter_mut().zip(theta) {
         let clip = (tk.le(R::splat(lo)) & yk.lt(z)) | (tk.ge(R::splat(hi)) & yk.gt(z));
         *yk = R::select(clip, z, *yk);
+        R::element_done();
     }
 }
 

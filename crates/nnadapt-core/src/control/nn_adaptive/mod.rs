@@ -419,9 +419,11 @@ fn joint_from_sums<R: LaneReal>(
     s[i] = law.s;
     for p in phi.iter_mut() {
         *p *= law.cf;
+        R::element_done();
     }
     for p in psi.iter_mut() {
         *p *= law.cg;
+        R::element_done();
     }
     // θ·θ̇ without another pass: θ_f·(cf φ) = cf f̂.
     Ok([nf2, ng2, law.cf * f_hat, law.cg * g_hat])
