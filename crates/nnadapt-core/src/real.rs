@@ -68,11 +68,11 @@ pub trait Real:
     fn select(m: Self::Mask, a: Self, b: Self) -> Self;
     /// `f` on lane k of `v` as f64 values (a rare path run on the scalar code), written back.
     fn with_lane(v: &mut [Self], k: usize, f: impl FnOnce(&mut [f64]));
-    /// Ends one element's work in a loop over a slice whose body is one operation per element.
-    /// A no-op but for packs of 8, where it is an empty `asm!`: LLVM's loop vectoriser cannot
-    /// widen a loop that holds one, and in the loop's AVX-512 copy it would otherwise
-    /// vectorise such loops across elements, with gathers and scatters, instead of leaving
-    /// each element one 512-bit operation (docs/performance.md, "A VM with AVX-512").
+    /// Called at the end of each iteration of a loop over `&mut [Self]`. A no-op, except for
+    /// packs of 8 on x86: an empty `asm!` that LLVM's loop vectoriser cannot widen, so an
+    /// AVX-512 caller (nnadapt-sim's `run_pack8_setup`) keeps one 512-bit operation per element
+    /// instead of gathering and scattering across elements (docs/performance.md, "A VM with
+    /// AVX-512"). Changes no value.
     #[inline(always)]
     fn element_done() {}
 }
@@ -306,7 +306,7 @@ macro_rules! lanes {
                 // No memory, no stack, no flags: only a call the loop vectoriser cannot widen.
                 #[cfg(any(target_arch = "x86_64", target_arch = "x86"))]
                 if $n == 8 {
-                    // SAFETY: an empty instruction sequence.
+                    // SAFETY: an empty template touches no register, memory, stack or flags, as the options promise.
                     unsafe { core::arch::asm!("", options(nomem, nostack, preserves_flags)) }
                 }
             }

@@ -66,7 +66,7 @@ pub fn ball_rate_with<R: Real>(theta: &[R], y: &mut [R], n2: R, ty: R, r: f64) {
 #[inline(always)]
 pub fn lower_rate<R: Real>(theta: &[R], y: &mut [R], lo: f64) {
     for (yk, tk) in y.iter_mut().zip(theta) {
-        // A select, not a branch, so that the loop vectorises.
+        // A select, not a branch (f64: the loop vectorises; lanes: one blend per element).
         let clip = tk.le(R::splat(lo)) & yk.lt(R::splat(0.0));
         *yk = R::select(clip, R::splat(0.0), *yk);
         R::element_done();
@@ -102,6 +102,7 @@ pub fn ball_put_back_from<R: Real>(theta: &mut [R], r: f64, new: impl Fn(usize, 
         let c = R::select(out, R::splat(r) / n2.sqrt(), R::splat(1.0));
         for t in theta.iter_mut() {
             *t *= c;
+            R::element_done();
         }
     }
 }
@@ -153,6 +154,7 @@ pub fn box_put_back(theta: &mut [f64], lo: f64, hi: f64) {
 pub fn box_put_back_from<R: Real>(theta: &mut [R], lo: f64, hi: f64, new: impl Fn(usize, R) -> R) {
     for (k, t) in theta.iter_mut().enumerate() {
         *t = new(k, *t).clamp(lo, hi);
+        R::element_done();
     }
 }
 
