@@ -372,7 +372,14 @@ def test_ctrl_c_while_python_starts_stops_the_command(tmp_path, command, after):
     proc.communicate(timeout=60)
     assert proc.returncode in (130, -signal.SIGINT, 1), proc.returncode
     assert time.perf_counter() - t0 < 2.0
-    assert not (tmp_path / "o").exists()  # stopped before anything was written
+    out = tmp_path / "o"
+    if out.exists():
+        # A fast machine is in main() by 0.2 s, and the command may have begun its folder: then it
+        # stopped as main() stops (130), leaving nothing half written and no lock or cluster files.
+        assert proc.returncode == 130, proc.returncode
+        assert not list(out.glob(".dask-*")) and not (out / ".nnadapt.lock").exists()
+        for j in out.glob("*.json"):
+            json.loads(j.read_text())
 
 
 @pytest.mark.parametrize("command", ["study", "tune"])
