@@ -1,4 +1,4 @@
-//! Wall time of N runs through the batch, in lanes of 1, 4 and 8 (with `--features lanes8`), alternated:
+//! Wall time of N runs through the batch, in lanes of 1, 4 and 8 (with `--features lanes8`, on a CPU with AVX-512), alternated:
 //! `cargo run --release --example lanes_timing -- N threads [lanes] [panda [continuous]]`.
 //! The runs are 3c's Monte Carlo draws, or with `panda` those of the Panda's payload scenario
 //! (2 s; its sampled loop at 4 kHz, or the continuous loop).
@@ -48,7 +48,7 @@ fn main() {
         .collect();
     let only: Option<usize> = args.get(3).and_then(|s| s.parse().ok());
     for round in 0..2 {
-        for lanes in [1, 4, 8].into_iter().filter(|l| (*l == 1 || nnadapt_sim::pack::PACK_LANES.contains(l)) && only.is_none_or(|o| o == *l)) {
+        for lanes in [1, 4, 8].into_iter().filter(|l| (*l == 1 || nnadapt_sim::pack::pack_lanes().contains(l)) && only.is_none_or(|o| o == *l)) {
             let t0 = Instant::now();
             let r = nnadapt_sim::batch::run_many_with(&exps, false, Some(threads), lanes).unwrap();
             let dt = t0.elapsed().as_secs_f64();

@@ -26,8 +26,14 @@ pub fn run_many_with_threads(exps: &[Experiment], record_trace: bool, threads: O
 /// alone, the scalar path), 4 or 8 (packs of that many where runs fit): the same results
 /// every way.
 pub fn run_many_with(exps: &[Experiment], record_trace: bool, threads: Option<usize>, lanes: usize) -> Result<Vec<Result<RunResult, SimError>>, String> {
-    if lanes != 1 && !crate::pack::PACK_LANES.contains(&lanes) {
-        let built = if cfg!(feature = "lanes8") { "1, 4 or 8" } else { "1 or 4 (packs of 8 need a build with the lanes8 feature)" };
+    if lanes != 1 && !crate::pack::pack_lanes().contains(&lanes) {
+        let built = if crate::pack::pack_lanes().contains(&8) {
+            "1, 4 or 8"
+        } else if cfg!(feature = "lanes8") {
+            "1 or 4 (this build has the lanes8 feature, but packs of 8 need a CPU with AVX-512 and Ice Lake's extensions, which this one lacks)"
+        } else {
+            "1 or 4 (packs of 8 need a build with the lanes8 feature, on a CPU with AVX-512)"
+        };
         return Err(format!("lanes: expected {built}, got {lanes}"));
     }
     match threads {

@@ -71,11 +71,25 @@ pub fn run_pack_setup<P: Plant, C: Controller>(s: Setup<'_, P, C>, probe: &mut L
     run_inline(s, false, Some(probe))
 }
 
-/// [`run_pack_setup`] for packs of 8 (`lanes8` feature), also compiled for AVX-512 (multiversion's AVX-512
-/// target: Ice Lake's extensions, as [`crate::pack::lanes`] asks).
+/// [`run_pack_setup`] for packs of 8 (`lanes8` feature): compiled for AVX-512 only, with Ice
+/// Lake's extensions, as [`crate::pack::pack_lanes`] asks of the CPU before it offers 8. No
+/// AVX2 or baseline copy: there eight lanes would be two 256-bit halves, ≈ 5 % faster than
+/// packs of 4 for two more copies of the loop per arm kind to optimise (docs/performance.md,
+/// "Packs of 8 only where AVX-512 runs"). `Err` (the runs then go alone) where the CPU lacks them.
 #[cfg(feature = "lanes8")]
-#[multiversion::multiversion(targets("x86_64+avx512f+avx512vl+avx512dq+avx2+fma", "x86_64+avx2+fma"))]
 pub fn run_pack8_setup<P: Plant, C: Controller>(s: Setup<'_, P, C>, probe: &mut LaneProbe<'_>) -> Result<Vec<Result<RunResult, SimError>>, SimError> {
+    #[cfg(target_arch = "x86_64")]
+    if crate::pack::avx512() {
+        // SAFETY: the CPU has every feature the function is compiled for (`avx512` asks each).
+        return unsafe { run_pack8_avx512(s, probe) };
+    }
+    let _ = (s, probe);
+    Err(SimError { time: 0.0, signal: "lanes".into(), reason: "packs of 8 need a CPU with AVX-512 (pack::pack_lanes offers 8 only there)".into() })
+}
+
+#[cfg(all(feature = "lanes8", target_arch = "x86_64"))]
+#[target_feature(enable = "avx512f,avx512vl,avx512dq,avx512bw,avx512cd,avx512ifma,avx512vbmi,avx512vbmi2,avx512vnni,avx512vpopcntdq,avx512bitalg,gfni,vaes,vpclmulqdq,avx2,fma")]
+unsafe fn run_pack8_avx512<P: Plant, C: Controller>(s: Setup<'_, P, C>, probe: &mut LaneProbe<'_>) -> Result<Vec<Result<RunResult, SimError>>, SimError> {
     run_inline(s, false, Some(probe))
 }
 

@@ -42,13 +42,20 @@ impl<T: LaneReal + SpatialReal> Packed for T {}
 /// with the `lanes8` feature), else 4 (AVX2's f64 lanes; also what a CPU
 /// without AVX2 gets, whose packs still share the reference and the loop).
 pub fn lanes() -> usize {
-    static LANES: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
-    *LANES.get_or_init(|| if cfg!(feature = "lanes8") && avx512() { 8 } else { 4 })
+    *pack_lanes().last().expect("packs of 4 in every build")
 }
 
-/// Whether multiversion picks its AVX-512 target here: it asks for Ice Lake's extensions
-/// beside F, VL and DQ (older AVX-512 CPUs slow their clock under it), so this asks the same.
-fn avx512() -> bool {
+/// The lane counts a pack may have here: 4, and 8 in a `lanes8` build on a CPU with AVX-512
+/// (the only copy of the 8-lane loop is compiled for it).
+pub fn pack_lanes() -> &'static [usize] {
+    static COUNTS: std::sync::OnceLock<&'static [usize]> = std::sync::OnceLock::new();
+    COUNTS.get_or_init(|| if cfg!(feature = "lanes8") && avx512() { &[4, 8] } else { &[4] })
+}
+
+/// Whether the CPU has what `run_pack8_setup`'s copy is compiled for: AVX-512 with Ice Lake's
+/// extensions beside F, VL and DQ (multiversion's AVX-512 target asks the same: older AVX-512
+/// CPUs slow their clock under it).
+pub(crate) fn avx512() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::is_x86_feature_detected as has;
@@ -79,8 +86,6 @@ impl PackLoop for [(); 8] {
     }
 }
 
-/// The lane counts a pack may have in this build: 8 with the `lanes8` feature.
-pub const PACK_LANES: &[usize] = if cfg!(feature = "lanes8") { &[4, 8] } else { &[4] };
 
 /// Element j of lane k of a packed vector of N lanes.
 #[inline(always)]
@@ -534,7 +539,7 @@ fn packable(e: &Experiment, record_trace: bool) -> bool {
         && matches!(e.controller, AnyController::NnAdaptive(_))
 }
 
-/// How a batch is cut: consecutive runs of one structure in packs of `lanes` ([`PACK_LANES`];
+/// How a batch is cut: consecutive runs of one structure in packs of `lanes` ([`pack_lanes`];
 /// with 8, packs of 4 where 8 do not fill), the rest alone (all of them with `lanes` = 1).
 pub fn plan(exps: &[Experiment], record_trace: bool, lanes: usize) -> Vec<std::ops::Range<usize>> {
     // The widest pack that fills: with 8, what cannot fill one goes in packs of 4 before runs alone.
@@ -542,7 +547,7 @@ pub fn plan(exps: &[Experiment], record_trace: bool, lanes: usize) -> Vec<std::o
     let mut units = Vec::new();
     let mut i = 0;
     while i < exps.len() {
-        let n = PACK_LANES.iter().rev().copied().filter(|&n| n <= lanes).find(|&n| fits(i, n)).unwrap_or(1);
+        let n = pack_lanes().iter().rev().copied().filter(|&n| n <= lanes).find(|&n| fits(i, n)).unwrap_or(1);
         units.push(i..i + n);
         i += n;
     }
@@ -553,7 +558,7 @@ pub fn plan(exps: &[Experiment], record_trace: bool, lanes: usize) -> Vec<std::o
 /// `None` when the pack cannot run or stops for a reason that is no run's (Ctrl-C, or a
 /// failure that no lane's run alone gives, which would be a bug).
 pub fn run_pack(exps: &[Experiment]) -> Option<Vec<Result<RunResult, SimError>>> {
-    if !PACK_LANES.contains(&exps.len()) || !packable(&exps[0], false) || !exps[1..].iter().all(|e| same_structure(&exps[0], e)) {
+    if !pack_lanes().contains(&exps.len()) || !packable(&exps[0], false) || !exps[1..].iter().all(|e| same_structure(&exps[0], e)) {
         return None;
     }
     match exps.len() {
