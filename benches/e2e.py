@@ -171,7 +171,7 @@ def main() -> int:
     scs = [spec.scenario(r)[0] for r in range(n_mc)]
     lane_t: dict[tuple[int, int], float] = {}
     outs = {}
-    counts = [1, *_core.pack_lane_counts()]  # 8 with the lanes8 feature
+    counts = [1, *_core.pack_lane_counts()]  # 8 in a lanes8 build on a CPU with AVX-512
     for threads in (2, 1):
         for lanes in counts:
             t = time.perf_counter()
@@ -190,7 +190,7 @@ def main() -> int:
     for lanes in counts:
         a, b = lane_t[lanes, 1], lane_t[lanes, 2]
         print(f"lanes {lanes:<6}{a:>11.2f}s{b:>11.2f}s{a / b:>10.2f}×{lane_t[1, 2] / b:>25.2f}×")
-    print(f"this CPU's lanes: {default}{'' if 8 in counts else ' (packs of 8: build with --features lanes8)'}; 1,000 runs ≤ 6 s on 2 cores (issue 22): {'' if n_mc != 1000 else ('met' if t_mc <= 6 else 'MISSED')}"
+    print(f"this CPU's lanes: {default}{'' if 8 in counts else ' (packs of 8: a lanes8 build on a CPU with AVX-512; scripts/setup.sh picks it there)'}; 1,000 runs ≤ 6 s on 2 cores (issue 22): {'' if n_mc != 1000 else ('met' if t_mc <= 6 else 'MISSED')}"
           f" {t_mc * 1000 / n_mc:.1f} s per 1,000")
     figures.update(montecarlo_runs=n_mc, montecarlo_s=t_mc, montecarlo_lanes={f"{l}x{t}": v for (l, t), v in lane_t.items()})
 

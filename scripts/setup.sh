@@ -18,24 +18,28 @@ if [ ! -x .venv/bin/python ]; then
   "$py" -m venv .venv
 fi
 .venv/bin/python -m pip install --quiet --upgrade pip
-# Packs of 8 runs (the `lanes8` feature) are built where they run: on a CPU with AVX-512 and the
-# extensions the core's 8-lane loop is compiled for (nnadapt-sim's pack::avx512 asks the same).
-# NNADAPT_LANES8=1 or 0 overrides; docs/performance.md, "Packs of 8 only where AVX-512 runs".
+# Packs of 8 runs (the `lanes8` feature) are built where they run: an x86-64 CPU with AVX-512
+# and the extensions the core's 8-lane loop is compiled for (nnadapt-core's cpu::AVX512, here in
+# Linux's spelling). NNADAPT_LANES8=1 or 0 overrides; docs/performance.md, "Packs of 8 only where
+# AVX-512 runs". maturin takes the command line's features instead of pyproject's: both are given.
 lanes8="${NNADAPT_LANES8:-auto}"
+why="NNADAPT_LANES8=$lanes8"
 if [ "$lanes8" = auto ]; then
   lanes8=0
-  if [ -r /proc/cpuinfo ]; then
-    flags=" $(grep -m1 '^flags' /proc/cpuinfo | cut -d: -f2) "
+  why="this CPU has AVX-512 with the extensions it needs"
+  if [ "$(uname -m)" = x86_64 ] && [ -r /proc/cpuinfo ]; then
+    flags=" $(grep -m1 '^flags' /proc/cpuinfo | cut -d: -f2 || true) "
     lanes8=1
     for f in avx2 fma avx512f avx512vl avx512dq avx512bw avx512cd avx512ifma avx512vbmi avx512_vbmi2 \
              avx512_vnni avx512_vpopcntdq avx512_bitalg gfni vaes vpclmulqdq; do
       case "$flags" in *" $f "*) ;; *) lanes8=0 ;; esac
     done
   fi
+  [ "$lanes8" = 1 ] || echo "setup: packs of 4 runs (this CPU lacks AVX-512 or its extensions for packs of 8; NNADAPT_LANES8=1 builds them anyway)"
 fi
 case "$lanes8" in
-  1) export MATURIN_PEP517_ARGS="${MATURIN_PEP517_ARGS:+$MATURIN_PEP517_ARGS }--features lanes8"
-     echo "setup: this CPU has AVX-512: the core is built with packs of 8 runs (lanes8; about 4 minutes more)" ;;
+  1) export MATURIN_PEP517_ARGS="${MATURIN_PEP517_ARGS:+$MATURIN_PEP517_ARGS }--features lanes8,pyo3/extension-module"
+     echo "setup: packs of 8 runs ($why): the lanes8 feature, a longer first build" ;;
   0) ;;
   *) echo "setup: NNADAPT_LANES8 must be 1, 0 or auto, got '$lanes8'" >&2; exit 2 ;;
 esac

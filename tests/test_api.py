@@ -91,7 +91,8 @@ def test_lanes_give_the_runs_alone_bit_for_bit():
     alone = nnadapt.simulate_many(scs, lanes=1, raise_on_failure=False)
     for lanes in (4, 8, None):  # None: the CPU's
         if lanes == 8 and 8 not in _core.pack_lane_counts():
-            with pytest.raises(ConfigError, match="lanes8"):  # not in this build: says how to get it
+            # Not in this build, or not on this CPU: says which (the feature, or the CPU's missing extensions).
+            with pytest.raises(ConfigError, match="lanes8.*AVX-512"):
                 nnadapt.simulate_many(scs, lanes=8)
             continue
         packed = nnadapt.simulate_many(scs, lanes=lanes, raise_on_failure=False)
@@ -104,6 +105,28 @@ def test_lanes_give_the_runs_alone_bit_for_bit():
     with pytest.raises(ConfigError) as ei:
         nnadapt.simulate_many(scs[:1], lanes=3)
     assert ei.value.path == "lanes"
+
+
+def test_the_set_up_builds_packs_of_8_exactly_where_the_core_runs_them():
+    # scripts/setup.sh reads the CPU's flags (Linux's spelling) and the core asks the CPU itself
+    # (nnadapt-core's cpu::AVX512): the two lists must name the same features.
+    import os
+    import platform
+    import re
+    from pathlib import Path
+    if platform.system() != "Linux" or platform.machine() != "x86_64":
+        pytest.skip("the set-up's check reads x86-64 Linux's /proc/cpuinfo")
+    setup = (Path(__file__).resolve().parent.parent / "scripts" / "setup.sh").read_text()
+    wanted = re.search(r"for f in (.*?); do", setup, re.S).group(1).replace("\\", " ").split()
+    flags = next(line for line in Path("/proc/cpuinfo").read_text().splitlines() if line.startswith("flags")).split(":")[1].split()
+    setup_sees = all(f in flags for f in wanted)
+    if not setup_sees:
+        assert 8 not in _core.pack_lane_counts(), f"the core runs packs of 8 on a CPU where scripts/setup.sh sees none of {sorted(set(wanted) - set(flags))}"
+    elif os.environ.get("NNADAPT_LANES8", "auto") == "0":
+        pytest.skip("NNADAPT_LANES8=0: built without packs of 8")
+    else:
+        assert 8 in _core.pack_lane_counts(), ("scripts/setup.sh builds packs of 8 on this CPU, but the core offers none: "
+                                               "an extension built another way (rerun scripts/setup.sh), or the two feature lists disagree")
 
 
 def test_simulate_many_reports_failures_once():

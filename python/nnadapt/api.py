@@ -73,8 +73,10 @@ def simulate_many(scenarios: Sequence[Scenario], *, trace: bool = False, threads
             actuator models; no trace) that many at a time in SIMD lanes, with the same
             results bit for bit, a failing run's error included (docs/performance.md,
             "Trajectories in lanes"); 1 runs every run alone. By default the CPU's: 8 where
-            the core's AVX-512 copy runs (a build with the ``lanes8`` feature, which
-            ``scripts/setup.sh`` turns on for a CPU with AVX-512), else 4.
+            the core's 8-lane loop runs (a build with the ``lanes8`` feature, which
+            ``scripts/setup.sh`` turns on for a CPU with AVX-512 and Ice Lake's extensions,
+            on such a CPU), else 4; ``lanes=8`` elsewhere raises :class:`ConfigError` saying
+            which is missing.
         raise_on_failure: raise the first failure's :class:`SimulationDiverged`
             (with ``batch_index``) once all runs are done; if False, failed runs
             appear in the list as exception objects.

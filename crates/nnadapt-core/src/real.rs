@@ -70,7 +70,7 @@ pub trait Real:
     fn with_lane(v: &mut [Self], k: usize, f: impl FnOnce(&mut [f64]));
     /// Called at the end of each iteration of a loop over `&mut [Self]`. A no-op, except for
     /// packs of 8 on x86: an empty `asm!` that LLVM's loop vectoriser cannot widen, so an
-    /// AVX-512 caller (nnadapt-sim's `run_pack8_setup`) keeps one 512-bit operation per element
+    /// AVX-512 caller (nnadapt-sim's `run_pack8_avx512`) keeps one 512-bit operation per element
     /// instead of gathering and scattering across elements (docs/performance.md, "A VM with
     /// AVX-512"). Changes no value.
     #[inline(always)]

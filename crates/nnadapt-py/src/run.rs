@@ -59,7 +59,7 @@ pub fn pack_lanes() -> usize {
 /// The pack sizes this build has on this CPU: [4], or [4, 8] with the `lanes8` feature on a CPU with AVX-512.
 #[pyfunction]
 pub fn pack_lane_counts() -> Vec<usize> {
-    nnadapt_sim::pack::pack_lanes().to_vec()
+    nnadapt_sim::pack::lane_counts().to_vec()
 }
 
 /// Builds every scenario, then runs them in parallel (rayon) with the GIL

@@ -47,8 +47,11 @@ fn main() {
         })
         .collect();
     let only: Option<usize> = args.get(3).and_then(|s| s.parse().ok());
+    if only == Some(8) && !nnadapt_sim::pack::lane_counts().contains(&8) {
+        eprintln!("lanes 8: not here (a build with --features lanes8 on a CPU with AVX-512; missing: {})", nnadapt_core::cpu::missing_avx512().join(", "));
+    }
     for round in 0..2 {
-        for lanes in [1, 4, 8].into_iter().filter(|l| (*l == 1 || nnadapt_sim::pack::pack_lanes().contains(l)) && only.is_none_or(|o| o == *l)) {
+        for lanes in [1, 4, 8].into_iter().filter(|l| (*l == 1 || nnadapt_sim::pack::lane_counts().contains(l)) && only.is_none_or(|o| o == *l)) {
             let t0 = Instant::now();
             let r = nnadapt_sim::batch::run_many_with(&exps, false, Some(threads), lanes).unwrap();
             let dt = t0.elapsed().as_secs_f64();

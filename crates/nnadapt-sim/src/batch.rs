@@ -23,16 +23,16 @@ pub fn run_many_with_threads(exps: &[Experiment], record_trace: bool, threads: O
 }
 
 /// As [`run_many`], on `threads` workers (all cores when `None`), with `lanes` 1 (every run
-/// alone, the scalar path), 4 or 8 (packs of that many where runs fit): the same results
-/// every way.
+/// alone, the scalar path), 4 or 8 (packs of that many where runs fit; 8 only where
+/// [`crate::pack::lane_counts`] offers it, else `Err`): the same results every way.
 pub fn run_many_with(exps: &[Experiment], record_trace: bool, threads: Option<usize>, lanes: usize) -> Result<Vec<Result<RunResult, SimError>>, String> {
-    if lanes != 1 && !crate::pack::pack_lanes().contains(&lanes) {
-        let built = if crate::pack::pack_lanes().contains(&8) {
-            "1, 4 or 8"
+    if lanes != 1 && !crate::pack::lane_counts().contains(&lanes) {
+        let built = if crate::pack::lane_counts().contains(&8) {
+            "1, 4 or 8".to_string()
         } else if cfg!(feature = "lanes8") {
-            "1 or 4 (this build has the lanes8 feature, but packs of 8 need a CPU with AVX-512 and Ice Lake's extensions, which this one lacks)"
+            format!("1 or 4 (packs of 8, built here with the lanes8 feature, run only on a CPU with AVX-512 and Ice Lake's extensions; this one lacks {})", nnadapt_core::cpu::missing_avx512().join(", "))
         } else {
-            "1 or 4 (packs of 8 need a build with the lanes8 feature, on a CPU with AVX-512)"
+            "1 or 4 (packs of 8 need a build with the lanes8 feature, on a CPU with AVX-512; scripts/setup.sh picks it there)".to_string()
         };
         return Err(format!("lanes: expected {built}, got {lanes}"));
     }
@@ -50,7 +50,7 @@ pub fn run_many_with(exps: &[Experiment], record_trace: bool, threads: Option<us
 
 /// The workers' stack. Unoptimised, the packed loop keeps every lane temporary in its frame and
 /// needs more than a thread's default 2 MiB (4 MiB was enough for 4 lanes on x86-64; 16 is
-/// headroom, and runs the debug tests' packs of 8); an optimised build fits the default.
+/// headroom, and runs the debug tests' packs of 8 on an AVX-512 CPU); an optimised build fits the default.
 pub const WORKER_STACK: usize = 16 << 20;
 
 /// A pool of `n` workers (rayon's 0: all cores, or RAYON_NUM_THREADS) with [`WORKER_STACK`].

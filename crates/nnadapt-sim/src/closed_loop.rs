@@ -67,29 +67,32 @@ pub type LaneProbe<'p> = dyn FnMut(usize, usize, &[f64]) -> Option<SimError> + '
 /// (its results discarded), so the others go on; `Err` when a failure is no lane's (Ctrl-C,
 /// or a probe that finds none).
 #[multiversion::multiversion(targets("x86_64+avx2+fma"))]
-pub fn run_pack_setup<P: Plant, C: Controller>(s: Setup<'_, P, C>, probe: &mut LaneProbe<'_>) -> Result<Vec<Result<RunResult, SimError>>, SimError> {
+pub(crate) fn run_pack_setup<P: Plant, C: Controller>(s: Setup<'_, P, C>, probe: &mut LaneProbe<'_>) -> Result<Vec<Result<RunResult, SimError>>, SimError> {
     run_inline(s, false, Some(probe))
 }
 
-/// [`run_pack_setup`] for packs of 8 (`lanes8` feature): compiled for AVX-512 only, with Ice
-/// Lake's extensions, as [`crate::pack::pack_lanes`] asks of the CPU before it offers 8. No
-/// AVX2 or baseline copy: there eight lanes would be two 256-bit halves, ≈ 5 % faster than
-/// packs of 4 for two more copies of the loop per arm kind to optimise (docs/performance.md,
-/// "Packs of 8 only where AVX-512 runs"). `Err` (the runs then go alone) where the CPU lacks them.
+/// [`run_pack_setup`] for packs of 8 (`lanes8` feature): compiled for AVX-512 only
+/// ([`nnadapt_core::cpu::AVX512`]; `lane_counts` offers 8 only on a CPU with all of it). No AVX2 or
+/// baseline copy: there eight lanes are two 256-bit halves, ≈ 5 % faster than packs of 4, for
+/// two more copies of the loop per arm kind to optimise (docs/performance.md, "Packs of 8 only
+/// where AVX-512 runs"). `Err` where the CPU lacks it: [`crate::pack::run_pack`] asks first.
 #[cfg(feature = "lanes8")]
-pub fn run_pack8_setup<P: Plant, C: Controller>(s: Setup<'_, P, C>, probe: &mut LaneProbe<'_>) -> Result<Vec<Result<RunResult, SimError>>, SimError> {
+pub(crate) fn run_pack8_setup<P: Plant, C: Controller>(s: Setup<'_, P, C>, probe: &mut LaneProbe<'_>) -> Result<Vec<Result<RunResult, SimError>>, SimError> {
     #[cfg(target_arch = "x86_64")]
-    if crate::pack::avx512() {
-        // SAFETY: the CPU has every feature the function is compiled for (`avx512` asks each).
+    if nnadapt_core::cpu::missing_avx512().is_empty() {
+        // SAFETY: the CPU has every feature the function is compiled for (nnadapt_core::cpu::AVX512).
         return unsafe { run_pack8_avx512(s, probe) };
     }
+    debug_assert!(false, "run_pack asks lane_counts before a pack of 8");
+    #[cfg(not(target_arch = "x86_64"))]
     let _ = (s, probe);
-    Err(SimError { time: 0.0, signal: "lanes".into(), reason: "packs of 8 need a CPU with AVX-512 (pack::pack_lanes offers 8 only there)".into() })
+    Err(SimError { time: 0.0, signal: "lanes".into(), reason: format!("packs of 8 need {}, which this CPU lacks", nnadapt_core::cpu::missing_avx512().join(", ")) })
 }
 
+/// The one copy of the 8-lane loop. Keep the list equal to [`nnadapt_core::cpu::AVX512`].
 #[cfg(all(feature = "lanes8", target_arch = "x86_64"))]
 #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx512bw,avx512cd,avx512ifma,avx512vbmi,avx512vbmi2,avx512vnni,avx512vpopcntdq,avx512bitalg,gfni,vaes,vpclmulqdq,avx2,fma")]
-unsafe fn run_pack8_avx512<P: Plant, C: Controller>(s: Setup<'_, P, C>, probe: &mut LaneProbe<'_>) -> Result<Vec<Result<RunResult, SimError>>, SimError> {
+fn run_pack8_avx512<P: Plant, C: Controller>(s: Setup<'_, P, C>, probe: &mut LaneProbe<'_>) -> Result<Vec<Result<RunResult, SimError>>, SimError> {
     run_inline(s, false, Some(probe))
 }
 

@@ -16,6 +16,7 @@
 
 use nnadapt_core::control::nn_adaptive::{compute_packed, ControlOutput, Workspace};
 use nnadapt_core::control::{Controller, NnAdaptive, Observable, RefSample};
+use nnadapt_core::cpu;
 use nnadapt_core::error::ConfigError;
 use std::sync::Arc;
 
@@ -38,38 +39,22 @@ use crate::registry::{AnyController, AnyPlant};
 pub trait Packed: LaneReal + SpatialReal {}
 impl<T: LaneReal + SpatialReal> Packed for T {}
 
-/// Runs per pack on this CPU: 8 where the loop's AVX-512 copy runs (`run_pack8_setup`, built
-/// with the `lanes8` feature), else 4 (AVX2's f64 lanes; also what a CPU
-/// without AVX2 gets, whose packs still share the reference and the loop).
+/// Runs per pack on this CPU: 8 where the 8-lane loop runs ([`lane_counts`]), else 4 (AVX2's
+/// f64 lanes; also what a CPU without AVX2 gets, whose packs still share the reference and the loop).
 pub fn lanes() -> usize {
-    *pack_lanes().last().expect("packs of 4 in every build")
+    *lane_counts().last().expect("packs of 4 in every build")
 }
 
-/// The lane counts a pack may have here: 4, and 8 in a `lanes8` build on a CPU with AVX-512
-/// (the only copy of the 8-lane loop is compiled for it).
-pub fn pack_lanes() -> &'static [usize] {
+/// The lane counts a pack may have here: 4, and 8 in a `lanes8` build on a CPU with every
+/// feature of [`cpu::AVX512`] (the one copy of the 8-lane loop is compiled for them).
+pub fn lane_counts() -> &'static [usize] {
     static COUNTS: std::sync::OnceLock<&'static [usize]> = std::sync::OnceLock::new();
-    COUNTS.get_or_init(|| if cfg!(feature = "lanes8") && avx512() { &[4, 8] } else { &[4] })
+    COUNTS.get_or_init(|| if cfg!(feature = "lanes8") && cpu::missing_avx512().is_empty() { &[4, 8] } else { &[4] })
 }
 
-/// Whether the CPU has what `run_pack8_setup`'s copy is compiled for: AVX-512 with Ice Lake's
-/// extensions beside F, VL and DQ (multiversion's AVX-512 target asks the same: older AVX-512
-/// CPUs slow their clock under it).
-pub(crate) fn avx512() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::is_x86_feature_detected as has;
-        has!("avx512f") && has!("avx512vl") && has!("avx512dq") && has!("avx512bw") && has!("avx512cd") && has!("avx512ifma") && has!("avx512vbmi") && has!("avx512vbmi2") && has!("avx512vnni") && has!("avx512vpopcntdq") && has!("avx512bitalg") && has!("gfni") && has!("vaes") && has!("vpclmulqdq") && has!("avx2") && has!("fma")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
-}
-
-/// The loop of a pack of N lanes: [`run_pack_setup`] for 4, `run_pack8_setup` (with its
-/// AVX-512 copy; `lanes8` feature) for 8.
-pub trait PackLoop {
+/// The loop of a pack of N lanes: [`run_pack_setup`] for 4, `run_pack8_setup` (`lanes8`
+/// feature; AVX-512 only) for 8.
+pub(crate) trait PackLoop {
     fn run<P: Plant, C: Controller>(s: Setup<'_, P, C>, probe: &mut LaneProbe<'_>) -> Result<Vec<Result<RunResult, SimError>>, SimError>;
 }
 
@@ -85,7 +70,6 @@ impl PackLoop for [(); 8] {
         crate::closed_loop::run_pack8_setup(s, probe)
     }
 }
-
 
 /// Element j of lane k of a packed vector of N lanes.
 #[inline(always)]
@@ -539,7 +523,7 @@ fn packable(e: &Experiment, record_trace: bool) -> bool {
         && matches!(e.controller, AnyController::NnAdaptive(_))
 }
 
-/// How a batch is cut: consecutive runs of one structure in packs of `lanes` ([`pack_lanes`];
+/// How a batch is cut: consecutive runs of one structure in packs of `lanes` ([`lane_counts`];
 /// with 8, packs of 4 where 8 do not fill), the rest alone (all of them with `lanes` = 1).
 pub fn plan(exps: &[Experiment], record_trace: bool, lanes: usize) -> Vec<std::ops::Range<usize>> {
     // The widest pack that fills: with 8, what cannot fill one goes in packs of 4 before runs alone.
@@ -547,7 +531,7 @@ pub fn plan(exps: &[Experiment], record_trace: bool, lanes: usize) -> Vec<std::o
     let mut units = Vec::new();
     let mut i = 0;
     while i < exps.len() {
-        let n = pack_lanes().iter().rev().copied().filter(|&n| n <= lanes).find(|&n| fits(i, n)).unwrap_or(1);
+        let n = lane_counts().iter().rev().copied().filter(|&n| n <= lanes).find(|&n| fits(i, n)).unwrap_or(1);
         units.push(i..i + n);
         i += n;
     }
@@ -558,7 +542,7 @@ pub fn plan(exps: &[Experiment], record_trace: bool, lanes: usize) -> Vec<std::o
 /// `None` when the pack cannot run or stops for a reason that is no run's (Ctrl-C, or a
 /// failure that no lane's run alone gives, which would be a bug).
 pub fn run_pack(exps: &[Experiment]) -> Option<Vec<Result<RunResult, SimError>>> {
-    if !pack_lanes().contains(&exps.len()) || !packable(&exps[0], false) || !exps[1..].iter().all(|e| same_structure(&exps[0], e)) {
+    if !lane_counts().contains(&exps.len()) || !packable(&exps[0], false) || !exps[1..].iter().all(|e| same_structure(&exps[0], e)) {
         return None;
     }
     match exps.len() {

@@ -3,7 +3,7 @@
 //! initial states and saved weights; a failing lane leaves the others' results and gets its
 //! own error; batches stay bit-identical across thread counts. Packs of 4, and of 8 with the
 //! `lanes8` feature (which `scripts/test.sh` turns on for these tests) on a CPU with AVX-512,
-//! the only one its 8-lane loop is compiled for (`pack::pack_lanes`).
+//! the only one its 8-lane loop is compiled for (`pack::lane_counts`).
 
 use nnadapt_sim::batch::{run_many_with, run_many_with_threads};
 use nnadapt_sim::{run, Experiment, Scenario};
@@ -60,12 +60,12 @@ fn assert_is_run_alone(k: usize, a: &Outcome, b: &Outcome) {
     }
 }
 
-/// For each lane count of the build (4, and 8 with `lanes8`): every run of the batch (packs and
+/// For each lane count here (4, and 8 where `pack::lane_counts` offers it): every run of the batch (packs and
 /// a remainder alone) equals its run alone, and every pack ran in lanes to its end, failed
 /// runs masked (not run again one by one). The batch fills a pack of every count.
 fn assert_batch_is_runs_alone(exps: &[Experiment]) {
     let alone: Vec<Outcome> = exps.iter().map(|e| run(e, false)).collect();
-    for &lanes in nnadapt_sim::pack::pack_lanes() {
+    for &lanes in nnadapt_sim::pack::lane_counts() {
         assert!(exps.len() >= lanes, "{} runs cannot fill a pack of {lanes}", exps.len());
         let plan = nnadapt_sim::pack::plan(exps, false, lanes);
         assert_eq!(plan.iter().filter(|r| r.len() == lanes).count(), exps.len() / lanes, "the batch is packed in {lanes}s");
@@ -117,7 +117,7 @@ fn a_task_frame_keeps_its_run_out_of_packs() {
     let mut exps = monte_carlo(4, 1.0, &[]);
     exps[1] = paper("3c", &["sim.horizon=1.0".to_string(), "metrics.frame=\"link2\"".to_string()]).build().unwrap();
     assert!(exps[1].task.is_some());
-    assert!(nnadapt_sim::pack::pack_lanes().iter().all(|&l| nnadapt_sim::pack::plan(&exps, false, l).iter().all(|r| r.len() == 1)));
+    assert!(nnadapt_sim::pack::lane_counts().iter().all(|&l| nnadapt_sim::pack::plan(&exps, false, l).iter().all(|r| r.len() == 1)));
     assert!(run_pack(&exps).is_none());
     let batch = run_many_with_threads(&exps, false, Some(1)).unwrap();
     assert!(batch[1].as_ref().unwrap().metrics.task.is_some());
@@ -171,12 +171,12 @@ fn a_pack_whose_every_run_fails_gives_every_error() {
     assert_batch_is_runs_alone(&exps);
 }
 
-/// The same bits with one thread, two, and again, in packs of four and (`lanes8`) of eight.
+/// The same bits with one thread, two, and again, in packs of four and (where `lane_counts` offers it) of eight.
 #[test]
 fn packed_batches_are_bit_identical_across_thread_counts() {
     let exps = monte_carlo(8, 2.0, &[]);
     let counts = [(Some(1), 4), (Some(2), 4), (Some(2), 4), (Some(1), 8), (Some(2), 8)];
-    let runs: Vec<_> = counts.into_iter().filter(|(_, l)| nnadapt_sim::pack::pack_lanes().contains(l)).map(|(t, l)| run_many_with(&exps, false, t, l).unwrap()).collect();
+    let runs: Vec<_> = counts.into_iter().filter(|(_, l)| nnadapt_sim::pack::lane_counts().contains(l)).map(|(t, l)| run_many_with(&exps, false, t, l).unwrap()).collect();
     for k in 0..exps.len() {
         let m: Vec<_> = runs.iter().map(|r| r[k].as_ref().unwrap()).collect();
         assert!(m.windows(2).all(|w| w[0].metrics == w[1].metrics && bits(&w[0].final_state) == bits(&w[1].final_state)), "run {k}");
@@ -262,5 +262,5 @@ fn sensors_keep_their_runs_out_of_packs() {
     let sets = ["sim.loop=\"sampled\"".to_string(), "sim.control_period=0.005".to_string(), "sensors.position_noise=1e-4".to_string()];
     let exps = monte_carlo(8, 0.5, &sets);
     assert!(exps[0].sim.sensors.is_some());
-    assert!(nnadapt_sim::pack::pack_lanes().iter().all(|&l| nnadapt_sim::pack::plan(&exps, false, l).iter().all(|r| r.len() == 1)));
+    assert!(nnadapt_sim::pack::lane_counts().iter().all(|&l| nnadapt_sim::pack::plan(&exps, false, l).iter().all(|r| r.len() == 1)));
 }
