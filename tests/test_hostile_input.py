@@ -455,6 +455,50 @@ def test_a_swallowed_ctrl_c_prints_no_traceback_but_other_lost_errors_still_do(m
     assert seen == [ValueError, RuntimeError]
     assert sys.unraisablehook.nnadapt_quiet
 
+def test_signals_inside_dask_are_held_until_a_check_and_a_second_one_acts_at_once(monkeypatch):
+    # Inside interrupts.deferred() (the cluster's whole life) a signal runs its handler only at the next
+    # check(), between two calls into Dask: not in one of Dask's gc callbacks, which swallowed the
+    # KeyboardInterrupt and printed an AssertionError's traceback (CI, 2026-12-24).
+    import threading
+
+    from nnadapt import interrupts
+
+    monkeypatch.setattr(interrupts, "CAME", [])
+    monkeypatch.setattr(interrupts, "_HELD", [])
+    ran = []
+    monkeypatch.setattr(signal, "getsignal", lambda s: interrupts.on_signal if s == signal.SIGINT else signal.SIG_DFL)
+    installed = {}
+    monkeypatch.setattr(signal, "signal", lambda s, h: installed.__setitem__(s, h))
+    with pytest.raises(KeyboardInterrupt):
+        with interrupts.deferred():
+            assert signal.SIGTERM not in installed  # no Python handler (SIG_DFL): left alone
+            installed[signal.SIGINT](signal.SIGINT, None)  # held: nothing raised here
+            ran.append("after the signal")
+            assert interrupts.CAME == [] and len(interrupts._HELD) == 1
+            try:
+                interrupts.check()
+            except KeyboardInterrupt:
+                ran.append("check")
+            assert interrupts.CAME == [signal.SIGINT] and interrupts._HELD == []
+            with pytest.raises(KeyboardInterrupt):
+                installed[signal.SIGINT](signal.SIGINT, None)  # the user insists: at once
+            ran.append("second")
+            raise KeyboardInterrupt
+    assert ran == ["after the signal", "check", "second"] and installed[signal.SIGINT] is interrupts.on_signal
+
+    # Ending the block acts on what it still holds; off the main thread nothing is held.
+    monkeypatch.setattr(interrupts, "CAME", [])
+    with pytest.raises(KeyboardInterrupt):
+        with interrupts.deferred():
+            installed[signal.SIGINT](signal.SIGINT, None)
+    assert interrupts.CAME == [signal.SIGINT]
+    installed.clear()
+    t = threading.Thread(target=lambda: interrupts.deferred().__enter__())
+    t.start()
+    t.join()
+    assert installed == {}
+
+
 
 # --- extras, and the suite in the background ----------------------------------------------
 

@@ -9,7 +9,6 @@ import logging
 import os
 import shlex
 import shutil
-import signal
 import tempfile
 import threading
 import time
@@ -18,6 +17,7 @@ from typing import Any, Callable, Iterable, Iterator, Sequence
 
 import numpy as np
 
+from nnadapt import interrupts
 from nnadapt.exceptions import ConfigError, OutputError, SimulationDiverged
 
 
@@ -60,14 +60,24 @@ def cluster(scheduler: str | None, workers: int | None, local_directory: "Path |
     each worker imports ``task_modules`` (the modules whose functions the tasks run) before the first task."""
     import distributed
 
-    if scheduler:
-        with distributed.Client(scheduler, timeout="20s") as client:
-            client.run(_warm, task_modules)
-            yield client
-        return
+    # Signals held for the cluster's whole life (interrupts.deferred): acted on between two calls into
+    # Dask (bounded_map's wait, the progress updates), and after the start, which does not clean up
+    # after an exception in the middle of it.
+    with interrupts.deferred():
+        if scheduler:
+            with distributed.Client(scheduler, timeout="20s") as client:
+                client.run(_warm, task_modules)
+                interrupts.check()
+                yield client
+            return
+        yield from _local_cluster(workers, local_directory, task_modules)
+
+
+def _local_cluster(workers: int | None, local_directory: "Path | None", task_modules: tuple[str, ...]) -> Iterator[Any]:
     import multiprocessing.spawn
 
     import dask
+    import distributed
 
     n = workers or os.cpu_count() or 1
     # The workers' scratch space inside the output folder (nothing is written outside it), removed after:
@@ -91,17 +101,15 @@ def cluster(scheduler: str | None, workers: int | None, local_directory: "Path |
         # (its copy of the global config loses the nested values when this block ends).
         quiet = {"distributed.admin.tick.interval": "1s", "distributed.worker.profile.enabled": False}
         with dask.config.set({"temporary-directory": str(scratch), **quiet}):
-            with _signals_deferred() as deferred:
-                # No dashboard; the scheduler's small HTTP server (health checks) on a free port of 127.0.0.1.
-                lc = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                              dashboard_address=None, silence_logs=logging.CRITICAL,
-                                              local_directory=str(scratch), config=quiet,
-                                              scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"})
-            if deferred:  # a Ctrl-C or SIGTERM while the cluster started: acted on now that it can be stopped
-                lc.close()
-                signal.raise_signal(deferred[0])
+            # No dashboard; the scheduler's small HTTP server (health checks) on a free port of 127.0.0.1.
+            lc = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                          dashboard_address=None, silence_logs=logging.CRITICAL,
+                                          local_directory=str(scratch), config=quiet,
+                                          scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"})
+            interrupts.check()  # a Ctrl-C or SIGTERM while the cluster started: acted on now that it can be stopped
             with lc, distributed.Client(lc) as client:
                 client.run(_warm, task_modules)
+                interrupts.check()
                 yield client
     finally:
         multiprocessing.spawn.set_executable(python)
@@ -117,22 +125,6 @@ def _runs(exe: Path) -> bool:
         return subprocess.run([str(exe), "-c", "pass"], capture_output=True, timeout=30).returncode == 0
     except (OSError, subprocess.SubprocessError):
         return False
-
-
-@contextlib.contextmanager
-def _signals_deferred() -> Iterator[list[int]]:
-    """SIGINT and SIGTERM recorded, not raised, inside the block (Dask's cluster start does not clean up
-    after an exception in the middle of it); the list holds those that came. Off the main thread: nothing."""
-    if threading.current_thread() is not threading.main_thread():
-        yield []
-        return
-    came: list[int] = []
-    previous = {s: signal.signal(s, lambda signum, frame: came.append(signum)) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield came
-    finally:
-        for s, h in previous.items():
-            signal.signal(s, h)
 
 
 def _warm(modules: tuple[str, ...]) -> None:
@@ -178,9 +170,7 @@ def bounded_map(client, fn: Callable, payload: Any, jobs: Iterable[Any], *, in_f
     watchdog = threading.Thread(target=_watch_workers, args=(client, pending, stop, gone), daemon=True)
     watchdog.start()
     try:
-        for f in pending:
-            if gone.is_set():
-                break
+        while (f := _next_done(pending, gone)) is not None:
             job = keys.pop(f.key)
             try:
                 result = f.result()
@@ -196,6 +186,23 @@ def bounded_map(client, fn: Callable, payload: Any, jobs: Iterable[Any], *, in_f
     if gone.is_set():
         raise ClusterLost(f"the Dask cluster has had no workers for {no_workers_s():.0f} s; the tasks in flight were "
                           "cancelled (rerun the same command when it has workers)")
+
+
+def _next_done(pending, gone: threading.Event):
+    """The next completed future of ``pending`` (a ``distributed.as_completed``), or None when none is
+    left or the workers are gone. Waits in steps of 50 ms, acting on a held signal between them
+    (:func:`nnadapt.interrupts.check`): the signals are held while the cluster lives."""
+    wake = getattr(pending, "thread_condition", None)  # notified as each future completes
+    while not pending.has_ready():
+        interrupts.check()
+        if gone.is_set() or pending.is_empty():
+            return None
+        if wake is None:
+            time.sleep(0.05)
+        else:
+            with wake:
+                wake.wait(timeout=0.05)
+    return None if gone.is_set() else next(pending)
 
 
 class ClusterLost(OutputError):
