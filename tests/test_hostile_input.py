@@ -458,46 +458,90 @@ def test_a_swallowed_ctrl_c_prints_no_traceback_but_other_lost_errors_still_do(m
 def test_signals_inside_dask_are_held_until_a_check_and_a_second_one_acts_at_once(monkeypatch):
     # Inside interrupts.deferred() (the cluster's whole life) a signal runs its handler only at the next
     # check(), between two calls into Dask: not in one of Dask's gc callbacks, which swallowed the
-    # KeyboardInterrupt and printed an AssertionError's traceback (CI, 2026-12-24).
+    # KeyboardInterrupt and printed an AssertionError's traceback (CI, 2026-12-24). Real signals, to
+    # this process's main thread, with the CLI's handler.
     import threading
 
     from nnadapt import interrupts
 
+    if threading.current_thread() is not threading.main_thread():
+        pytest.skip("signals go to the main thread")
+    interrupts.reset()
     monkeypatch.setattr(interrupts, "CAME", [])
-    monkeypatch.setattr(interrupts, "_HELD", [])
-    ran = []
-    monkeypatch.setattr(signal, "getsignal", lambda s: interrupts.on_signal if s == signal.SIGINT else signal.SIG_DFL)
-    installed = {}
-    monkeypatch.setattr(signal, "signal", lambda s, h: installed.__setitem__(s, h))
-    with pytest.raises(KeyboardInterrupt):
+    before = {s: signal.signal(s, interrupts.on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        ran = []
+        with pytest.raises(KeyboardInterrupt):
+            with interrupts.deferred():
+                signal.raise_signal(signal.SIGINT)  # held: nothing raised here
+                ran.append("held")
+                assert interrupts.CAME == []
+                with pytest.raises(interrupts.Terminated):
+                    signal.raise_signal(signal.SIGTERM)  # a second signal: at once
+                ran.append("second")
+                interrupts.check()  # the held one
+        assert ran == ["held", "second"] and interrupts.CAME == [signal.SIGTERM, signal.SIGINT]
+        assert signal.getsignal(signal.SIGINT) is interrupts.on_signal and interrupts._HELD == []
+
+        # Ending the block acts on what it holds; Dask's wait acts on it within its 50-ms step.
+        interrupts.reset()
+        with pytest.raises(KeyboardInterrupt):
+            with interrupts.deferred():
+                signal.raise_signal(signal.SIGINT)
+        assert interrupts._HELD == []
+        from nnadapt.studies.dask_runner import _next_done
+
+        class NeverDone:  # an as_completed whose futures never finish
+            thread_condition = threading.Condition()
+
+            def has_ready(self):
+                return False
+
+            def is_empty(self):
+                return False
+
+        interrupts.reset()
         with interrupts.deferred():
-            assert signal.SIGTERM not in installed  # no Python handler (SIG_DFL): left alone
-            installed[signal.SIGINT](signal.SIGINT, None)  # held: nothing raised here
-            ran.append("after the signal")
-            assert interrupts.CAME == [] and len(interrupts._HELD) == 1
-            try:
-                interrupts.check()
-            except KeyboardInterrupt:
-                ran.append("check")
-            assert interrupts.CAME == [signal.SIGINT] and interrupts._HELD == []
+            signal.raise_signal(signal.SIGINT)
+            t0 = time.perf_counter()
             with pytest.raises(KeyboardInterrupt):
-                installed[signal.SIGINT](signal.SIGINT, None)  # the user insists: at once
-            ran.append("second")
-            raise KeyboardInterrupt
-    assert ran == ["after the signal", "check", "second"] and installed[signal.SIGINT] is interrupts.on_signal
+                _next_done(NeverDone(), threading.Event())
+            assert time.perf_counter() - t0 < 0.5
+        # Off the main thread nothing is held, and check() there leaves the main thread's signal alone.
+        interrupts.reset()
+        errors = []
 
-    # Ending the block acts on what it still holds; off the main thread nothing is held.
-    monkeypatch.setattr(interrupts, "CAME", [])
-    with pytest.raises(KeyboardInterrupt):
+        def other_thread():
+            try:
+                with interrupts.deferred():
+                    interrupts.check()
+            except BaseException as e:  # noqa: BLE001 -- none expected
+                errors.append(e)
+
         with interrupts.deferred():
-            installed[signal.SIGINT](signal.SIGINT, None)
-    assert interrupts.CAME == [signal.SIGINT]
-    installed.clear()
-    t = threading.Thread(target=lambda: interrupts.deferred().__enter__())
-    t.start()
-    t.join()
-    assert installed == {}
+            signal.raise_signal(signal.SIGINT)
+            t = threading.Thread(target=other_thread)
+            t.start()
+            t.join()
+            assert errors == [] and len(interrupts._HELD) == 1
+            interrupts.reset()
+    finally:
+        for s, h in before.items():
+            signal.signal(s, h)
+        interrupts.reset()
 
+
+def test_a_sigterm_at_its_default_inside_dask_leaves_the_block_in_order_then_ends_the_process():
+    # A script (no CLI): SIGTERM at its default action is held too, leaves the block as Terminated
+    # (the cluster closes), and then ends the process as the default would.
+    code = ("import signal\nfrom nnadapt import interrupts\n"
+            "try:\n    with interrupts.deferred():\n        signal.raise_signal(signal.SIGTERM)\n"
+            "        print('held', flush=True)\n        try:\n            interrupts.check()\n"
+            "        finally:\n            print('left in order', flush=True)\n"
+            "finally:\n    print('after the block', flush=True)\n")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert p.returncode == -signal.SIGTERM, (p.returncode, p.stderr)
+    assert p.stdout.splitlines() == ["held", "left in order"], p.stdout  # ended as the block was left
 
 
 # --- extras, and the suite in the background ----------------------------------------------

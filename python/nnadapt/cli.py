@@ -381,9 +381,9 @@ def _interrupted(what: str, code: int) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from nnadapt.interrupts import CAME, Terminated, on_signal, quiet_unraisable
+    from nnadapt.interrupts import Terminated, on_signal, quiet_unraisable, reset
 
-    CAME.clear()  # a signal of an earlier call in this process (tests, notebooks) is not this one's
+    reset()  # a signal of an earlier call in this process (tests, notebooks) is not this one's
 
     if signal.getsignal(signal.SIGINT) is _stopped_early:  # from here on, Ctrl-C is KeyboardInterrupt (and recorded)
         signal.signal(signal.SIGINT, on_signal)

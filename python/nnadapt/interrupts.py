@@ -40,14 +40,23 @@ def on_signal(signum, frame) -> None:
 
 
 def check() -> None:
-    """Acts on the signals :func:`deferred` holds (their own handlers, which raise), then raises the
-    first signal that came, if any (once it was lost where it first rose)."""
-    _act_on_held()
+    """Acts on the signal :func:`deferred` holds (its own handler, which raises), then raises the
+    first signal that came, if any (once it was lost where it first rose). Off the main thread, only
+    the latter: a held signal is the main thread's to act on."""
+    if threading.current_thread() is threading.main_thread():
+        _act_on_held()
     if CAME:
         _raise(CAME[0])
 
 
+def reset() -> None:
+    """Forgets the signals of an earlier command in this process (tests, notebooks)."""
+    CAME.clear()
+    _HELD.clear()
+
+
 def _act_on_held() -> None:
+    # A loop: in nested blocks, the inner block's handler is the outer's holder, which holds it again.
     while _HELD:
         signum, handler = _HELD.pop(0)
         handler(signum, None)
@@ -55,41 +64,53 @@ def _act_on_held() -> None:
 
 @contextlib.contextmanager
 def deferred() -> Iterator[None]:
-    """SIGINT and SIGTERM held inside the block: their handlers run at the block's next
-    :func:`check`, or as it ends. For Dask's client and cluster, which an exception raised at any of
+    """SIGINT and SIGTERM held inside the block: the first one's handler runs at the block's next
+    :func:`check`, or as the block ends; any later one acts at once (the user insists, say while the
+    cluster starts or closes). For Dask's client and cluster, which an exception raised at any of
     their bytecodes can leave half-way (a study once hung for a minute after a Ctrl-C) or which
-    swallow it (a gc callback's, which then printed an AssertionError's traceback). A signal that
-    comes after one was acted on runs its handler at once: the user insists (say while the cluster
-    closes). Signals with a Python handler only; off the main thread, nothing is held."""
+    swallow it (a gc callback's, which then printed an AssertionError's traceback).
+
+    A Python handler runs as it would have; a signal at its default action (SIGTERM in a script)
+    raises :class:`Terminated` to leave the block in order, then ends the process as the default
+    would once the block is left. Ignored signals stay ignored; off the main thread nothing is held."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    acted = False
+    came = False  # a signal has come in this block (held or acted on)
+    default: list[int] = []  # a signal at its default action that was acted on
 
-    def hold(handler: Callable) -> Callable:
+    def hold(handler) -> Callable:
         def act(signum, frame) -> None:
-            nonlocal acted
-            acted = True
+            if handler == signal.SIG_DFL:
+                default.append(signum)
+                raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt
             handler(signum, frame)
 
         def held(signum, frame) -> None:
-            if acted:
+            nonlocal came
+            if came:
                 act(signum, frame)
             else:
+                came = True
                 _HELD.append((signum, act))
         return held
 
-    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
-    for s, h in previous.items():
-        if callable(h):
-            signal.signal(s, hold(h))
+    installed: dict[int, object] = {}
     try:
+        for s in (signal.SIGINT, signal.SIGTERM):
+            h = signal.getsignal(s)
+            if callable(h) or h == signal.SIG_DFL:
+                installed[s] = h
+                signal.signal(s, hold(h))
         yield
     finally:
-        for s, h in previous.items():
-            if callable(h):
-                signal.signal(s, h)
-        _act_on_held()
+        for s, h in installed.items():
+            signal.signal(s, h)
+        try:
+            _act_on_held()
+        finally:
+            if default:  # the default action, now that the block is left
+                signal.raise_signal(default[0])
 
 
 def _unraisable(hook):
