@@ -50,8 +50,9 @@ def urdf_for_mujoco(text: str) -> str:
 def rigid_only(mujoco, m) -> None:
     """Eq. (1)'s rigid arm: no contacts, joint limits, equality constraints, actuators (the torque is
     applied as qfrc_applied), passive forces (springs, damping, gravity compensation), friction loss or
-    armature."""
-    for flag in ("mjDSBL_CONTACT", "mjDSBL_LIMIT", "mjDSBL_EQUALITY", "mjDSBL_ACTUATION", "mjDSBL_PASSIVE",
+    armature. With all of those off no constraint is left, and the constraint stage is skipped
+    (mjDSBL_CONSTRAINT: the same trajectory, ≈ 5 % less of MuJoCo's step; docs/performance.md)."""
+    for flag in ("mjDSBL_CONSTRAINT", "mjDSBL_CONTACT", "mjDSBL_LIMIT", "mjDSBL_EQUALITY", "mjDSBL_ACTUATION", "mjDSBL_PASSIVE",
                  "mjDSBL_SPRING", "mjDSBL_DAMPER", "mjDSBL_FRICTIONLOSS"):
         if hasattr(mujoco.mjtDisableBit, flag):
             m.opt.disableflags |= int(getattr(mujoco.mjtDisableBit, flag))

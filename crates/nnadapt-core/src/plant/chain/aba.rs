@@ -1,6 +1,16 @@
-//! The articulated-body algorithm (Featherstone 2008, §7.3): q̈ in O(n).
+//! The articulated-body algorithm (Featherstone 2008, §7.3): q̈ in O(n), in
+//! world coordinates (the convention Pinocchio 3 uses by default).
+//!
+//! Every spatial quantity is expressed at the root frame's origin, in its axes:
+//! body i's inertia once per call (its world pose from the parent's), its motion
+//! subspace S_i = (a_i, p_i × a_i) for a revolute joint with world axis a_i
+//! through p_i, (0, a_i) for a prismatic one. Velocities and accelerations then
+//! add along the chain without a transform (v_i = v_p + S_i q̇_i), and an
+//! articulated inertia is added to its parent's as it is: the 6 × 6 congruence
+//! Xᵀ I X per body of the body-frame form is gone, for one rigid inertia moved
+//! to the world per body (docs/performance.md, "ABA in world coordinates").
 
-use super::spatial::{mv, tmv, v3_r, Inertia6, SpatialReal, Sv, V3};
+use super::spatial::{mmt, mv, Inertia6, SpatialReal, Sv, V3};
 use super::{ChainData, ChainModel, ROOT};
 use crate::fastmath::Elementary;
 
@@ -21,65 +31,66 @@ impl ChainModel {
         // Every per-body slice cut to n once, so indexing by i < n needs no bounds check.
         let (parent, axis, prismatic) = (&self.parent[..n], &self.axis[..n], &self.prismatic[..n]);
         let (qd, tau, qdd) = (&qd[..n], &tau[..n], &mut qdd[..n]);
-        let (x, inertia) = (&d.x[..n], &d.inertia[..n]);
-        let (v, c, ia, pa) = (&mut d.v[..n], &mut d.c[..n], &mut d.ia[..n], &mut d.pa[..n]);
-        let (u6, dd, uu, acc) = (&mut d.u6[..n], &mut d.dd[..n], &mut d.uu[..n], &mut d.a[..n]);
+        let (x, inertia, pose) = (&d.x[..n], &d.inertia[..n], &mut d.pose[..n]);
+        let (s, v, c, ia, pa) = (&mut d.s[..n], &mut d.v[..n], &mut d.c[..n], &mut d.ia[..n], &mut d.pa[..n]);
+        let (u6, d_inv, uu, acc) = (&mut d.u6[..n], &mut d.d_inv[..n], &mut d.uu[..n], &mut d.a[..n]);
         for i in 0..n {
-            let vp = match parent[i] {
-                ROOT => Sv::zero(),
-                p => v[p],
+            // World pose: R_i = R_p Eᵀ, p_i = p_p + R_p r (x holds the parent → body transform).
+            let (rot, pos) = match parent[i] {
+                ROOT => (x[i].e.transpose(), x[i].r),
+                p => {
+                    let (rp, pp) = pose[p];
+                    (mmt(&rp, &x[i].e), pp + mv(&rp, &x[i].r))
+                }
             };
-            // S q̇ has one zero half: v = X v_p + S q̇ and c = v ×ₘ S q̇ written out for it.
-            let (xv, sq) = (x[i].apply_motion(&vp), v3_r::<R>(&axis[i]) * qd[i]);
-            let (vi, ci) = if prismatic[i] {
-                let vi = Sv::new(xv.ang, xv.lin + sq);
-                (vi, Sv::new(V3::zeros(), vi.ang.cross(&sq)))
-            } else {
-                let vi = Sv::new(xv.ang + sq, xv.lin);
-                (vi, Sv::new(vi.ang.cross(&sq), vi.lin.cross(&sq)))
+            pose[i] = (rot, pos);
+            let a = mv(&rot, &axis[i].map(R::splat));
+            let si = if prismatic[i] { Sv::new(V3::zeros(), a) } else { Sv::new(a, pos.cross(&a)) };
+            let sq = si.scale(qd[i]);
+            let vi = match parent[i] {
+                ROOT => sq,
+                p => v[p] + sq,
             };
+            let body = inertia[i].in_world(&rot, &pos);
+            s[i] = si;
             v[i] = vi;
-            c[i] = ci;
-            ia[i] = Inertia6::from_rigid(&inertia[i]);
-            pa[i] = vi.cross_force(&inertia[i].mul(&vi));
+            c[i] = vi.cross_motion(&sq);
+            ia[i] = Inertia6::from_rigid(&body);
+            pa[i] = vi.cross_force(&body.mul(&vi));
         }
         let zero = R::splat(0.0);
         let mut ok = zero.le(zero);
         for i in (0..n).rev() {
-            // U = I^A S, D = Sᵀ U, u = τ − Sᵀ p^A: columns and halves of S's one non-zero half.
-            let (ax, iai) = (&v3_r::<R>(&axis[i]), &ia[i]);
-            let (u, di, ui) = if prismatic[i] {
-                let u = Sv::new(mv(&iai.b, ax), mv(&iai.c, ax));
-                (u, ax.dot(&u.lin), tau[i] - ax.dot(&pa[i].lin))
-            } else {
-                let u = Sv::new(mv(&iai.a, ax), tmv(&iai.b, ax));
-                (u, ax.dot(&u.ang), tau[i] - ax.dot(&pa[i].ang))
-            };
+            // U = I^A S, D = Sᵀ U, u = τ − Sᵀ p^A.
+            let (si, iai) = (&s[i], &ia[i]);
+            let u = if prismatic[i] { iai.mul_linear(&si.lin) } else { iai.mul(si) };
+            let di = si.dot(&u);
+            let ui = tau[i] - si.dot(&pa[i]);
             ok = ok & di.gt(zero);
+            // 1/D once: three divisions per body were on the chain's critical path.
+            let inv = R::splat(1.0) / di;
             u6[i] = u;
-            dd[i] = di;
+            d_inv[i] = inv;
             uu[i] = ui;
             if parent[i] != ROOT {
-                // I^A_i is not read again: updated in place (p < i).
+                // I^A_i is not read again: updated in place (p < i), then added to the parent's as it is.
                 let p = parent[i];
                 let (head, tail) = ia.split_at_mut(i);
                 let iai = &mut tail[0];
-                iai.sub_outer(&u, di);
-                let pai = pa[i] + iai.mul(&c[i]) + u.scale(ui / di);
-                iai.add_to_parent(&x[i], &mut head[p]);
-                pa[p] += x[i].force_to_parent(&pai);
+                iai.sub_outer(&u, inv);
+                let pai = pa[i] + iai.mul(&c[i]) + u.scale(ui * inv);
+                head[p].add(iai);
+                pa[p] += pai;
             }
         }
         let a0 = Sv::splat(&self.a0);
         for i in 0..n {
-            let ap = match parent[i] {
+            let a = match parent[i] {
                 ROOT => a0,
                 p => acc[p],
-            };
-            let a = x[i].apply_motion(&ap) + c[i];
-            qdd[i] = (uu[i] - u6[i].dot(&a)) / dd[i];
-            let sa = v3_r::<R>(&axis[i]) * qdd[i];
-            acc[i] = if prismatic[i] { Sv::new(a.ang, a.lin + sa) } else { Sv::new(a.ang + sa, a.lin) };
+            } + c[i];
+            qdd[i] = (uu[i] - u6[i].dot(&a)) * d_inv[i];
+            acc[i] = a + s[i].scale(qdd[i]);
         }
         qdd.iter().fold(ok, |m, x| m & x.is_finite())
     }

@@ -95,16 +95,20 @@ pub struct ChainData<R = f64> {
     a: Vec<Sv<R>>,
     f: Vec<Sv<R>>,
     c: Vec<Sv<R>>,
+    /// Per body, its joint's motion subspace in world coordinates (the articulated-body algorithm's).
+    s: Vec<Sv<R>>,
     ia: Vec<Inertia6<R>>,
     pa: Vec<Sv<R>>,
     u6: Vec<Sv<R>>,
-    dd: Vec<R>,
+    /// Per body, 1 / D_i of the articulated-body algorithm.
+    d_inv: Vec<R>,
     uu: Vec<R>,
     /// (nq) forward dynamics' effective torque.
     tau: Vec<R>,
     /// Per body, the 10 columns of its force regressor (6 × 10).
     k: Vec<[Sv<R>; 10]>,
-    /// Per body, world pose (rotation, origin), velocity (ω, ṗ) and its rate at q̈ = 0.
+    /// Per body, world pose (rotation, origin; forward kinematics and the articulated-body
+    /// algorithm write it), velocity (ω, ṗ) and its rate at q̈ = 0.
     pose: Vec<(M3<R>, V3<R>)>,
     vel: Vec<(V3<R>, V3<R>)>,
     acc: Vec<(V3<R>, V3<R>)>,
@@ -324,10 +328,11 @@ impl ChainModel {
             a: vec![Sv::zero(); n],
             f: vec![Sv::zero(); n],
             c: vec![Sv::zero(); n],
+            s: vec![Sv::zero(); n],
             ia: vec![Inertia6::default(); n],
             pa: vec![Sv::zero(); n],
             u6: vec![Sv::zero(); n],
-            dd: vec![zero; n],
+            d_inv: vec![zero; n],
             uu: vec![zero; n],
             tau: vec![zero; n],
             k: vec![[Sv::zero(); 10]; n],
@@ -495,7 +500,8 @@ impl Plant for ChainPlant {
         for i in 0..tau.len() {
             tau[i] = u[i] - tau[i];
         }
-        let ok = self.model.aba(d, q, qd, &tau, qdd);
+        // aba_r inlines here, so into the loop's AVX2/FMA instance (`aba` itself is compiled once, for the baseline).
+        let ok = self.model.aba_r(d, q, qd, &tau, qdd);
         d.tau = tau;
         ok
     }

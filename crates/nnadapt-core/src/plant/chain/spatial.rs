@@ -75,6 +75,12 @@ pub fn tmv<R: SpatialReal>(a: &M3<R>, x: &V3<R>) -> V3<R> {
     )
 }
 
+/// a bᵀ.
+#[inline(always)]
+pub fn mmt<R: SpatialReal>(a: &M3<R>, b: &M3<R>) -> M3<R> {
+    mm(a, &b.transpose())
+}
+
 /// a b, column by column.
 #[inline(always)]
 pub fn mm<R: SpatialReal>(a: &M3<R>, b: &M3<R>) -> M3<R> {
@@ -107,13 +113,16 @@ fn add_assign_m<R: SpatialReal>(a: &mut M3<R>, b: &M3<R>) {
     }
 }
 
-/// a ← a − (u vᵀ) k, element by element ((u_i v_j) k, as nalgebra's `u * v.transpose() * k`).
+/// a ← a − u vᵀ, element by element; `sym`: a and u vᵀ symmetric, the upper triangle mirrored.
 #[inline(always)]
-fn sub_outer_scaled<R: SpatialReal>(a: &mut M3<R>, u: &V3<R>, v: &V3<R>, k: R) {
+fn sub_outer_m<R: SpatialReal>(a: &mut M3<R>, u: &V3<R>, v: &V3<R>, sym: bool) {
     for j in 0..3 {
-        for i in 0..3 {
-            a[(i, j)] -= u[i] * v[j] * k;
+        for i in 0..if sym { j + 1 } else { 3 } {
+            a[(i, j)] -= u[i] * v[j];
         }
+    }
+    if sym {
+        (a[(1, 0)], a[(2, 0)], a[(2, 1)]) = (a[(0, 1)], a[(0, 2)], a[(1, 2)]);
     }
 }
 
@@ -296,6 +305,28 @@ impl<R: SpatialReal> RigidInertia<R> {
     pub fn mul(&self, v: &Sv<R>) -> Sv<R> {
         Sv::new(mv(&self.i, &v.ang) + self.h.cross(&v.lin), v.lin * self.m - self.h.cross(&v.ang))
     }
+    /// This body's inertia (about its frame's origin, in its axes) about the world's origin in the
+    /// world's axes, the frame's axes being `rot` (columns) and its origin `pos` in world coordinates.
+    #[inline(always)]
+    pub fn in_world(&self, rot: &M3<R>, pos: &V3<R>) -> RigidInertia<R> {
+        let h = mv(rot, &self.h);
+        let i = rotate_symmetric(&self.i, &rot.transpose());
+        // Shifted by p: Ī − (h pᵀ + p hᵀ) − m p pᵀ + (2 p·h + m |p|²) 1 (as `to_parent`, written out).
+        let (p, m) = (pos, self.m);
+        let diag = p.dot(&h) * R::splat(2.0) + p.dot(p) * m;
+        let mut out = M3::zeros();
+        for c in 0..3 {
+            for r in 0..=c {
+                let mut v = i[(r, c)] - (h[r] * p[c] + p[r] * h[c]) - p[r] * p[c] * m;
+                if r == c {
+                    v += diag;
+                }
+                out[(r, c)] = v;
+                out[(c, r)] = v;
+            }
+        }
+        RigidInertia { m, h: h + p * m, i: out }
+    }
     /// Lane k of the lanes' inertias (`from_fn` of each number).
     pub fn from_lanes(of: impl Fn(usize) -> RigidInertia) -> Self {
         let each: Vec<RigidInertia> = (0..R::LANES).map(of).collect();
@@ -364,13 +395,25 @@ impl<R: SpatialReal> Inertia6<R> {
     pub fn mul(&self, v: &Sv<R>) -> Sv<R> {
         Sv::new(mv(&self.a, &v.ang) + mv(&self.b, &v.lin), tmv(&self.b, &v.ang) + mv(&self.c, &v.lin))
     }
-    /// self − u uᵀ / d.
+    /// The inertia times (0, lin) (a prismatic joint's motion subspace).
     #[inline(always)]
-    pub fn sub_outer(&mut self, u: &Sv<R>, d: R) {
-        let k = R::splat(1.0) / d;
-        sub_outer_scaled(&mut self.a, &u.ang, &u.ang, k);
-        sub_outer_scaled(&mut self.b, &u.ang, &u.lin, k);
-        sub_outer_scaled(&mut self.c, &u.lin, &u.lin, k);
+    pub fn mul_linear(&self, lin: &V3<R>) -> Sv<R> {
+        Sv::new(mv(&self.b, lin), mv(&self.c, lin))
+    }
+    /// self ← self + o.
+    #[inline(always)]
+    pub fn add(&mut self, o: &Inertia6<R>) {
+        add_assign_m(&mut self.a, &o.a);
+        add_assign_m(&mut self.b, &o.b);
+        add_assign_m(&mut self.c, &o.c);
+    }
+    /// self − u uᵀ k.
+    #[inline(always)]
+    pub fn sub_outer(&mut self, u: &Sv<R>, k: R) {
+        let (ka, kl) = (u.ang * k, u.lin * k);
+        sub_outer_m(&mut self.a, &ka, &u.ang, true);
+        sub_outer_m(&mut self.b, &ka, &u.lin, false);
+        sub_outer_m(&mut self.c, &kl, &u.lin, true);
     }
     /// Xᵀ I X: this inertia (child coordinates) in the parent's coordinates, added to `acc`.
     #[inline(always)]
