@@ -369,3 +369,25 @@ fn a_link_frame_given_as_a_quaternion_is_the_same_as_its_rpy() {
         assert!(e.contains(expected), "{e}");
     }
 }
+
+/// The articulated-body algorithm works in world coordinates from the first joint's origin, so its
+/// rounding grows with the bodies' distance from that point (as m |p|² against the inertias), not with
+/// the arm's distance from the root link's origin: with the first body 12 m from it (and so, in the
+/// trees, 12 m from the other bodies on the base), ABA(RNEA(q̈)) = q̈ still holds to 1e-9 (8e-13
+/// measured, as at 0 m; docs/arms.md).
+#[test]
+fn aba_inverts_rnea_on_an_arm_far_from_the_root_origin() {
+    for (n, branch, seed) in sizes() {
+        let mut desc = random_chain(seed, n, branch);
+        desc.links[1].xyz = [10.0, -6.0, 3.0];
+        let m = model(&desc);
+        let mut d = m.make_data();
+        let (q, qd, qdd) = state(seed + 7, n);
+        let mut tau = vec![0.0; n];
+        m.rnea(&mut d, &q, &qd, Some(&qdd), true, &mut tau);
+        let mut back = vec![0.0; n];
+        assert!(m.aba(&mut d, &q, &qd, &tau, &mut back));
+        close(&back, &qdd, 1e-9, &format!("n={n} branch={branch} 10 m off: ABA(RNEA(qdd))"));
+    }
+}
+

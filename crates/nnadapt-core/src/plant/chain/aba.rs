@@ -1,7 +1,8 @@
 //! The articulated-body algorithm (Featherstone 2008, §7.3): q̈ in O(n), in
 //! world coordinates (the convention Pinocchio 3 uses by default).
 //!
-//! Every spatial quantity is expressed at the root frame's origin, in its axes:
+//! Every spatial quantity is in the root frame's axes, at the first joint's
+//! origin (a point fixed to the base; the positions p below are from it):
 //! body i's inertia once per call (its world pose from the parent's), its motion
 //! subspace S_i = (a_i, p_i × a_i) for a revolute joint with world axis a_i
 //! through p_i, (0, a_i) for a prismatic one. Velocities and accelerations then
@@ -31,13 +32,16 @@ impl ChainModel {
         // Every per-body slice cut to n once, so indexing by i < n needs no bounds check.
         let (parent, axis, prismatic) = (&self.parent[..n], &self.axis[..n], &self.prismatic[..n]);
         let (qd, tau, qdd) = (&qd[..n], &tau[..n], &mut qdd[..n]);
-        let (x, inertia, pose) = (&d.x[..n], &d.inertia[..n], &mut d.pose[..n]);
+        let (x, inertia, pose) = (&d.x[..n], &d.inertia[..n], &mut d.world[..n]);
         let (s, v, c, ia, pa) = (&mut d.s[..n], &mut d.v[..n], &mut d.c[..n], &mut d.ia[..n], &mut d.pa[..n]);
         let (u6, d_inv, uu, acc) = (&mut d.u6[..n], &mut d.d_inv[..n], &mut d.uu[..n], &mut d.a[..n]);
+        // Positions from the first joint's origin at q = 0, a point fixed to the base: from the root's
+        // origin, the rounding would grow with the arm's distance from it (as m |p|² to the inertias).
+        let o = self.tree.first().map_or(V3::zeros(), |t| t.r.map(R::splat));
         for i in 0..n {
             // World pose: R_i = R_p Eᵀ, p_i = p_p + R_p r (x holds the parent → body transform).
             let (rot, pos) = match parent[i] {
-                ROOT => (x[i].e.transpose(), x[i].r),
+                ROOT => (x[i].e.transpose(), x[i].r - o),
                 p => {
                     let (rp, pp) = pose[p];
                     (mmt(&rp, &x[i].e), pp + mv(&rp, &x[i].r))

@@ -95,7 +95,9 @@ pub struct ChainData<R = f64> {
     a: Vec<Sv<R>>,
     f: Vec<Sv<R>>,
     c: Vec<Sv<R>>,
-    /// Per body, its joint's motion subspace in world coordinates (the articulated-body algorithm's).
+    /// The articulated-body algorithm's per body: pose (rotation, origin from the first joint's
+    /// origin) and joint motion subspace, in world coordinates.
+    world: Vec<(M3<R>, V3<R>)>,
     s: Vec<Sv<R>>,
     ia: Vec<Inertia6<R>>,
     pa: Vec<Sv<R>>,
@@ -107,8 +109,7 @@ pub struct ChainData<R = f64> {
     tau: Vec<R>,
     /// Per body, the 10 columns of its force regressor (6 × 10).
     k: Vec<[Sv<R>; 10]>,
-    /// Per body, world pose (rotation, origin; forward kinematics and the articulated-body
-    /// algorithm write it), velocity (ω, ṗ) and its rate at q̈ = 0.
+    /// Per body, world pose (rotation, origin), velocity (ω, ṗ) and its rate at q̈ = 0.
     pose: Vec<(M3<R>, V3<R>)>,
     vel: Vec<(V3<R>, V3<R>)>,
     acc: Vec<(V3<R>, V3<R>)>,
@@ -328,6 +329,7 @@ impl ChainModel {
             a: vec![Sv::zero(); n],
             f: vec![Sv::zero(); n],
             c: vec![Sv::zero(); n],
+            world: vec![(M3::identity(), z3); n],
             s: vec![Sv::zero(); n],
             ia: vec![Inertia6::default(); n],
             pa: vec![Sv::zero(); n],

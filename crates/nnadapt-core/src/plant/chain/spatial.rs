@@ -1,4 +1,5 @@
-//! Spatial (6-D) algebra in Featherstone's convention, body coordinates:
+//! Spatial (6-D) algebra in Featherstone's convention, in a frame's coordinates (a body's, or
+//! the world's for the articulated-body algorithm):
 //! a motion vector is (ω, v) — angular velocity and the velocity of the
 //! point at the frame's origin — and a force vector is (n, f), moment about
 //! the origin and force. Vectors are pairs of `Vector3` (no 6 × 6 matrices
@@ -407,7 +408,7 @@ impl<R: SpatialReal> Inertia6<R> {
         add_assign_m(&mut self.b, &o.b);
         add_assign_m(&mut self.c, &o.c);
     }
-    /// self − u uᵀ k.
+    /// self − u uᵀ k; A and C symmetric (their upper triangles are updated and mirrored).
     #[inline(always)]
     pub fn sub_outer(&mut self, u: &Sv<R>, k: R) {
         let (ka, kl) = (u.ang * k, u.lin * k);
