@@ -18,7 +18,15 @@ use crate::fastmath::Elementary;
 impl ChainModel {
     /// q̈ = M⁻¹(τ − c − g) into `qdd`; false if an articulated inertia
     /// S_iᵀ I^A_i S_i is not positive (a broken model) or the result is not finite.
+    /// Compiled for AVX2/FMA too, chosen at run time: the same operations (none fused), so the same bits.
     pub fn aba(&self, d: &mut ChainData, q: &[f64], qd: &[f64], tau: &[f64], qdd: &mut [f64]) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if crate::cpu::has_avx2_fma() {
+                // SAFETY: the CPU has the features `aba_avx2` is compiled for.
+                return unsafe { aba_avx2(self, d, q, qd, tau, qdd) };
+            }
+        }
         self.aba_r(d, q, qd, tau, qdd)
     }
 
@@ -98,4 +106,13 @@ impl ChainModel {
         }
         qdd.iter().fold(ok, |m, x| m & x.is_finite())
     }
+}
+
+/// [`ChainModel::aba`] compiled for AVX2/FMA: a function of its own, so that the loop calls it and does
+/// not inline the whole algorithm into each of its instances (in a debug build, the loop's frame then
+/// overflowed a test thread's 2-MiB stack).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn aba_avx2(m: &ChainModel, d: &mut ChainData, q: &[f64], qd: &[f64], tau: &[f64], qdd: &mut [f64]) -> bool {
+    m.aba_r(d, q, qd, tau, qdd)
 }

@@ -502,8 +502,7 @@ impl Plant for ChainPlant {
         for i in 0..tau.len() {
             tau[i] = u[i] - tau[i];
         }
-        // aba_r inlines here, so into the loop's AVX2/FMA instance (`aba` itself is compiled once, for the baseline).
-        let ok = self.model.aba_r(d, q, qd, &tau, qdd);
+        let ok = self.model.aba(d, q, qd, &tau, qdd);
         d.tau = tau;
         ok
     }
