@@ -102,18 +102,27 @@ fn mass_matrix_is_symmetric_positive_definite_and_matches_rnea() {
     }
 }
 
-#[test]
-fn aba_inverts_rnea() {
+/// ABA(RNEA(q̈)) = q̈ to 1e-9 on the random trees, the first body at `first` (None: where drawn).
+fn aba_inverts_rnea_with(first: Option<[f64; 3]>) {
     for (n, branch, seed) in sizes() {
-        let m = model(&random_chain(seed, n, branch));
+        let mut desc = random_chain(seed, n, branch);
+        if let Some(xyz) = first {
+            desc.links[1].xyz = xyz;
+        }
+        let m = model(&desc);
         let mut d = m.make_data();
         let (q, qd, qdd) = state(seed + 7, n);
         let mut tau = vec![0.0; n];
         m.rnea(&mut d, &q, &qd, Some(&qdd), true, &mut tau);
         let mut back = vec![0.0; n];
         assert!(m.aba(&mut d, &q, &qd, &tau, &mut back));
-        close(&back, &qdd, 1e-9, &format!("n={n} branch={branch} ABA(RNEA(qdd))"));
+        close(&back, &qdd, 1e-9, &format!("n={n} branch={branch} first body at {first:?}: ABA(RNEA(qdd))"));
     }
+}
+
+#[test]
+fn aba_inverts_rnea() {
+    aba_inverts_rnea_with(None);
 }
 
 #[test]
@@ -377,17 +386,5 @@ fn a_link_frame_given_as_a_quaternion_is_the_same_as_its_rpy() {
 /// measured, as at 0 m; docs/arms.md).
 #[test]
 fn aba_inverts_rnea_on_an_arm_far_from_the_root_origin() {
-    for (n, branch, seed) in sizes() {
-        let mut desc = random_chain(seed, n, branch);
-        desc.links[1].xyz = [10.0, -6.0, 3.0];
-        let m = model(&desc);
-        let mut d = m.make_data();
-        let (q, qd, qdd) = state(seed + 7, n);
-        let mut tau = vec![0.0; n];
-        m.rnea(&mut d, &q, &qd, Some(&qdd), true, &mut tau);
-        let mut back = vec![0.0; n];
-        assert!(m.aba(&mut d, &q, &qd, &tau, &mut back));
-        close(&back, &qdd, 1e-9, &format!("n={n} branch={branch} 10 m off: ABA(RNEA(qdd))"));
-    }
+    aba_inverts_rnea_with(Some([10.0, -6.0, 3.0]));
 }
-
