@@ -672,3 +672,34 @@ def test_the_mujoco_engine_puts_back_the_warning_hook_it_replaced():
     finally:
         mujoco.set_mju_user_warning(before)
 
+
+
+def test_the_mujoco_engine_runs_without_mujocos_timer_and_puts_it_back():
+    """MuJoCo's profiling timer (`mjcb_time`) only fills mjData.timer, which a run never reads, and its clock
+    reads cost a quarter of a Panda run: the loop clears it during the run and puts back the one it found.
+    A user's timer is called only while the model is made (Python's mj_forward), as often for a run twice as
+    long, and is called again afterwards."""
+    mujoco = pytest.importorskip("mujoco")
+    calls: list[int] = []
+
+    def clock() -> float:
+        calls.append(1)
+        return float(len(calls))
+
+    before = mujoco.get_mjcb_time()
+    mujoco.set_mjcb_time(clock)
+    try:
+        counts = []
+        for horizon in (0.2, 0.4):
+            sc = nnadapt.load_scenario("3b").set(sim__loop="sampled", sim__control_period=0.001, sim__horizon=horizon,
+                                                 sim__engine="mujoco")
+            calls.clear()
+            assert nnadapt.simulate(sc, trace=False).metrics["bounds_held"]
+            counts.append(len(calls))
+        assert counts[0] == counts[1] < 1000, counts  # without the fix: 19,726 and twice that
+        m = mujoco.MjModel.from_xml_string('<mujoco><worldbody><body><joint/><geom size="0.1"/></body></worldbody></mujoco>')
+        calls.clear()
+        mujoco.mj_step(m, mujoco.MjData(m))
+        assert calls, "the user's timer was not put back"
+    finally:
+        mujoco.set_mjcb_time(before)

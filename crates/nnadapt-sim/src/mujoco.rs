@@ -11,7 +11,7 @@
 //! `mj_getState` / `mj_setState` (q, q̇, time and the applied generalised
 //! force, by the state-signature bits the package reports, which differ
 //! between MuJoCo versions), `mj_stateSize`, `mj_versionString` and the
-//! warning hook `mju_user_warning`.
+//! hooks `mju_user_warning` and `mjcb_time`.
 //!
 //! It is the simulator's loop for a plant someone else integrates
 //! ([`crate::closed_loop::run_external`]), so it is the native sampled loop
@@ -32,7 +32,11 @@
 //! caught during a run (its default prints them and writes `MUJOCO_LOG.TXT`
 //! into the working directory), returned with the result (Python shows them
 //! as `RuntimeWarning`s), and the last is quoted in a divergence message
-//! (its "DOF" numbered as MuJoCo numbers them, from 0).
+//! (its "DOF" numbered as MuJoCo numbers them, from 0). MuJoCo's profiling
+//! timer `mjcb_time`, which the Python package sets to read the clock, is
+//! cleared during runs (put back after the last): it only fills
+//! `mjData.timer`, which no run reads, and its clock reads cost 27 % of a Panda
+//! run (docs/performance.md, "MuJoCo's timers").
 
 use std::cell::RefCell;
 use std::ffi::c_void;
@@ -50,13 +54,14 @@ type SetState = unsafe extern "C" fn(*const c_void, *mut c_void, *const f64, i32
 type StateSize = unsafe extern "C" fn(*const c_void, i32) -> i32;
 type VersionString = unsafe extern "C" fn() -> *const std::ffi::c_char;
 type Warning = unsafe extern "C" fn(*const std::ffi::c_char);
+type Time = unsafe extern "C" fn() -> f64;
 
 thread_local! {
     /// MuJoCo's warnings on this thread during its run (None: no run in progress here).
     static CAUGHT: RefCell<Option<Vec<String>>> = const { RefCell::new(None) };
 }
-/// Runs in progress (every thread) and the hook they replaced, put back when the last ends.
-static HOOK: Mutex<(usize, Option<Warning>)> = Mutex::new((0, None));
+/// Runs in progress (every thread) and the warning and timer hooks they replaced, put back when the last ends.
+static HOOK: Mutex<(usize, Option<Warning>, Option<Time>)> = Mutex::new((0, None, None));
 
 /// MuJoCo's warning hook during runs: a warning of a thread in a run is kept for it (MuJoCo's default
 /// prints it and appends it to `MUJOCO_LOG.TXT` in the working directory); another thread's goes to
@@ -89,12 +94,13 @@ pub struct MujocoLib {
     set_state: SetState,
     state_size: StateSize,
     version: VersionString,
-    /// `mju_user_warning`, MuJoCo's warning hook (a global of the library).
+    /// `mju_user_warning`, MuJoCo's warning hook, and `mjcb_time`, its timer (globals of the library).
     user_warning: *mut Option<Warning>,
+    timer: *mut Option<Time>,
     _lib: Library,
 }
 
-/// MuJoCo's warnings on this thread caught while this lives ([`on_warning`]).
+/// MuJoCo's warnings on this thread caught while this lives ([`on_warning`]), and its timer off.
 struct CatchWarnings<'l> {
     lib: &'l MujocoLib,
 }
@@ -104,11 +110,12 @@ impl<'l> CatchWarnings<'l> {
         CAUGHT.with(|c| *c.borrow_mut() = Some(Vec::new()));
         let mut h = HOOK.lock().unwrap_or_else(|e| e.into_inner());
         if h.0 == 0 {
-            // SAFETY: the hook is a pointer-sized global of the library, written under HOOK's lock
-            // (C or Python code that writes it too does so without it: a race only if they do so during a run).
+            // SAFETY: the hooks are pointer-sized globals of the library, written under HOOK's lock
+            // (C or Python code that writes them too does so without it: a race only if they do so during a run).
             unsafe {
                 h.1 = *lib.user_warning;
                 *lib.user_warning = Some(on_warning);
+                h.2 = (*lib.timer).take();
             }
         }
         h.0 += 1;
@@ -135,6 +142,9 @@ impl Drop for CatchWarnings<'_> {
         unsafe {
             if h.0 == 0 && (*self.lib.user_warning).map(|f| f as *const () as usize) == Some(on_warning as *const () as usize) {
                 *self.lib.user_warning = h.1.take();
+            }
+            if h.0 == 0 && (*self.lib.timer).is_none() {
+                *self.lib.timer = h.2.take();
             }
         }
     }
@@ -169,6 +179,7 @@ impl MujocoLib {
                 state_size: *lib.get::<StateSize>(b"mj_stateSize").map_err(|_| missing("mj_stateSize"))?,
                 version: *lib.get::<VersionString>(b"mj_versionString").map_err(|_| missing("mj_versionString"))?,
                 user_warning: *lib.get::<*mut Option<Warning>>(b"mju_user_warning").map_err(|_| missing("mju_user_warning"))?,
+                timer: *lib.get::<*mut Option<Time>>(b"mjcb_time").map_err(|_| missing("mjcb_time"))?,
                 _lib: lib,
             }
         };
