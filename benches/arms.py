@@ -88,15 +88,48 @@ def main() -> int:
     return 0
 
 
+def mujoco_alone(sc) -> float:
+    """Seconds of MuJoCo's own steps on the engine's model of `sc`, as many as its run takes, in MuJoCo's C++
+    rollout (no controller, no loop of ours, zero torque), without MuJoCo's profiling timer (as the
+    engine's loop runs them): the floor of the MuJoCo engine's time. Best of 3."""
+    import ctypes
+    import time
+
+    import mujoco
+    from mujoco import rollout
+
+    import nnadapt
+    from nnadapt.engines.mujoco import _Arm, shared_library
+
+    arm = _Arm(mujoco, sc.to_dict()["plant"], nnadapt._core.Plant.from_scenario(sc._inner).joint_names)
+    _, sub, nperiods, arm.m.opt.timestep = nnadapt._core.External.from_scenario(sc._inner, None).timing()
+    sig = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state = np.zeros(mujoco.mj_stateSize(arm.m, sig))
+    mujoco.mj_getState(arm.m, arm.d, state, sig)
+    # mjcb_time: the Python package sets it to read the clock, and offers no way to clear it.
+    timer = ctypes.c_void_p.in_dll(ctypes.CDLL(shared_library(mujoco)), "mjcb_time")
+    found, timer.value = timer.value, None
+    try:
+        best = np.inf
+        for _ in range(3):
+            t0 = time.perf_counter()
+            rollout.rollout(arm.m, arm.d, state[None], nstep=sub * nperiods)
+            best = min(best, time.perf_counter() - t0)
+    finally:
+        timer.value = found
+    return best
+
+
 def engines(horizon: float = 12.0) -> None:
     """Whole runs of the Panda scenarios (12 s: past the payload event at 10 s; 4 kHz, trace on) on both engines,
-    best of 3 each, interleaved."""
+    best of 3 each, interleaved; and MuJoCo's steps alone on the same model (`mujoco_alone`), the floor of the
+    MuJoCo engine's ratio."""
     import time
 
     import nnadapt
 
-    print(f"\nPanda scenarios, {horizon:g} s, whole run (simulate, trace on), best of 3")
-    print(f"{'scenario':12}{'native [ms]':>13}{'mujoco [ms]':>13}{'ratio':>8}{'max |dq| [rad]':>16}")
+    print(f"\nPanda scenarios, {horizon:g} s, whole run (simulate, trace on), best of 3; 'alone': MuJoCo's steps only")
+    print(f"{'scenario':12}{'native [ms]':>13}{'mujoco [ms]':>13}{'ratio':>8}{'alone [ms]':>12}{'alone/native':>14}{'max |dq| [rad]':>16}")
     for name in ("tracking", "friction", "payload"):
         sc = nnadapt.load_scenario(ROOT / "scenarios" / "panda" / f"{name}.toml").set(sim__horizon=horizon)
         best = {"native": np.inf, "mujoco": np.inf}
@@ -106,8 +139,10 @@ def engines(horizon: float = 12.0) -> None:
                 res = nnadapt.simulate(sc.set(sim__engine=engine))
                 best[engine] = min(best[engine], time.perf_counter() - t0)
                 q = {engine: res.trace} if engine == "native" else q | {engine: res.trace}
+        alone = mujoco_alone(sc)
         dq = max(float(np.max(np.abs(q["native"][f"q{i}"] - q["mujoco"][f"q{i}"]))) for i in range(1, sc.nq + 1))
-        print(f"{name:12}{best['native'] * 1e3:13.1f}{best['mujoco'] * 1e3:13.1f}{best['mujoco'] / best['native']:8.2f}{dq:16.2e}")
+        print(f"{name:12}{best['native'] * 1e3:13.1f}{best['mujoco'] * 1e3:13.1f}{best['mujoco'] / best['native']:8.2f}"
+              f"{alone * 1e3:12.1f}{alone / best['native']:14.2f}{dq:16.2e}")
 
 
 if __name__ == "__main__":
