@@ -31,6 +31,17 @@ pub trait Elementary: Real {
     fn sin_cos4_of(x: [Self; 4], m: usize) -> ([Self; 4], [Self; 4]);
     /// z ← exp(z) element by element ([`exp_r`]).
     fn exp_in_place(z: &mut [Self]);
+    /// [`exp_r`] of four values, by value and inlined: in the caller's instruction set (its
+    /// AVX2/FMA instance vectorises the four), with no trip through memory.
+    #[inline(always)]
+    fn exp4(mut z: [Self; 4]) -> [Self; 4] {
+        // A loop, not `map`: `map` is a function of its own that need not be inlined (and is
+        // then compiled for the baseline instruction set, its multiply-adds calls to libm).
+        for v in z.iter_mut() {
+            *v = exp_r(*v);
+        }
+        z
+    }
 }
 
 impl Elementary for f64 {
@@ -241,7 +252,7 @@ pub fn sin_cos4(x: [f64; 4]) -> ([f64; 4], [f64; 4]) {
     {
         if crate::cpu::has_avx2_fma() {
             // SAFETY: the CPU supports the features this function is compiled for.
-            return unsafe { sin_cos4_kernel_avx2(x) };
+            return unsafe { sin_cos4_kernel_avx2(x[0], x[1], x[2], x[3]) };
         }
     }
     sin_cos4_kernel(x)
@@ -250,8 +261,10 @@ pub fn sin_cos4(x: [f64; 4]) -> ([f64; 4], [f64; 4]) {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 #[inline]
-unsafe fn sin_cos4_kernel_avx2(x: [f64; 4]) -> ([f64; 4], [f64; 4]) {
-    sin_cos4_kernel(x)
+unsafe fn sin_cos4_kernel_avx2(x0: f64, x1: f64, x2: f64, x3: f64) -> ([f64; 4], [f64; 4]) {
+    // Four arguments, not an array: they come in registers. An array comes through memory, as four
+    // narrow stores the kernel's one wide load waits on (docs/performance.md, "Values through registers").
+    sin_cos4_kernel([x0, x1, x2, x3])
 }
 
 /// Whether every argument is one [`sin_cos4_kernel`] serves (else libm).

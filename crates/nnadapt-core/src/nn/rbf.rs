@@ -164,8 +164,6 @@ pub struct RbfBank {
 pub struct RbfWorkspace<R = f64> {
     /// 1-D factor values, all factors back to back (normalised per factor if the bank is).
     values: Vec<R>,
-    /// One exponent per factor (the one-exponential path of a normalised bank).
-    exponents: Vec<R>,
 }
 
 impl RbfBank {
@@ -228,7 +226,7 @@ impl RbfBank {
 
     /// [`Self::make_workspace`] for values of type R (lanes).
     pub fn make_workspace_r<R: Real>(&self) -> RbfWorkspace<R> {
-        RbfWorkspace { values: vec![R::splat(0.0); self.nvalues], exponents: vec![R::splat(0.0); self.factors.len()] }
+        RbfWorkspace { values: vec![R::splat(0.0); self.nvalues] }
     }
 
     pub fn len(&self) -> usize {
@@ -322,44 +320,59 @@ impl RbfBank {
     /// Normalised factors, one exponential each (the identity at [`Factor`]).
     #[inline(always)]
     fn factors_one_exp<C: Dim, R: Elementary>(&self, x: &[R], ws: &mut RbfWorkspace<R>) {
-        let RbfWorkspace { values, exponents } = ws;
-        for (z, f) in exponents.iter_mut().zip(&self.factors) {
-            let u = x[f.input] - R::splat(f.mid);
-            // u − u is +0 for a finite u and NaN otherwise: a non-finite input gives NaN values.
-            *z = -(u.abs() * R::splat(f.two_ah)) + (u - u);
+        let values = &mut ws.values;
+        // Four factors' exponentials at a time, by value: the exponents never go through memory
+        // (four narrow stores read back by one wide load stall it: docs/performance.md, "Values
+        // through registers").
+        for group in self.factors.chunks(4) {
+            // Four exponents always (a short group repeats its last factor), so that the loop is
+            // unrolled and the four are built in registers.
+            // (Written out: `array::from_fn` is a function of its own that need not be inlined.)
+            let exponent = |k: usize| {
+                let f = &group[k.min(group.len() - 1)];
+                let u = x[f.input] - R::splat(f.mid);
+                // u − u is +0 for a finite u and NaN otherwise: a non-finite input gives NaN values.
+                -(u.abs() * R::splat(f.two_ah)) + (u - u)
+            };
+            let w = R::exp4([exponent(0), exponent(1), exponent(2), exponent(3)]);
+            for (f, &w) in group.iter().zip(&w) {
+                Self::one_exp_factor::<C, R>(f, w, x, values);
+            }
         }
-        R::exp_in_place(exponents);
-        for (f, &w) in self.factors.iter().zip(exponents.iter()) {
-            let n = f.centres_sized::<C>().len();
-            let vals = &mut values[f.offset..f.offset + n];
-            // t_j in order, then mirrored where u ≥ 0. The seed is 1, or NaN where w is (a
-            // non-finite input), so that a single centre gives NaN there too.
-            let mut t = R::splat(1.0) + (w - w);
-            vals[0] = t;
-            for (z, r) in vals[1..].iter_mut().zip(&f.ratio[1..n]) {
-                t *= w * R::splat(*r);
-                *z = t;
+    }
+
+    /// One factor's normalised values from w = exp(−2ah|x − c_mid|) ([`Self::factors_one_exp`]).
+    #[inline(always)]
+    fn one_exp_factor<C: Dim, R: Elementary>(f: &Factor, w: R, x: &[R], values: &mut [R]) {
+        let n = f.centres_sized::<C>().len();
+        let vals = &mut values[f.offset..f.offset + n];
+        // t_j in order, then mirrored where u ≥ 0. The seed is 1, or NaN where w is (a
+        // non-finite input), so that a single centre gives NaN there too.
+        let mut t = R::splat(1.0) + (w - w);
+        vals[0] = t;
+        for (z, r) in vals[1..].iter_mut().zip(&f.ratio[1..n]) {
+            t *= w * R::splat(*r);
+            *z = t;
+        }
+        let right = x[f.input].ge(R::splat(f.mid));
+        for j in 0..n / 2 {
+            let (lo, hi) = (vals[j], vals[n - 1 - j]);
+            vals[j] = R::select(right, hi, lo);
+            vals[n - 1 - j] = R::select(right, lo, hi);
+        }
+        // Where w < 1e-260 (|x − mid| > 598.7/(2ah): past the axis, 1,254 rad on the paper's
+        // position axes) the products w·r_j could pass through subnormals: those lanes take
+        // one exponential per centre. A single centre needs no w.
+        let far = if n > 1 { w.lt(R::splat(1e-260)) } else { R::splat(0.0).lt(R::splat(0.0)) };
+        if far.any() {
+            for k in (0..R::LANES).filter(|&k| far.test(k)) {
+                R::with_lane(vals, k, |vk| normalise_far(&f.centres, f.inv_two_var, x[f.input].lane(k), vk));
             }
-            let right = x[f.input].ge(R::splat(f.mid));
-            for j in 0..n / 2 {
-                let (lo, hi) = (vals[j], vals[n - 1 - j]);
-                vals[j] = R::select(right, hi, lo);
-                vals[n - 1 - j] = R::select(right, lo, hi);
-            }
-            // Where w < 1e-260 (|x − mid| > 598.7/(2ah): past the axis, 1,254 rad on the paper's
-            // position axes) the products w·r_j could pass through subnormals: those lanes take
-            // one exponential per centre. A single centre needs no w.
-            let far = if n > 1 { w.lt(R::splat(1e-260)) } else { R::splat(0.0).lt(R::splat(0.0)) };
-            if far.any() {
-                for k in (0..R::LANES).filter(|&k| far.test(k)) {
-                    R::with_lane(vals, k, |vk| normalise_far(&f.centres, f.inv_two_var, x[f.input].lane(k), vk));
-                }
-            }
-            let s = vals.iter().fold(R::splat(-0.0), |a, b| a + *b);
-            let inv = R::select(far, R::splat(1.0), R::splat(1.0) / s);
-            for z in vals.iter_mut() {
-                *z *= inv;
-            }
+        }
+        let s = vals.iter().fold(R::splat(-0.0), |a, b| a + *b);
+        let inv = R::select(far, R::splat(1.0), R::splat(1.0) / s);
+        for z in vals.iter_mut() {
+            *z *= inv;
         }
     }
 
