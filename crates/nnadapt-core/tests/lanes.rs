@@ -104,10 +104,9 @@ fn rbf_activations_in_lanes_are_each_lanes_own_also_far_from_every_centre() {
         bank.eval_factors_sized::<Const<3>, F64x4>(&x, &mut ws4);
         bank.eval_factors_sized::<Dyn, F64x4>(&x, &mut ws4_dyn);
         for net in 0..bank.len() {
-            let mut out4 = vec![F64x4::splat(0.0); bank.size(net)];
-            let mut out4_dyn = out4.clone();
-            bank.eval_net_sized::<Const<3>, F64x4>(net, &ws4, &mut out4);
-            bank.eval_net_sized::<Dyn, F64x4>(net, &ws4_dyn, &mut out4_dyn);
+            let out4 = bank.net_values(net, &ws4).to_vec();
+            let out4_dyn = bank.net_values(net, &ws4_dyn).to_vec();
+            assert_eq!(out4.len(), bank.size(net));
             for (k, run) in runs.iter().enumerate() {
                 let want = alone(&bank, run, net);
                 assert_eq!(bits(&lane(&out4, k)), bits(&want), "net {net}, lane {k}, normalized {normalized}");
@@ -143,8 +142,7 @@ fn rbf_one_exponential_path_in_lanes_on_even_single_and_narrow_grids() {
     let mut ws4 = bank.make_workspace_r::<F64x4>();
     bank.eval_factors_sized::<Dyn, F64x4>(&x, &mut ws4);
     for net in 0..bank.len() {
-        let mut out4 = vec![F64x4::splat(0.0); bank.size(net)];
-        bank.eval_net_sized::<Dyn, F64x4>(net, &ws4, &mut out4);
+        let out4 = bank.net_values(net, &ws4).to_vec();
         for (k, run) in runs.iter().enumerate() {
             let want = alone(&bank, run, net);
             assert_eq!(bits(&lane(&out4, k)), bits(&want), "net {net}, lane {k}");

@@ -15,6 +15,63 @@ fn paper_grid_sizes_and_shared_factors() {
     // each when normalised, 3 each (one per centre) otherwise.
     assert_eq!(b.n_exponentials(), 4);
     assert_eq!(paper_bank(false).n_exponentials(), 12);
+    // The (q1, q2) grid formed once for g_11, g_22 and as the left operand of both f_i:
+    // 9 + 27 + 27 product values, not 27 + 27 + 9 + 9 + the two f_i's own (q1, q2) grids.
+    assert_eq!(b.n_product_values(), 63);
+}
+
+/// Networks that share leading inputs share their products (and identical networks their
+/// activations); that changes no bit: every network's activations equal, bit for bit, those of
+/// a bank holding that network alone, which forms its own products from scratch (left to right).
+#[test]
+fn shared_products_change_no_bit() {
+    let a = Axis { min: -1.0, max: 1.0, centres: 3, width: 0.6 };
+    let b = Axis { min: -2.0, max: 2.0, centres: 2, width: 1.5 };
+    let c = Axis { min: 0.0, max: 3.0, centres: 4, width: 0.9 };
+    let d = Axis { min: -1.0, max: 1.0, centres: 1, width: 0.5 };
+    let (fa, fb, fc, fd) = ((0, a.clone()), (1, b.clone()), (2, c.clone()), (3, d.clone()));
+    let nets = vec![
+        vec![fa.clone(), fb.clone(), fc.clone()],
+        vec![fa.clone(), fb.clone()],
+        vec![fb.clone(), fa.clone()],
+        vec![fa.clone()],
+        vec![fa.clone(), fb.clone(), fc.clone()],
+        vec![fa.clone(), fb.clone(), fd.clone()],
+        vec![fa.clone(), fb.clone(), fc.clone(), fd.clone()],
+        vec![fc.clone()],
+        // The same input on another axis is another factor: no sharing with the first net.
+        vec![(0, Axis { width: 0.7, ..a.clone() }), fb.clone(), fc.clone()],
+    ];
+    for normalized in [true, false] {
+        let bank = RbfBank::build(&nets, normalized).unwrap();
+        // Products: ab, abc, ba, abd, abcd, a'b, a'bc (the duplicates and single inputs none).
+        assert_eq!(bank.n_product_values(), 6 + 24 + 6 + 6 + 24 + 6 + 24);
+        // Five factors (a, b, c, d, a'), each fit for one exponential when normalised: so is
+        // every bank of a subset of them, and the factor values below are the same.
+        assert_eq!(bank.n_exponentials(), if normalized { 5 } else { 3 + 2 + 4 + 1 + 3 });
+        let mut ws = bank.make_workspace();
+        // Inside the axes, past them, and far (where w < 1e-260 on c: one exponential per centre).
+        for (x, near) in [([0.3, -0.4, 1.2, 0.1], true), ([-0.9, 1.7, 2.8, -0.6], true), ([5.0, -6.0, 800.0, 2.0], false)] {
+            bank.eval_factors(&x, &mut ws);
+            for (k, net) in nets.iter().enumerate() {
+                let alone = RbfBank::build(std::slice::from_ref(net), normalized).unwrap();
+                let mut ws1 = alone.make_workspace();
+                alone.eval_factors(&x, &mut ws1);
+                let (got, want) = (bank.net_values(k, &ws), alone.net_values(0, &ws1));
+                assert_eq!(got.len(), bank.size(k));
+                let bits = |v: &[f64]| v.iter().map(|z| z.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(got), bits(want), "net {k} at {x:?}, normalized {normalized}");
+                let mut out = vec![0.0; bank.size(k)];
+                bank.eval_net(k, &ws, &mut out);
+                assert_eq!(bits(&out), bits(want));
+                // Against one exponential per basis function where the exponents are small
+                // (far out the error grows with them: `normalised_grids_of_any_size_match_direct`).
+                for (g, d) in got.iter().zip(bank.eval_net_direct(k, &x)).filter(|_| near) {
+                    assert!((g - d).abs() <= 1e-13 * d.abs() + 1e-300, "net {k}: {g} vs {d}");
+                }
+            }
+        }
+    }
 }
 
 #[test]

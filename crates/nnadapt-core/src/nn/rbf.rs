@@ -8,6 +8,11 @@
 //! one state vector; networks that read the same (signal, axis) share its
 //! factor, computed once per evaluation.
 //!
+//! Networks share their tensor products too: a network's activations are the product of
+//! its first inputs' grid (a [`Product`] the bank forms once, for every network that starts
+//! with those inputs) with its last input's factor. The paper's g_11 and g_22 read the same
+//! grid over (q_1, q_2), and f_i extends it by q̇_i.
+//!
 //! A normalised factor needs one exponential, not one per centre: its centres
 //! are equally spaced, so its values are proportional to a recurrence in a single
 //! w = exp(−2a·h·|x − c_mid|) (see [`Factor`]'s `ratio`, docs/method.md §2).
@@ -142,6 +147,38 @@ impl Factor {
 struct Net {
     factors: Vec<usize>,
     size: usize,
+    /// Where its activations lie after an evaluation.
+    values: Grid,
+}
+
+/// A grid of values an evaluation forms: one factor's (a network of one input, or the
+/// left operand of the first product), or a product's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Grid {
+    /// `RbfWorkspace::values[offset..offset + len]`.
+    Factor { offset: usize, len: usize },
+    /// `RbfWorkspace::products[offset..offset + len]`.
+    Product { offset: usize, len: usize },
+}
+
+impl Grid {
+    fn len(self) -> usize {
+        match self {
+            Grid::Factor { len, .. } | Grid::Product { len, .. } => len,
+        }
+    }
+}
+
+/// One tensor product `left ⊗ factor` (left slowest), in `RbfWorkspace::products` at `offset`:
+/// value m·n + k is left_m · factor_k, so a chain of products gives (v_1·v_2)·v_3 ⋯, the
+/// order in which the factors are multiplied left to right.
+#[derive(Debug, Clone, PartialEq)]
+struct Product {
+    left: Grid,
+    /// The factor's values: `RbfWorkspace::values[right..right + n]`.
+    right: usize,
+    n: usize,
+    offset: usize,
 }
 
 /// Several RBF networks over one measured vector, sharing their 1-D factors.
@@ -149,6 +186,9 @@ struct Net {
 pub struct RbfBank {
     factors: Vec<Factor>,
     nets: Vec<Net>,
+    /// In evaluation order: every product's left operand comes before it.
+    products: Vec<Product>,
+    nproducts: usize,
     normalized: bool,
     nvalues: usize,
     /// C when every factor has C centres (the paper's: 3).
@@ -164,6 +204,8 @@ pub struct RbfBank {
 pub struct RbfWorkspace<R = f64> {
     /// 1-D factor values, all factors back to back (normalised per factor if the bank is).
     values: Vec<R>,
+    /// The tensor products of the bank's grids, back to back.
+    products: Vec<R>,
 }
 
 impl RbfBank {
@@ -213,11 +255,33 @@ impl RbfBank {
                     )
                 })?;
             }
-            out_nets.push(Net { factors: idx, size });
+            out_nets.push(Net { factors: idx, size, values: Grid::Factor { offset: 0, len: 0 } });
+        }
+        // Each network's grid as a chain of products from its first input, shared where
+        // networks start with the same inputs (the same factors in the same order).
+        let mut products: Vec<Product> = Vec::new();
+        let mut nproducts = 0;
+        for net in &mut out_nets {
+            let first = &factors[net.factors[0]];
+            let mut grid = Grid::Factor { offset: first.offset, len: first.centres.len() };
+            for &fi in &net.factors[1..] {
+                let f = &factors[fi];
+                let len = grid.len() * f.centres.len();
+                let offset = match products.iter().find(|p| p.left == grid && p.right == f.offset) {
+                    Some(p) => p.offset,
+                    None => {
+                        products.push(Product { left: grid, right: f.offset, n: f.centres.len(), offset: nproducts });
+                        nproducts += len;
+                        nproducts - len
+                    }
+                };
+                grid = Grid::Product { offset, len };
+            }
+            net.values = grid;
         }
         let centres = factors.first().map(|f| f.centres.len()).filter(|&c| factors.iter().all(|f| f.centres.len() == c));
         let one_exp = normalized && factors.iter().all(|f| f.fits_one_exp);
-        Ok(Self { factors, nets: out_nets, normalized, nvalues, centres, one_exp })
+        Ok(Self { factors, nets: out_nets, products, nproducts, normalized, nvalues, centres, one_exp })
     }
 
     pub fn make_workspace(&self) -> RbfWorkspace {
@@ -226,7 +290,7 @@ impl RbfBank {
 
     /// [`Self::make_workspace`] for values of type R (lanes).
     pub fn make_workspace_r<R: Real>(&self) -> RbfWorkspace<R> {
-        RbfWorkspace { values: vec![R::splat(0.0); self.nvalues] }
+        RbfWorkspace { values: vec![R::splat(0.0); self.nvalues], products: vec![R::splat(0.0); self.nproducts] }
     }
 
     pub fn len(&self) -> usize {
@@ -243,7 +307,7 @@ impl RbfBank {
     }
 
     /// C when every input of every network has C centres: then [`Self::eval_factors_sized`]
-    /// and [`Self::eval_net_sized`] may be called with `Const<C>`.
+    /// may be called with `Const<C>`.
     pub fn centres_per_input(&self) -> Option<usize> {
         self.centres
     }
@@ -253,6 +317,12 @@ impl RbfBank {
     #[inline(always)]
     fn sized_for<C: Dim>(&self) -> bool {
         C::try_to_usize().is_none_or(|c| Some(c) == self.centres)
+    }
+
+    /// Number of values the bank's tensor products hold: each grid over a network's leading
+    /// inputs once, however many networks start with those inputs.
+    pub fn n_product_values(&self) -> usize {
+        self.nproducts
     }
 
     /// Number of exponentials per evaluation of the whole bank: one per factor
@@ -276,9 +346,53 @@ impl RbfBank {
     #[inline(always)]
     pub fn eval_factors_sized<C: Dim, R: Elementary>(&self, x: &[R], ws: &mut RbfWorkspace<R>) {
         if self.sized_for::<C>() {
-            self.factors_with::<C, R>(x, ws)
+            self.factors_with::<C, R>(x, ws);
+            self.products_with::<C, R>(ws);
         } else {
-            self.factors_with::<Dyn, R>(x, ws)
+            self.factors_with::<Dyn, R>(x, ws);
+            self.products_with::<Dyn, R>(ws);
+        }
+    }
+
+    /// The networks' tensor products from the factor values, each once, in order (a
+    /// product's left operand is a factor or an earlier product).
+    #[inline(always)]
+    fn products_with<C: Dim, R: Real>(&self, ws: &mut RbfWorkspace<R>) {
+        let RbfWorkspace { values, products } = ws;
+        for p in &self.products {
+            // With C known, every factor has C values: the inner loop has a constant trip count.
+            let n = C::try_to_usize().unwrap_or(p.n);
+            let right = &values[p.right..p.right + n];
+            let (done, rest) = products.split_at_mut(p.offset);
+            let left: &[R] = match p.left {
+                Grid::Factor { offset, len } => &values[offset..offset + C::try_to_usize().unwrap_or(len)],
+                Grid::Product { offset, len } => &done[offset..offset + len],
+            };
+            let out = &mut rest[..left.len() * n];
+            // Three centres (the paper's): the factor's values held in registers, rows of 3 with
+            // constant bounds (the compiler cannot tell the two buffers apart, so it would load
+            // them again after every store).
+            if let Ok(&r) = <&[R; 3]>::try_from(right) {
+                for (row, &a) in out.as_chunks_mut::<3>().0.iter_mut().zip(left) {
+                    *row = [a * r[0], a * r[1], a * r[2]];
+                }
+                continue;
+            }
+            for (row, &a) in out.chunks_exact_mut(n).zip(left) {
+                for (o, &b) in row.iter_mut().zip(right) {
+                    *o = a * b;
+                }
+            }
+        }
+    }
+
+    /// The activations of network k (length `size(k)`, first input slowest) after
+    /// [`Self::eval_factors`]: the tensor product of its factors, normalised if the bank is.
+    #[inline(always)]
+    pub fn net_values<'w, R: Real>(&self, k: usize, ws: &'w RbfWorkspace<R>) -> &'w [R] {
+        match self.nets[k].values {
+            Grid::Factor { offset, len } => &ws.values[offset..offset + len],
+            Grid::Product { offset, len } => &ws.products[offset..offset + len],
         }
     }
 
@@ -377,59 +491,11 @@ impl RbfBank {
     }
 
     /// Writes the activations of network k (length `size(k)`, first input
-    /// slowest) as the tensor product of its factors.
+    /// slowest): a copy of [`Self::net_values`].
     #[inline]
     pub fn eval_net(&self, k: usize, ws: &RbfWorkspace, out: &mut [f64]) {
-        self.eval_net_sized::<Dyn, f64>(k, ws, out)
-    }
-
-    /// [`Self::eval_net`] with C centres per input known at compile time, as
-    /// [`Self::eval_factors_sized`].
-    #[inline(always)]
-    pub fn eval_net_sized<C: Dim, R: Real>(&self, k: usize, ws: &RbfWorkspace<R>, out: &mut [R]) {
-        if self.sized_for::<C>() {
-            self.net_with::<C, R>(k, ws, out)
-        } else {
-            self.net_with::<Dyn, R>(k, ws, out)
-        }
-    }
-
-    #[inline(always)]
-    fn net_with<C: Dim, R: Real>(&self, k: usize, ws: &RbfWorkspace<R>, out: &mut [R]) {
-        let net = &self.nets[k];
-        let out = &mut out[..net.size];
-        let val = |fi: usize| {
-            let f = &self.factors[fi];
-            &ws.values[f.offset..f.offset + f.centres_sized::<C>().len()]
-        };
-        // One, two and three inputs (the paper's networks) as straight loops; more by in-place expansion.
-        match net.factors.as_slice() {
-            [a] => out.copy_from_slice(val(*a)),
-            [a, b] => outer2(val(*a), val(*b), out),
-            [a, b, c] => {
-                let (va, vb, vc) = (val(*a), val(*b), val(*c));
-                let n = vb.len() * vc.len();
-                for (block, &x) in out.chunks_exact_mut(n).zip(va) {
-                    outer2_scaled(x, vb, vc, block);
-                }
-            }
-            factors => {
-                let mut len = 1;
-                out[0] = R::splat(1.0);
-                for &fi in factors {
-                    let vals = val(fi);
-                    let m = vals.len();
-                    // Expand from the back so nothing is overwritten before it is read.
-                    for a in (0..len).rev() {
-                        let base = out[a];
-                        for b in (0..m).rev() {
-                            out[a * m + b] = base * vals[b];
-                        }
-                    }
-                    len *= m;
-                }
-            }
-        }
+        let v = self.net_values(k, ws);
+        out[..v.len()].copy_from_slice(v);
     }
 
     /// Reference evaluation of network k: one exponential per basis function,
@@ -473,44 +539,4 @@ pub(crate) fn normalise_far(centres: &[f64], inv_two_var: f64, xi: f64, vals: &m
     }
     let s: f64 = vals.iter().sum();
     vals.iter_mut().for_each(|z| *z /= s);
-}
-
-/// out = a ⊗ b (row-major). Three centres per input is the common case: unrolled.
-#[inline(always)]
-fn outer2<R: Real>(a: &[R], b: &[R], out: &mut [R]) {
-    if let (Ok(a3), Ok(b3)) = (<&[R; 3]>::try_from(a), <&[R; 3]>::try_from(b)) {
-        let o: &mut [R; 9] = (&mut out[..9]).try_into().expect("3 × 3");
-        for i in 0..3 {
-            for j in 0..3 {
-                o[3 * i + j] = a3[i] * b3[j];
-            }
-        }
-        return;
-    }
-    for (row, &x) in out.chunks_exact_mut(b.len()).zip(a) {
-        for (o, &y) in row.iter_mut().zip(b) {
-            *o = x * y;
-        }
-    }
-}
-
-/// out = s · (a ⊗ b).
-#[inline(always)]
-fn outer2_scaled<R: Real>(s: R, a: &[R], b: &[R], out: &mut [R]) {
-    if let (Ok(a3), Ok(b3)) = (<&[R; 3]>::try_from(a), <&[R; 3]>::try_from(b)) {
-        let o: &mut [R; 9] = (&mut out[..9]).try_into().expect("3 × 3");
-        for i in 0..3 {
-            let sa = s * a3[i];
-            for j in 0..3 {
-                o[3 * i + j] = sa * b3[j];
-            }
-        }
-        return;
-    }
-    for (row, &x) in out.chunks_exact_mut(b.len()).zip(a) {
-        let sx = s * x;
-        for (o, &y) in row.iter_mut().zip(b) {
-            *o = sx * y;
-        }
-    }
 }

@@ -331,7 +331,7 @@ fn compute_sized<R: LaneReal>(m: &NnAdaptive, a: Args<'_, R>) -> StepStatus {
 }
 
 /// [`compute`] with joint i's weights at `joint_range::<F>(i)`, `joint_range::<G>(i)`
-/// and C centres per network input (`RbfBank::eval_net_sized`).
+/// and C centres per network input (`RbfBank::eval_factors_sized`).
 #[inline(always)]
 fn compute_with<F: Dim, G: Dim, C: Dim, N: Dim, R: LaneReal>(m: &NnAdaptive, a: Args<'_, R>) -> StepStatus {
     let Args { ws, theta_f, theta_g, q, qd, r, out, dtheta_f, dtheta_g } = a;
@@ -347,16 +347,22 @@ fn compute_with<F: Dim, G: Dim, C: Dim, N: Dim, R: LaneReal>(m: &NnAdaptive, a: 
     ws.x[..nq].copy_from_slice(&q[..nq]);
     ws.x[nq..].copy_from_slice(&qd[..nq]);
     m.bank.eval_factors_sized::<C, _>(&ws.x, &mut ws.rbf);
+    // The per-joint outputs cut to nq too (a constant where N is): no bounds check per joint.
+    let ControlOutput { tau, f_hat, g_hat, e_pos, s } = out;
+    let (tau, f_hat, g_hat, e_pos, s) = (&mut tau[..nq], &mut f_hat[..nq], &mut g_hat[..nq], &mut e_pos[..nq], &mut s[..nq]);
+    let (nf2s, ng2s, tyfs, tygs) = (&mut ws.nf2[..nq], &mut ws.ng2[..nq], &mut ws.tyf[..nq], &mut ws.tyg[..nq]);
     for i in 0..nq {
         let (fr, gr) = (joint_range::<F>(i, &m.f_ranges), joint_range::<G>(i, &m.g_ranges));
-        let outs = [&mut out.tau[..], &mut out.f_hat, &mut out.g_hat, &mut out.e_pos, &mut out.s];
+        let outs = [&mut tau[..], &mut f_hat[..], &mut g_hat[..], &mut e_pos[..], &mut s[..]];
         let r = [q[i], qd[i], R::splat(q_ref[i]), R::splat(qd_ref[i]), R::splat(qdd_ref[i])];
-        match joint::<C, R>(m, &ws.rbf, i, &theta_f[fr.clone()], &theta_g[gr.clone()], &mut dtheta_f[fr], &mut dtheta_g[gr], r, outs) {
+        // The activations cut to the rates' lengths (constants where F, G are).
+        let acts = [&m.bank.net_values(i, &ws.rbf)[..fr.len()], &m.bank.net_values(m.nq + i, &ws.rbf)[..gr.len()]];
+        match joint(&m.law[i], i, &theta_f[fr.clone()], &theta_g[gr.clone()], acts, &mut dtheta_f[fr], &mut dtheta_g[gr], r, outs) {
             Ok([nf2, ng2, tyf, tyg]) => {
-                ws.nf2[i] = nf2;
-                ws.ng2[i] = ng2;
-                ws.tyf[i] = tyf;
-                ws.tyg[i] = tyg;
+                nf2s[i] = nf2;
+                ng2s[i] = ng2;
+                tyfs[i] = tyf;
+                tygs[i] = tyg;
             }
             Err(status) => return status,
         }
@@ -366,41 +372,38 @@ fn compute_with<F: Dim, G: Dim, C: Dim, N: Dim, R: LaneReal>(m: &NnAdaptive, a: 
     StepStatus::Ok
 }
 
-/// Joint i of [`compute`]: its activations
-/// into (`phi`, `psi`), which are its rate buffers, f̂ and ĝ, the law (8)
-/// into `outs` = (u, f̂, ĝ, e, s) at index i, and the unconstrained rates
-/// scaled in place. `r` = (q_i, q̇_i, q_ri, q̇_ri, q̈_ri). Returns |θ_fi|²,
-/// |θ_gi|², θ_fi·θ̇_fi and θ_gi·θ̇_gi for the projection.
+/// Joint i of [`compute`]: with its activations (`phi`, `psi`: the bank's, as long as
+/// `yf`, `yg`), f̂ and ĝ, the law (8) into `outs` = (u, f̂, ĝ, e, s) at index i, and the
+/// unconstrained rates into (`yf`, `yg`). `r` = (q_i, q̇_i, q_ri, q̇_ri, q̈_ri). Returns
+/// |θ_fi|², |θ_gi|², θ_fi·θ̇_fi and θ_gi·θ̇_gi for the projection.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn joint<C: Dim, R: LaneReal>(
-    m: &NnAdaptive,
-    rbf: &RbfWorkspace<R>,
+fn joint<R: LaneReal>(
+    law: &LawConsts,
     i: usize,
     theta_f: &[R],
     theta_g: &[R],
-    phi: &mut [R],
-    psi: &mut [R],
+    [phi, psi]: [&[R]; 2],
+    yf: &mut [R],
+    yg: &mut [R],
     r: [R; 5],
     outs: [&mut [R]; 5],
 ) -> Result<[R; 4], StepStatus> {
-    m.bank.eval_net_sized::<C, _>(i, rbf, phi);
-    m.bank.eval_net_sized::<C, _>(m.nq + i, rbf, psi);
     let (f_hat, nf2) = R::dot_and_norm2(theta_f, phi);
     let (g_hat, ng2) = R::dot_and_norm2(theta_g, psi);
-    joint_from_sums(&m.law[i], i, [f_hat, nf2, g_hat, ng2], phi, psi, r, outs)
+    joint_from_sums(law, i, [f_hat, nf2, g_hat, ng2], [phi, psi], yf, yg, r, outs)
 }
 
-/// [`joint`] once its activations are in (`phi`, `psi`) and `sums` =
-/// (f̂ = θ_fi·φ, |θ_fi|², ĝ = θ_gi·ψ, |θ_gi|²) are known.
+/// [`joint`] once `sums` = (f̂ = θ_fi·φ, |θ_fi|², ĝ = θ_gi·ψ, |θ_gi|²) are known.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn joint_from_sums<R: LaneReal>(
     law: &LawConsts,
     i: usize,
     [f_hat, nf2, g_hat, ng2]: [R; 4],
-    phi: &mut [R],
-    psi: &mut [R],
+    [phi, psi]: [&[R]; 2],
+    yf: &mut [R],
+    yg: &mut [R],
     [q, qd, q_ref, qd_ref, qdd_ref]: [R; 5],
     [tau, fh, gh, e_pos, s]: [&mut [R]; 5],
 ) -> Result<[R; 4], StepStatus> {
@@ -417,16 +420,25 @@ fn joint_from_sums<R: LaneReal>(
     tau[i] = law.u;
     e_pos[i] = e1;
     s[i] = law.s;
-    for p in phi.iter_mut() {
-        *p *= law.cf;
-        R::element_done();
-    }
-    for p in psi.iter_mut() {
-        *p *= law.cg;
-        R::element_done();
-    }
+    scale_into(yf, phi, law.cf);
+    scale_into(yg, psi, law.cg);
     // θ·θ̇ without another pass: θ_f·(cf φ) = cf f̂.
     Ok([nf2, ng2, law.cf * f_hat, law.cg * g_hat])
+}
+
+/// y_k = x_k·c. Four at a time, each four read before any is written: the compiler cannot tell
+/// y (the rates) from x (the bank's activations) apart, and element by element it would not
+/// vectorise the loop.
+#[inline(always)]
+fn scale_into<R: LaneReal>(y: &mut [R], x: &[R], c: R) {
+    let ((y4, y1), (x4, x1)) = (y.as_chunks_mut::<4>(), x.as_chunks::<4>());
+    for (y, x) in y4.iter_mut().zip(x4) {
+        *y = [x[0] * c, x[1] * c, x[2] * c, x[3] * c];
+        R::element_done();
+    }
+    for (y, x) in y1.iter_mut().zip(x1) {
+        *y = *x * c;
+    }
 }
 
 /// Trace order: f̂_i, ĝ_i, |θ_fi|, |θ_gi|, min θ_gi, each per joint.
