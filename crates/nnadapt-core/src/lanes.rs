@@ -13,12 +13,21 @@ use crate::real::{F64s, Real};
 pub trait LaneReal: Elementary {
     /// (Σ a_k b_k, Σ a_k²) in the four partial sums of [`dot_and_norm2`].
     fn dot_and_norm2(a: &[Self], b: &[Self]) -> (Self, Self);
+    /// out[m] = [left_m · r_0, left_m · r_1, left_m · r_2] ([`outer3`]).
+    #[inline(always)]
+    fn outer3(left: &[Self], r: [Self; 3], out: &mut [[Self; 3]]) {
+        outer3_r(left, r, out)
+    }
 }
 
 impl LaneReal for f64 {
     #[inline(always)]
     fn dot_and_norm2(a: &[Self], b: &[Self]) -> (Self, Self) {
         dot_and_norm2(a, b)
+    }
+    #[inline(always)]
+    fn outer3(left: &[Self], r: [Self; 3], out: &mut [[Self; 3]]) {
+        outer3(left, r, out)
     }
 }
 
@@ -66,6 +75,30 @@ pub fn dot_and_norm2_r<R: Real>(a: &[R], b: &[R]) -> (R, R) {
         q[l] = x.mul_add(*x, q[l]);
     }
     (sum_lanes(d), sum_lanes(q))
+}
+
+/// The tensor product of `left` with three values, left slowest: out[m][k] = left_m · r_k
+/// for m < min(left.len(), out.len()). With AVX where the CPU has it: four left values give
+/// twelve products in three full-width multiplies, the same products as row by row
+/// (`outer3_r`), so the same bits.
+#[inline(always)]
+pub fn outer3(left: &[f64], r: [f64; 3], out: &mut [[f64; 3]]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if crate::cpu::has_avx2_fma() {
+            // SAFETY: the CPU has the features the function is compiled for.
+            return unsafe { avx::outer3(left, r, out) };
+        }
+    }
+    outer3_r(left, r, out)
+}
+
+/// [`outer3`] for any [`Real`] (lanes), row by row.
+#[inline(always)]
+pub fn outer3_r<R: Real>(left: &[R], r: [R; 3], out: &mut [[R; 3]]) {
+    for (row, &a) in out.iter_mut().zip(left) {
+        *row = [a * r[0], a * r[1], a * r[2]];
+    }
 }
 
 /// Σ a_k².
@@ -156,6 +189,31 @@ mod avx {
         let s = _mm_add_pd(_mm256_castpd256_pd128(h), _mm256_extractf128_pd::<1>(h));
         (_mm_cvtsd_f64(s), _mm_cvtsd_f64(_mm_unpackhi_pd(s, s)))
     }
+
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    pub(super) unsafe fn outer3(left: &[f64], r: [f64; 3], out: &mut [[f64; 3]]) {
+        // Twelve products of four left values: (l0 l0 l0 l1)(r0 r1 r2 r0), (l1 l1 l2 l2)(r1 r2 r0 r1),
+        // (l2 l3 l3 l3)(r2 r0 r1 r2).
+        let rv = [_mm256_setr_pd(r[0], r[1], r[2], r[0]), _mm256_setr_pd(r[1], r[2], r[0], r[1]), _mm256_setr_pd(r[2], r[0], r[1], r[2])];
+        let ((l4, l1), (o12, o3)) = (left.as_chunks::<4>(), out.as_chunks_mut::<4>());
+        for (l, o) in l4.iter().zip(o12.iter_mut()) {
+            // SAFETY: l holds 4 f64 and o 12, contiguous (unaligned loads and stores).
+            unsafe {
+                let l = _mm256_loadu_pd(l.as_ptr());
+                let p = [
+                    _mm256_mul_pd(_mm256_permute4x64_pd::<0b01_00_00_00>(l), rv[0]),
+                    _mm256_mul_pd(_mm256_permute4x64_pd::<0b10_10_01_01>(l), rv[1]),
+                    _mm256_mul_pd(_mm256_permute4x64_pd::<0b11_11_11_10>(l), rv[2]),
+                ];
+                for (k, p) in p.into_iter().enumerate() {
+                    _mm256_storeu_pd(o.as_mut_ptr().cast::<f64>().add(4 * k), p);
+                }
+            }
+        }
+        // The rest (fewer than four left values), row by row.
+        super::outer3_r(l1, r, o3);
+    }
 }
 
 #[cfg(test)]
@@ -175,6 +233,28 @@ mod tests {
         }
         // Through f: a finite x and rate whose step overflows.
         assert!(!super::all_finite_with(&[1.0, 1e308], &[0.0, 1e308], |x, y| x + 10.0 * y));
+    }
+
+    /// The tensor product by three values, twelve at a time with AVX and row by row: the same
+    /// bits, for every left length (blocks of four and the rest), signed zeros, subnormal and
+    /// overflowing products, and NaN.
+    #[test]
+    fn outer3_forms_give_the_same_bits() {
+        let pool = [0.7, -1.3, 0.0, -0.0, 1e-300, 3e200, f64::NAN, f64::INFINITY, 2.5e-10, -4.0, 1.0 / 3.0];
+        let r = [1e-20, -0.0, 7e150];
+        for len in 0..14 {
+            let left: Vec<f64> = (0..len).map(|m| pool[(3 * m + len) % pool.len()]).collect();
+            let (mut a, mut b) = (vec![[9.0; 3]; len], vec![[9.0; 3]; len]);
+            super::outer3(&left, r, &mut a);
+            super::outer3_r(&left, r, &mut b);
+            let bits = |v: &[[f64; 3]]| v.iter().flatten().map(|z| z.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&a), bits(&b), "len {len}");
+            for (row, l) in b.iter().zip(&left) {
+                for (o, rk) in row.iter().zip(&r) {
+                    assert_eq!(o.to_bits(), (l * rk).to_bits());
+                }
+            }
+        }
     }
 
     /// Every sign and exponent, with the smallest, a middle and the largest mantissa: the

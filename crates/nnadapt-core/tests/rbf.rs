@@ -74,6 +74,48 @@ fn shared_products_change_no_bit() {
     }
 }
 
+/// Normalised factors are evaluated four at a time (consecutive factors with as many centres);
+/// each of the four is its own computation, so grouping changes no bit. Seven factors of 3
+/// centres (a group of four, then three), one of 5 between them and one of 1, against banks
+/// that hold one factor each: near the centres, past the axes, non-finite, and far enough for
+/// one factor alone to take one exponential per centre.
+#[test]
+fn factors_in_fours_change_no_bit() {
+    let three = |k: usize| (k, Axis { min: -1.0 - 0.1 * k as f64, max: 1.5, centres: 3, width: 0.4 + 0.05 * k as f64 });
+    let five = (7, Axis { min: 0.0, max: 2.0, centres: 5, width: 0.3 });
+    let one = (8, Axis { min: -1.0, max: 1.0, centres: 1, width: 0.5 });
+    let inputs: Vec<(usize, Axis)> = vec![three(0), three(1), three(2), three(3), five.clone(), three(4), three(5), three(6), one];
+    let nets: Vec<Vec<(usize, Axis)>> = inputs.iter().map(|i| vec![i.clone()]).collect();
+    let bank = RbfBank::build(&nets, true).unwrap();
+    assert_eq!(bank.n_exponentials(), 9);
+    let mut ws = bank.make_workspace();
+    let mut xs = vec![
+        [0.3, -0.4, 1.2, 0.1, -0.9, 1.7, 0.2, 1.1, 0.4],
+        [-2.0, 3.0, 0.25, -1.05, 9.0, -7.5, 0.0, -3.0, 6.0],
+        [0.3, f64::NAN, 1.2, f64::INFINITY, -0.9, 1.7, f64::NEG_INFINITY, 1.1, f64::NAN],
+    ];
+    // Each factor far in turn (w < 1e-260: past 598.7/(2ah) from the middle), the others near.
+    for k in 0..9 {
+        let mut x = xs[0];
+        x[k] = if k % 2 == 0 { 4000.0 } else { -4000.0 };
+        xs.push(x);
+    }
+    let bits = |v: &[f64]| v.iter().map(|z| z.to_bits()).collect::<Vec<_>>();
+    for x in &xs {
+        bank.eval_factors(x, &mut ws);
+        for (k, net) in nets.iter().enumerate() {
+            let alone = RbfBank::build(std::slice::from_ref(net), true).unwrap();
+            let mut ws1 = alone.make_workspace();
+            alone.eval_factors(x, &mut ws1);
+            assert_eq!(bits(bank.net_values(k, &ws)), bits(alone.net_values(0, &ws1)), "factor {k} at {x:?}");
+            if x[net[0].0].is_finite() {
+                let v = bank.net_values(k, &ws);
+                assert!((v.iter().sum::<f64>() - 1.0).abs() < 1e-14, "factor {k} at {x:?}: {v:?}");
+            }
+        }
+    }
+}
+
 #[test]
 fn centres_are_subdomain_midpoints() {
     let a = Axis { min: -PI, max: PI, centres: 3, width: 1.0 };

@@ -22,6 +22,7 @@ use nalgebra::{Dim, Dyn};
 use crate::fastmath;
 use crate::error::ConfigError;
 use crate::fastmath::Elementary;
+use crate::lanes::LaneReal;
 use crate::real::{Mask, Real};
 
 /// A component of the state the controller measures.
@@ -113,19 +114,11 @@ struct Factor {
     centres: Vec<f64>,
     inv_two_var: f64, // 1/(2σ²)
     offset: usize,    // into the factor value buffer
-    // For a normalised factor (one exponential). With a = 1/(2σ²), spacing h,
-    // u = x − mid and d_j = j − (n−1)/2, the exponent of centre j is
-    // −a·u² + 2ah·d_j·u − ah²·d_j². Dropping the common factor exp(−a·u² + ah(n−1)|u| − ah²d_0²),
-    // which normalisation removes, leaves t_j = Π_{i≤j} w·r_i for u < 0 and t_{n−1−j} for
-    // u ≥ 0, with w = exp(−2ah|u|) and r_i = exp(ah²(n − 2i)): t_0 = 1 bounds the sum
-    // from below, and t ≤ exp(ah²d_0²) from above, so nothing overflows where that is finite.
-    mid: f64,        // (min + max)/2, the middle of the centres
-    two_ah: f64,     // 2ah
-    ratio: Vec<f64>, // r_i (r_0 = 1, unused)
-    // Values up to e^(ah²d_0²) with a sum ≥ 1: far from overflow where ah²d_0² < 644, and the
-    // normalised values lose nothing above 1e-308. With 2ah·(max − min) ≤ 1000 as well, w stays
-    // above 1e-260 out to 0.1 axis lengths past either end: the far fallback is never taken on
-    // the axis. A single centre needs neither.
+    // Normalised with one exponential: see [`Quad`]. Values up to e^(ah²d_0²) with a sum ≥ 1:
+    // far from overflow where ah²d_0² < 644, and the normalised values lose nothing above
+    // 1e-308. With 2ah·(max − min) ≤ 1000 as well, w stays above 1e-260 out to 0.1 axis
+    // lengths past either end: the far fallback is never taken on the axis. A single centre
+    // needs neither.
     fits_one_exp: bool,
 }
 
@@ -148,37 +141,81 @@ struct Net {
     factors: Vec<usize>,
     size: usize,
     /// Where its activations lie after an evaluation.
-    values: Grid,
+    values: Span,
 }
 
-/// A grid of values an evaluation forms: one factor's (a network of one input, or the
-/// left operand of the first product), or a product's.
+/// A grid of values an evaluation forms, `RbfWorkspace::values[offset..offset + len]`: one
+/// factor's (a network of one input, or the left operand of the first product), or a product's.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Grid {
-    /// `RbfWorkspace::values[offset..offset + len]`.
-    Factor { offset: usize, len: usize },
-    /// `RbfWorkspace::products[offset..offset + len]`.
-    Product { offset: usize, len: usize },
+struct Span {
+    offset: usize,
+    len: usize,
 }
 
-impl Grid {
-    fn len(self) -> usize {
-        match self {
-            Grid::Factor { len, .. } | Grid::Product { len, .. } => len,
-        }
-    }
-}
-
-/// One tensor product `left ⊗ factor` (left slowest), in `RbfWorkspace::products` at `offset`:
+/// One tensor product `left ⊗ factor` (left slowest), in `RbfWorkspace::values` at `offset`:
 /// value m·n + k is left_m · factor_k, so a chain of products gives (v_1·v_2)·v_3 ⋯, the
 /// order in which the factors are multiplied left to right.
 #[derive(Debug, Clone, PartialEq)]
 struct Product {
-    left: Grid,
+    left: Span,
     /// The factor's values: `RbfWorkspace::values[right..right + n]`.
     right: usize,
     n: usize,
     offset: usize,
+}
+
+/// Up to four normalised factors with the same number of centres n, evaluated together with
+/// one exponential each: each step of the recurrence below is one operation on four values
+/// (one vector instruction for a single trajectory). With a = 1/(2σ²), spacing h, u = x − mid
+/// and d_j = j − (n−1)/2, the exponent of centre j is −a·u² + 2ah·d_j·u − ah²·d_j². Dropping
+/// the common factor exp(−a·u² + ah(n−1)|u| − ah²d_0²), which normalisation removes, leaves
+/// t_j = Π_{i≤j} w·r_i for u < 0 and t_{n−1−j} for u ≥ 0, with w = exp(−2ah|u|) and
+/// r_i = exp(ah²(n − 2i)): t_0 = 1 bounds the sum from below, and t ≤ exp(ah²d_0²) from above,
+/// so nothing overflows where that is finite (docs/method.md §2).
+#[derive(Debug, Clone, PartialEq)]
+struct Quad {
+    /// Its factors are `RbfBank::factors[first..first + len]`, their values one block at
+    /// `offset` (n values each). A quad of fewer than four repeats its last factor in the unused
+    /// slots, whose values are formed and never stored.
+    first: usize,
+    len: usize,
+    offset: usize,
+    n: usize,
+    input: [usize; 4],
+    /// (min + max)/2, the middle of the centres.
+    mid: [f64; 4],
+    /// 2ah.
+    two_ah: [f64; 4],
+    /// r_i for i = 1 … n − 1, four factors' side by side.
+    ratio: Vec<[f64; 4]>,
+}
+
+impl Product {
+    /// Where `RbfBank::build` may put a product among `len` values: its operands before it, all
+    /// of it within them. Checked there for every product; [`Self::operands3`] relies on it.
+    fn fits(&self, len: usize) -> bool {
+        self.right + self.n <= self.offset
+            && self.left.offset + self.left.len <= self.offset
+            && self.left.len.checked_mul(self.n).and_then(|l| l.checked_add(self.offset)).is_some_and(|end| end <= len)
+    }
+
+    /// A product of a three-centre factor (n = 3), in a bank's values (at least its
+    /// `nvalues + nproducts`): (left, the factor's three values, the rows of the product). No
+    /// bounds check per product: they were made once, in `RbfBank::build` ([`Self::fits`]).
+    #[inline(always)]
+    fn operands3<'v, R: Real>(&self, values: &'v mut [R]) -> (&'v [R], [R; 3], &'v mut [[R; 3]]) {
+        assert!(self.n == 3);
+        debug_assert!(self.fits(values.len()));
+        let base = values.as_mut_ptr();
+        // SAFETY: `fits` holds for the bank's values, which `values` holds: the three ranges lie
+        // in it, the rows after the other two and apart from them; all three pointers come from one.
+        unsafe {
+            let left = core::slice::from_raw_parts(base.add(self.left.offset), self.left.len);
+            let right = *base.add(self.right).cast::<[R; 3]>();
+            let out = core::slice::from_raw_parts_mut(base.add(self.offset).cast::<[R; 3]>(), self.left.len);
+            (left, right, out)
+        }
+    }
 }
 
 /// Several RBF networks over one measured vector, sharing their 1-D factors.
@@ -189,6 +226,8 @@ pub struct RbfBank {
     /// In evaluation order: every product's left operand comes before it.
     products: Vec<Product>,
     nproducts: usize,
+    /// The factors in fours, for one exponential per factor (`one_exp`).
+    quads: Vec<Quad>,
     normalized: bool,
     nvalues: usize,
     /// C when every factor has C centres (the paper's: 3).
@@ -202,10 +241,12 @@ pub struct RbfBank {
 /// or [`RbfBank::make_workspace_r`] (R: several in lanes).
 #[derive(Debug, Clone)]
 pub struct RbfWorkspace<R = f64> {
-    /// 1-D factor values, all factors back to back (normalised per factor if the bank is).
+    /// 1-D factor values, all factors back to back (normalised per factor if the bank is),
+    /// then the tensor products of the bank's grids, back to back: one buffer, so that a
+    /// network's activations are one slice wherever they lie.
     values: Vec<R>,
-    /// The tensor products of the bank's grids, back to back.
-    products: Vec<R>,
+    /// One quad's t_j, four factors side by side (j < the most centres of a factor).
+    quad: Vec<[R; 4]>,
 }
 
 impl RbfBank {
@@ -214,6 +255,8 @@ impl RbfBank {
     pub fn build(nets: &[Vec<(usize, Axis)>], normalized: bool) -> Result<Self, ConfigError> {
         let mut factors: Vec<Factor> = Vec::new();
         let mut keys: Vec<(usize, Axis)> = Vec::new();
+        // Each factor's (mid, 2ah, r_1 … r_{n−1}), for its quad.
+        let mut quad_terms: Vec<(f64, f64, Vec<f64>)> = Vec::new();
         let mut out_nets = Vec::with_capacity(nets.len());
         let mut nvalues = 0;
         for (k, inputs) in nets.iter().enumerate() {
@@ -236,12 +279,10 @@ impl RbfBank {
                             centres: (0..axis.centres).map(|j| axis.centre(j)).collect(),
                             inv_two_var: a,
                             offset: nvalues,
-                            mid: 0.5 * (axis.min + axis.max),
-                            two_ah: 2.0 * a * h,
-                            ratio: (0..axis.centres).map(|i| if i == 0 { 1.0 } else { (a * h * h * (axis.centres as f64 - 2.0 * i as f64)).exp() }).collect(),
                             fits_one_exp: axis.centres == 1
                                 || (a * h * h * half * half < 644.0 && 2.0 * a * h * (axis.max - axis.min) <= 1000.0),
                         });
+                        quad_terms.push((0.5 * (axis.min + axis.max), 2.0 * a * h, (1..axis.centres).map(|i| (a * h * h * (axis.centres as f64 - 2.0 * i as f64)).exp()).collect::<Vec<_>>()));
                         nvalues += axis.centres;
                         factors.len() - 1
                     }
@@ -255,7 +296,7 @@ impl RbfBank {
                     )
                 })?;
             }
-            out_nets.push(Net { factors: idx, size, values: Grid::Factor { offset: 0, len: 0 } });
+            out_nets.push(Net { factors: idx, size, values: Span { offset: 0, len: 0 } });
         }
         // Each network's grid as a chain of products from its first input, shared where
         // networks start with the same inputs (the same factors in the same order).
@@ -263,25 +304,46 @@ impl RbfBank {
         let mut nproducts = 0;
         for net in &mut out_nets {
             let first = &factors[net.factors[0]];
-            let mut grid = Grid::Factor { offset: first.offset, len: first.centres.len() };
+            let mut grid = Span { offset: first.offset, len: first.centres.len() };
             for &fi in &net.factors[1..] {
                 let f = &factors[fi];
-                let len = grid.len() * f.centres.len();
+                let len = grid.len * f.centres.len();
                 let offset = match products.iter().find(|p| p.left == grid && p.right == f.offset) {
                     Some(p) => p.offset,
                     None => {
-                        products.push(Product { left: grid, right: f.offset, n: f.centres.len(), offset: nproducts });
+                        products.push(Product { left: grid, right: f.offset, n: f.centres.len(), offset: nvalues + nproducts });
                         nproducts += len;
-                        nproducts - len
+                        nvalues + nproducts - len
                     }
                 };
-                grid = Grid::Product { offset, len };
+                grid = Span { offset, len };
             }
             net.values = grid;
         }
+        // What `Product::operands3` relies on (true by construction; checked once, here).
+        assert!(products.iter().all(|p| p.fits(nvalues + nproducts)), "a tensor product outside the bank's values");
         let centres = factors.first().map(|f| f.centres.len()).filter(|&c| factors.iter().all(|f| f.centres.len() == c));
         let one_exp = normalized && factors.iter().all(|f| f.fits_one_exp);
-        Ok(Self { factors, nets: out_nets, products, nproducts, normalized, nvalues, centres, one_exp })
+        // Consecutive factors with as many centres, four at a time.
+        let mut quads: Vec<Quad> = Vec::new();
+        let mut start = 0;
+        while start < factors.len() {
+            let n = factors[start].centres.len();
+            let len = factors[start..].iter().take(4).take_while(|f| f.centres.len() == n).count();
+            let slot = |k: usize| start + k.min(len - 1);
+            quads.push(Quad {
+                first: start,
+                len,
+                offset: factors[start].offset,
+                n,
+                input: std::array::from_fn(|k| factors[slot(k)].input),
+                mid: std::array::from_fn(|k| quad_terms[slot(k)].0),
+                two_ah: std::array::from_fn(|k| quad_terms[slot(k)].1),
+                ratio: (0..n - 1).map(|i| std::array::from_fn(|k| quad_terms[slot(k)].2[i])).collect(),
+            });
+            start += len;
+        }
+        Ok(Self { factors, nets: out_nets, products, nproducts, quads, normalized, nvalues, centres, one_exp })
     }
 
     pub fn make_workspace(&self) -> RbfWorkspace {
@@ -290,7 +352,8 @@ impl RbfBank {
 
     /// [`Self::make_workspace`] for values of type R (lanes).
     pub fn make_workspace_r<R: Real>(&self) -> RbfWorkspace<R> {
-        RbfWorkspace { values: vec![R::splat(0.0); self.nvalues], products: vec![R::splat(0.0); self.nproducts] }
+        let most = self.quads.iter().map(|q| q.n).max().unwrap_or(0);
+        RbfWorkspace { values: vec![R::splat(0.0); self.nvalues + self.nproducts], quad: vec![[R::splat(0.0); 4]; most] }
     }
 
     pub fn len(&self) -> usize {
@@ -344,7 +407,7 @@ impl RbfBank {
     /// (`Const<C>`; only where [`Self::centres_per_input`] is `Some(C)`) or not (`Dyn`):
     /// one algorithm, with fixed trip counts where the sizes are known (nalgebra's idea).
     #[inline(always)]
-    pub fn eval_factors_sized<C: Dim, R: Elementary>(&self, x: &[R], ws: &mut RbfWorkspace<R>) {
+    pub fn eval_factors_sized<C: Dim, R: LaneReal>(&self, x: &[R], ws: &mut RbfWorkspace<R>) {
         if self.sized_for::<C>() {
             self.factors_with::<C, R>(x, ws);
             self.products_with::<C, R>(ws);
@@ -357,27 +420,23 @@ impl RbfBank {
     /// The networks' tensor products from the factor values, each once, in order (a
     /// product's left operand is a factor or an earlier product).
     #[inline(always)]
-    fn products_with<C: Dim, R: Real>(&self, ws: &mut RbfWorkspace<R>) {
-        let RbfWorkspace { values, products } = ws;
+    fn products_with<C: Dim, R: LaneReal>(&self, ws: &mut RbfWorkspace<R>) {
+        let values = &mut ws.values[..self.nvalues + self.nproducts];
         for p in &self.products {
             // With C known, every factor has C values: the inner loop has a constant trip count.
             let n = C::try_to_usize().unwrap_or(p.n);
-            let right = &values[p.right..p.right + n];
-            let (done, rest) = products.split_at_mut(p.offset);
-            let left: &[R] = match p.left {
-                Grid::Factor { offset, len } => &values[offset..offset + C::try_to_usize().unwrap_or(len)],
-                Grid::Product { offset, len } => &done[offset..offset + len],
-            };
-            let out = &mut rest[..left.len() * n];
-            // Three centres (the paper's): the factor's values held in registers, rows of 3 with
-            // constant bounds (the compiler cannot tell the two buffers apart, so it would load
-            // them again after every store).
-            if let Ok(&r) = <&[R; 3]>::try_from(right) {
-                for (row, &a) in out.as_chunks_mut::<3>().0.iter_mut().zip(left) {
-                    *row = [a * r[0], a * r[1], a * r[2]];
-                }
+            if p.n == 3 {
+                // Three centres (the paper's): the factor's values held in registers, the
+                // product row by row or twelve at a time (`LaneReal::outer3`).
+                let (left, right, out) = p.operands3(values);
+                R::outer3(left, right, out);
                 continue;
             }
+            // Both operands come before the product (factors first, then products in order).
+            let (done, rest) = values.split_at_mut(p.offset);
+            let right = &done[p.right..p.right + n];
+            let left = &done[p.left.offset..p.left.offset + p.left.len];
+            let out = &mut rest[..left.len() * n];
             for (row, &a) in out.chunks_exact_mut(n).zip(left) {
                 for (o, &b) in row.iter_mut().zip(right) {
                     *o = a * b;
@@ -390,10 +449,8 @@ impl RbfBank {
     /// [`Self::eval_factors`]: the tensor product of its factors, normalised if the bank is.
     #[inline(always)]
     pub fn net_values<'w, R: Real>(&self, k: usize, ws: &'w RbfWorkspace<R>) -> &'w [R] {
-        match self.nets[k].values {
-            Grid::Factor { offset, len } => &ws.values[offset..offset + len],
-            Grid::Product { offset, len } => &ws.products[offset..offset + len],
-        }
+        let Span { offset, len } = self.nets[k].values;
+        &ws.values[offset..offset + len]
     }
 
     #[inline(always)]
@@ -401,7 +458,7 @@ impl RbfBank {
         if self.one_exp {
             return self.factors_one_exp::<C, R>(x, ws);
         }
-        let v = &mut ws.values;
+        let v = &mut ws.values[..self.nvalues];
         for f in &self.factors {
             let xi = x[f.input];
             let centres = f.centres_sized::<C>();
@@ -431,62 +488,86 @@ impl RbfBank {
         }
     }
 
-    /// Normalised factors, one exponential each (the identity at [`Factor`]).
+    /// Normalised factors, one exponential each, four at a time ([`Quad`]).
     #[inline(always)]
     fn factors_one_exp<C: Dim, R: Elementary>(&self, x: &[R], ws: &mut RbfWorkspace<R>) {
-        let values = &mut ws.values;
-        // Four factors' exponentials at a time, by value: the exponents never go through memory
-        // (four narrow stores read back by one wide load stall it: docs/performance.md, "Values
-        // through registers").
-        for group in self.factors.chunks(4) {
-            // Four exponents always (a short group repeats its last factor), so that the loop is
-            // unrolled and the four are built in registers.
-            // (Written out: `array::from_fn` is a function of its own that need not be inlined.)
-            let exponent = |k: usize| {
-                let f = &group[k.min(group.len() - 1)];
-                let u = x[f.input] - R::splat(f.mid);
-                // u − u is +0 for a finite u and NaN otherwise: a non-finite input gives NaN values.
-                -(u.abs() * R::splat(f.two_ah)) + (u - u)
-            };
-            let w = R::exp4([exponent(0), exponent(1), exponent(2), exponent(3)]);
-            for (f, &w) in group.iter().zip(&w) {
-                Self::one_exp_factor::<C, R>(f, w, x, values);
-            }
+        for quad in &self.quads {
+            self.one_exp_quad::<C, R>(quad, x, ws);
         }
     }
 
-    /// One factor's normalised values from w = exp(−2ah|x − c_mid|) ([`Self::factors_one_exp`]).
+    /// One quad's normalised values. Every step is written out for the four factors: straight-line
+    /// code that is one vector operation for a single trajectory (four for four lanes).
     #[inline(always)]
-    fn one_exp_factor<C: Dim, R: Elementary>(f: &Factor, w: R, x: &[R], values: &mut [R]) {
-        let n = f.centres_sized::<C>().len();
-        let vals = &mut values[f.offset..f.offset + n];
-        // t_j in order, then mirrored where u ≥ 0. The seed is 1, or NaN where w is (a
-        // non-finite input), so that a single centre gives NaN there too.
-        let mut t = R::splat(1.0) + (w - w);
-        vals[0] = t;
-        for (z, r) in vals[1..].iter_mut().zip(&f.ratio[1..n]) {
-            t *= w * R::splat(*r);
-            *z = t;
+    fn one_exp_quad<C: Dim, R: Elementary>(&self, quad: &Quad, x: &[R], ws: &mut RbfWorkspace<R>) {
+        // With C known, every factor has C centres: constant trip counts.
+        let n = C::try_to_usize().unwrap_or(quad.n);
+        let xs: [R; 4] = [x[quad.input[0]], x[quad.input[1]], x[quad.input[2]], x[quad.input[3]]];
+        let mid = quad.mid.map(R::splat);
+        // By value (written out: `array::from_fn` and `map` on values are functions of their
+        // own that need not be inlined): the exponents never go through memory (four narrow
+        // stores read back by one wide load stall it: docs/performance.md, "Values through
+        // registers"). u − u is +0 for a finite u and NaN otherwise: a non-finite input gives
+        // NaN values.
+        let exponent = |k: usize| {
+            let u = xs[k] - mid[k];
+            -(u.abs() * R::splat(quad.two_ah[k])) + (u - u)
+        };
+        let w = R::exp4([exponent(0), exponent(1), exponent(2), exponent(3)]);
+        // t_j in order. The seed is 1, or NaN where w is (a non-finite input), so that a single
+        // centre gives NaN there too.
+        let t = &mut ws.quad[..n];
+        let one = R::splat(1.0);
+        let seed = |w: R| one + (w - w);
+        let mut tj = [seed(w[0]), seed(w[1]), seed(w[2]), seed(w[3])];
+        t[0] = tj;
+        for (tz, r) in t[1..].iter_mut().zip(&quad.ratio[..n - 1]) {
+            for k in 0..4 {
+                tj[k] *= w[k] * R::splat(r[k]);
+            }
+            *tz = tj;
         }
-        let right = x[f.input].ge(R::splat(f.mid));
+        // Mirrored where u ≥ 0.
+        let right = [xs[0].ge(mid[0]), xs[1].ge(mid[1]), xs[2].ge(mid[2]), xs[3].ge(mid[3])];
         for j in 0..n / 2 {
-            let (lo, hi) = (vals[j], vals[n - 1 - j]);
-            vals[j] = R::select(right, hi, lo);
-            vals[n - 1 - j] = R::select(right, lo, hi);
+            let (lo, hi) = (t[j], t[n - 1 - j]);
+            for k in 0..4 {
+                t[j][k] = R::select(right[k], hi[k], lo[k]);
+                t[n - 1 - j][k] = R::select(right[k], lo[k], hi[k]);
+            }
         }
         // Where w < 1e-260 (|x − mid| > 598.7/(2ah): past the axis, 1,254 rad on the paper's
         // position axes) the products w·r_j could pass through subnormals: those lanes take
-        // one exponential per centre. A single centre needs no w.
-        let far = if n > 1 { w.lt(R::splat(1e-260)) } else { R::splat(0.0).lt(R::splat(0.0)) };
-        if far.any() {
-            for k in (0..R::LANES).filter(|&k| far.test(k)) {
-                R::with_lane(vals, k, |vk| normalise_far(&f.centres, f.inv_two_var, x[f.input].lane(k), vk));
+        // one exponential per centre, below. A single centre needs no w.
+        let tiny = R::splat(if n > 1 { 1e-260 } else { 0.0 });
+        let far = [w[0].lt(tiny), w[1].lt(tiny), w[2].lt(tiny), w[3].lt(tiny)];
+        let mut s = [R::splat(-0.0); 4];
+        for tz in t.iter() {
+            for k in 0..4 {
+                s[k] += tz[k];
             }
         }
-        let s = vals.iter().fold(R::splat(-0.0), |a, b| a + *b);
-        let inv = R::select(far, R::splat(1.0), R::splat(1.0) / s);
-        for z in vals.iter_mut() {
-            *z *= inv;
+        let inv = |k: usize| R::select(far[k], one, one / s[k]);
+        let inv = [inv(0), inv(1), inv(2), inv(3)];
+        for tz in t.iter_mut() {
+            for k in 0..4 {
+                tz[k] *= inv[k];
+            }
+        }
+        // The quad's factors are consecutive, so are their values: one block, factor by factor.
+        let block = &mut ws.values[quad.offset..quad.offset + quad.len * n];
+        for (k, vals) in block.chunks_exact_mut(n).enumerate() {
+            for (z, tz) in vals.iter_mut().zip(t.iter()) {
+                *z = tz[k];
+            }
+        }
+        if (far[0] | far[1] | far[2] | far[3]).any() {
+            for (k, vals) in block.chunks_exact_mut(n).enumerate() {
+                let f = &self.factors[quad.first + k];
+                for l in (0..R::LANES).filter(|&l| far[k].test(l)) {
+                    R::with_lane(vals, l, |vl| normalise_far(&f.centres, f.inv_two_var, xs[k].lane(l), vl));
+                }
+            }
         }
     }
 
