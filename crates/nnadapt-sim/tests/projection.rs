@@ -87,6 +87,33 @@ fn lower_bound_only_lets_elements_grow() {
     assert_eq!(y, [0.0, -1.0, 2.0]);
 }
 
+/// The same rules on longer vectors (four at a time and a tail), element by element: every
+/// (θ at a bound, inside, past it) × (y < 0, 0, > 0) pair, at each position.
+#[test]
+fn rate_clipping_is_element_by_element_at_every_length() {
+    let thetas = [G_MIN, 1.0, 0.5 * G_MIN, -F_MAX, F_MAX, 2.0 * F_MAX, 0.0];
+    let ys = [-1.0, 0.0, 2.0, -0.0];
+    for len in 0..14 {
+        for shift in 0..5 {
+            let theta: Vec<f64> = (0..len).map(|k| thetas[(k + shift) % thetas.len()]).collect();
+            let y0: Vec<f64> = (0..len).map(|k| ys[(3 * k + shift) % ys.len()]).collect();
+            let mut y = y0.clone();
+            lower_rate(&theta, &mut y, G_MIN);
+            for k in 0..len {
+                let want = if theta[k] <= G_MIN && y0[k] < 0.0 { 0.0 } else { y0[k] };
+                assert_eq!(y[k].to_bits(), want.to_bits(), "lower, len {len}, k {k}");
+            }
+            let mut y = y0.clone();
+            box_rate(&theta, &mut y, -F_MAX, F_MAX);
+            for k in 0..len {
+                let out = (theta[k] <= -F_MAX && y0[k] < 0.0) || (theta[k] >= F_MAX && y0[k] > 0.0);
+                let want = if out { 0.0 } else { y0[k] };
+                assert_eq!(y[k].to_bits(), want.to_bits(), "box, len {len}, k {k}");
+            }
+        }
+    }
+}
+
 #[test]
 fn box_rate_stops_outward_motion_only() {
     let theta = [-F_MAX, F_MAX, 0.0];

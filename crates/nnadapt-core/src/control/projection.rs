@@ -65,22 +65,30 @@ pub fn ball_rate_with<R: Real>(theta: &[R], y: &mut [R], n2: R, ty: R, r: f64) {
 /// Element-wise lower bound θ_k ≥ lo (eq. 13): an element at the bound may only grow.
 #[inline(always)]
 pub fn lower_rate<R: Real>(theta: &[R], y: &mut [R], lo: f64) {
-    for (yk, tk) in y.iter_mut().zip(theta) {
-        // A select, not a branch (f64: the loop vectorises; lanes: one blend per element).
-        let clip = tk.le(R::splat(lo)) & yk.lt(R::splat(0.0));
-        *yk = R::select(clip, R::splat(0.0), *yk);
-        R::element_done();
-    }
+    clip_rate(theta, y, |t, yk| t.le(R::splat(lo)) & yk.lt(R::splat(0.0)));
 }
 
 /// Element-wise box lo ≤ θ_k ≤ hi: an element at a bound may not move outward.
 #[inline(always)]
 pub fn box_rate<R: Real>(theta: &[R], y: &mut [R], lo: f64, hi: f64) {
     let z = R::splat(0.0);
-    for (yk, tk) in y.iter_mut().zip(theta) {
-        let clip = (tk.le(R::splat(lo)) & yk.lt(z)) | (tk.ge(R::splat(hi)) & yk.gt(z));
-        *yk = R::select(clip, z, *yk);
+    clip_rate(theta, y, |t, yk| (t.le(R::splat(lo)) & yk.lt(z)) | (t.ge(R::splat(hi)) & yk.gt(z)));
+}
+
+/// y_k ← 0 where clip(θ_k, y_k). A select, not a branch (f64: vector blends; lanes: one blend
+/// per element), four at a time, each four read before any is written: the compiler cannot tell
+/// y (the rates) from θ (the state) apart, and element by element it would not vectorise.
+#[inline(always)]
+fn clip_rate<R: Real>(theta: &[R], y: &mut [R], clip: impl Fn(R, R) -> R::Mask) {
+    let z = R::splat(0.0);
+    let ((y4, y1), (t4, t1)) = (y.as_chunks_mut::<4>(), theta.as_chunks::<4>());
+    for (y, t) in y4.iter_mut().zip(t4) {
+        let c = [clip(t[0], y[0]), clip(t[1], y[1]), clip(t[2], y[2]), clip(t[3], y[3])];
+        *y = [R::select(c[0], z, y[0]), R::select(c[1], z, y[1]), R::select(c[2], z, y[2]), R::select(c[3], z, y[3])];
         R::element_done();
+    }
+    for (yk, tk) in y1.iter_mut().zip(t1) {
+        *yk = R::select(clip(*tk, *yk), z, *yk);
     }
 }
 
