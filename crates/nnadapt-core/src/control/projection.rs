@@ -75,12 +75,20 @@ pub fn box_rate<R: Real>(theta: &[R], y: &mut [R], lo: f64, hi: f64) {
     clip_rate(theta, y, |t, yk| (t.le(R::splat(lo)) & yk.lt(z)) | (t.ge(R::splat(hi)) & yk.gt(z)));
 }
 
-/// y_k ← 0 where clip(θ_k, y_k). A select, not a branch (f64: vector blends; lanes: one blend
-/// per element), four at a time, each four read before any is written: the compiler cannot tell
-/// y (the rates) from θ (the state) apart, and element by element it would not vectorise.
+/// y_k ← 0 where clip(θ_k, y_k). A select, not a branch. Lanes: element by element, one blend
+/// each. One trajectory: four at a time, each four read before any is written (the compiler
+/// cannot tell y, the rates, from θ, the state, apart, and element by element it would not
+/// vectorise); in lanes that form ran packs of four 10 % slower (docs/performance.md, "Factors in fours").
 #[inline(always)]
 fn clip_rate<R: Real>(theta: &[R], y: &mut [R], clip: impl Fn(R, R) -> R::Mask) {
     let z = R::splat(0.0);
+    if R::LANES > 1 {
+        for (yk, tk) in y.iter_mut().zip(theta) {
+            *yk = R::select(clip(*tk, *yk), z, *yk);
+            R::element_done();
+        }
+        return;
+    }
     let ((y4, y1), (t4, t1)) = (y.as_chunks_mut::<4>(), theta.as_chunks::<4>());
     for (y, t) in y4.iter_mut().zip(t4) {
         let c = [clip(t[0], y[0]), clip(t[1], y[1]), clip(t[2], y[2]), clip(t[3], y[3])];
