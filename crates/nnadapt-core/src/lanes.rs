@@ -2,8 +2,9 @@
 //! element k goes to lane k mod 4 and the lanes are added pairwise at the
 //! end, so a sum waits on 1/4 of the add latency. With AVX where the CPU has
 //! it (the compiler pairs the two sums of one pass wrongly when left to
-//! itself); both forms add in the same order and give the same bits. And the
-//! finiteness test of a whole state, as one integer reduction.
+//! itself); both forms add in the same order and give the same bits. The
+//! tensor product by a factor of three values, twelve products at a time with
+//! AVX. And the finiteness test of a whole state, as one integer reduction.
 
 use crate::fastmath::Elementary;
 use crate::real::{F64s, Real};

@@ -15,7 +15,8 @@
 //!
 //! A normalised factor needs one exponential, not one per centre: its centres
 //! are equally spaced, so its values are proportional to a recurrence in a single
-//! w = exp(−2a·h·|x − c_mid|) (see [`Factor`]'s `ratio`, docs/method.md §2).
+//! w = exp(−2a·h·|x − c_mid|) (see [`Quad`], docs/method.md §2); the factors are evaluated
+//! four at a time, each step of that recurrence one operation on four factors.
 
 use nalgebra::{Dim, Dyn};
 
