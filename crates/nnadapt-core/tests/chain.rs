@@ -125,6 +125,28 @@ fn aba_inverts_rnea() {
     aba_inverts_rnea_with(None);
 }
 
+/// ABA(RNEA(q̈)) = q̈ to 1e-9 where every joint axis is a frame axis (±x, ±y, ±z: e_k takes the
+/// kinematics' and the ABA's short forms, −e_k the general ones), on the random trees and chains.
+#[test]
+fn aba_inverts_rnea_with_joint_axes_along_frame_axes() {
+    for (n, branch, seed) in sizes() {
+        let mut desc = random_chain(seed, n, branch);
+        for (k, l) in desc.links.iter_mut().skip(1).enumerate() {
+            let mut axis = [0.0; 3];
+            axis[(k + seed as usize) % 3] = if k % 4 == 3 { -1.0 } else { 1.0 };
+            l.axis = axis;
+        }
+        let m = model(&desc);
+        let mut d = m.make_data();
+        let (q, qd, qdd) = state(seed + 11, n);
+        let mut tau = vec![0.0; n];
+        m.rnea(&mut d, &q, &qd, Some(&qdd), true, &mut tau);
+        let mut back = vec![0.0; n];
+        assert!(m.aba(&mut d, &q, &qd, &tau, &mut back));
+        close(&back, &qdd, 1e-9, &format!("n={n} branch={branch}, axes along frame axes: ABA(RNEA(qdd))"));
+    }
+}
+
 #[test]
 fn regressor_times_parameters_is_rnea_and_split_rnea_agrees() {
     for (n, branch, seed) in sizes() {

@@ -38,7 +38,7 @@ impl ChainModel {
         let n = self.nq();
         self.kinematics(d, q);
         // Every per-body slice cut to n once, so indexing by i < n needs no bounds check.
-        let (parent, axis, prismatic) = (&self.parent[..n], &self.axis[..n], &self.prismatic[..n]);
+        let (parent, axis, unit, prismatic) = (&self.parent[..n], &self.axis[..n], &self.unit_axis[..n], &self.prismatic[..n]);
         let (qd, tau, qdd) = (&qd[..n], &tau[..n], &mut qdd[..n]);
         let (x, inertia, pose) = (&d.x[..n], &d.inertia[..n], &mut d.world[..n]);
         let (s, v, c, ia, pa) = (&mut d.s[..n], &mut d.v[..n], &mut d.c[..n], &mut d.ia[..n], &mut d.pa[..n]);
@@ -56,7 +56,13 @@ impl ChainModel {
                 }
             };
             pose[i] = (rot, pos);
-            let a = mv(&rot, &axis[i].map(R::splat));
+            // The joint's world axis R_i a (a column of R_i for a = e_k: `spatial::unit_axis`).
+            let a = match unit[i] {
+                Some(0) => rot.column(0).into_owned(),
+                Some(1) => rot.column(1).into_owned(),
+                Some(2) => rot.column(2).into_owned(),
+                _ => mv(&rot, &axis[i].map(R::splat)),
+            };
             let si = if prismatic[i] { Sv::new(V3::zeros(), a) } else { Sv::new(a, pos.cross(&a)) };
             let sq = si.scale(qd[i]);
             let vi = match parent[i] {
@@ -73,8 +79,10 @@ impl ChainModel {
         let zero = R::splat(0.0);
         let mut ok = zero.le(zero);
         for i in (0..n).rev() {
-            // U = I^A S, D = Sᵀ U, u = τ − Sᵀ p^A.
-            let (si, iai) = (&s[i], &ia[i]);
+            // U = I^A S, D = Sᵀ U, u = τ − Sᵀ p^A. I^A_i as a local value: it is not read again after
+            // this body, and a local cannot alias the parent's, so its update and its addition to the
+            // parent's vectorise (in place, the compiler could not tell i's from p's and went scalar).
+            let (si, mut iai) = (&s[i], ia[i]);
             let u = if prismatic[i] { iai.mul_linear(&si.lin) } else { iai.mul(si) };
             let di = si.dot(&u);
             let ui = tau[i] - si.dot(&pa[i]);
@@ -85,13 +93,11 @@ impl ChainModel {
             d_inv[i] = inv;
             uu[i] = ui;
             if parent[i] != ROOT {
-                // I^A_i is not read again: updated in place (p < i), then added to the parent's as it is.
+                // I^a_i = I^A_i − U Uᵀ / D, added to the parent's as it is (world coordinates).
                 let p = parent[i];
-                let (head, tail) = ia.split_at_mut(i);
-                let iai = &mut tail[0];
                 iai.sub_outer(&u, inv);
                 let pai = pa[i] + iai.mul(&c[i]) + u.scale(ui * inv);
-                head[p].add(iai);
+                ia[p].add(&iai);
                 pa[p] += pai;
             }
         }

@@ -67,6 +67,8 @@ pub struct ChainModel {
     /// Parent body frame → joint frame at q = 0.
     pub tree: Vec<Xform>,
     pub axis: Vec<V3>,
+    /// k where `axis[i]` is e_k exactly (`spatial::unit_axis`): set by `build` from `axis`.
+    unit_axis: Vec<Option<usize>>,
     pub prismatic: Vec<bool>,
     /// Each body's inertia (everything merged into it), about its frame's origin.
     pub inertia: Vec<RigidInertia>,
@@ -233,6 +235,7 @@ impl ChainModel {
             parent: Vec::new(),
             tree: Vec::new(),
             axis: Vec::new(),
+            unit_axis: Vec::new(),
             prismatic: Vec::new(),
             inertia: Vec::new(),
             a0: Sv::new(V3::zeros(), -V3::from(options.gravity)),
@@ -256,6 +259,7 @@ impl ChainModel {
                     m.parent.push(carrier.unwrap_or(ROOT));
                     m.tree.push(origin);
                     m.axis.push(axis);
+                    m.unit_axis.push(spatial::unit_axis(&axis));
                     m.prismatic.push(l.kind == JointKind::Prismatic);
                     m.inertia.push(RigidInertia::ZERO);
                     (Some(m.tree.len() - 1), Xform::IDENTITY)
@@ -367,11 +371,11 @@ impl ChainModel {
             for j in 0..m {
                 let i = i0 + j;
                 let t = &self.tree[i];
-                let (e, r, axis) = (m3_r::<R>(&t.e), v3_r::<R>(&t.r), v3_r::<R>(&self.axis[i]));
+                let (e, r) = (m3_r::<R>(&t.e), v3_r::<R>(&t.r));
                 d.x[i] = if self.prismatic[i] {
-                    Xform { e, r: r + spatial::tmv(&e, &(axis * q[i])) }
+                    Xform { e, r: r + spatial::tmv(&e, &(v3_r::<R>(&self.axis[i]) * q[i])) }
                 } else {
-                    Xform { e: joint_rotation_t(&axis, sn[j], cs[j], &e), r }
+                    Xform { e: joint_rotation_t(&self.axis[i], self.unit_axis[i], sn[j], cs[j], &e), r }
                 };
             }
         }
@@ -416,12 +420,36 @@ impl ChainModel {
 /// R(a, q)ᵀ E for the rotation R = c I + s [a]× + (1 − c) a aᵀ about the unit
 /// axis a (Rodrigues, with [a]×² = a aᵀ − I): column by column,
 /// c e − s (a × e) + (1 − c)(a · e) a — a third of the products of forming R.
+/// For a = e_k (most arms' joints: the Panda's are all z) the products by a's zeros and one are
+/// left out: the same values, to the sign of a zero (`unit_axis`).
 #[inline(always)]
-fn joint_rotation_t<R: SpatialReal>(a: &V3<R>, s: R, c: R, e: &M3<R>) -> M3<R> {
+fn joint_rotation_t<R: SpatialReal>(axis: &V3, unit: Option<usize>, s: R, c: R, e: &M3<R>) -> M3<R> {
+    match unit {
+        Some(0) => return about_unit::<R, 0>(s, c, e),
+        Some(1) => return about_unit::<R, 1>(s, c, e),
+        Some(2) => return about_unit::<R, 2>(s, c, e),
+        _ => {}
+    }
     let mut out = M3::zeros();
+    let a = v3_r::<R>(axis);
     for j in 0..3 {
         let col = e.column(j).into_owned();
         out.set_column(j, &(col * c - a.cross(&col) * s + a * ((R::splat(1.0) - c) * a.dot(&col))));
+    }
+    out
+}
+
+/// [`joint_rotation_t`] for a = e_K: c e − s (e_K × e) + (1 − c) e_K e_K, written out (K a constant,
+/// so that the matrix stays in registers).
+#[inline(always)]
+fn about_unit<R: SpatialReal, const K: usize>(s: R, c: R, e: &M3<R>) -> M3<R> {
+    let (k1, k2) = ((K + 1) % 3, (K + 2) % 3);
+    let mut out = M3::zeros();
+    for j in 0..3 {
+        let col = e.column(j);
+        out[(K, j)] = col[K] * c + (R::splat(1.0) - c) * col[K];
+        out[(k1, j)] = col[k1] * c + col[k2] * s;
+        out[(k2, j)] = col[k2] * c - col[k1] * s;
     }
     out
 }
@@ -508,5 +536,35 @@ impl Plant for ChainPlant {
     }
     fn energy(&self, d: &mut ChainData, q: &[f64], qd: &[f64]) -> f64 {
         self.model.energy(d, q, qd)
+    }
+}
+
+#[cfg(test)]
+mod unit_axis_tests {
+    use super::*;
+
+    /// About e_k, the short form of R(a, q)ᵀ E gives the general form's values (== holds ±0 equal:
+    /// only a zero's sign may differ), and R e_k is R's column k, for rotations and angles drawn.
+    #[test]
+    fn short_forms_about_frame_axes_give_the_general_values() {
+        let mut seed = 0x2545F4914F6CDD1Du64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 6.0 - 3.0
+        };
+        for _ in 0..2000 {
+            let e = spatial::rpy([next(), next(), next()]);
+            let (s, c) = next().sin_cos();
+            for k in 0..3 {
+                let a = V3::from_fn(|r, _| if r == k { 1.0 } else { 0.0 });
+                assert_eq!(spatial::unit_axis(&a), Some(k));
+                assert_eq!(joint_rotation_t(&a, Some(k), s, c, &e), joint_rotation_t(&a, None, s, c, &e), "axis e_{k}");
+                assert_eq!(spatial::mv(&e, &a), e.column(k).into_owned(), "R e_{k}");
+            }
+        }
+        assert_eq!(spatial::unit_axis(&V3::new(0.0, 0.0, -1.0)), None);
+        assert_eq!(spatial::unit_axis(&V3::new(1e-17, 0.0, 1.0)), None);
     }
 }

@@ -200,6 +200,14 @@ impl<R: SpatialReal> core::ops::AddAssign for Sv<R> {
     }
 }
 
+/// k where `a` is the unit vector e_k exactly (a joint axis along a frame axis), else None.
+/// Products by such an axis's zeros and one change no value (only, where a result is zero, the
+/// sign of that zero), so the kinematics and the articulated-body algorithm leave them out.
+#[inline(always)]
+pub fn unit_axis(a: &V3) -> Option<usize> {
+    (0..3).find(|&k| a[k] == 1.0 && a[(k + 1) % 3] == 0.0 && a[(k + 2) % 3] == 0.0)
+}
+
 /// The skew matrix [x]× with [x]× y = x × y.
 #[inline(always)]
 pub fn skew<R: SpatialReal>(x: &V3<R>) -> M3<R> {
