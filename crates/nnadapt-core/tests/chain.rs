@@ -102,13 +102,12 @@ fn mass_matrix_is_symmetric_positive_definite_and_matches_rnea() {
     }
 }
 
-/// ABA(RNEA(q̈)) = q̈ to 1e-9 on the random trees, the first body at `first` (None: where drawn).
-fn aba_inverts_rnea_with(first: Option<[f64; 3]>) {
+/// ABA(RNEA(q̈)) = q̈ to 1e-9 on the random trees and chains, each description changed by `edit`
+/// (given the seed) first; `what` names the change.
+fn aba_inverts_rnea_on(what: &str, edit: impl Fn(&mut ChainDescription, u64)) {
     for (n, branch, seed) in sizes() {
         let mut desc = random_chain(seed, n, branch);
-        if let Some(xyz) = first {
-            desc.links[1].xyz = xyz;
-        }
+        edit(&mut desc, seed);
         let m = model(&desc);
         let mut d = m.make_data();
         let (q, qd, qdd) = state(seed + 7, n);
@@ -116,8 +115,17 @@ fn aba_inverts_rnea_with(first: Option<[f64; 3]>) {
         m.rnea(&mut d, &q, &qd, Some(&qdd), true, &mut tau);
         let mut back = vec![0.0; n];
         assert!(m.aba(&mut d, &q, &qd, &tau, &mut back));
-        close(&back, &qdd, 1e-9, &format!("n={n} branch={branch} first body at {first:?}: ABA(RNEA(qdd))"));
+        close(&back, &qdd, 1e-9, &format!("n={n} branch={branch} {what}: ABA(RNEA(qdd))"));
     }
+}
+
+/// [`aba_inverts_rnea_on`] with the first body at `first` (None: where drawn).
+fn aba_inverts_rnea_with(first: Option<[f64; 3]>) {
+    aba_inverts_rnea_on(&format!("first body at {first:?}"), |desc, _| {
+        if let Some(xyz) = first {
+            desc.links[1].xyz = xyz;
+        }
+    });
 }
 
 #[test]
@@ -125,26 +133,17 @@ fn aba_inverts_rnea() {
     aba_inverts_rnea_with(None);
 }
 
-/// ABA(RNEA(q̈)) = q̈ to 1e-9 where every joint axis is a frame axis (±x, ±y, ±z: e_k takes the
-/// kinematics' and the ABA's short forms, −e_k the general ones), on the random trees and chains.
+/// ABA(RNEA(q̈)) = q̈ where every joint axis is a frame axis (±x, ±y, ±z: e_k takes the kinematics'
+/// and the ABA's short forms, −e_k the general ones).
 #[test]
 fn aba_inverts_rnea_with_joint_axes_along_frame_axes() {
-    for (n, branch, seed) in sizes() {
-        let mut desc = random_chain(seed, n, branch);
+    aba_inverts_rnea_on("axes along frame axes", |desc, seed| {
         for (k, l) in desc.links.iter_mut().skip(1).enumerate() {
             let mut axis = [0.0; 3];
             axis[(k + seed as usize) % 3] = if k % 4 == 3 { -1.0 } else { 1.0 };
             l.axis = axis;
         }
-        let m = model(&desc);
-        let mut d = m.make_data();
-        let (q, qd, qdd) = state(seed + 11, n);
-        let mut tau = vec![0.0; n];
-        m.rnea(&mut d, &q, &qd, Some(&qdd), true, &mut tau);
-        let mut back = vec![0.0; n];
-        assert!(m.aba(&mut d, &q, &qd, &tau, &mut back));
-        close(&back, &qdd, 1e-9, &format!("n={n} branch={branch}, axes along frame axes: ABA(RNEA(qdd))"));
-    }
+    });
 }
 
 #[test]
