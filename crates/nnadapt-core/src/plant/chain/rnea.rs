@@ -9,8 +9,21 @@ use super::{ChainData, ChainModel, ROOT};
 
 impl ChainModel {
     /// Inverse dynamics M q̈ + c(q, q̇) + g(q) into `out` (nq); `qdd = None` is q̈ = 0,
-    /// `gravity = false` leaves g out.
+    /// `gravity = false` leaves g out. Compiled for AVX2/FMA too, chosen at run time, as the ABA:
+    /// the same operations (none fused), so the same bits.
     pub fn rnea(&self, d: &mut ChainData, q: &[f64], qd: &[f64], qdd: Option<&[f64]>, gravity: bool, out: &mut [f64]) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if crate::cpu::has_avx2_fma() {
+                // SAFETY: the CPU has the features `rnea_avx2` is compiled for.
+                return unsafe { rnea_avx2(self, d, q, qd, qdd, gravity, out) };
+            }
+        }
+        self.rnea_in(d, q, qd, qdd, gravity, out)
+    }
+
+    #[inline(always)]
+    fn rnea_in(&self, d: &mut ChainData, q: &[f64], qd: &[f64], qdd: Option<&[f64]>, gravity: bool, out: &mut [f64]) {
         self.kinematics(d, q);
         let a0 = if gravity { self.a0 } else { Sv::ZERO };
         for i in 0..self.nq() {
@@ -31,8 +44,20 @@ impl ChainModel {
         self.backward(d, out);
     }
 
-    /// Gravity torques g(q).
+    /// Gravity torques g(q) (compiled for AVX2/FMA too, as [`Self::rnea`]).
     pub fn gravity(&self, d: &mut ChainData, q: &[f64], out: &mut [f64]) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if crate::cpu::has_avx2_fma() {
+                // SAFETY: the CPU has the features `gravity_avx2` is compiled for.
+                return unsafe { gravity_avx2(self, d, q, out) };
+            }
+        }
+        self.gravity_in(d, q, out)
+    }
+
+    #[inline(always)]
+    fn gravity_in(&self, d: &mut ChainData, q: &[f64], out: &mut [f64]) {
         self.kinematics(d, q);
         for i in 0..self.nq() {
             let ap = match self.parent[i] {
@@ -97,4 +122,18 @@ impl ChainModel {
             }
         }
     }
+}
+
+/// [`ChainModel::rnea`] compiled for AVX2/FMA (a function of its own, as `aba_avx2`).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn rnea_avx2(m: &ChainModel, d: &mut ChainData, q: &[f64], qd: &[f64], qdd: Option<&[f64]>, gravity: bool, out: &mut [f64]) {
+    m.rnea_in(d, q, qd, qdd, gravity, out)
+}
+
+/// [`ChainModel::gravity`] compiled for AVX2/FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn gravity_avx2(m: &ChainModel, d: &mut ChainData, q: &[f64], out: &mut [f64]) {
+    m.gravity_in(d, q, out)
 }
