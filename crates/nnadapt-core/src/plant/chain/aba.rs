@@ -75,40 +75,63 @@ impl ChainModel {
             c[i] = vi.cross_motion(&sq);
             ia[i] = Inertia6::from_rigid(&body);
             pa[i] = vi.cross_force(&body.mul(&vi));
+            // U_i = I^A_i S_i and D_i = S_iᵀ U_i start as the body's own I_i S_i and S_iᵀ I_i S_i;
+            // each child adds its part in the backward pass (D_i is held in `d_inv` until then).
+            let u = body.mul(&si);
+            u6[i] = u;
+            d_inv[i] = si.dot(&u);
         }
         let zero = R::splat(0.0);
         let mut ok = zero.le(zero);
         for i in (0..n).rev() {
-            // U = I^A S, D = Sᵀ U, u = τ − Sᵀ p^A. I^A_i as a local value: it is not read again after
-            // this body, and a local cannot alias the parent's, so its update and its addition to the
-            // parent's vectorise (in place, the compiler could not tell i's from p's and went scalar).
-            let (si, mut iai) = (&s[i], ia[i]);
-            let u = if prismatic[i] { iai.mul_linear(&si.lin) } else { iai.mul(si) };
-            let di = si.dot(&u);
+            // U = I^A S (complete: every child added its part), D = Sᵀ U, u = τ − Sᵀ p^A.
+            // I^A_i as a local value: it is not read again after this body, and a local cannot alias
+            // the parent's, so its update and its addition to the parent's vectorise.
+            let (si, u, di, mut iai) = (&s[i], u6[i], d_inv[i], ia[i]);
             let ui = tau[i] - si.dot(&pa[i]);
             ok = ok & di.gt(zero);
             // 1/D once: three divisions per body were on the chain's critical path.
             let inv = R::splat(1.0) / di;
-            u6[i] = u;
             d_inv[i] = inv;
             uu[i] = ui;
             if parent[i] != ROOT {
                 // I^a_i = I^A_i − U Uᵀ / D, added to the parent's as it is (world coordinates).
                 let p = parent[i];
+                // The parent's U gets I^a_i S_p as I^A_i S_p − U (Uᵀ S_p)/D: the product by I^A_i
+                // needs no D, so only two products and a difference follow the division (formed
+                // from I^a_i, the whole 6 × 6 update and a product would wait for it).
+                // So is the parent's D: S_pᵀ I^a_i S_p = S_pᵀ I^A_i S_p − (Uᵀ S_p)² / D.
+                let sp = &s[p];
+                let ias = if prismatic[p] { iai.mul_linear(&sp.lin) } else { iai.mul(sp) };
+                let (w, sps) = (u.dot(sp), sp.dot(&ias));
+                let k = w * inv;
+                u6[p] += ias - u.scale(k);
+                d_inv[p] += sps - w * k;
                 iai.sub_outer(&u, inv);
                 let pai = pa[i] + iai.mul(&c[i]) + u.scale(ui * inv);
                 ia[p].add(&iai);
                 pa[p] += pai;
             }
         }
+        // a_i = a_p + S_p q̈_p + c_i (the root's a₀ + c_i), kept in `acc`. Uᵀ a_i is taken as
+        // Uᵀ b + (Uᵀ S_p) q̈_p with b = a_p + c_i: neither product waits for q̈_p, so only a product
+        // and a difference follow it from one joint to the next.
         let a0 = Sv::splat(&self.a0);
         for i in 0..n {
-            let a = match parent[i] {
-                ROOT => a0,
-                p => acc[p],
-            } + c[i];
-            qdd[i] = (uu[i] - u6[i].dot(&a)) * d_inv[i];
-            acc[i] = a + s[i].scale(qdd[i]);
+            let qi = match parent[i] {
+                ROOT => {
+                    let a = a0 + c[i];
+                    acc[i] = a;
+                    uu[i] - u6[i].dot(&a)
+                }
+                p => {
+                    let (b, sp) = (acc[p] + c[i], &s[p]);
+                    let q = uu[i] - u6[i].dot(&b) - u6[i].dot(sp) * qdd[p];
+                    acc[i] = b + sp.scale(qdd[p]);
+                    q
+                }
+            };
+            qdd[i] = qi * d_inv[i];
         }
         qdd.iter().fold(ok, |m, x| m & x.is_finite())
     }

@@ -2,8 +2,9 @@
 //! the world's for the articulated-body algorithm):
 //! a motion vector is (ω, v) — angular velocity and the velocity of the
 //! point at the frame's origin — and a force vector is (n, f), moment about
-//! the origin and force. Vectors are pairs of `Vector3` (no 6 × 6 matrices
-//! on the hot path: the block forms below cost a fraction of them).
+//! the origin and force. Vectors are pairs of `Vector3`; rigid inertias and
+//! transforms keep their 3 × 3 block forms (a fraction of a 6 × 6's work), and
+//! only the articulated-body inertia, a general symmetric 6 × 6, is stored whole.
 
 use nalgebra::{Matrix3, Vector3};
 
@@ -102,29 +103,6 @@ pub fn tmm<R: SpatialReal>(a: &M3<R>, b: &M3<R>) -> M3<R> {
         (out[(0, j)], out[(1, j)], out[(2, j)]) = (y[0], y[1], y[2]);
     }
     out
-}
-
-/// a ← a + b, element by element.
-#[inline(always)]
-fn add_assign_m<R: SpatialReal>(a: &mut M3<R>, b: &M3<R>) {
-    for j in 0..3 {
-        for i in 0..3 {
-            a[(i, j)] += b[(i, j)];
-        }
-    }
-}
-
-/// a ← a − u vᵀ, element by element; `sym`: a and u vᵀ symmetric, the upper triangle mirrored.
-#[inline(always)]
-fn sub_outer_m<R: SpatialReal>(a: &mut M3<R>, u: &V3<R>, v: &V3<R>, sym: bool) {
-    for j in 0..3 {
-        for i in 0..if sym { j + 1 } else { 3 } {
-            a[(i, j)] -= u[i] * v[j];
-        }
-    }
-    if sym {
-        (a[(1, 0)], a[(2, 0)], a[(2, 1)]) = (a[(0, 1)], a[(0, 2)], a[(1, 2)]);
-    }
 }
 
 /// A 6-D motion or force vector as its two 3-D halves.
@@ -381,63 +359,107 @@ impl RigidInertia {
     }
 }
 
-/// A general symmetric spatial inertia [[A, B], [Bᵀ, C]] (the articulated-body inertia of ABA).
+/// A general symmetric spatial inertia [[A, B], [Bᵀ, C]] (the articulated-body inertia of ABA),
+/// stored as its six columns of six: a product by a vector is then six columns scaled and added,
+/// and an update or a sum runs down whole columns (four and two values wide for one trajectory),
+/// where the three 3 × 3 blocks kept the compiler to threes (docs/performance.md, "The ABA's dependency chain shortened").
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Inertia6<R = f64> {
-    pub a: M3<R>,
-    pub b: M3<R>,
-    pub c: M3<R>,
+    pub col: [[R; 6]; 6],
 }
 
 impl<R: SpatialReal> Default for Inertia6<R> {
     fn default() -> Self {
-        Self { a: M3::zeros(), b: M3::zeros(), c: M3::zeros() }
+        Self { col: [[R::zero(); 6]; 6] }
     }
 }
 
+/// A spatial vector as its six values (angular first).
+#[inline(always)]
+fn six<R: SpatialReal>(v: &Sv<R>) -> [R; 6] {
+    [v.ang[0], v.ang[1], v.ang[2], v.lin[0], v.lin[1], v.lin[2]]
+}
+
 impl<R: SpatialReal> Inertia6<R> {
+    /// From the blocks A, B, C.
+    #[inline(always)]
+    pub fn from_blocks(a: &M3<R>, b: &M3<R>, c: &M3<R>) -> Self {
+        let mut col = [[R::zero(); 6]; 6];
+        for j in 0..3 {
+            for r in 0..3 {
+                (col[j][r], col[j][r + 3]) = (a[(r, j)], b[(j, r)]);
+                (col[j + 3][r], col[j + 3][r + 3]) = (b[(r, j)], c[(r, j)]);
+            }
+        }
+        Self { col }
+    }
+    /// The blocks A, B, C.
+    #[inline(always)]
+    pub fn blocks(&self) -> (M3<R>, M3<R>, M3<R>) {
+        let c = &self.col;
+        (M3::from_fn(|r, j| c[j][r]), M3::from_fn(|r, j| c[j + 3][r]), M3::from_fn(|r, j| c[j + 3][r + 3]))
+    }
     #[inline(always)]
     pub fn from_rigid(r: &RigidInertia<R>) -> Self {
-        Self { a: r.i, b: skew(&r.h), c: M3::identity() * r.m }
+        Self::from_blocks(&r.i, &skew(&r.h), &(M3::identity() * r.m))
+    }
+    /// Σ_j column j · x_j over the columns `from..6`.
+    #[inline(always)]
+    fn mul_cols(&self, x: &[R; 6], from: usize) -> Sv<R> {
+        let mut y = [R::zero(); 6];
+        for r in 0..6 {
+            y[r] = self.col[from][r] * x[from];
+        }
+        for j in from + 1..6 {
+            for r in 0..6 {
+                y[r] += self.col[j][r] * x[j];
+            }
+        }
+        Sv::new(V3::new(y[0], y[1], y[2]), V3::new(y[3], y[4], y[5]))
     }
     #[inline(always)]
     pub fn mul(&self, v: &Sv<R>) -> Sv<R> {
-        Sv::new(mv(&self.a, &v.ang) + mv(&self.b, &v.lin), tmv(&self.b, &v.ang) + mv(&self.c, &v.lin))
+        self.mul_cols(&six(v), 0)
     }
     /// The inertia times (0, lin) (a prismatic joint's motion subspace).
     #[inline(always)]
     pub fn mul_linear(&self, lin: &V3<R>) -> Sv<R> {
-        Sv::new(mv(&self.b, lin), mv(&self.c, lin))
+        let z = R::zero();
+        self.mul_cols(&[z, z, z, lin[0], lin[1], lin[2]], 3)
     }
     /// self ← self + o.
     #[inline(always)]
     pub fn add(&mut self, o: &Inertia6<R>) {
-        add_assign_m(&mut self.a, &o.a);
-        add_assign_m(&mut self.b, &o.b);
-        add_assign_m(&mut self.c, &o.c);
+        for j in 0..6 {
+            for r in 0..6 {
+                self.col[j][r] += o.col[j][r];
+            }
+        }
     }
-    /// self − u uᵀ k; A and C symmetric (their upper triangles are updated and mirrored).
+    /// self − u uᵀ k, column by column (column j less (k u_j) u).
     #[inline(always)]
     pub fn sub_outer(&mut self, u: &Sv<R>, k: R) {
-        let (ka, kl) = (u.ang * k, u.lin * k);
-        sub_outer_m(&mut self.a, &ka, &u.ang, true);
-        sub_outer_m(&mut self.b, &ka, &u.lin, false);
-        sub_outer_m(&mut self.c, &kl, &u.lin, true);
+        let u = six(u);
+        for j in 0..6 {
+            let kj = u[j] * k;
+            for r in 0..6 {
+                self.col[j][r] -= u[r] * kj;
+            }
+        }
     }
     /// Xᵀ I X: this inertia (child coordinates) in the parent's coordinates, added to `acc`.
     #[inline(always)]
     pub fn add_to_parent(&self, x: &Xform<R>, acc: &mut Inertia6<R>) {
         // X = rot(E) · [[1, 0], [−r×, 1]]; rotate the blocks, then shift (see the module notes).
         // A and C are symmetric: [r]× C = −(C [r]×)ᵀ and [r]× C [r]× = −(C [r]×)ᵀ [r]×.
+        let (sa, sb, sc) = self.blocks();
         let e = &x.e;
-        let a = rotate_symmetric(&self.a, e);
-        let b = tmm(e, &mm(&self.b, e));
-        let c = rotate_symmetric(&self.c, e);
+        let a = rotate_symmetric(&sa, e);
+        let b = tmm(e, &mm(&sb, e));
+        let c = rotate_symmetric(&sc, e);
         let brx = mul_skew(&b, &x.r);
         let crx_t = mul_skew(&c, &x.r).transpose();
-        add_assign_m(&mut acc.a, &(a - brx - brx.transpose() + mul_skew(&crx_t, &x.r)));
-        add_assign_m(&mut acc.b, &(b - crx_t));
-        add_assign_m(&mut acc.c, &c);
+        acc.add(&Inertia6::from_blocks(&(a - brx - brx.transpose() + mul_skew(&crx_t, &x.r)), &(b - crx_t), &c));
     }
 }
 
@@ -503,6 +525,44 @@ mod log_tests {
             } else if angle > 1.0 {
                 assert!((v / v.norm()).dot(&axis).abs() > 1.0 - 1e-9, "{angle}: {v}");
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod inertia6_tests {
+    use super::*;
+
+    /// The column form is the block matrix [[A, B], [Bᵀ, C]]: its blocks come back exactly, its product
+    /// and its rank-one update are the block formulas', and a rigid body's is the rigid inertia's product.
+    #[test]
+    fn columns_are_the_block_matrix() {
+        let mut seed = 7_u64;
+        let mut next = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for _ in 0..200 {
+            let m3 = |f: &mut dyn FnMut() -> f64| M3::from_fn(|_, _| f());
+            let (a0, b, c0) = (m3(&mut next), m3(&mut next), m3(&mut next));
+            let (a, c) = (a0 + a0.transpose(), c0 + c0.transpose());
+            let i6 = Inertia6::from_blocks(&a, &b, &c);
+            assert_eq!(i6.blocks(), (a, b, c));
+            let v = Sv::new(V3::from_fn(|_, _| next()), V3::from_fn(|_, _| next()));
+            let want = Sv::new(a * v.ang + b * v.lin, b.transpose() * v.ang + c * v.lin);
+            let got = i6.mul(&v);
+            assert!((got.ang - want.ang).norm() + (got.lin - want.lin).norm() < 1e-14, "{got:?} {want:?}");
+            let lin = i6.mul_linear(&v.lin);
+            assert!((lin.ang - b * v.lin).norm() + (lin.lin - c * v.lin).norm() < 1e-14);
+            let k = next();
+            let mut upd = i6;
+            upd.sub_outer(&v, k);
+            let (ua, ub, uc) = upd.blocks();
+            let close = |x: M3, y: M3| (x - y).norm() < 1e-14;
+            assert!(close(ua, a - v.ang * v.ang.transpose() * k) && close(ub, b - v.ang * v.lin.transpose() * k) && close(uc, c - v.lin * v.lin.transpose() * k));
+            let rigid = RigidInertia::from_com(1.0 + next().abs(), &V3::from_fn(|_, _| next()), &(M3::identity() * 0.1));
+            let (r6, rv) = (Inertia6::from_rigid(&rigid).mul(&v), rigid.mul(&v));
+            assert!((r6.ang - rv.ang).norm() + (r6.lin - rv.lin).norm() < 1e-14);
         }
     }
 }
