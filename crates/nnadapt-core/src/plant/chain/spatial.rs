@@ -537,11 +537,7 @@ mod inertia6_tests {
     /// and its rank-one update are the block formulas', and a rigid body's is the rigid inertia's product.
     #[test]
     fn columns_are_the_block_matrix() {
-        let mut seed = 7_u64;
-        let mut next = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut next = crate::test_rng::uniform(7);
         for _ in 0..200 {
             let m3 = |f: &mut dyn FnMut() -> f64| M3::from_fn(|_, _| f());
             let (a0, b, c0) = (m3(&mut next), m3(&mut next), m3(&mut next));
