@@ -7,9 +7,10 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 # The set-up's release build keeps one core of two busy: its longest steps (nnadapt-sim's code
 # generation, one codegen unit, then the link-time optimisation) are single-threaded. So beside it
-# run the Rust tests' debug builds and the C ABI's optimised build that pytest's C tests link, each
-# in another profile (another folder, another lock): `release-capi` is the release profile under
-# another name (Cargo.toml; the tests' `capi_dir` builds in NNADAPT_CAPI_PROFILE). Waited for below.
+# run the Rust tests' debug builds and the C ABI's optimised build that pytest's C tests link (then
+# the core's lanes test in that profile), each in another profile (another folder, another lock):
+# `release-capi` is the release profile under another name (Cargo.toml; the tests' `capi_dir` builds
+# in NNADAPT_CAPI_PROFILE). Waited for below.
 mkdir -p target
 export NNADAPT_CAPI_PROFILE=release-capi
 echo "== in the background: cargo test --no-run, the core alone (no serde, no I/O, no threads), the C ABI"
@@ -20,7 +21,10 @@ set -m
   && cargo test --no-run -p nnadapt-core -p nnadapt-sim -p nnadapt-capi --features nnadapt-sim/lanes8 --quiet \
   && cargo check --tests -p nnadapt-sim --quiet ) >target/test-builds.log 2>&1 &  # the tests also compile without lanes8
 builds=$!
-cargo build --profile "$NNADAPT_CAPI_PROFILE" -p nnadapt-capi --quiet >target/capi-build.log 2>&1 &
+# Then, in that optimised profile, the core's lanes test: lanes keep each trajectory's bits in the
+# builds users run, not only in the debug build of the tests above.
+( cargo build --profile "$NNADAPT_CAPI_PROFILE" -p nnadapt-capi --quiet \
+  && cargo test --no-run --profile "$NNADAPT_CAPI_PROFILE" -p nnadapt-core --test lanes --quiet ) >target/capi-build.log 2>&1 &
 capi=$!
 # The reports are checked in a real headless browser (tests/test_reports_in_browser.py): Debian's
 # Chromium, installed when this runs as root with apt-get (without it those tests skip, saying so).
@@ -44,6 +48,8 @@ cargo test -p nnadapt-core -p nnadapt-sim -p nnadapt-capi --features nnadapt-sim
 echo "== waiting for the C ABI's build (${SECONDS} s so far)"
 wait "$capi" || { cat target/capi-build.log; echo "test.sh: the C ABI's build failed (above)"; exit 1; }
 [ ! -s target/capi-build.log ] || cat target/capi-build.log
+echo "== cargo test --profile $NNADAPT_CAPI_PROFILE -p nnadapt-core --test lanes (the lanes' bits, optimised)"
+cargo test --profile "$NNADAPT_CAPI_PROFILE" -p nnadapt-core --test lanes --quiet
 if [ -n "$browser" ]; then
   wait "$browser" || true
   echo "== apt-get install chromium"

@@ -3,6 +3,7 @@
 //! far from every centre (renormalised lane by lane), weights outside the ball with a floor (the
 //! bisection, lane by lane), exp past its range, and non-finite lanes. Each case mixes such a lane
 //! with ordinary ones, so that a branch taken for one lane must leave the others as they were.
+//! Any two NaNs count as the same bits (`key` below). CI runs this file in an optimised build too.
 
 mod common;
 
@@ -21,8 +22,16 @@ fn lane(v: &[F64x4], k: usize) -> Vec<f64> {
     v.iter().map(|x| x.lane(k)).collect()
 }
 
+/// A value's bits, every NaN counted as one. Rust leaves a NaN result's sign and payload
+/// unspecified, and x86 returns the first of several NaN operands in the order the compiler chose:
+/// exp(NaN) meets both NaN and −NaN in one fused `−k·ln2 + x`, so two compilations of the same code
+/// (a pack's and a slice's, in an optimised build) may return NaNs of either sign.
+fn key(x: f64) -> u64 {
+    if x.is_nan() { f64::NAN.to_bits() } else { x.to_bits() }
+}
+
 fn bits(v: &[f64]) -> Vec<u64> {
-    v.iter().map(|x| x.to_bits()).collect()
+    v.iter().map(|&x| key(x)).collect()
 }
 
 /// Packs lane k of element j from `runs[k][j]`.
@@ -49,8 +58,8 @@ fn exp_in_lanes_is_the_scalar_paths_exp_past_its_range_and_on_non_finite_lanes()
         let mut want = [w[0], w[1], w[2], w[3]];
         <f64 as Elementary>::exp_in_place(&mut want);
         for k in 0..4 {
-            assert_eq!(z[0].lane(k).to_bits(), want[k].to_bits(), "exp({})", w[k]);
-            assert_eq!(want[k].to_bits(), exp(w[k]).to_bits(), "exp({}) one at a time", w[k]);
+            assert_eq!(key(z[0].lane(k)), key(want[k]), "exp({})", w[k]);
+            assert_eq!(key(want[k]), key(exp(w[k])), "exp({}) one at a time", w[k]);
         }
     }
 }
@@ -76,8 +85,8 @@ fn sines_in_lanes_are_the_scalar_calls_when_one_lane_is_past_the_kernel() {
             for k in 0..4 {
                 let (ws, wc) = sin_cos4([run(k, 0), run(k, 1), run(k, 2), 0.0]);
                 for j in 0..3 {
-                    assert_eq!(s[j].lane(k).to_bits(), ws[j].to_bits(), "sin, lane {k}, angle {j}, {bad}");
-                    assert_eq!(c[j].lane(k).to_bits(), wc[j].to_bits(), "cos, lane {k}, angle {j}, {bad}");
+                    assert_eq!(key(s[j].lane(k)), key(ws[j]), "sin, lane {k}, angle {j}, {bad}");
+                    assert_eq!(key(c[j].lane(k)), key(wc[j]), "cos, lane {k}, angle {j}, {bad}");
                 }
             }
         }
@@ -196,7 +205,7 @@ fn eight_lanes_are_each_lanes_own_in_both_groups_of_four() {
     let mut want = xs;
     <f64 as Elementary>::exp_in_place(&mut want);
     for k in 0..8 {
-        assert_eq!(z[0].lane(k).to_bits(), want[k].to_bits(), "exp({})", xs[k]);
+        assert_eq!(key(z[0].lane(k)), key(want[k]), "exp({})", xs[k]);
     }
     for lane_bad in [None, Some(1), Some(6)] {
         let run = |k: usize, j: usize| if Some(k) == lane_bad && j == 1 { 3e7 } else { 0.1 + 0.37 * (k as f64) - 1.3 * (j as f64) };
@@ -212,11 +221,11 @@ fn eight_lanes_are_each_lanes_own_in_both_groups_of_four() {
             let (ws4, wc4) = sin_cos4(std::array::from_fn(|j| x4v[j].lane(k)));
             let ws3 = sin_cos4(std::array::from_fn(|j| x3z[j].lane(k))).0;
             for j in 0..3 {
-                assert_eq!((s[j].lane(k).to_bits(), c[j].lane(k).to_bits()), (ws[j].to_bits(), wc[j].to_bits()), "sin_cos3, lane {k}, angle {j}, bad {lane_bad:?}");
-                assert_eq!(s4m[j].lane(k).to_bits(), ws3[j].to_bits(), "sin4, lane {k}, angle {j}, bad {lane_bad:?}");
+                assert_eq!((key(s[j].lane(k)), key(c[j].lane(k))), (key(ws[j]), key(wc[j])), "sin_cos3, lane {k}, angle {j}, bad {lane_bad:?}");
+                assert_eq!(key(s4m[j].lane(k)), key(ws3[j]), "sin4, lane {k}, angle {j}, bad {lane_bad:?}");
             }
             for j in 0..4 {
-                assert_eq!((s4[j].lane(k).to_bits(), c4[j].lane(k).to_bits()), (ws4[j].to_bits(), wc4[j].to_bits()), "sin_cos4_of, lane {k}, angle {j}, bad {lane_bad:?}");
+                assert_eq!((key(s4[j].lane(k)), key(c4[j].lane(k))), (key(ws4[j]), key(wc4[j])), "sin_cos4_of, lane {k}, angle {j}, bad {lane_bad:?}");
             }
         }
     }
