@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from nnadapt.studies.study import done_ranges, load_runs, tail_split, todo_chunks
+from nnadapt.studies.study import auto_chunk, done_ranges, load_runs, tail_split, todo_chunks
 from nnadapt.studies.spec import SpecError, load_study
 
 from test_cli import nnadapt_cmd
@@ -166,9 +166,31 @@ def test_tail_split_cuts_only_the_last_chunks_of_a_long_study_and_keeps_every_ru
     assert tail_split(todo_chunks(250, 5, []), 1) == todo_chunks(250, 5, [])  # one worker: nothing to balance
     assert tail_split(todo_chunks(250, 5, []), 2) == todo_chunks(250, 5, [])  # ⌈5/4⌉ = 2, rounded up to 8 runs a piece: whole chunks
     assert tail_split(todo_chunks(400, 20, []), 2)[-3:] == [(380, 387), (388, 395), (396, 399)]  # ⌈20/4⌉ = 5, rounded up to 8
-    # The default chunk, 32, a multiple of the core's lanes (4 or 8): every chunk and every piece too.
-    sizes = [b - a + 1 for a, b in tail_split(todo_chunks(1000, 32, []), 2)]
-    assert sum(sizes) == 1000 and len(sizes) > 1000 // 32 and all(n % 8 == 0 for n in sizes)
+    # The automatic chunk, a multiple of the core's lanes (4 or 8): every chunk and every piece too.
+    sizes = [b - a + 1 for a, b in tail_split(todo_chunks(1000, auto_chunk(1000, 2), []), 2)]
+    assert sum(sizes) == 1000 and len(sizes) > 1000 // 64 and all(n % 8 == 0 for n in sizes)
+
+
+def test_the_automatic_chunk_gives_each_worker_about_eight_tasks_of_whole_packs():
+    assert auto_chunk(100, 2) == 32  # a short study: every worker has work
+    assert auto_chunk(1000, 2) == 64  # ⌈1000 / 16⌉ = 63, rounded up to the lanes' 8
+    assert auto_chunk(10_000, 2) == 128 and auto_chunk(10_000, 64) == 32
+    for runs in (1, 31, 257, 1001, 4099, 10**7):
+        for w in (1, 2, 3, 16):
+            c = auto_chunk(runs, w)
+            assert c % 8 == 0 and 32 <= c <= 128
+            assert c == 128 or -(-runs // c) <= 8 * w  # at most eight tasks per worker, but at the cap
+            assert c == 32 or -(-runs // (c - 8)) > 8 * w  # and a chunk 8 runs smaller would give more
+
+
+def test_a_study_file_without_chunk_runs_in_automatic_chunks(tmp_path):
+    p = study_file(tmp_path, runs=100)
+    p.write_text(p.read_text().replace("chunk = 5\n", ""))
+    assert load_study(p).chunk is None
+    r = nnadapt_cmd("study", p, "--out", tmp_path / "out", "--workers", "2")
+    assert r.returncode == 0, r.stderr
+    assert done_ranges(tmp_path / "out/runs") == [(0, 31), (32, 63), (64, 95), (96, 99)]  # auto_chunk(100, 2) = 32
+    assert [x["run_id"] for x in rows(tmp_path / "out")] == list(range(100))
 
 
 # --- running ----------------------------------------------------------------

@@ -313,7 +313,7 @@ class StudySpec:
     runs: int
     seed: int
     sampling: str = "random"
-    chunk: int = 32  # a multiple of the core's lanes (4, or 8 with AVX-512)
+    chunk: int | None = None  # runs per task; None: chosen from the runs and the workers (study.auto_chunk)
     trace: bool = False
     description: str = ""
     sets: list[str] = field(default_factory=list)
@@ -417,7 +417,7 @@ def load_study(path: str | Path, *, runs: int | None = None) -> StudySpec:
     top.done()
     spec = StudySpec(source=source, bases=bases, vary=vary, runs=0, seed=st.integer("seed", 0),
                      sampling=st.choice("sampling", SAMPLINGS, "random"),
-                     chunk=st.integer("chunk", 32, minimum=1, maximum=MAX_RUNS),
+                     chunk=st.integer("chunk", None, minimum=1, maximum=MAX_RUNS),
                      trace=st.take("trace", bool, False), description=st.take("description", str, ""),
                      sets=list(sets))
     has_dist = any(v.dist is not None for v in vary)

@@ -150,6 +150,15 @@ def todo_chunks(runs: int, chunk: int, done: list[tuple[int, int]]) -> list[tupl
 LANES = 8
 
 
+def auto_chunk(runs: int, workers: int) -> int:
+    """Runs per task where the study file sets no ``chunk``: enough tasks for eight per worker, in
+    multiples of ``LANES``, from 32 to 128 runs. Each task costs the driver ≈ 10 ms of CPU, on the cores the
+    workers run on: at 10,000 runs on 2 workers, 128 runs a task (instead of 32) took 4.2 s of the driver's
+    CPU instead of 7.5 s (docs/performance.md); a short study keeps chunks small enough for every worker."""
+    per = -(-runs // (8 * max(1, workers)))
+    return min(128, max(32, -(-per // LANES) * LANES))
+
+
 def tail_split(chunks: list[tuple[int, int]], workers: int) -> list[tuple[int, int]]:
     """``chunks`` (those left to run) with the last ``2 · workers`` cut into up to four pieces of
     ⌈size/4⌉ runs, rounded up to a multiple of ``LANES``, when there are more than ``4 · workers`` of
@@ -406,8 +415,8 @@ def _run_locked(spec: StudySpec, out: Path, sch, metrics, *, scheduler, workers,
     from nnadapt.studies import study_report
 
     done = prepare(out, spec, sch, force=force, say=say)
-    todo = todo_chunks(spec.runs, spec.chunk, done)
-    ndone = spec.runs - sum(b - a + 1 for a, b in todo)
+    left = todo_chunks(spec.runs, spec.runs, done)  # the run_id ranges no part holds
+    ndone = spec.runs - sum(b - a + 1 for a, b in left)
     # Parquet rows are ≈ 8 bytes per column, traces ≈ 9 bytes per value; refuse a study the disk cannot hold.
     per_run = len(sch) * 10 + (trace_bytes(spec) if spec.trace else 0)
     ensure_space(out, (spec.runs - ndone) * per_run + 1e6)
@@ -421,7 +430,7 @@ def _run_locked(spec: StudySpec, out: Path, sch, metrics, *, scheduler, workers,
     TIMINGS.clear()
     importer = None
     try:
-        if todo:
+        if left:
             t0 = time.perf_counter()
             with cluster(scheduler, workers, out, task_modules=(__name__,)) as client, (progress or _default_progress)(tally) as bar:
                 t1 = time.perf_counter()
@@ -429,6 +438,7 @@ def _run_locked(spec: StudySpec, out: Path, sch, metrics, *, scheduler, workers,
                 importer = _import_report_in_background()
                 payload = (spec, metrics, out.resolve())
                 n = nworkers(client)
+                todo = todo_chunks(spec.runs, spec.chunk or auto_chunk(spec.runs - ndone, n), done)
                 for (a, b), cols in bounded_map(client, run_chunk, payload, tail_split(todo, n), in_flight=2 * n):
                     if isinstance(cols, Exception):
                         lost.append(f"runs {a}-{b}: {type(cols).__name__}: {cols}")
