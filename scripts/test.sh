@@ -13,7 +13,7 @@ cd "$(dirname "$0")/.."
 # in NNADAPT_CAPI_PROFILE). Waited for below.
 mkdir -p target
 export NNADAPT_CAPI_PROFILE=release-capi
-echo "== in the background: cargo test --no-run, the core alone (no serde, no I/O, no threads), the C ABI"
+echo "== in the background: cargo test --no-run, the core alone (no serde, no I/O, no threads), the C ABI, the core's lanes test optimised"
 # Each in its own process group (set -m), which the exit trap ends whole: Ctrl-C or a failure here
 # leaves no build running that would hold a lock on the next try.
 set -m
@@ -21,8 +21,8 @@ set -m
   && cargo test --no-run -p nnadapt-core -p nnadapt-sim -p nnadapt-capi --features nnadapt-sim/lanes8 --quiet \
   && cargo check --tests -p nnadapt-sim --quiet ) >target/test-builds.log 2>&1 &  # the tests also compile without lanes8
 builds=$!
-# Then, in that optimised profile, the core's lanes test: lanes keep each trajectory's bits in the
-# builds users run, not only in the debug build of the tests above.
+# Then, in that optimised profile, the core's lanes test: lanes keep each trajectory's bits in an
+# optimised build too, not only in the debug build of the tests above.
 ( cargo build --profile "$NNADAPT_CAPI_PROFILE" -p nnadapt-capi --quiet \
   && cargo test --no-run --profile "$NNADAPT_CAPI_PROFILE" -p nnadapt-core --test lanes --quiet ) >target/capi-build.log 2>&1 &
 capi=$!
@@ -46,7 +46,7 @@ wait "$builds" || { cat target/test-builds.log; echo "test.sh: the Rust tests' b
 echo "== cargo test (nnadapt-core, nnadapt-sim, nnadapt-capi: its header test fails on a stale include/nnadapt.h; ${SECONDS} s so far)"
 cargo test -p nnadapt-core -p nnadapt-sim -p nnadapt-capi --features nnadapt-sim/lanes8 --quiet
 echo "== waiting for the C ABI's build (${SECONDS} s so far)"
-wait "$capi" || { cat target/capi-build.log; echo "test.sh: the C ABI's build failed (above)"; exit 1; }
+wait "$capi" || { cat target/capi-build.log; echo "test.sh: the C ABI's build or the optimised lanes test's build failed (above)"; exit 1; }
 [ ! -s target/capi-build.log ] || cat target/capi-build.log
 echo "== cargo test --profile $NNADAPT_CAPI_PROFILE -p nnadapt-core --test lanes (the lanes' bits, optimised)"
 cargo test --profile "$NNADAPT_CAPI_PROFILE" -p nnadapt-core --test lanes --quiet

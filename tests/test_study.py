@@ -168,7 +168,8 @@ def test_tail_split_cuts_only_the_last_chunks_of_a_long_study_and_keeps_every_ru
     assert tail_split(todo_chunks(400, 20, []), 2)[-3:] == [(380, 387), (388, 395), (396, 399)]  # ⌈20/4⌉ = 5, rounded up to 8
     # The automatic chunk, a multiple of the core's lanes (4 or 8): every chunk and every piece too.
     sizes = [b - a + 1 for a, b in tail_split(todo_chunks(1000, auto_chunk(1000, 2), []), 2)]
-    assert sum(sizes) == 1000 and len(sizes) > 1000 // 64 and all(n % 8 == 0 for n in sizes)
+    assert sum(sizes) == 1000 and all(n % 8 == 0 for n in sizes)
+    assert len(sizes) == 12 + 3 * 4 + 3  # 15 chunks of 64 and one of 40; the last four cut into 16s (40: 16, 16, 8)
 
 
 def test_the_automatic_chunk_gives_each_worker_about_eight_tasks_of_whole_packs():
@@ -183,14 +184,20 @@ def test_the_automatic_chunk_gives_each_worker_about_eight_tasks_of_whole_packs(
             assert c == 32 or -(-runs // (c - 8)) > 8 * w  # and a chunk 8 runs smaller would give more
 
 
-def test_a_study_file_without_chunk_runs_in_automatic_chunks(tmp_path):
-    p = study_file(tmp_path, runs=100)
+def test_a_study_file_without_chunk_runs_in_automatic_chunks_of_the_runs_left(tmp_path):
+    p = study_file(tmp_path, runs=300)
     p.write_text(p.read_text().replace("chunk = 5\n", ""))
     assert load_study(p).chunk is None
-    r = nnadapt_cmd("study", p, "--out", tmp_path / "out", "--workers", "2")
+    out = tmp_path / "out"
+    r = nnadapt_cmd("study", p, "--out", out, "--workers", "1")  # one worker: no tail pieces
     assert r.returncode == 0, r.stderr
-    assert done_ranges(tmp_path / "out/runs") == [(0, 31), (32, 63), (64, 95), (96, 99)]  # auto_chunk(100, 2) = 32
-    assert [x["run_id"] for x in rows(tmp_path / "out")] == list(range(100))
+    assert done_ranges(out / "runs") == [(a, min(a + 39, 299)) for a in range(0, 300, 40)]  # auto_chunk(300, 1) = 40
+    # Raised to 600 runs: the 300 left in chunks of auto_chunk(300, 1) = 40 again (of the total, 600, it would be 80),
+    # aligned to multiples of 40 from the first run left.
+    r = nnadapt_cmd("study", p, "--out", out, "--workers", "1", "--runs", "600")
+    assert r.returncode == 0, r.stderr
+    assert done_ranges(out / "runs")[8:] == [(300, 319)] + [(a, a + 39) for a in range(320, 600, 40)]
+    assert [x["run_id"] for x in rows(out)] == list(range(600))
 
 
 # --- running ----------------------------------------------------------------

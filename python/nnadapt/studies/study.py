@@ -151,10 +151,11 @@ LANES = 8
 
 
 def auto_chunk(runs: int, workers: int) -> int:
-    """Runs per task where the study file sets no ``chunk``: enough tasks for eight per worker, in
-    multiples of ``LANES``, from 32 to 128 runs. Each task costs the driver ≈ 10 ms of CPU, on the cores the
-    workers run on: at 10,000 runs on 2 workers, 128 runs a task (instead of 32) took 4.2 s of the driver's
-    CPU instead of 7.5 s (docs/performance.md); a short study keeps chunks small enough for every worker."""
+    """Runs per task where the study file sets no ``chunk``, from the runs left and the workers at the
+    start: at most eight tasks per worker (the fewest runs a task that allow it), in multiples of
+    ``LANES``, from 32 to 128 runs (below 32 runs per worker some workers wait). Each task costs the
+    driver ≈ 10 ms of CPU, on the cores the workers run on: at 10,000 runs on 2 workers, 128 runs a task
+    (instead of 32) took 4.2 s of the driver's CPU instead of 7.5 s (docs/performance.md)."""
     per = -(-runs // (8 * max(1, workers)))
     return min(128, max(32, -(-per // LANES) * LANES))
 
