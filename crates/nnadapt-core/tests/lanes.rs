@@ -132,6 +132,36 @@ fn rbf_activations_in_lanes_are_each_lanes_own_also_far_from_every_centre() {
     }
 }
 
+/// Eight lanes (AVX-512's packs) take the factors one at a time, a single trajectory four at a
+/// time: the same bits per lane, also on far, NaN and huge inputs.
+#[test]
+fn rbf_activations_in_eight_lanes_are_each_lanes_own() {
+    use nnadapt_core::real::F64x8;
+    let runs: [Vec<f64>; 8] = [
+        vec![0.4, -1.1, 2.0, -0.5],
+        vec![200.0, -0.3, -900.0, 1.0],
+        vec![f64::NAN, 0.2, 0.1, 0.0],
+        vec![-3.0, 3.1, -6.0, 6.2],
+        vec![1300.0, 0.5, 0.3, -0.2],
+        vec![1200.0, -1300.0, 2400.0, -0.2],
+        vec![0.1, 0.2, -3000.0, 0.4],
+        vec![-1e6, 1e6, 1.0, 1e9],
+    ];
+    for normalized in [true, false] {
+        let bank = paper_bank(normalized);
+        let x: Vec<F64x8> = (0..4).map(|j| F64x8::from_fn(|k| runs[k][j])).collect();
+        let mut ws = bank.make_workspace_r::<F64x8>();
+        bank.eval_factors_sized::<Const<3>, F64x8>(&x, &mut ws);
+        for net in 0..bank.len() {
+            let out = bank.net_values(net, &ws);
+            for (k, run) in runs.iter().enumerate() {
+                let got: Vec<f64> = out.iter().map(|v| v.lane(k)).collect();
+                assert_eq!(bits(&got), bits(&alone(&bank, run, net)), "net {net}, lane {k}, normalized {normalized}");
+            }
+        }
+    }
+}
+
 /// The one-exponential path on other grids: an even centre count, a single centre, five narrow
 /// centres, near and far (past w = 1e-260) lanes in one pack, bit for bit against each run alone.
 #[test]
