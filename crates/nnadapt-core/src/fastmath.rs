@@ -31,10 +31,10 @@ pub trait Elementary: Real {
     fn sin_cos4_of(x: [Self; 4], m: usize) -> ([Self; 4], [Self; 4]);
     /// z ← exp(z) element by element ([`exp_r`]).
     fn exp_in_place(z: &mut [Self]);
-    /// [`exp_r`] of four values, by value and inlined: in the caller's instruction set (its
-    /// AVX2/FMA instance vectorises the four), with no trip through memory.
+    /// [`exp_r`] of K values, by value and inlined: in the caller's instruction set (its
+    /// AVX2/FMA instance vectorises four), with no trip through memory.
     #[inline(always)]
-    fn exp4(mut z: [Self; 4]) -> [Self; 4] {
+    fn expn<const K: usize>(mut z: [Self; K]) -> [Self; K] {
         // A loop, not `map`: `map` is a function of its own that need not be inlined (and is
         // then compiled for the baseline instruction set, its multiply-adds calls to libm).
         for v in z.iter_mut() {

@@ -16,7 +16,8 @@
 //! A normalised factor needs one exponential, not one per centre: its centres
 //! are equally spaced, so its values are proportional to a recurrence in a single
 //! w = exp(−2a·h·|x − c_mid|) (see [`Quad`], docs/method.md §2); the factors are evaluated
-//! four at a time, each step of that recurrence one operation on four factors.
+//! four at a time for one trajectory, each step of that recurrence one operation on four factors
+//! (one at a time for lanes, each step one operation on all lanes).
 
 use nalgebra::{Dim, Dyn};
 
@@ -489,84 +490,110 @@ impl RbfBank {
         }
     }
 
-    /// Normalised factors, one exponential each, four at a time ([`Quad`]).
+    /// Normalised factors, one exponential each: four at a time ([`Quad`]) for a single
+    /// trajectory, one at a time for lanes.
     #[inline(always)]
     fn factors_one_exp<C: Dim, R: Elementary>(&self, x: &[R], ws: &mut RbfWorkspace<R>) {
         for quad in &self.quads {
-            self.one_exp_quad::<C, R>(quad, x, ws);
+            if R::LANES == 1 {
+                self.one_exp_group::<C, R, 4>(quad, [0, 1, 2, 3], x, ws);
+            } else {
+                // Each operation is already a whole vector of lanes. Written four factors wide, the
+                // compiler vectorised some of it across the factors instead, in half-width registers
+                // with transposes between (packs of 8: docs/performance.md, "Where a pack of 8 goes").
+                for k in 0..quad.len {
+                    self.one_exp_group::<C, R, 1>(quad, [k], x, ws);
+                }
+            }
         }
     }
 
-    /// One quad's normalised values. Every step is written out for the four factors: straight-line
-    /// code that is one vector operation for a single trajectory (four for four lanes).
+    /// The normalised values of a quad's factors at `slots` (K of them, side by side). Every
+    /// step is written out for the K factors: straight-line code that is one vector operation
+    /// for a single trajectory's four (one per factor for lanes). The same operations per value
+    /// whatever K, so the same bits.
     #[inline(always)]
-    fn one_exp_quad<C: Dim, R: Elementary>(&self, quad: &Quad, x: &[R], ws: &mut RbfWorkspace<R>) {
+    fn one_exp_group<C: Dim, R: Elementary, const K: usize>(&self, quad: &Quad, slots: [usize; K], x: &[R], ws: &mut RbfWorkspace<R>) {
         // With C known, every factor has C centres: constant trip counts.
         let n = C::try_to_usize().unwrap_or(quad.n);
-        let xs: [R; 4] = [x[quad.input[0]], x[quad.input[1]], x[quad.input[2]], x[quad.input[3]]];
-        let mid = quad.mid.map(R::splat);
-        // By value (written out: `array::from_fn` and `map` on values are functions of their
-        // own that need not be inlined): the exponents never go through memory (four narrow
-        // stores read back by one wide load stall it: docs/performance.md, "Values through
-        // registers"). u − u is +0 for a finite u and NaN otherwise: a non-finite input gives
-        // NaN values.
-        let exponent = |k: usize| {
-            let u = xs[k] - mid[k];
-            -(u.abs() * R::splat(quad.two_ah[k])) + (u - u)
-        };
-        let w = R::exp4([exponent(0), exponent(1), exponent(2), exponent(3)]);
+        // Loops, not `map`: `map` is a function of its own that need not be inlined.
+        let (mut xs, mut mid) = ([R::splat(0.0); K], [R::splat(0.0); K]);
+        for j in 0..K {
+            (xs[j], mid[j]) = (x[quad.input[slots[j]]], R::splat(quad.mid[slots[j]]));
+        }
+        // By value: the exponents never go through memory (four narrow stores read back by one
+        // wide load stall it: docs/performance.md, "Values through registers"). u − u is +0 for
+        // a finite u and NaN otherwise: a non-finite input gives NaN values.
+        let mut w = [R::splat(0.0); K];
+        for j in 0..K {
+            let u = xs[j] - mid[j];
+            w[j] = -(u.abs() * R::splat(quad.two_ah[slots[j]])) + (u - u);
+        }
+        let w = R::expn(w);
         // t_j in order. The seed is 1, or NaN where w is (a non-finite input), so that a single
         // centre gives NaN there too.
         let t = &mut ws.quad[..n];
         let one = R::splat(1.0);
-        let seed = |w: R| one + (w - w);
-        let mut tj = [seed(w[0]), seed(w[1]), seed(w[2]), seed(w[3])];
-        t[0] = tj;
+        let mut tj = [one; K];
+        for j in 0..K {
+            tj[j] = one + (w[j] - w[j]);
+        }
+        t[0][..K].copy_from_slice(&tj);
         for (tz, r) in t[1..].iter_mut().zip(&quad.ratio[..n - 1]) {
-            for k in 0..4 {
-                tj[k] *= w[k] * R::splat(r[k]);
+            for j in 0..K {
+                tj[j] *= w[j] * R::splat(r[slots[j]]);
             }
-            *tz = tj;
+            tz[..K].copy_from_slice(&tj);
         }
         // Mirrored where u ≥ 0.
-        let right = [xs[0].ge(mid[0]), xs[1].ge(mid[1]), xs[2].ge(mid[2]), xs[3].ge(mid[3])];
-        for j in 0..n / 2 {
-            let (lo, hi) = (t[j], t[n - 1 - j]);
-            for k in 0..4 {
-                t[j][k] = R::select(right[k], hi[k], lo[k]);
-                t[n - 1 - j][k] = R::select(right[k], lo[k], hi[k]);
+        let mut right = [xs[0].ge(mid[0]); K];
+        for j in 1..K {
+            right[j] = xs[j].ge(mid[j]);
+        }
+        for i in 0..n / 2 {
+            let (lo, hi) = (t[i], t[n - 1 - i]);
+            for j in 0..K {
+                t[i][j] = R::select(right[j], hi[j], lo[j]);
+                t[n - 1 - i][j] = R::select(right[j], lo[j], hi[j]);
             }
         }
         // Where w < 1e-260 (|x − mid| > 598.7/(2ah): past the axis, 1,254 rad on the paper's
         // position axes) the products w·r_j could pass through subnormals: those lanes take
         // one exponential per centre, below. A single centre needs no w.
         let tiny = R::splat(if n > 1 { 1e-260 } else { 0.0 });
-        let far = [w[0].lt(tiny), w[1].lt(tiny), w[2].lt(tiny), w[3].lt(tiny)];
-        let mut s = [R::splat(-0.0); 4];
+        let mut far = [w[0].lt(tiny); K];
+        for j in 1..K {
+            far[j] = w[j].lt(tiny);
+        }
+        let mut s = [R::splat(-0.0); K];
         for tz in t.iter() {
-            for k in 0..4 {
-                s[k] += tz[k];
+            for j in 0..K {
+                s[j] += tz[j];
             }
         }
-        let inv = |k: usize| R::select(far[k], one, one / s[k]);
-        let inv = [inv(0), inv(1), inv(2), inv(3)];
+        let mut inv = [one; K];
+        for j in 0..K {
+            inv[j] = R::select(far[j], one, one / s[j]);
+        }
         for tz in t.iter_mut() {
-            for k in 0..4 {
-                tz[k] *= inv[k];
+            for j in 0..K {
+                tz[j] *= inv[j];
             }
         }
         // The quad's factors are consecutive, so are their values: one block, factor by factor.
-        let block = &mut ws.values[quad.offset..quad.offset + quad.len * n];
-        for (k, vals) in block.chunks_exact_mut(n).enumerate() {
+        // K is 1 (one factor) or the quad's width (all of it).
+        let len = if K == 1 { 1 } else { quad.len };
+        let block = &mut ws.values[quad.offset + slots[0] * n..quad.offset + (slots[0] + len) * n];
+        for (j, vals) in block.chunks_exact_mut(n).enumerate() {
             for (z, tz) in vals.iter_mut().zip(t.iter()) {
-                *z = tz[k];
+                *z = tz[j];
             }
         }
-        if (far[0] | far[1] | far[2] | far[3]).any() {
-            for (k, vals) in block.chunks_exact_mut(n).enumerate() {
-                let f = &self.factors[quad.first + k];
-                for l in (0..R::LANES).filter(|&l| far[k].test(l)) {
-                    R::with_lane(vals, l, |vl| normalise_far(&f.centres, f.inv_two_var, xs[k].lane(l), vl));
+        if far.iter().fold(far[0], |a, b| a | *b).any() {
+            for (j, vals) in block.chunks_exact_mut(n).enumerate() {
+                let f = &self.factors[quad.first + slots[j]];
+                for l in (0..R::LANES).filter(|&l| far[j].test(l)) {
+                    R::with_lane(vals, l, |vl| normalise_far(&f.centres, f.inv_two_var, xs[j].lane(l), vl));
                 }
             }
         }
