@@ -31,8 +31,8 @@ pub trait Elementary: Real {
     fn sin_cos4_of(x: [Self; 4], m: usize) -> ([Self; 4], [Self; 4]);
     /// z ← exp(z) element by element ([`exp_r`]).
     fn exp_in_place(z: &mut [Self]);
-    /// [`exp_r`] of K values, by value and inlined: in the caller's instruction set (its
-    /// AVX2/FMA instance vectorises four), with no trip through memory.
+    /// [`exp_r`] of K values, by value and inlined: in the caller's instruction set (for K = 4
+    /// on one trajectory its AVX2/FMA instance vectorises the four), with no trip through memory.
     #[inline(always)]
     fn expn<const K: usize>(mut z: [Self; K]) -> [Self; K] {
         // A loop, not `map`: `map` is a function of its own that need not be inlined (and is

@@ -34,7 +34,6 @@ fn bits(v: &[f64]) -> Vec<u64> {
     v.iter().map(|&x| key(x)).collect()
 }
 
-/// Packs lane k of element j from `runs[k][j]`.
 /// Network `net`'s activations for one run alone (the scalar path).
 fn alone(bank: &nnadapt_core::nn::RbfBank, run: &[f64], net: usize) -> Vec<f64> {
     let mut ws = bank.make_workspace();
@@ -44,6 +43,7 @@ fn alone(bank: &nnadapt_core::nn::RbfBank, run: &[f64], net: usize) -> Vec<f64> 
     out
 }
 
+/// Packs lane k of element j from `runs[k][j]`.
 fn pack(runs: &[Vec<f64>; 4]) -> Vec<F64x4> {
     (0..runs[0].len()).map(|j| F64x4::from_fn(|k| runs[k][j])).collect()
 }
@@ -151,14 +151,66 @@ fn rbf_activations_in_eight_lanes_are_each_lanes_own() {
         let bank = paper_bank(normalized);
         let x: Vec<F64x8> = (0..4).map(|j| F64x8::from_fn(|k| runs[k][j])).collect();
         let mut ws = bank.make_workspace_r::<F64x8>();
+        let mut ws_dyn = bank.make_workspace_r::<F64x8>();
         bank.eval_factors_sized::<Const<3>, F64x8>(&x, &mut ws);
+        bank.eval_factors_sized::<Dyn, F64x8>(&x, &mut ws_dyn);
         for net in 0..bank.len() {
-            let out = bank.net_values(net, &ws);
             for (k, run) in runs.iter().enumerate() {
-                let got: Vec<f64> = out.iter().map(|v| v.lane(k)).collect();
-                assert_eq!(bits(&got), bits(&alone(&bank, run, net)), "net {net}, lane {k}, normalized {normalized}");
+                let want = bits(&alone(&bank, run, net));
+                for (ws, sized) in [(&ws, "Const<3>"), (&ws_dyn, "Dyn")] {
+                    let got: Vec<f64> = bank.net_values(net, ws).iter().map(|v| v.lane(k)).collect();
+                    assert_eq!(bits(&got), want, "net {net}, lane {k}, normalized {normalized}, {sized}");
+                }
             }
         }
+    }
+}
+
+/// Factors that differ in their middle, width and ratios, in quads of four, three and one (a
+/// single trajectory forms each quad's four side by side, lanes one factor at a time), in packs
+/// of 4 and 8: each lane against its run alone, near, past the axes, non-finite and far.
+#[test]
+fn rbf_factors_of_unlike_axes_in_lanes_are_each_lanes_own() {
+    use nnadapt_core::nn::{Axis, RbfBank};
+    use nnadapt_core::real::F64x8;
+    let three = |k: usize| (k, Axis { min: -1.0 - 0.1 * k as f64, max: 1.5 + 0.2 * k as f64, centres: 3, width: 0.4 + 0.05 * k as f64 });
+    let five = (7, Axis { min: 0.0, max: 2.0, centres: 5, width: 0.3 });
+    let one = (8, Axis { min: -1.0, max: 1.0, centres: 1, width: 0.5 });
+    let inputs = vec![three(0), three(1), three(2), three(3), five, three(4), three(5), three(6), one];
+    let nets: Vec<Vec<(usize, Axis)>> = inputs.iter().map(|i| vec![i.clone()]).collect();
+    let bank = RbfBank::build(&nets, true).unwrap();
+    assert_eq!(bank.n_exponentials(), 9, "every factor on the one-exponential path");
+    let mut runs: Vec<Vec<f64>> = vec![
+        vec![0.3, -0.4, 1.2, 0.1, -0.9, 1.7, 0.2, 1.1, 0.4],
+        vec![-2.0, 3.0, 0.25, -1.05, 9.0, -7.5, 0.0, -3.0, 6.0],
+        vec![0.3, f64::NAN, 1.2, f64::INFINITY, -0.9, 1.7, f64::NEG_INFINITY, 1.1, f64::NAN],
+    ];
+    // Each factor far in turn (w < 1e-260), the others near.
+    for k in 0..9 {
+        let mut x = runs[0].clone();
+        x[k] = if k % 2 == 0 { 4000.0 } else { -4000.0 };
+        runs.push(x);
+    }
+    let check = |lane_of: &dyn Fn(usize, usize) -> f64, first: usize, lanes: usize, what: &str| {
+        for k in 0..lanes {
+            let run = &runs[(first + k) % runs.len()];
+            for net in 0..bank.len() {
+                let got: Vec<f64> = (0..bank.size(net)).map(|i| lane_of(net * 1000 + i, k)).collect();
+                assert_eq!(bits(&got), bits(&alone(&bank, run, net)), "{what}: factor {net}, run {}", (first + k) % runs.len());
+            }
+        }
+    };
+    for first in [0, 4, 8] {
+        let x: Vec<F64x4> = (0..9).map(|j| F64x4::from_fn(|k| runs[(first + k) % runs.len()][j])).collect();
+        let mut ws = bank.make_workspace_r::<F64x4>();
+        bank.eval_factors_sized::<Dyn, F64x4>(&x, &mut ws);
+        check(&|ni, k| bank.net_values(ni / 1000, &ws)[ni % 1000].lane(k), first, 4, "4 lanes");
+    }
+    for first in [0, 8] {
+        let x: Vec<F64x8> = (0..9).map(|j| F64x8::from_fn(|k| runs[(first + k) % runs.len()][j])).collect();
+        let mut ws = bank.make_workspace_r::<F64x8>();
+        bank.eval_factors_sized::<Dyn, F64x8>(&x, &mut ws);
+        check(&|ni, k| bank.net_values(ni / 1000, &ws)[ni % 1000].lane(k), first, 8, "8 lanes");
     }
 }
 

@@ -166,9 +166,9 @@ struct Product {
     offset: usize,
 }
 
-/// Up to four normalised factors with the same number of centres n, evaluated together with
-/// one exponential each: each step of the recurrence below is one operation on four values
-/// (one vector instruction for a single trajectory). With a = 1/(2σ²), spacing h, u = x − mid
+/// Up to four normalised factors with the same number of centres n, one exponential each. For
+/// a single trajectory they are evaluated together: each step of the recurrence below is one
+/// operation on four values (one vector instruction); lanes take them one at a time. With a = 1/(2σ²), spacing h, u = x − mid
 /// and d_j = j − (n−1)/2, the exponent of centre j is −a·u² + 2ah·d_j·u − ah²·d_j². Dropping
 /// the common factor exp(−a·u² + ah(n−1)|u| − ah²d_0²), which normalisation removes, leaves
 /// t_j = Π_{i≤j} w·r_i for u < 0 and t_{n−1−j} for u ≥ 0, with w = exp(−2ah|u|) and
@@ -178,7 +178,7 @@ struct Product {
 struct Quad {
     /// Its factors are `RbfBank::factors[first..first + len]`, their values one block at
     /// `offset` (n values each). A quad of fewer than four repeats its last factor in the unused
-    /// slots, whose values are formed and never stored.
+    /// slots, whose values a single trajectory forms and never stores.
     first: usize,
     len: usize,
     offset: usize,
@@ -247,7 +247,8 @@ pub struct RbfWorkspace<R = f64> {
     /// then the tensor products of the bank's grids, back to back: one buffer, so that a
     /// network's activations are one slice wherever they lie.
     values: Vec<R>,
-    /// One quad's t_j, four factors side by side (j < the most centres of a factor).
+    /// One quad's t_j, four factors side by side (j < the most centres of a factor; lanes use
+    /// the first slot only).
     quad: Vec<[R; 4]>,
 }
 
@@ -514,6 +515,9 @@ impl RbfBank {
     /// whatever K, so the same bits.
     #[inline(always)]
     fn one_exp_group<C: Dim, R: Elementary, const K: usize>(&self, quad: &Quad, slots: [usize; K], x: &[R], ws: &mut RbfWorkspace<R>) {
+        // The two ways it is called (the block written below relies on it).
+        const { assert!(K == 1 || K == 4) };
+        debug_assert!(if K == 1 { slots[0] < quad.len } else { (0..K).all(|j| slots[j] == j) });
         // With C known, every factor has C centres: constant trip counts.
         let n = C::try_to_usize().unwrap_or(quad.n);
         // Loops, not `map`: `map` is a function of its own that need not be inlined.
@@ -521,8 +525,8 @@ impl RbfBank {
         for j in 0..K {
             (xs[j], mid[j]) = (x[quad.input[slots[j]]], R::splat(quad.mid[slots[j]]));
         }
-        // By value: the exponents never go through memory (four narrow stores read back by one
-        // wide load stall it: docs/performance.md, "Values through registers"). u − u is +0 for
+        // By value: the exponents never go through memory (with K = 4, four narrow stores read back
+        // by one wide load stall the exponential: docs/performance.md, "Values through registers"). u − u is +0 for
         // a finite u and NaN otherwise: a non-finite input gives NaN values.
         let mut w = [R::splat(0.0); K];
         for j in 0..K {
@@ -581,7 +585,8 @@ impl RbfBank {
             }
         }
         // The quad's factors are consecutive, so are their values: one block, factor by factor.
-        // K is 1 (one factor) or the quad's width (all of it).
+        // K = 1: factor slots[0] < quad.len alone; K = 4: slots 0..4, of which the quad's len are
+        // stored (`quad.len.min(K)` here made 3a 5 % slower: docs/performance.md, "Where a pack of 8 goes").
         let len = if K == 1 { 1 } else { quad.len };
         let block = &mut ws.values[quad.offset + slots[0] * n..quad.offset + (slots[0] + len) * n];
         for (j, vals) in block.chunks_exact_mut(n).enumerate() {
@@ -589,7 +594,7 @@ impl RbfBank {
                 *z = tz[j];
             }
         }
-        if far.iter().fold(far[0], |a, b| a | *b).any() {
+        if far[1..].iter().fold(far[0], |a, b| a | *b).any() {
             for (j, vals) in block.chunks_exact_mut(n).enumerate() {
                 let f = &self.factors[quad.first + slots[j]];
                 for l in (0..R::LANES).filter(|&l| far[j].test(l)) {
