@@ -463,6 +463,38 @@ def test_a_study_that_asks_for_traces_writes_one_per_finished_run(tmp_path):
     assert [x["run_id"] for x in rows(tmp_path / "n")] == [x["run_id"] for x in got]
 
 
+def test_fetching_a_result_whose_worker_died_ends_when_the_cluster_is_lost():
+    """A task that finished on a worker that then died is run again before its result can be fetched,
+    and that needs a worker: the fetch waits in steps and ends once the watchdog judges the cluster
+    lost (CI once hung here: "Couldn't gather 1 keys, rescheduling"); a task's own TimeoutError is its result."""
+    import threading
+
+    from nnadapt.studies import dask_runner
+
+    class Refetched:  # finished, but its data went with its worker
+        status, cancelled = "finished", False
+
+        def result(self, timeout=None):
+            time.sleep(min(timeout or 0.01, 0.01))
+            raise TimeoutError
+
+        def cancel(self):
+            self.cancelled = True
+
+    gone = threading.Event()
+    threading.Timer(0.3, gone.set).start()
+    f, t0 = Refetched(), time.perf_counter()
+    with pytest.raises(dask_runner._Lost):
+        dask_runner._result(f, gone)
+    assert f.cancelled and 0.25 < time.perf_counter() - t0 < 2.0
+
+    class TaskTimedOut(Refetched):  # the task itself raised TimeoutError
+        status = "error"
+
+    with pytest.raises(TimeoutError):
+        dask_runner._result(TaskTimedOut(), threading.Event())
+
+
 def test_a_cluster_without_workers_stops_the_study_saying_why(tmp_path, uninterrupted):
     """Dask waits forever for workers (as for an autoscaler); a study stops once the scheduler has had
     none for NNADAPT_NO_WORKERS_S (120 s by default; 3 s here), exit 1, and what was saved stays."""

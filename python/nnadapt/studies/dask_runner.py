@@ -173,7 +173,9 @@ def bounded_map(client, fn: Callable, payload: Any, jobs: Iterable[Any], *, in_f
         while (f := _next_done(pending, gone)) is not None:
             job = keys.pop(f.key)
             try:
-                result = f.result()
+                result = _result(f, gone)
+            except _Lost:
+                break
             except Exception as e:  # noqa: BLE001 -- the study goes on; the caller reports the lost task
                 result = e
             yield job, result
@@ -203,6 +205,26 @@ def _next_done(pending, gone: threading.Event):
             with wake:
                 wake.wait(timeout=0.05)
     return None if gone.is_set() else next(pending)
+
+
+class _Lost(Exception):
+    """The workers went while a finished task's result was being fetched."""
+
+
+def _result(f, gone: threading.Event):
+    """``f.result()``, waited for in steps of 1 s, between which a held signal is acted on and a lost
+    cluster ends the wait (:class:`_Lost`). A task whose worker died after it finished but before its
+    result was fetched is run again, and that needs a worker: without the steps the wait never ends."""
+    while True:
+        interrupts.check()
+        try:
+            return f.result(timeout=1.0)
+        except TimeoutError:
+            if f.status == "error":  # the task's own TimeoutError
+                raise
+            if gone.is_set():
+                f.cancel()
+                raise _Lost from None
 
 
 class ClusterLost(OutputError):
